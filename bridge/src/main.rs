@@ -1,0 +1,2 @@
+//! bridge binary (being written).
+fn main() {}

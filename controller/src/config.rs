@@ -1,0 +1,347 @@
+//! Every parameter of the laws, with the paper's values as defaults (spec, "The paper's
+//! experiment"). Values the paper does not give are marked so next to the field.
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::reference::Reference;
+
+/// Which reading of the laws runs (spec: `paper` = as written plus the repairs **R**;
+/// `improved` = plus the additions **I**).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    Paper,
+    #[default]
+    Improved,
+}
+
+/// The UAV law of the paper's comparison (section 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UavCase {
+    /// Case 1: PPC with evolution path, command filter and adaptive fault compensation.
+    #[default]
+    Case1,
+    /// Case 2: Case 1 with rhohat = 1, chat = dhat = 0 held fixed (ablation).
+    Case2,
+    /// Case 3: fixed-time sliding mode without PPC (our design, see `uav::smc`).
+    Case3,
+}
+
+/// Where a follower's desired point comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FollowerTarget {
+    /// Eq 17 literally: the measured leader plus the offset.
+    #[default]
+    Measured,
+    /// The leader's reference plus the offset (eta_r + Delta_i).
+    Virtual,
+}
+
+/// Which USV positions make the UAV's target p_c (eq 30).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CentreOf {
+    #[default]
+    All,
+    Followers,
+}
+
+/// USV model used by the laws: M = diag(m11, m22, m33), D = diag(d11, d22, d33).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UsvModel {
+    pub mass: Vector3<f64>,
+    pub damping: Vector3<f64>,
+}
+
+impl Default for UsvModel {
+    /// Paper, section 5.1.1.
+    fn default() -> Self {
+        Self {
+            mass: Vector3::new(20.0, 15.0, 5.0),
+            damping: Vector3::new(2.0, 1.5, 0.8),
+        }
+    }
+}
+
+/// USV gains (eqs 23, 26, 27, 28; the yaw loop reuses them).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UsvGains {
+    pub k_p1: f64,
+    pub k_p2: f64,
+    pub k_v1: f64,
+    pub k_v2: f64,
+    pub g_p1: f64,
+    /// Not given by the paper: g_p2 = g_p1.
+    pub g_p2: f64,
+    pub g_v1: f64,
+    /// Not given by the paper: g_v2 = g_v1.
+    pub g_v2: f64,
+    /// mu of eq 16: alpha = 1 +- mu, beta = 1 +- mu/2.
+    pub mu: f64,
+    /// Regulariser of d/dt sig^a for a < 1 (spec **R**).
+    pub sig_eps: f64,
+}
+
+impl Default for UsvGains {
+    fn default() -> Self {
+        Self {
+            k_p1: 2.0,
+            k_p2: 1.5,
+            k_v1: 3.0,
+            k_v2: 2.0,
+            g_p1: 1.0,
+            g_p2: 1.0,
+            g_v1: 1.5,
+            g_v2: 1.5,
+            mu: 0.5,
+            sig_eps: 1e-3,
+        }
+    }
+}
+
+/// Gains of the improved profile's model-prediction fixed-time disturbance observer
+/// (spec **I**). Ours: chosen so that the linearised error dynamics
+/// s^2 + l1 s + l3 have a double pole at about 5 rad/s (settling in about 1 s), well below
+/// the 200 Hz sampling of the paper's run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PredictionObserverGains {
+    pub l1: f64,
+    pub l2: f64,
+    pub l3: f64,
+    pub l4: f64,
+}
+
+impl Default for PredictionObserverGains {
+    fn default() -> Self {
+        Self {
+            l1: 10.0,
+            l2: 2.0,
+            l3: 25.0,
+            l4: 2.0,
+        }
+    }
+}
+
+/// Per-vehicle USV actuator and speed limits (spec **I**). `None` = unlimited.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UsvLimits {
+    /// |tau_u|, |tau_v| (N) and |tau_r| (N m). Ours: a 20 kg hull with a small thruster pair.
+    pub tau_max: Option<Vector3<f64>>,
+    /// Norm of the commanded body velocity (m/s). Ours.
+    pub speed_max: Option<f64>,
+    /// Commanded yaw rate (rad/s). Ours.
+    pub yaw_rate_max: Option<f64>,
+}
+
+impl UsvLimits {
+    pub const NONE: Self = Self {
+        tau_max: None,
+        speed_max: None,
+        yaw_rate_max: None,
+    };
+}
+
+impl Default for UsvLimits {
+    fn default() -> Self {
+        Self {
+            tau_max: Some(Vector3::new(100.0, 80.0, 30.0)),
+            speed_max: Some(3.0),
+            yaw_rate_max: Some(1.0),
+        }
+    }
+}
+
+/// UAV model used by the laws (the laws know only the mass and g; n and d_w are disturbances).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UavModel {
+    pub mass: f64,
+    pub g: f64,
+}
+
+impl Default for UavModel {
+    fn default() -> Self {
+        Self { mass: 1.0, g: 9.8 }
+    }
+}
+
+/// Funnel (eqs 32-33) and evolution path (eq 34) parameters, per axis where vectors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FunnelParams {
+    pub p_inf: Vector3<f64>,
+    /// p0_k = max(p0_scale |e_k(0)|, p0_min) (paper: 1.5; floor not given, spec **R**: 0.5 m).
+    pub p0_scale: f64,
+    pub p0_min: f64,
+    /// T_f (s), not given by the paper: 3 s.
+    pub t_f: f64,
+    /// T_c (s), not given by the paper: 3 s.
+    pub t_c: f64,
+    /// Smoothness exponent n of the path.
+    pub n: i32,
+    /// delta_k of eq 36 (paper: 1).
+    pub delta: f64,
+}
+
+impl Default for FunnelParams {
+    fn default() -> Self {
+        Self {
+            p_inf: Vector3::new(0.05, 0.05, 0.1),
+            p0_scale: 1.5,
+            p0_min: 0.5,
+            t_f: 3.0,
+            t_c: 3.0,
+            n: 2,
+            delta: 1.0,
+        }
+    }
+}
+
+/// UAV gains (eqs 41, 42, 45, 48-50).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UavGains {
+    pub k1: Vector3<f64>,
+    pub k2: Vector3<f64>,
+    pub tau_f: f64,
+    /// Adaptation gains, not given by the paper.
+    pub g_rho: f64,
+    pub g_c: f64,
+    pub g_d: f64,
+    pub s_rho: f64,
+    pub s_c: f64,
+    pub s_d: f64,
+    /// Projection interval of rhohat (spec **R**).
+    pub rho_min: f64,
+    pub rho_max: f64,
+}
+
+impl Default for UavGains {
+    fn default() -> Self {
+        Self {
+            k1: Vector3::new(4.0, 4.0, 2.5),
+            k2: Vector3::new(8.0, 8.0, 4.0),
+            tau_f: 0.1,
+            g_rho: 0.05,
+            g_c: 0.5,
+            g_d: 1.0,
+            s_rho: 0.001,
+            s_c: 0.01,
+            s_d: 0.01,
+            rho_min: 0.2,
+            rho_max: 2.0,
+        }
+    }
+}
+
+/// Gains of Case 3, the fixed-time sliding-mode comparison (ours; the paper gives none).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SmcGains {
+    /// sigma = de/dt + l1 sig^1.5(e) + l2 phi(e).
+    pub l1: Vector3<f64>,
+    pub l2: Vector3<f64>,
+    /// Half-width of the C1 patch of sig^0.5 in phi (m).
+    pub phi_eps: f64,
+    /// Reaching law: -k1 sig^1.5(sigma) - k2 sig^0.5(sigma) - k3 sgn(sigma).
+    pub k1: Vector3<f64>,
+    pub k2: Vector3<f64>,
+    pub k3: Vector3<f64>,
+}
+
+impl Default for SmcGains {
+    fn default() -> Self {
+        Self {
+            l1: Vector3::new(1.0, 1.0, 1.0),
+            l2: Vector3::new(1.5, 1.5, 1.5),
+            phi_eps: 0.01,
+            k1: Vector3::new(2.0, 2.0, 2.0),
+            k2: Vector3::new(2.0, 2.0, 2.0),
+            k3: Vector3::new(0.3, 0.3, 0.3),
+        }
+    }
+}
+
+/// UAV force and tilt limits (spec **I**). `None` = unlimited.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UavLimits {
+    /// Largest total thrust |F| (N). Ours: twice the hover thrust of the 1 kg airframe.
+    pub force_max: Option<f64>,
+    /// Largest tilt of F from the vertical (rad). Ours: 35 degrees.
+    pub tilt_max: Option<f64>,
+}
+
+impl UavLimits {
+    pub const NONE: Self = Self {
+        force_max: None,
+        tilt_max: None,
+    };
+}
+
+impl Default for UavLimits {
+    fn default() -> Self {
+        Self {
+            force_max: Some(19.6),
+            tilt_max: Some(35f64.to_radians()),
+        }
+    }
+}
+
+/// The whole formation controller's configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FormationConfig {
+    pub profile: Profile,
+    pub case: UavCase,
+    pub reference: Reference,
+    /// Delta_i per USV; index 0 is the leader (its offset is normally zero).
+    pub offsets: Vec<Vector2<f64>>,
+    pub follower_target: FollowerTarget,
+    pub usv_model: UsvModel,
+    pub usv_gains: UsvGains,
+    pub observer_gains: PredictionObserverGains,
+    /// Applied when `saturation` is on.
+    pub usv_limits: UsvLimits,
+    pub uav_model: UavModel,
+    pub uav_gains: UavGains,
+    pub smc_gains: SmcGains,
+    pub funnel: FunnelParams,
+    /// Applied when `saturation` is on.
+    pub uav_limits: UavLimits,
+    /// UAV horizontal offset from p_c (m).
+    pub uav_offset: Vector2<f64>,
+    /// Desired altitude H_d (m).
+    pub altitude: f64,
+    pub centre_of: CentreOf,
+    /// Whether the actuator/speed limits apply.
+    pub saturation: bool,
+}
+
+impl FormationConfig {
+    /// The paper's experiment (section 5) in the given profile and case, limits off.
+    pub fn paper(profile: Profile, case: UavCase) -> Self {
+        Self {
+            profile,
+            case,
+            reference: Reference::paper(),
+            offsets: vec![
+                Vector2::new(0.0, 0.0),
+                Vector2::new(1.5, 0.0),
+                Vector2::new(-1.5, 0.0),
+                Vector2::new(0.0, 1.0),
+            ],
+            follower_target: FollowerTarget::Measured,
+            usv_model: UsvModel::default(),
+            usv_gains: UsvGains::default(),
+            observer_gains: PredictionObserverGains::default(),
+            usv_limits: UsvLimits::default(),
+            uav_model: UavModel::default(),
+            uav_gains: UavGains::default(),
+            smc_gains: SmcGains::default(),
+            funnel: FunnelParams::default(),
+            uav_limits: UavLimits::default(),
+            uav_offset: Vector2::zeros(),
+            altitude: 5.0,
+            centre_of: CentreOf::All,
+            saturation: false,
+        }
+    }
+}

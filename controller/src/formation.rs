@@ -1,0 +1,175 @@
+//! One controller for the whole formation: N USVs (index 0 the leader) and the UAV.
+//!
+//! Each step reads one consistent snapshot, builds every vehicle's desired point (eq 17 for
+//! the followers, eq 30 for the UAV) and steps each vehicle's law.
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{CentreOf, FollowerTarget, FormationConfig};
+use crate::reference::{heading_of, ReferenceSample};
+use crate::status::FormationStatus;
+use crate::types::{FormationCommand, FormationMeasurement};
+use crate::uav::{UavController, UavTarget};
+use crate::usv::{UsvController, UsvTarget};
+
+/// A configuration the laws cannot run with.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigError {
+    /// A named parameter is out of range; the string says which and why.
+    Invalid(String),
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ConfigError::Invalid(s) => write!(f, "invalid controller configuration: {s}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The formation controller: a pure struct, serialisable for replay.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Formation {
+    config: FormationConfig,
+    usvs: Vec<UsvController>,
+    uav: UavController,
+    status: FormationStatus,
+    /// Last defined reference heading, held while the reference stands still.
+    heading_hold: f64,
+}
+
+impl Formation {
+    pub fn new(config: FormationConfig) -> Result<Self, ConfigError> {
+        validate(&config)?;
+        let n = config.offsets.len();
+        let usvs = (0..n).map(|_| UsvController::new(&config)).collect();
+        let uav = UavController::new(&config);
+        Ok(Self {
+            status: FormationStatus {
+                usvs: vec![Default::default(); n],
+                uav: Default::default(),
+            },
+            heading_hold: 0.0,
+            config,
+            usvs,
+            uav,
+        })
+    }
+
+    pub fn config(&self) -> &FormationConfig {
+        &self.config
+    }
+
+    pub fn usv_count(&self) -> usize {
+        self.usvs.len()
+    }
+
+    /// The internal signals of the last step.
+    pub fn status(&self) -> &FormationStatus {
+        &self.status
+    }
+
+    /// Restarts the UAV's funnel and path from the error at the next step (after a hold, or a
+    /// change of offset or altitude), so that the commands do not jump.
+    pub fn restart_uav(&mut self) {
+        self.uav.restart();
+    }
+
+    /// One control step of `dt` seconds on the snapshot `m`; writes every command into `out`
+    /// (which must hold one slot per USV).
+    pub fn step(&mut self, dt: f64, m: &FormationMeasurement, out: &mut FormationCommand) {
+        let n = self.usvs.len();
+        debug_assert_eq!(m.usvs.len(), n);
+        out.usvs.resize(n, Default::default());
+        self.status.usvs.resize(n, Default::default());
+
+        let r = self.config.reference.sample(m.t);
+        let h = heading_of(&r, self.heading_hold);
+        self.heading_hold = h.psi;
+
+        let leader = m.usvs[0];
+        for i in 0..n {
+            let offset = self.config.offsets[i];
+            let point = if i == 0 || self.config.follower_target == FollowerTarget::Virtual {
+                ReferenceSample {
+                    p: r.p + offset,
+                    ..r
+                }
+            } else {
+                ReferenceSample {
+                    p: leader.position() + offset,
+                    v: leader.vel_ne,
+                    a: leader.acc_ne,
+                    j: Vector2::zeros(),
+                }
+            };
+            let target = UsvTarget { point, heading: h };
+            self.usvs[i].step(
+                dt,
+                &m.usvs[i],
+                &target,
+                &mut out.usvs[i],
+                &mut self.status.usvs[i],
+            );
+        }
+
+        let (first, count) = match self.config.centre_of {
+            CentreOf::All => (0, n),
+            CentreOf::Followers if n > 1 => (1, n - 1),
+            CentreOf::Followers => (0, n),
+        };
+        let k = count as f64;
+        let sel = &m.usvs[first..first + count];
+        let p_c: Vector2<f64> = sel.iter().map(|u| u.position()).sum::<Vector2<f64>>() / k;
+        let v_c: Vector2<f64> = sel.iter().map(|u| u.vel_ne).sum::<Vector2<f64>>() / k;
+        let a_c: Vector2<f64> = sel.iter().map(|u| u.acc_ne).sum::<Vector2<f64>>() / k;
+        let o = self.config.uav_offset;
+        let target = UavTarget {
+            p: Vector3::new(p_c.x + o.x, p_c.y + o.y, self.config.altitude),
+            v: Vector3::new(v_c.x, v_c.y, 0.0),
+            a: Vector3::new(a_c.x, a_c.y, 0.0),
+        };
+        self.uav.step(dt, m.t, &m.uav, &target, &mut out.uav, &mut self.status.uav);
+    }
+}
+
+fn validate(c: &FormationConfig) -> Result<(), ConfigError> {
+    let bad = |s: &str| Err(ConfigError::Invalid(s.to_string()));
+    if c.offsets.is_empty() {
+        return bad("offsets: at least one USV (the leader) is needed");
+    }
+    if c.offsets.iter().any(|o| !o.iter().all(|x| x.is_finite())) {
+        return bad("offsets: every offset must be finite");
+    }
+    let pos = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x > 0.0);
+    if !pos(c.usv_model.mass.as_slice()) {
+        return bad("usv_model.mass: every entry must be finite and > 0");
+    }
+    if !(c.uav_model.mass.is_finite() && c.uav_model.mass > 0.0) {
+        return bad("uav_model.mass: must be finite and > 0");
+    }
+    let f = &c.funnel;
+    if !pos(f.p_inf.as_slice()) || !(f.p0_min > 0.0) || !(f.t_f > 0.0) || !(f.t_c > 0.0) {
+        return bad("funnel: p_inf, p0_min, t_f and t_c must be > 0");
+    }
+    if !(f.delta > 0.0 && f.delta <= 1.0) || f.n < 2 {
+        return bad("funnel: delta must be in (0, 1] and n >= 2");
+    }
+    if !(c.uav_gains.tau_f > 0.0) {
+        return bad("uav_gains.tau_f: must be > 0");
+    }
+    let g = &c.uav_gains;
+    if !(g.rho_min > 0.0 && g.rho_min < g.rho_max) {
+        return bad("uav_gains: need 0 < rho_min < rho_max");
+    }
+    if !(c.usv_gains.mu > 0.0 && c.usv_gains.mu < 1.0) {
+        return bad("usv_gains.mu: must be in (0, 1)");
+    }
+    if !(c.altitude.is_finite() && c.altitude > 0.0) {
+        return bad("altitude: must be finite and > 0");
+    }
+    Ok(())
+}

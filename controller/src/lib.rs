@@ -1,0 +1,34 @@
+//! # controller: the formation's control laws
+//!
+//! The laws of the paper (fixed-time prescribed-performance formation control of one UAV and a
+//! USV formation under actuator faults) as specified by `shared/docs/control-spec.md`, which
+//! wins where it and the paper disagree. Pure and deterministic: no I/O, no clock, no async.
+//! Every law is a struct with an explicit `step`; every state is serialisable for replay.
+//!
+//! Layout, one concept per file:
+//!
+//! * [`sig`]: sig^a(x) = |x|^a sgn(x) and its (regularised) time derivative.
+//! * [`reference`]: the leader's reference trajectory eta_r(t) and the heading reference.
+//! * [`config`]: every parameter, paper values as defaults, and the two profiles.
+//! * [`types`], [`status`]: measurements in, commands out, internal signals for logging.
+//! * [`usv`]: the USV loops (position, velocity, yaw) and their observers.
+//! * [`uav`]: funnel, evolution path, log transform, command filter, adaptive laws, the
+//!   PPC law (Cases 1 and 2), the sliding-mode comparison (Case 3), and the
+//!   force-to-attitude inversion of eq 12.
+//! * [`formation`]: one controller for the whole formation (N USVs + the UAV).
+//! * [`experiment`]: the offline closed loop against a plant trait.
+//! * [`metrics`]: the experiment's figures of merit, accumulated online.
+
+pub mod config;
+pub mod experiment;
+pub mod formation;
+pub mod metrics;
+pub mod reference;
+pub mod sig;
+pub mod status;
+pub mod types;
+pub mod uav;
+pub mod usv;
+
+pub use config::{FormationConfig, Profile, UavCase};
+pub use formation::Formation;

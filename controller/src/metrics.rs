@@ -1,0 +1,1 @@
+//! Experiment metrics (being written).
