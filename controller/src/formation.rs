@@ -132,7 +132,8 @@ impl Formation {
             v: Vector3::new(v_c.x, v_c.y, 0.0),
             a: Vector3::new(a_c.x, a_c.y, 0.0),
         };
-        self.uav.step(dt, m.t, &m.uav, &target, &mut out.uav, &mut self.status.uav);
+        self.uav
+            .step(dt, m.t, &m.uav, &target, &mut out.uav, &mut self.status.uav);
     }
 }
 
@@ -144,31 +145,32 @@ fn validate(c: &FormationConfig) -> Result<(), ConfigError> {
     if c.offsets.iter().any(|o| !o.iter().all(|x| x.is_finite())) {
         return bad("offsets: every offset must be finite");
     }
-    let pos = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x > 0.0);
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    let pos = |v: &[f64]| v.iter().all(|x| positive(*x));
     if !pos(c.usv_model.mass.as_slice()) {
         return bad("usv_model.mass: every entry must be finite and > 0");
     }
-    if !(c.uav_model.mass.is_finite() && c.uav_model.mass > 0.0) {
+    if !positive(c.uav_model.mass) {
         return bad("uav_model.mass: must be finite and > 0");
     }
     let f = &c.funnel;
-    if !pos(f.p_inf.as_slice()) || !(f.p0_min > 0.0) || !(f.t_f > 0.0) || !(f.t_c > 0.0) {
+    if !pos(f.p_inf.as_slice()) || !positive(f.p0_min) || !positive(f.t_f) || !positive(f.t_c) {
         return bad("funnel: p_inf, p0_min, t_f and t_c must be > 0");
     }
     if !(f.delta > 0.0 && f.delta <= 1.0) || f.n < 2 {
         return bad("funnel: delta must be in (0, 1] and n >= 2");
     }
-    if !(c.uav_gains.tau_f > 0.0) {
+    if !positive(c.uav_gains.tau_f) {
         return bad("uav_gains.tau_f: must be > 0");
     }
     let g = &c.uav_gains;
-    if !(g.rho_min > 0.0 && g.rho_min < g.rho_max) {
+    if !(positive(g.rho_min) && g.rho_min < g.rho_max) {
         return bad("uav_gains: need 0 < rho_min < rho_max");
     }
     if !(c.usv_gains.mu > 0.0 && c.usv_gains.mu < 1.0) {
         return bad("usv_gains.mu: must be in (0, 1)");
     }
-    if !(c.altitude.is_finite() && c.altitude > 0.0) {
+    if !positive(c.altitude) {
         return bad("altitude: must be finite and > 0");
     }
     Ok(())

@@ -2,13 +2,35 @@
 
 use nalgebra::SVector;
 
+/// b^a for b >= 0. The exponents of mu = 0.5 (the paper's, and every exponent derived from
+/// them here: 1 +- mu, 1 +- mu/2, 2 beta - 1, (a - 1)/2, (a - 3)/2) are multiples of 1/4,
+/// computed with square roots: `powf` costs about 20 ns and was the cost of a formation step
+/// (docs/performance.md). Any other exponent falls back to `powf`.
+#[inline]
+pub fn pow_abs(b: f64, a: f64) -> f64 {
+    let q = |b: f64| b.sqrt().sqrt();
+    match a {
+        1.0 => b,
+        0.5 => b.sqrt(),
+        1.5 => b * b.sqrt(),
+        0.25 => q(b),
+        0.75 => b.sqrt() * q(b),
+        1.25 => b * q(b),
+        -0.25 => 1.0 / q(b),
+        -0.5 => 1.0 / b.sqrt(),
+        -1.25 => 1.0 / (b * q(b)),
+        2.0 => b * b,
+        _ => b.powf(a),
+    }
+}
+
 /// Eq 15 notation: sig^a(x) = |x|^a sgn(x); sig^a(0) = 0.
 #[inline]
 pub fn sig(x: f64, a: f64) -> f64 {
     if x == 0.0 {
         0.0
     } else {
-        x.abs().powf(a).copysign(x)
+        pow_abs(x.abs(), a).copysign(x)
     }
 }
 
@@ -32,9 +54,37 @@ pub fn sgn(x: f64) -> f64 {
 #[inline]
 pub fn sig_dot(x: f64, dx: f64, a: f64, eps: f64) -> f64 {
     if a >= 1.0 {
-        a * x.abs().powf(a - 1.0) * dx
+        a * pow_abs(x.abs(), a - 1.0) * dx
     } else {
-        a * (x * x + eps * eps).powf(0.5 * (a - 1.0)) * dx
+        a * pow_abs(x * x + eps * eps, 0.5 * (a - 1.0)) * dx
+    }
+}
+
+/// A smooth sig^a for a < 1 (improved profile): x (x^2 + eps^2)^((a-1)/2).
+///
+/// Rationale: sig^a with a < 1 has an infinite slope at 0, so sampled at dt it settles into a
+/// limit cycle of amplitude about (k dt / 2)^(1/(1-a)) (measured here: +-6e-6 m in position,
+/// +-4e-3 m/s in velocity and +-3 N of force chatter at 25 Hz with the paper's gains at
+/// dt = 5 ms). Inside |x| < eps this form is linear with the finite slope eps^(a-1); outside
+/// it equals sig^a to within a relative (eps/x)^2. For a >= 1 it is [`sig`].
+#[inline]
+pub fn sig_smooth(x: f64, a: f64, eps: f64) -> f64 {
+    if a >= 1.0 {
+        sig(x, a)
+    } else {
+        x * pow_abs(x * x + eps * eps, 0.5 * (a - 1.0))
+    }
+}
+
+/// The exact time derivative of [`sig_smooth`]:
+/// (x^2 + eps^2)^((a-3)/2) (a x^2 + eps^2) dx.
+#[inline]
+pub fn sig_smooth_dot(x: f64, dx: f64, a: f64, eps: f64) -> f64 {
+    if a >= 1.0 {
+        sig_dot(x, dx, a, eps)
+    } else {
+        let q = x * x + eps * eps;
+        pow_abs(q, 0.5 * (a - 3.0)) * (a * x * x + eps * eps) * dx
     }
 }
 
@@ -59,6 +109,22 @@ pub fn sig_dot_v<const N: usize>(
 mod tests {
     use super::*;
     use nalgebra::Vector2;
+
+    #[test]
+    fn fast_powers_match_powf() {
+        for &a in &[
+            1.0, 0.5, 1.5, 0.25, 0.75, 1.25, -0.25, -0.5, -1.25, 2.0, 0.3,
+        ] {
+            for &b in &[1e-12, 1e-3, 0.2, 1.0, 7.5, 1e6] {
+                let (f, p) = (pow_abs(b, a), b.powf(a));
+                assert!(
+                    (f - p).abs() <= 4.0 * f64::EPSILON * p.abs(),
+                    "b={b} a={a}: {f} vs {p}"
+                );
+            }
+        }
+        assert_eq!(pow_abs(0.0, 1.5), 0.0);
+    }
 
     #[test]
     fn sig_hand_values() {
@@ -94,6 +160,26 @@ mod tests {
                 let an = sig_dot(x, 1.0, a, 1e-9);
                 assert!((fd - an).abs() < 1e-5, "a={a} x={x} fd={fd} an={an}");
             }
+        }
+    }
+
+    #[test]
+    fn smooth_sig_hand_values_and_derivative() {
+        let eps = 1e-3;
+        // At x = 0 the slope is eps^(a-1): 1e-3^-0.5 = 31.62...
+        assert!((sig_smooth_dot(0.0, 1.0, 0.5, eps) - 1e-3f64.powf(-0.5)).abs() < 1e-9);
+        // Far from zero it is sig^a.
+        assert!((sig_smooth(4.0, 0.5, eps) - 2.0).abs() < 1e-6);
+        assert!((sig_smooth(-4.0, 0.5, eps) + 2.0).abs() < 1e-6);
+        assert_eq!(sig_smooth(3.0, 1.5, eps), sig(3.0, 1.5));
+        let h = 1e-9;
+        for &x in &[-0.01, -1e-4, 0.0, 2e-4, 0.3] {
+            let fd = (sig_smooth(x + h, 0.5, eps) - sig_smooth(x - h, 0.5, eps)) / (2.0 * h);
+            let an = sig_smooth_dot(x, 1.0, 0.5, eps);
+            assert!(
+                (fd - an).abs() < 1e-4 * an.abs().max(1.0),
+                "x={x} fd={fd} an={an}"
+            );
         }
     }
 

@@ -1,1 +1,34 @@
-//! # sitl-plant (being written)
+//! # sitl-plant: simulated USVs and UAV
+//!
+//! The vehicle dynamics of the formation (spec `control-spec.md`, "USV i" and "UAV", Plant),
+//! their disturbances and injectable faults, integrated by RK4; deterministic given a seed.
+//!
+//! Layout, one concept per file:
+//!
+//! * [`rk4`]: the classical RK4 step over a fixed-size state vector.
+//! * [`environment`]: ocean current, USV force disturbance and waves, UAV wind (constant +
+//!   sinusoids), and faults with onset times.
+//! * [`usv`]: the USV 3-DOF model (kinematics with current, eq 6 dynamics), one simulated boat.
+//! * [`uav`]: the UAV point mass (eq 10 with rho and c faults), force or attitude input with a
+//!   first-order attitude lag, ground contact.
+//! * [`world`]: N USVs + an optional UAV on one clock; measurements for the controller and the
+//!   `controller::experiment::FormationPlant` implementation.
+//! * [`scenario`]: the paper's experiment, its initial-error variant, and an N-boat fleet.
+//!
+//! Frames: x north, y east, yaw from north to east; the UAV's vertical axis is altitude up.
+
+pub mod autopilot;
+pub mod environment;
+pub mod rk4;
+pub mod scenario;
+pub mod uav;
+pub mod usv;
+pub mod world;
+
+pub use environment::{
+    Environment, EnvironmentConfig, Fault, Signal2, Signal3, Sinusoid, WaveSpec,
+};
+pub use scenario::{FleetLayout, FleetScenario, PaperScenario};
+pub use uav::{UavFaults, UavInput, UavParams, UavSim, UavState};
+pub use usv::{UsvFaults, UsvParams, UsvSim, UsvState};
+pub use world::{PlantError, World};

@@ -1,22 +1,239 @@
-//! UAV laws (stub being replaced).
+//! The UAV laws (section 3.2 and the spec's "UAV"): one translational point mass tracking the
+//! formation centre at altitude H_d; the attitude loop is the autopilot's (eq 12 maps force
+//! to attitude, [`attitude`]).
+//!
+//! * [`funnel`]: the performance function (eqs 32-33) and the evolution path (eq 34);
+//! * [`transform`]: eps, xi, the log transform z and its Jacobian (eqs 35-40);
+//! * [`filter`]: the command filter (eqs 42-43);
+//! * [`adaptive`]: rhohat, chat, dhat (eqs 48-50) with the projection of rhohat;
+//! * [`ppc`]: the virtual and actual laws (eqs 41, 45): Cases 1 and 2;
+//! * [`smc`]: the fixed-time sliding-mode comparison: Case 3;
+//! * [`limits`]: force and tilt limits (spec **I**);
+//! * [`attitude`]: the force-to-attitude inversion (eq 12, repaired).
+
+pub mod adaptive;
+pub mod attitude;
+pub mod filter;
+pub mod funnel;
+pub mod limits;
+pub mod ppc;
+pub mod smc;
+pub mod transform;
+
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use crate::config::FormationConfig;
+
+use crate::config::{FormationConfig, FunnelParams, Profile, UavCase, UavLimits, UavModel};
 use crate::status::UavStatus;
 use crate::types::{UavCommand, UavMeasurement};
+use adaptive::FaultEstimates;
+use funnel::{EvolutionPath, Funnel};
+use ppc::PpcLaw;
+use smc::SmcLaw;
+use transform::Transformed;
 
-/// The UAV's target [p_c + Delta; H_d] with its derivatives.
-#[derive(Debug, Clone, Copy)]
+/// The UAV's target [p_c + Delta; H_d] (eq 30) with its derivatives.
+#[derive(Debug, Clone, Copy, Default)]
 pub struct UavTarget {
     pub p: Vector3<f64>,
     pub v: Vector3<f64>,
     pub a: Vector3<f64>,
 }
 
+/// The funnel and the path, started together from the error at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    /// Time (s, measurement clock) the envelope started.
+    pub t0: f64,
+    pub funnel: Funnel,
+    pub path: EvolutionPath,
+}
+
+impl Envelope {
+    pub fn start(t0: f64, e0: &Vector3<f64>, params: &FunnelParams) -> Self {
+        Self {
+            t0,
+            funnel: Funnel::new(e0, params),
+            path: EvolutionPath::new(e0, params),
+        }
+    }
+}
+
+/// What a law sees of one step; `t` is the time since the envelope started.
+#[derive(Debug, Clone, Copy)]
+pub struct LawInput {
+    pub t: f64,
+    pub e: Vector3<f64>,
+    pub v: Vector3<f64>,
+    pub target_v: Vector3<f64>,
+    pub target_a: Vector3<f64>,
+}
+
+/// What a law computes in one step (before the limits).
+#[derive(Debug, Clone, Copy)]
+pub struct LawOutput {
+    pub force: Vector3<f64>,
+    pub velocity: Vector3<f64>,
+    pub s: Vector3<f64>,
+    /// The command filter's input alpha (eq 41); zero for Case 3.
+    pub alpha: Vector3<f64>,
+    pub funnel: Vector3<f64>,
+    pub path: Vector3<f64>,
+    pub transformed: Transformed,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct UavController {}
+enum Law {
+    Ppc(PpcLaw),
+    Smc(SmcLaw),
+}
+
+/// The UAV controller of one case and profile.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct UavController {
+    law: Law,
+    model: UavModel,
+    funnel_params: FunnelParams,
+    limits: Option<UavLimits>,
+    /// rho_0 of the sigma-modification (spec: paper 0, improved 1).
+    rho_0: f64,
+    /// Freeze the adaptation while the force saturates (improved).
+    saturation_aware: bool,
+    envelope: Option<Envelope>,
+    clips: u64,
+    /// Steps whose command was not finite and was replaced by the hold command.
+    guarded: u64,
+}
+
 impl UavController {
-    pub fn new(_c: &FormationConfig) -> Self { Self {} }
-    pub fn restart(&mut self) {}
-    pub fn step(&mut self, _dt: f64, _t: f64, _m: &UavMeasurement, _tg: &UavTarget, _out: &mut UavCommand, _st: &mut UavStatus) {}
+    pub fn new(c: &FormationConfig) -> Self {
+        let law = match c.case {
+            UavCase::Case1 => Law::Ppc(PpcLaw::new(c.uav_gains, c.uav_model, true)),
+            UavCase::Case2 => Law::Ppc(PpcLaw::new(c.uav_gains, c.uav_model, false)),
+            UavCase::Case3 => Law::Smc(SmcLaw::new(c.smc_gains, c.uav_gains, c.uav_model)),
+        };
+        let improved = c.profile == Profile::Improved;
+        Self {
+            law,
+            model: c.uav_model,
+            funnel_params: c.funnel,
+            limits: c.saturation.then_some(c.uav_limits),
+            rho_0: if improved { 1.0 } else { 0.0 },
+            saturation_aware: improved,
+            envelope: None,
+            clips: 0,
+            guarded: 0,
+        }
+    }
+
+    /// Restarts the funnel and the path from the error at the next step.
+    pub fn restart(&mut self) {
+        self.envelope = None;
+    }
+
+    /// The current estimates rhohat, chat, dhat.
+    pub fn estimates(&self) -> &FaultEstimates {
+        match &self.law {
+            Law::Ppc(l) => &l.estimates,
+            Law::Smc(l) => &l.estimates,
+        }
+    }
+
+    /// Steps whose command was replaced because it was not finite.
+    pub fn guarded_steps(&self) -> u64 {
+        self.guarded
+    }
+
+    pub fn step(
+        &mut self,
+        dt: f64,
+        t: f64,
+        m: &UavMeasurement,
+        target: &UavTarget,
+        out: &mut UavCommand,
+        st: &mut UavStatus,
+    ) {
+        let e = m.p - target.p;
+        let finite_in = e
+            .iter()
+            .chain(m.v.iter())
+            .chain(target.v.iter())
+            .chain(target.a.iter())
+            .all(|x| x.is_finite())
+            && t.is_finite();
+        if !finite_in {
+            self.hold(out, st);
+            return;
+        }
+        let env = *self
+            .envelope
+            .get_or_insert_with(|| Envelope::start(t, &e, &self.funnel_params));
+        let x = LawInput {
+            t: t - env.t0,
+            e,
+            v: m.v,
+            target_v: target.v,
+            target_a: target.a,
+        };
+        let delta = self.funnel_params.delta;
+        let mut law_out = match &mut self.law {
+            Law::Ppc(l) => l.control(&x, &env, delta),
+            Law::Smc(l) => l.control(&x, &env, delta),
+        };
+        let force_unsat = law_out.force;
+        let (mut force, saturated) = match &self.limits {
+            Some(l) => limits::limit_force(&force_unsat, l),
+            None => (force_unsat, false),
+        };
+        if !(force.iter().all(|f| f.is_finite()) && law_out.velocity.iter().all(|v| v.is_finite()))
+        {
+            // The guard of the spec: never a non-finite command. Hold altitude on the model.
+            self.guarded += 1;
+            force = self.hold_force();
+            law_out.velocity = Vector3::zeros();
+            law_out.s = Vector3::zeros();
+        }
+        let freeze = self.saturation_aware && saturated;
+        match &mut self.law {
+            Law::Ppc(l) => l.advance(dt, &law_out, &force, self.rho_0, freeze),
+            Law::Smc(l) => l.advance(dt, &law_out, &force, self.rho_0, freeze),
+        }
+        self.clips += u64::from(law_out.transformed.clipped);
+        let est = *self.estimates();
+        *out = UavCommand {
+            force,
+            velocity: law_out.velocity,
+        };
+        *st = UavStatus {
+            t_funnel: x.t,
+            target: target.p,
+            e,
+            path: law_out.path,
+            eps: law_out.transformed.eps,
+            funnel: law_out.funnel,
+            z: law_out.transformed.z,
+            s: law_out.s,
+            rho_hat: est.rho_hat,
+            c_hat: est.c_hat,
+            d_hat: est.d_hat,
+            force_unsat,
+            saturated,
+            clips: self.clips,
+        };
+    }
+
+    /// Gravity compensation on the current efficiency estimate: the safe command.
+    fn hold_force(&self) -> Vector3<f64> {
+        let rho_z = self.estimates().rho_hat.z;
+        Vector3::new(0.0, 0.0, self.model.mass * self.model.g / rho_z)
+    }
+
+    fn hold(&mut self, out: &mut UavCommand, st: &mut UavStatus) {
+        self.guarded += 1;
+        *out = UavCommand {
+            force: self.hold_force(),
+            velocity: Vector3::zeros(),
+        };
+        st.saturated = false;
+    }
 }

@@ -1,0 +1,79 @@
+//! The prescribed-performance law of section 3.2 (Cases 1 and 2).
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::adaptive::FaultEstimates;
+use super::filter::CommandFilter;
+use super::transform::transform;
+use super::{Envelope, LawInput, LawOutput};
+use crate::config::{UavGains, UavModel};
+
+/// Eqs 41-45 with the adaptive laws of eqs 48-50.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PpcLaw {
+    pub gains: UavGains,
+    pub model: UavModel,
+    pub filter: CommandFilter,
+    pub estimates: FaultEstimates,
+    /// Case 2 holds the estimates at rhohat = 1, chat = dhat = 0.
+    pub adapt: bool,
+}
+
+impl PpcLaw {
+    pub fn new(gains: UavGains, model: UavModel, adapt: bool) -> Self {
+        Self {
+            filter: CommandFilter::new(gains.tau_f),
+            gains,
+            model,
+            estimates: FaultEstimates::default(),
+            adapt,
+        }
+    }
+
+    /// The command of one step (before the limits) and the filter's input for `advance`.
+    pub fn control(&mut self, x: &LawInput, env: &Envelope, delta: f64) -> LawOutput {
+        let g = &self.gains;
+        let m = self.model.mass;
+        let (p, dp) = env.funnel.eval(x.t);
+        let (y, dy, _) = env.path.eval(x.t);
+        let tr = transform(&x.e, &y, &p, &dp, delta);
+        // Eq 41: alpha = -K1 Psi^-1 z + dY/dt + Pi + [dp_c/dt; 0].
+        let alpha = -g.k1.component_mul(&tr.z).component_div(&tr.r) + dy + tr.pi + x.target_v;
+        // Eqs 42, 44.
+        let (alpha_f, d_alpha_f) = self.filter.output(&alpha);
+        let s = x.v - alpha_f;
+        // Eq 45 with gravity inside the bracket (spec R): F = rhohat^-1 ⊙ [...].
+        let est = &self.estimates;
+        let bracket = (-g.k2.component_mul(&s) + d_alpha_f) * m
+            - est.c_hat
+            - est.d_hat
+            - tr.r.component_mul(&tr.z)
+            + Vector3::new(0.0, 0.0, m * self.model.g);
+        LawOutput {
+            force: bracket.component_div(&est.rho_hat),
+            velocity: alpha_f,
+            s,
+            alpha,
+            funnel: p,
+            path: y,
+            transformed: tr,
+        }
+    }
+
+    /// Advances the filter and, unless frozen, the adaptive laws with the applied force.
+    pub fn advance(
+        &mut self,
+        dt: f64,
+        out: &LawOutput,
+        applied: &Vector3<f64>,
+        rho_0: f64,
+        freeze: bool,
+    ) {
+        self.filter.advance(dt, &out.alpha);
+        if self.adapt && !freeze {
+            self.estimates
+                .update(dt, &out.s, applied, &self.gains, rho_0);
+        }
+    }
+}

@@ -1,0 +1,304 @@
+//! The plant's configuration: vehicles, endpoints, clock, autopilot behaviour, the world's
+//! initial state, disturbances and faults. TOML-friendly (every field has a default), and
+//! overridable from the command line.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::environment::EnvironmentConfig;
+use crate::scenario::{FleetScenario, PAPER_UAV_START_P, PAPER_USV_STARTS};
+use crate::uav::{UavFaults, UavParams, UavSim, UavState};
+use crate::usv::{UsvFaults, UsvParams, UsvSim, UsvState};
+use crate::world::World;
+use crate::Environment;
+
+use super::frame::GeoPoint;
+
+/// Where a vehicle's MAVLink local frame (LOCAL_POSITION_NED) has its origin.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LocalOrigin {
+    /// Like ArduPilot: where the vehicle was when its position estimate became ready, so
+    /// origins of different vehicles differ (GPS_GLOBAL_ORIGIN tells where).
+    #[default]
+    Ekf,
+    /// The world frame's origin (the geodetic reference `home`) for every vehicle.
+    World,
+}
+
+/// A fault on USV `index`, from the configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UsvFaultSpec {
+    pub index: usize,
+    pub faults: UsvFaults,
+}
+
+/// Everything the plant is built from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PlantConfig {
+    /// Number of simulated boats (ArduPilot Rover, boat frame).
+    pub usvs: usize,
+    /// Whether to simulate the copter (ArduPilot Copter, quad), the last instance.
+    pub uav: bool,
+    /// Address the TCP servers bind (127.0.0.1 unless configured otherwise).
+    pub bind: IpAddr,
+    /// Instance i listens on `base_port + 10 i`; 0 gives every instance an ephemeral port
+    /// (the bound ports are in [`crate::autopilot::PlantHandle::tcp_ports`]).
+    pub base_port: u16,
+    /// Optional UDP output: instance i sends to `HOST:PORT + 10 i` and reads replies there.
+    pub udp_out: Option<SocketAddr>,
+    /// Physics rate (Hz).
+    pub physics_hz: f64,
+    /// Real-time factor (1 = real time).
+    pub speedup: f64,
+    /// Advance only when told (tests).
+    pub lockstep: bool,
+    /// Seed of everything random (wave phases).
+    pub seed: u64,
+    /// MAVLink system id of instance 0; instance i has `sysid_base + i`.
+    pub sysid_base: u8,
+    /// Simulated seconds after start before a vehicle has a position estimate (arming and
+    /// GUIDED are refused until then, like ArduPilot waiting for its EKF).
+    pub ready_after_s: f64,
+    /// The geodetic point of the world frame's origin.
+    pub home: GeoPoint,
+    pub local_origin: LocalOrigin,
+    /// The `force` profile's full-scale force per axis |tau_u|, |tau_v| (N), |tau_r| (N m):
+    /// MANUAL_CONTROL x, y, r = +-1000 map to these.
+    pub usv_tau_max: Vector3<f64>,
+    /// Copter thrust at normalised thrust 1 (N); hover of the 1 kg airframe is 0.5.
+    pub uav_thrust_max_n: f64,
+    /// Guided velocity/acceleration target time-out (s).
+    pub velocity_timeout_s: f64,
+    /// Guided attitude target time-out (s).
+    pub attitude_timeout_s: f64,
+    /// MANUAL_CONTROL (force profile) time-out (s), like ArduPilot's RC_OVERRIDE_TIME.
+    pub manual_timeout_s: f64,
+    /// Boat starting poses [north, east, yaw]; missing ones continue the fleet layout.
+    pub usv_starts: Vec<Vector3<f64>>,
+    /// Copter pad position [north, east] (it starts landed, disarmed).
+    pub uav_start: Vector2<f64>,
+    pub usv_params: UsvParams,
+    pub uav_params: UavParams,
+    pub environment: EnvironmentConfig,
+    pub usv_faults: Vec<UsvFaultSpec>,
+    pub uav_faults: UavFaults,
+}
+
+impl Default for PlantConfig {
+    /// The paper's 4 boats (its initial poses, at rest) and the copter landed at the paper's
+    /// horizontal start, calm water, no faults, real time at 200 Hz on 127.0.0.1:5760 + 10 i.
+    fn default() -> Self {
+        Self {
+            usvs: 4,
+            uav: true,
+            bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            base_port: 5760,
+            udp_out: None,
+            physics_hz: 200.0,
+            speedup: 1.0,
+            lockstep: false,
+            seed: 0,
+            sysid_base: 1,
+            ready_after_s: 8.0,
+            home: GeoPoint::default(),
+            local_origin: LocalOrigin::Ekf,
+            usv_tau_max: Vector3::new(100.0, 80.0, 30.0),
+            uav_thrust_max_n: 19.6,
+            velocity_timeout_s: 3.0,
+            attitude_timeout_s: 1.0,
+            manual_timeout_s: 3.0,
+            usv_starts: PAPER_USV_STARTS.iter().map(|s| Vector3::from(*s)).collect(),
+            uav_start: Vector2::new(PAPER_UAV_START_P[0], PAPER_UAV_START_P[1]),
+            usv_params: UsvParams::paper(),
+            uav_params: UavParams::paper(),
+            environment: EnvironmentConfig::default(),
+            usv_faults: Vec::new(),
+            uav_faults: UavFaults::default(),
+        }
+    }
+}
+
+/// A configuration that cannot be run.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ConfigError {
+    #[error("no vehicles: need at least one USV or the UAV")]
+    NoVehicles,
+    #[error("too many vehicles ({0}): system ids must stay below 255")]
+    TooManyVehicles(usize),
+    #[error("{field} must be a positive finite number, got {value}")]
+    NotPositive { field: &'static str, value: f64 },
+    #[error("base_port {base} + 10 x {count} instances exceeds 65535")]
+    PortRange { base: u16, count: usize },
+    #[error("usv_faults names USV {index}, but there are {count}")]
+    NoSuchUsv { index: usize, count: usize },
+    #[error("cannot read config file {path}: {message}")]
+    File { path: String, message: String },
+}
+
+impl PlantConfig {
+    /// Parses a TOML configuration (missing fields take their defaults).
+    pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
+        toml::from_str(text)
+    }
+
+    /// Reads a TOML configuration file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&text).map_err(|e| ConfigError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Number of MAVLink instances (boats, then the copter).
+    pub fn vehicle_count(&self) -> usize {
+        self.usvs + usize::from(self.uav)
+    }
+
+    /// Physics step (s).
+    pub fn dt(&self) -> f64 {
+        1.0 / self.physics_hz
+    }
+
+    /// Checks that the configuration can run.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let n = self.vehicle_count();
+        if n == 0 {
+            return Err(ConfigError::NoVehicles);
+        }
+        if usize::from(self.sysid_base) + n > 255 {
+            return Err(ConfigError::TooManyVehicles(n));
+        }
+        for (field, value) in [
+            ("physics_hz", self.physics_hz),
+            ("speedup", self.speedup),
+            ("uav_thrust_max_n", self.uav_thrust_max_n),
+            ("velocity_timeout_s", self.velocity_timeout_s),
+            ("attitude_timeout_s", self.attitude_timeout_s),
+            ("manual_timeout_s", self.manual_timeout_s),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::NotPositive { field, value });
+            }
+        }
+        if !(self.ready_after_s.is_finite() && self.ready_after_s >= 0.0) {
+            return Err(ConfigError::NotPositive {
+                field: "ready_after_s",
+                value: self.ready_after_s,
+            });
+        }
+        if self
+            .usv_tau_max
+            .iter()
+            .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err(ConfigError::NotPositive {
+                field: "usv_tau_max",
+                value: self.usv_tau_max.min(),
+            });
+        }
+        if self.base_port != 0 && usize::from(self.base_port) + 10 * (n - 1) > 65535 {
+            return Err(ConfigError::PortRange {
+                base: self.base_port,
+                count: n,
+            });
+        }
+        for spec in &self.usv_faults {
+            if spec.index >= self.usvs {
+                return Err(ConfigError::NoSuchUsv {
+                    index: spec.index,
+                    count: self.usvs,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The starting pose of boat k: `usv_starts[k]`, else a 10-column grid 2 m apart north of
+    /// the configured starts.
+    pub fn usv_start(&self, k: usize) -> Vector3<f64> {
+        if let Some(s) = self.usv_starts.get(k) {
+            return *s;
+        }
+        let extra = k - self.usv_starts.len();
+        let fleet = FleetScenario {
+            layout: crate::scenario::FleetLayout::Grid { columns: 10 },
+            spacing_m: 2.0,
+            origin: Vector2::new(
+                self.usv_starts.iter().map(|s| s.x).fold(0.0_f64, f64::max) + 4.0,
+                0.0,
+            ),
+            ..FleetScenario::default()
+        };
+        let p = fleet.position(extra);
+        Vector3::new(p.x, p.y, 0.0)
+    }
+
+    /// Builds the world at t = 0: boats at rest at their starts, the copter landed on its pad.
+    pub fn build_world(&self) -> World {
+        let usvs = (0..self.usvs)
+            .map(|k| {
+                let mut sim = UsvSim::new(
+                    self.usv_params,
+                    UsvState::new(self.usv_start(k), Vector3::zeros()),
+                );
+                if let Some(spec) = self.usv_faults.iter().find(|s| s.index == k) {
+                    sim.faults = spec.faults;
+                }
+                sim
+            })
+            .collect();
+        let uav = self.uav.then(|| {
+            let mut params = self.uav_params;
+            params.ground = true;
+            let p = Vector3::new(self.uav_start.x, self.uav_start.y, 0.0);
+            let mut sim = UavSim::new(params, UavState::new(p, Vector3::zeros()));
+            sim.faults = self.uav_faults;
+            sim
+        });
+        World::new(usvs, uav, Environment::new(&self.environment, self.seed))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_toml_overrides() {
+        let c = PlantConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.vehicle_count(), 5);
+        let c = PlantConfig::from_toml("usvs = 2\nuav = false\nready_after_s = 0.5\n").unwrap();
+        assert_eq!((c.usvs, c.uav, c.ready_after_s), (2, false, 0.5));
+        assert_eq!(c.physics_hz, 200.0);
+        let bad = PlantConfig {
+            usvs: 0,
+            uav: false,
+            ..PlantConfig::default()
+        };
+        assert_eq!(bad.validate(), Err(ConfigError::NoVehicles));
+    }
+
+    #[test]
+    fn world_has_paper_starts_then_grid() {
+        let c = PlantConfig {
+            usvs: 6,
+            ..PlantConfig::default()
+        };
+        let w = c.build_world();
+        assert_eq!(w.usvs.len(), 6);
+        assert_eq!(w.usvs[1].state.eta, Vector3::new(1.0, 1.0, 0.0));
+        assert_eq!(w.usvs[4].state.eta, Vector3::new(6.0, 0.0, 0.0));
+        assert_eq!(w.usvs[5].state.eta, Vector3::new(6.0, 2.0, 0.0));
+        let uav = w.uav.as_ref().unwrap();
+        assert!(uav.on_ground());
+    }
+}

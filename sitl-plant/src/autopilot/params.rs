@@ -1,0 +1,124 @@
+//! The few ArduPilot parameters the plant emulates (PARAM_SET / PARAM_REQUEST_READ /
+//! PARAM_REQUEST_LIST, each answered by PARAM_VALUE), and the ones that change behaviour:
+//!
+//! * Copter `GUID_OPTIONS` bit 3 (value 8): SET_ATTITUDE_TARGET thrust is thrust (0..1 of
+//!   full thrust), not a climb-rate demand (0.5 = hold). Default 0, like ArduCopter.
+//! * Copter `WPNAV_SPEED`, `WPNAV_SPEED_UP`, `WPNAV_SPEED_DN` (cm/s), `LAND_SPEED` (cm/s),
+//!   `RTL_ALT` (cm), `ANGLE_MAX` (cdeg): the guided limits and the climb-rate scaling.
+//! * Rover `WP_SPEED` (m/s): the speed limit and SET_ATTITUDE_TARGET's thrust scaling;
+//!   `WP_RADIUS` (m); `ATC_STR_RAT_MAX` (deg/s).
+//!
+//! Unknown names are ignored without an answer, as ArduPilot does.
+
+use mavlink::dialects::ardupilotmega::MavParamType;
+
+use super::vehicle::VehicleKind;
+
+/// GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not climb rate.
+pub const GUID_OPTIONS_THRUST_AS_THRUST: u32 = 1 << 3;
+
+/// One parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Param {
+    pub name: &'static str,
+    pub value: f32,
+    pub kind: MavParamType,
+}
+
+/// A vehicle's parameter table, in a fixed order (the PARAM_VALUE index).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    table: Vec<Param>,
+}
+
+fn p(name: &'static str, value: f32, kind: MavParamType) -> Param {
+    Param { name, value, kind }
+}
+
+impl Params {
+    /// ArduPilot's defaults for the kind (WP_SPEED raised to the boats' 3 m/s).
+    pub fn defaults(kind: VehicleKind, sysid: u8) -> Self {
+        use MavParamType::{MAV_PARAM_TYPE_INT32 as I, MAV_PARAM_TYPE_REAL32 as R};
+        let mut table = vec![
+            p("SYSID_THISMAV", f32::from(sysid), I),
+            p("SYSID_MYGCS", 255.0, I),
+            p("ARMING_CHECK", 1.0, I),
+        ];
+        match kind {
+            VehicleKind::Rover => table.extend([
+                p("FRAME_CLASS", 2.0, I),
+                p("WP_SPEED", 3.0, R),
+                p("WP_RADIUS", 2.0, R),
+                p("ATC_STR_RAT_MAX", 60.0, R),
+            ]),
+            VehicleKind::Copter => table.extend([
+                p("GUID_OPTIONS", 0.0, I),
+                p("WPNAV_SPEED", 500.0, R),
+                p("WPNAV_SPEED_UP", 250.0, R),
+                p("WPNAV_SPEED_DN", 150.0, R),
+                p("LAND_SPEED", 50.0, R),
+                p("RTL_ALT", 1500.0, R),
+                p("ANGLE_MAX", 3000.0, R),
+            ]),
+        }
+        Self { table }
+    }
+
+    pub fn len(&self) -> usize {
+        self.table.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.table.is_empty()
+    }
+
+    /// Index and entry of `name`.
+    pub fn find(&self, name: &str) -> Option<(usize, &Param)> {
+        self.table.iter().enumerate().find(|(_, p)| p.name == name)
+    }
+
+    pub fn by_index(&self, i: usize) -> Option<&Param> {
+        self.table.get(i)
+    }
+
+    /// The value of `name`, or `fallback` if there is no such parameter.
+    pub fn get(&self, name: &str, fallback: f64) -> f64 {
+        self.find(name)
+            .map_or(fallback, |(_, p)| f64::from(p.value))
+    }
+
+    /// Sets `name`; integer parameters are rounded. Returns the index, `None` if unknown.
+    pub fn set(&mut self, name: &str, value: f32) -> Option<usize> {
+        let (i, _) = self.find(name)?;
+        let entry = &mut self.table[i];
+        entry.value = if entry.kind == MavParamType::MAV_PARAM_TYPE_INT32 {
+            value.round()
+        } else {
+            value
+        };
+        Some(i)
+    }
+
+    /// Whether GUID_OPTIONS asks for SET_ATTITUDE_TARGET thrust as thrust.
+    pub fn thrust_as_thrust(&self) -> bool {
+        (self.get("GUID_OPTIONS", 0.0) as u32) & GUID_OPTIONS_THRUST_AS_THRUST != 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn guid_options_bit_3() {
+        let mut p = Params::defaults(VehicleKind::Copter, 5);
+        assert!(!p.thrust_as_thrust());
+        assert!(p.set("GUID_OPTIONS", 8.0).is_some());
+        assert!(p.thrust_as_thrust());
+        assert!(p.set("NO_SUCH", 1.0).is_none());
+        assert_eq!(p.get("SYSID_THISMAV", 0.0), 5.0);
+        let r = Params::defaults(VehicleKind::Rover, 1);
+        assert!(r.find("GUID_OPTIONS").is_none());
+        assert_eq!(r.get("WP_SPEED", 0.0), 3.0);
+    }
+}

@@ -1,0 +1,471 @@
+//! The plant's endpoints and its simulation task, on tokio.
+//!
+//! * One TCP listener per instance (`base_port + 10 i`, or an ephemeral port with base 0),
+//!   serving any number of clients at once; clients come and go freely. Each client gets
+//!   every broadcast message (telemetry, STATUSTEXT, PARAM_VALUE) and the replies to its own
+//!   requests (COMMAND_ACK, requested messages), encoded in the version it speaks.
+//! * Optional UDP output per instance: sends to `HOST:PORT + 10 i` and takes what comes back
+//!   on the same socket as one more client.
+//! * One simulation task owns the [`Plant`]: it takes inbound messages from every client,
+//!   advances the physics on the clock (real time x speed-up, or lock-step through
+//!   [`PlantHandle::advance`]), and publishes outgoing messages on one broadcast channel per
+//!   instance. No locks are shared; clients that fall behind skip messages (they are told by
+//!   the channel and carry on).
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::MavHeader;
+use tokio::io::AsyncWriteExt;
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+use tokio::task::JoinHandle;
+
+use super::clock::{Clock, ClockMode};
+use super::config::{ConfigError, PlantConfig};
+use super::link::{decode_datagram, encode, FrameReader, PeerVersion};
+use super::plant::{Outgoing, Plant, VehicleStatus};
+use super::vehicle::{ClientId, Dest};
+
+/// Capacity of each instance's broadcast channel (messages).
+const BROADCAST_CAPACITY: usize = 4096;
+/// Capacity of the inbound channel shared by all clients.
+const INBOUND_CAPACITY: usize = 4096;
+/// A client whose socket does not take a frame within this time is dropped.
+const WRITE_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Errors starting or driving the plant.
+#[derive(Debug, thiserror::Error)]
+pub enum PlantError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("cannot bind {addr}: {source}")]
+    Bind {
+        addr: SocketAddr,
+        source: std::io::Error,
+    },
+    #[error("the plant has stopped")]
+    Stopped,
+    #[error("advance is only available in lock-step mode")]
+    NotLockstep,
+}
+
+struct Inbound {
+    vehicle: usize,
+    client: ClientId,
+    header: MavHeader,
+    msg: MavMessage,
+}
+
+type PlantFn = Box<dyn FnOnce(&mut Plant) + Send>;
+
+enum Control {
+    Advance {
+        steps: u64,
+        reply: oneshot::Sender<f64>,
+    },
+    With {
+        f: PlantFn,
+        reply: oneshot::Sender<()>,
+    },
+}
+
+/// A running plant: its bound ports and the means to drive and stop it.
+pub struct PlantHandle {
+    tcp_ports: Vec<u16>,
+    udp_local: Vec<SocketAddr>,
+    control: mpsc::Sender<Control>,
+    shutdown: watch::Sender<bool>,
+    sim: Option<JoinHandle<()>>,
+    tasks: Vec<JoinHandle<()>>,
+    lockstep: bool,
+}
+
+impl PlantHandle {
+    /// TCP port of each instance (boats first, the copter last).
+    pub fn tcp_ports(&self) -> &[u16] {
+        &self.tcp_ports
+    }
+
+    /// Local address of each instance's UDP output socket (empty without `udp_out`).
+    pub fn udp_local_addrs(&self) -> &[SocketAddr] {
+        &self.udp_local
+    }
+
+    /// Lock-step only: runs `steps` physics steps now; returns the simulated time after.
+    pub async fn advance(&self, steps: u64) -> Result<f64, PlantError> {
+        if !self.lockstep {
+            return Err(PlantError::NotLockstep);
+        }
+        let (reply, rx) = oneshot::channel();
+        self.control
+            .send(Control::Advance { steps, reply })
+            .await
+            .map_err(|_| PlantError::Stopped)?;
+        rx.await.map_err(|_| PlantError::Stopped)
+    }
+
+    /// Runs `f` on the plant inside the simulation task (between steps) and returns its
+    /// result: inject faults, change disturbances, read state.
+    pub async fn with_plant<R: Send + 'static>(
+        &self,
+        f: impl FnOnce(&mut Plant) -> R + Send + 'static,
+    ) -> Result<R, PlantError> {
+        let (tx, rx) = oneshot::channel();
+        let (reply, done) = oneshot::channel();
+        let f: PlantFn = Box::new(move |plant: &mut Plant| {
+            let _ = tx.send(f(plant));
+        });
+        self.control
+            .send(Control::With { f, reply })
+            .await
+            .map_err(|_| PlantError::Stopped)?;
+        done.await.map_err(|_| PlantError::Stopped)?;
+        rx.await.map_err(|_| PlantError::Stopped)
+    }
+
+    /// Every instance's status.
+    pub async fn status(&self) -> Result<Vec<VehicleStatus>, PlantError> {
+        self.with_plant(|p| (0..p.vehicle_count()).filter_map(|v| p.status(v)).collect())
+            .await
+    }
+
+    /// Stops every task and waits for the simulation task.
+    pub async fn shutdown(mut self) {
+        let _ = self.shutdown.send(true);
+        if let Some(sim) = self.sim.take() {
+            let _ = sim.await;
+        }
+        for t in self.tasks.drain(..) {
+            t.abort();
+        }
+    }
+}
+
+impl Drop for PlantHandle {
+    fn drop(&mut self) {
+        let _ = self.shutdown.send(true);
+        for t in &self.tasks {
+            t.abort();
+        }
+    }
+}
+
+/// Builds the plant, binds its endpoints and starts it on the current tokio runtime.
+pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
+    let plant = Plant::new(&cfg)?;
+    let n = plant.vehicle_count();
+    let (shutdown, shutdown_rx) = watch::channel(false);
+    let (inbound_tx, inbound_rx) = mpsc::channel::<Inbound>(INBOUND_CAPACITY);
+    let (control_tx, control_rx) = mpsc::channel::<Control>(64);
+    let outbound: Vec<broadcast::Sender<Arc<Outgoing>>> = (0..n)
+        .map(|_| broadcast::channel(BROADCAST_CAPACITY).0)
+        .collect();
+    let client_ids = Arc::new(AtomicU64::new(1));
+    let mut tasks = Vec::new();
+    let mut tcp_ports = Vec::new();
+    for v in 0..n {
+        let port = if cfg.base_port == 0 {
+            0
+        } else {
+            cfg.base_port + 10 * v as u16
+        };
+        let addr = SocketAddr::new(cfg.bind, port);
+        let listener = TcpListener::bind(addr)
+            .await
+            .map_err(|source| PlantError::Bind { addr, source })?;
+        let local = listener
+            .local_addr()
+            .map_err(|source| PlantError::Bind { addr, source })?;
+        tcp_ports.push(local.port());
+        let sysid = plant.autopilot(v).map_or(0, |a| a.sysid);
+        tasks.push(tokio::spawn(accept_loop(
+            listener,
+            v,
+            sysid,
+            inbound_tx.clone(),
+            outbound[v].clone(),
+            client_ids.clone(),
+            shutdown_rx.clone(),
+        )));
+    }
+    let mut udp_local = Vec::new();
+    if let Some(target) = cfg.udp_out {
+        for v in 0..n {
+            let mut dest = target;
+            dest.set_port(target.port().saturating_add(10 * v as u16));
+            let bind_addr: SocketAddr = if dest.is_ipv4() {
+                SocketAddr::new(cfg.bind, 0)
+            } else {
+                "[::1]:0".parse().map_err(|_| PlantError::Stopped)?
+            };
+            let socket = UdpSocket::bind(bind_addr)
+                .await
+                .map_err(|source| PlantError::Bind {
+                    addr: bind_addr,
+                    source,
+                })?;
+            udp_local.push(socket.local_addr().unwrap_or(bind_addr));
+            let sysid = plant.autopilot(v).map_or(0, |a| a.sysid);
+            let client = client_ids.fetch_add(1, Ordering::Relaxed);
+            tasks.push(tokio::spawn(udp_loop(
+                socket,
+                dest,
+                v,
+                sysid,
+                client,
+                inbound_tx.clone(),
+                outbound[v].subscribe(),
+                shutdown_rx.clone(),
+            )));
+        }
+    }
+    let mode = if cfg.lockstep {
+        ClockMode::Lockstep
+    } else {
+        ClockMode::RealTime {
+            speedup: cfg.speedup,
+        }
+    };
+    let clock = Clock::new(mode, cfg.dt());
+    let sim = tokio::spawn(sim_loop(
+        plant,
+        clock,
+        inbound_rx,
+        control_rx,
+        outbound,
+        shutdown_rx,
+    ));
+    Ok(PlantHandle {
+        tcp_ports,
+        udp_local,
+        control: control_tx,
+        shutdown,
+        sim: Some(sim),
+        tasks,
+        lockstep: cfg.lockstep,
+    })
+}
+
+fn publish(outbound: &[broadcast::Sender<Arc<Outgoing>>], out: &mut Vec<Outgoing>) {
+    for o in out.drain(..) {
+        if let Some(tx) = outbound.get(o.vehicle) {
+            // No receivers is fine: nobody is listening.
+            let _ = tx.send(Arc::new(o));
+        }
+    }
+}
+
+async fn sim_loop(
+    mut plant: Plant,
+    mut clock: Clock,
+    mut inbound: mpsc::Receiver<Inbound>,
+    mut control: mpsc::Receiver<Control>,
+    outbound: Vec<broadcast::Sender<Arc<Outgoing>>>,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let realtime = matches!(clock.mode(), ClockMode::RealTime { .. });
+    let mut ticker = tokio::time::interval(clock.wake_period());
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut out = Vec::new();
+    let listening_of = |outbound: &[broadcast::Sender<Arc<Outgoing>>]| {
+        outbound
+            .iter()
+            .map(|tx| tx.receiver_count() > 0)
+            .collect::<Vec<bool>>()
+    };
+    loop {
+        tokio::select! {
+            changed = shutdown.changed() => {
+                if changed.is_err() || *shutdown.borrow() {
+                    break;
+                }
+            }
+            Some(m) = inbound.recv() => {
+                plant.handle(m.vehicle, m.client, &m.header, &m.msg, &mut out);
+                // Drain what else is queued, bounded.
+                for _ in 0..256 {
+                    match inbound.try_recv() {
+                        Ok(m) => plant.handle(m.vehicle, m.client, &m.header, &m.msg, &mut out),
+                        Err(_) => break,
+                    }
+                }
+                publish(&outbound, &mut out);
+            }
+            Some(c) = control.recv() => {
+                match c {
+                    Control::Advance { steps, reply } => {
+                        let listening = listening_of(&outbound);
+                        for _ in 0..steps {
+                            plant.step(&mut out, &|v| listening.get(v).copied().unwrap_or(false));
+                            publish(&outbound, &mut out);
+                        }
+                        let _ = reply.send(plant.time());
+                    }
+                    Control::With { f, reply } => {
+                        f(&mut plant);
+                        let _ = reply.send(());
+                    }
+                }
+            }
+            _ = ticker.tick(), if realtime => {
+                let steps = clock.steps_due(Instant::now());
+                let listening = listening_of(&outbound);
+                for _ in 0..steps {
+                    plant.step(&mut out, &|v| listening.get(v).copied().unwrap_or(false));
+                }
+                publish(&outbound, &mut out);
+            }
+        }
+    }
+}
+
+async fn accept_loop(
+    listener: TcpListener,
+    vehicle: usize,
+    sysid: u8,
+    inbound: mpsc::Sender<Inbound>,
+    outbound: broadcast::Sender<Arc<Outgoing>>,
+    ids: Arc<AtomicU64>,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            accepted = listener.accept() => {
+                match accepted {
+                    Ok((stream, peer)) => {
+                        let _ = stream.set_nodelay(true);
+                        let client = ids.fetch_add(1, Ordering::Relaxed);
+                        tracing::debug!(vehicle, client, %peer, "client connected");
+                        tokio::spawn(serve_client(
+                            stream,
+                            vehicle,
+                            sysid,
+                            client,
+                            inbound.clone(),
+                            outbound.subscribe(),
+                            shutdown.clone(),
+                        ));
+                    }
+                    Err(e) => {
+                        tracing::warn!(vehicle, error = %e, "accept failed");
+                        tokio::time::sleep(Duration::from_millis(50)).await;
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn wanted(o: &Outgoing, client: ClientId) -> bool {
+    match o.dest {
+        Dest::All => true,
+        Dest::Client(c) => c == client,
+    }
+}
+
+async fn serve_client(
+    stream: TcpStream,
+    vehicle: usize,
+    sysid: u8,
+    client: ClientId,
+    inbound: mpsc::Sender<Inbound>,
+    mut rx: broadcast::Receiver<Arc<Outgoing>>,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let (rd, mut wr) = stream.into_split();
+    let mut reader = FrameReader::new(rd);
+    let mut version = PeerVersion::default();
+    let mut seq: u8 = 0;
+    let mut buf = Vec::with_capacity(300);
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            received = reader.next() => {
+                match received {
+                    Ok(r) => {
+                        version.observe(r.version);
+                        let m = Inbound { vehicle, client, header: r.header, msg: r.message };
+                        if inbound.send(m).await.is_err() {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        tracing::debug!(vehicle, client, error = %e, "client gone");
+                        break;
+                    }
+                }
+            }
+            msg = rx.recv() => {
+                let o = match msg {
+                    Ok(o) => o,
+                    Err(broadcast::error::RecvError::Lagged(n)) => {
+                        tracing::debug!(vehicle, client, skipped = n, "client lagging");
+                        continue;
+                    }
+                    Err(broadcast::error::RecvError::Closed) => break,
+                };
+                if !wanted(&o, client) {
+                    continue;
+                }
+                if encode(version.reply_version(), sysid, seq, &o.msg, &mut buf).is_err() {
+                    continue;
+                }
+                seq = seq.wrapping_add(1);
+                match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&buf)).await {
+                    Ok(Ok(())) => {}
+                    _ => break,
+                }
+            }
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn udp_loop(
+    socket: UdpSocket,
+    dest: SocketAddr,
+    vehicle: usize,
+    sysid: u8,
+    client: ClientId,
+    inbound: mpsc::Sender<Inbound>,
+    mut rx: broadcast::Receiver<Arc<Outgoing>>,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let mut seq: u8 = 0;
+    let mut buf = Vec::with_capacity(300);
+    let mut datagram = vec![0u8; 65536];
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            got = socket.recv_from(&mut datagram) => {
+                let Ok((len, _peer)) = got else { continue };
+                for r in decode_datagram(&datagram[..len]) {
+                    let m = Inbound { vehicle, client, header: r.header, msg: r.message };
+                    if inbound.send(m).await.is_err() {
+                        return;
+                    }
+                }
+            }
+            msg = rx.recv() => {
+                let o = match msg {
+                    Ok(o) => o,
+                    Err(broadcast::error::RecvError::Lagged(_)) => continue,
+                    Err(broadcast::error::RecvError::Closed) => break,
+                };
+                if !wanted(&o, client) {
+                    continue;
+                }
+                if encode(mavlink::MavlinkVersion::V2, sysid, seq, &o.msg, &mut buf).is_ok() {
+                    seq = seq.wrapping_add(1);
+                    // Nobody listening on the UDP port is not an error worth stopping for.
+                    let _ = socket.send_to(&buf, dest).await;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,471 @@
+//! Telemetry: which messages each vehicle streams at which interval (simulated time), and
+//! how each message is built from the vehicle's state.
+//!
+//! Defaults as observed on ArduPilot SITL: Copter streams nothing periodic but HEARTBEAT
+//! until asked; Rover streams its status set at 1 Hz. MAV_CMD_SET_MESSAGE_INTERVAL sets one
+//! message's interval (-1 stops it, 0 restores the default); REQUEST_DATA_STREAM sets a
+//! group's rate (ArduPilot's grouping: EXTENDED_STATUS = SYS_STATUS, GPS_RAW_INT;
+//! POSITION = GLOBAL_POSITION_INT, LOCAL_POSITION_NED; EXTRA1 = ATTITUDE; EXTRA2 = VFR_HUD;
+//! EXTRA3 = SYSTEM_TIME, EKF_STATUS_REPORT). Intervals are per vehicle, shared by all of its
+//! clients (ArduPilot keeps them per link). HOME_POSITION and GPS_GLOBAL_ORIGIN are sent once
+//! when the position estimate becomes ready, and on request (MAV_CMD_REQUEST_MESSAGE).
+//!
+//! Positions: LOCAL_POSITION_NED is relative to the vehicle's EKF origin and is not sent
+//! before there is one; GLOBAL_POSITION_INT is the world position around the geodetic
+//! reference, `relative_alt` above home.
+
+// SET_MODE, REQUEST_DATA_STREAM, BODY_NED frames and friends are deprecated in MAVLink but
+// ArduPilot and pymavlink still use them: the emulator must speak them.
+#![allow(deprecated)]
+
+use mavlink::dialects::ardupilotmega::{
+    EkfStatusFlags, GpsFixType, MavAutopilot, MavMessage, MavProtocolCapability, MavState,
+    MavSysStatusSensor, MavType, ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, EKF_STATUS_REPORT_DATA,
+    GLOBAL_POSITION_INT_DATA, GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA,
+    HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
+};
+use nalgebra::Vector3;
+
+use super::frame::{euler_to_quaternion, world_to_ned, wrap_2pi, GeoFrame};
+use super::vehicle::{base_mode, VehicleKind};
+
+/// Message ids the plant can produce.
+pub mod id {
+    pub const HEARTBEAT: u32 = 0;
+    pub const SYS_STATUS: u32 = 1;
+    pub const SYSTEM_TIME: u32 = 2;
+    pub const GPS_RAW_INT: u32 = 24;
+    pub const ATTITUDE: u32 = 30;
+    pub const LOCAL_POSITION_NED: u32 = 32;
+    pub const GLOBAL_POSITION_INT: u32 = 33;
+    pub const GPS_GLOBAL_ORIGIN: u32 = 49;
+    pub const VFR_HUD: u32 = 74;
+    pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const EKF_STATUS_REPORT: u32 = 193;
+    pub const HOME_POSITION: u32 = 242;
+}
+
+/// Every message id [`build`] knows.
+pub const PRODUCIBLE: [u32; 12] = [
+    id::HEARTBEAT,
+    id::SYS_STATUS,
+    id::SYSTEM_TIME,
+    id::GPS_RAW_INT,
+    id::ATTITUDE,
+    id::LOCAL_POSITION_NED,
+    id::GLOBAL_POSITION_INT,
+    id::GPS_GLOBAL_ORIGIN,
+    id::VFR_HUD,
+    id::AUTOPILOT_VERSION,
+    id::EKF_STATUS_REPORT,
+    id::HOME_POSITION,
+];
+
+/// Whether [`build`] can produce message `id`.
+pub fn producible(id: u32) -> bool {
+    PRODUCIBLE.contains(&id)
+}
+
+/// The messages of a REQUEST_DATA_STREAM group (ArduPilot's grouping), by MAV_DATA_STREAM id.
+pub fn stream_group(stream_id: u8) -> &'static [u32] {
+    match stream_id {
+        0 => &[
+            id::SYS_STATUS,
+            id::GPS_RAW_INT,
+            id::GLOBAL_POSITION_INT,
+            id::LOCAL_POSITION_NED,
+            id::ATTITUDE,
+            id::VFR_HUD,
+            id::SYSTEM_TIME,
+            id::EKF_STATUS_REPORT,
+        ],
+        2 => &[id::SYS_STATUS, id::GPS_RAW_INT],
+        6 => &[id::GLOBAL_POSITION_INT, id::LOCAL_POSITION_NED],
+        10 => &[id::ATTITUDE],
+        11 => &[id::VFR_HUD],
+        12 => &[id::SYSTEM_TIME, id::EKF_STATUS_REPORT],
+        _ => &[],
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stream {
+    id: u32,
+    interval_s: f64,
+    next_s: f64,
+}
+
+/// A vehicle's streamed messages and their intervals (simulated seconds).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Streams {
+    kind: VehicleKind,
+    entries: Vec<Stream>,
+}
+
+impl Streams {
+    /// ArduPilot's defaults for the kind.
+    pub fn defaults(kind: VehicleKind) -> Self {
+        let mut s = Self {
+            kind,
+            entries: Vec::new(),
+        };
+        for &id in &PRODUCIBLE {
+            if let Some(interval) = Self::default_interval(kind, id) {
+                s.set(id, Some(interval), 0.0);
+            }
+        }
+        s
+    }
+
+    fn default_interval(kind: VehicleKind, id: u32) -> Option<f64> {
+        match (kind, id) {
+            (_, id::HEARTBEAT) => Some(1.0),
+            (
+                VehicleKind::Rover,
+                id::SYS_STATUS
+                | id::SYSTEM_TIME
+                | id::GPS_RAW_INT
+                | id::ATTITUDE
+                | id::LOCAL_POSITION_NED
+                | id::GLOBAL_POSITION_INT
+                | id::VFR_HUD
+                | id::EKF_STATUS_REPORT,
+            ) => Some(1.0),
+            _ => None,
+        }
+    }
+
+    /// Sets message `id`'s interval from now (`None` stops it). The first one goes out now.
+    pub fn set(&mut self, id: u32, interval_s: Option<f64>, now: f64) {
+        self.entries.retain(|e| e.id != id);
+        if let Some(interval_s) = interval_s.filter(|i| i.is_finite() && *i > 0.0) {
+            self.entries.push(Stream {
+                id,
+                interval_s,
+                next_s: now,
+            });
+        }
+    }
+
+    /// Restores message `id`'s default interval.
+    pub fn set_default(&mut self, id: u32, now: f64) {
+        self.set(id, Self::default_interval(self.kind, id), now);
+    }
+
+    /// The interval of message `id` (s), `None` if not streamed.
+    pub fn interval(&self, id: u32) -> Option<f64> {
+        self.entries
+            .iter()
+            .find(|e| e.id == id)
+            .map(|e| e.interval_s)
+    }
+
+    /// Appends the ids due at `now` to `out` and schedules their next times.
+    pub fn due(&mut self, now: f64, out: &mut Vec<u32>) {
+        for e in &mut self.entries {
+            if now + 1e-9 >= e.next_s {
+                out.push(e.id);
+                e.next_s += e.interval_s;
+                if e.next_s < now {
+                    // Fell behind (a long step): skip, don't burst.
+                    e.next_s = now + e.interval_s;
+                }
+            }
+        }
+    }
+}
+
+/// What telemetry is built from: one vehicle's state now.
+#[derive(Debug, Clone)]
+pub struct View<'a> {
+    pub t: f64,
+    pub kind: VehicleKind,
+    pub mode: u32,
+    pub armed: bool,
+    /// Position estimate ready (EKF using GPS).
+    pub ready: bool,
+    /// World position [north, east, up] (m).
+    pub p: Vector3<f64>,
+    /// World velocity [north, east, up] (m/s).
+    pub v: Vector3<f64>,
+    /// Roll, pitch, yaw (rad).
+    pub attitude: Vector3<f64>,
+    /// Roll, pitch, yaw rates (rad/s).
+    pub rates: Vector3<f64>,
+    pub origin: Option<Vector3<f64>>,
+    pub home: Option<Vector3<f64>>,
+    pub geo: &'a GeoFrame,
+    /// An injected actuator fault is active now.
+    pub actuator_fault: bool,
+    /// Throttle, 0..1.
+    pub throttle: f64,
+}
+
+fn boot_ms(t: f64) -> u32 {
+    (t * 1000.0).max(0.0) as u32
+}
+
+fn sensors(kind: VehicleKind) -> MavSysStatusSensor {
+    use MavSysStatusSensor as S;
+    let mut s = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+        | S::MAV_SYS_STATUS_SENSOR_GPS
+        | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        | S::MAV_SYS_STATUS_SENSOR_YAW_POSITION
+        | S::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        | S::MAV_SYS_STATUS_AHRS
+        | S::MAV_SYS_STATUS_SENSOR_BATTERY
+        | S::MAV_SYS_STATUS_PREARM_CHECK
+        | S::MAV_SYS_STATUS_SENSOR_PROPULSION;
+    if kind == VehicleKind::Copter {
+        s |= S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | S::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL;
+    }
+    s
+}
+
+/// The health bits of SYS_STATUS: GPS, AHRS and the pre-arm check are unhealthy until the
+/// position estimate is ready; motor outputs and propulsion are unhealthy while an injected
+/// actuator fault is active.
+pub fn sensor_health(kind: VehicleKind, ready: bool, actuator_fault: bool) -> MavSysStatusSensor {
+    use MavSysStatusSensor as S;
+    let mut h = sensors(kind);
+    if !ready {
+        h &= !(S::MAV_SYS_STATUS_SENSOR_GPS
+            | S::MAV_SYS_STATUS_AHRS
+            | S::MAV_SYS_STATUS_PREARM_CHECK);
+    }
+    if actuator_fault {
+        h &= !(S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | S::MAV_SYS_STATUS_SENSOR_PROPULSION);
+    }
+    h
+}
+
+/// Builds message `id` for `view`; `None` when it cannot be produced now (a position
+/// message before the position estimate, an unknown id).
+pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
+    let ms = boot_ms(view.t);
+    let global = view.geo.to_global(&view.p);
+    let msg = match id {
+        id::HEARTBEAT => MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: view.mode,
+            mavtype: match view.kind {
+                VehicleKind::Rover => MavType::MAV_TYPE_SURFACE_BOAT,
+                VehicleKind::Copter => MavType::MAV_TYPE_QUADROTOR,
+            },
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: base_mode(view.kind, view.mode, view.armed),
+            system_status: if view.armed {
+                MavState::MAV_STATE_ACTIVE
+            } else {
+                MavState::MAV_STATE_STANDBY
+            },
+            mavlink_version: 3,
+        }),
+        id::SYS_STATUS => {
+            let present = sensors(view.kind);
+            MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: present,
+                onboard_control_sensors_enabled: present,
+                onboard_control_sensors_health: sensor_health(
+                    view.kind,
+                    view.ready,
+                    view.actuator_fault,
+                ),
+                load: 100,
+                voltage_battery: 12_600,
+                current_battery: (view.throttle * 2000.0) as i16,
+                battery_remaining: 100,
+                ..Default::default()
+            })
+        }
+        id::SYSTEM_TIME => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+            time_unix_usec: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_micros() as u64),
+            time_boot_ms: ms,
+        }),
+        id::GPS_RAW_INT => {
+            let speed = view.v.xy().norm();
+            MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                time_usec: (view.t * 1e6) as u64,
+                lat: global.lat,
+                lon: global.lon,
+                alt: global.alt_mm,
+                eph: 121,
+                epv: 200,
+                vel: (speed * 100.0) as u16,
+                cog: if speed > 0.05 {
+                    (wrap_2pi(view.v.y.atan2(view.v.x)).to_degrees() * 100.0) as u16
+                } else {
+                    0
+                },
+                fix_type: if view.ready {
+                    GpsFixType::GPS_FIX_TYPE_3D_FIX
+                } else {
+                    GpsFixType::GPS_FIX_TYPE_NO_FIX
+                },
+                satellites_visible: if view.ready { 10 } else { 0 },
+                ..Default::default()
+            })
+        }
+        id::ATTITUDE => MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: ms,
+            roll: view.attitude.x as f32,
+            pitch: view.attitude.y as f32,
+            yaw: super::frame::wrap_pi(view.attitude.z) as f32,
+            rollspeed: view.rates.x as f32,
+            pitchspeed: view.rates.y as f32,
+            yawspeed: view.rates.z as f32,
+        }),
+        id::LOCAL_POSITION_NED => {
+            let origin = view.origin?;
+            let ned = world_to_ned(&origin, &view.p);
+            MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms,
+                x: ned.x as f32,
+                y: ned.y as f32,
+                z: ned.z as f32,
+                vx: view.v.x as f32,
+                vy: view.v.y as f32,
+                vz: -view.v.z as f32,
+            })
+        }
+        id::GLOBAL_POSITION_INT => {
+            if !view.ready {
+                return None;
+            }
+            let home_alt = view.home.map_or(0.0, |h| h.z);
+            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms,
+                lat: global.lat,
+                lon: global.lon,
+                alt: global.alt_mm,
+                relative_alt: ((view.p.z - home_alt) * 1000.0).round() as i32,
+                vx: (view.v.x * 100.0).round() as i16,
+                vy: (view.v.y * 100.0).round() as i16,
+                vz: (-view.v.z * 100.0).round() as i16,
+                hdg: (wrap_2pi(view.attitude.z).to_degrees() * 100.0).round() as u16 % 36000,
+            })
+        }
+        id::GPS_GLOBAL_ORIGIN => {
+            let g = view.geo.to_global(&view.origin?);
+            MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
+                latitude: g.lat,
+                longitude: g.lon,
+                altitude: g.alt_mm,
+                time_usec: (view.t * 1e6) as u64,
+            })
+        }
+        id::HOME_POSITION => {
+            let home = view.home?;
+            let g = view.geo.to_global(&home);
+            let ned = view
+                .origin
+                .map_or(Vector3::zeros(), |o| world_to_ned(&o, &home));
+            let q = euler_to_quaternion(0.0, 0.0, 0.0);
+            MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+                latitude: g.lat,
+                longitude: g.lon,
+                altitude: g.alt_mm,
+                x: ned.x as f32,
+                y: ned.y as f32,
+                z: ned.z as f32,
+                q: q.map(|c| c as f32),
+                time_usec: (view.t * 1e6) as u64,
+                ..Default::default()
+            })
+        }
+        id::VFR_HUD => MavMessage::VFR_HUD(VFR_HUD_DATA {
+            airspeed: view.v.norm() as f32,
+            groundspeed: view.v.xy().norm() as f32,
+            alt: (global.alt_mm as f32) / 1000.0,
+            climb: view.v.z as f32,
+            heading: (wrap_2pi(view.attitude.z).to_degrees().round() as i16) % 360,
+            throttle: (view.throttle.clamp(0.0, 1.0) * 100.0).round() as u16,
+        }),
+        id::EKF_STATUS_REPORT => {
+            let flags = if view.ready {
+                EkfStatusFlags::EKF_ATTITUDE
+                    | EkfStatusFlags::EKF_VELOCITY_HORIZ
+                    | EkfStatusFlags::EKF_VELOCITY_VERT
+                    | EkfStatusFlags::EKF_POS_HORIZ_REL
+                    | EkfStatusFlags::EKF_POS_HORIZ_ABS
+                    | EkfStatusFlags::EKF_POS_VERT_ABS
+                    | EkfStatusFlags::EKF_PRED_POS_HORIZ_REL
+                    | EkfStatusFlags::EKF_PRED_POS_HORIZ_ABS
+            } else {
+                EkfStatusFlags::EKF_ATTITUDE | EkfStatusFlags::EKF_CONST_POS_MODE
+            };
+            MavMessage::EKF_STATUS_REPORT(EKF_STATUS_REPORT_DATA {
+                velocity_variance: 0.02,
+                pos_horiz_variance: 0.02,
+                pos_vert_variance: 0.02,
+                compass_variance: 0.02,
+                terrain_alt_variance: 0.0,
+                flags,
+                airspeed_variance: 0.0,
+            })
+        }
+        id::AUTOPILOT_VERSION => MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+            capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
+            // 4.6.0, FIRMWARE_VERSION_TYPE_OFFICIAL.
+            flight_sw_version: (4 << 24) | (6 << 16) | 255,
+            vendor_id: 0x1209,
+            product_id: 0x5741,
+            ..Default::default()
+        }),
+        _ => return None,
+    };
+    Some(msg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn copter_streams_only_heartbeat_rover_its_status_set() {
+        let mut c = Streams::defaults(VehicleKind::Copter);
+        let mut out = Vec::new();
+        c.due(0.0, &mut out);
+        assert_eq!(out, vec![id::HEARTBEAT]);
+        let r = Streams::defaults(VehicleKind::Rover);
+        assert_eq!(r.interval(id::LOCAL_POSITION_NED), Some(1.0));
+    }
+
+    #[test]
+    fn intervals_schedule_without_bursts() {
+        let mut s = Streams::defaults(VehicleKind::Copter);
+        s.set(id::LOCAL_POSITION_NED, Some(0.1), 0.0);
+        let mut n = 0;
+        let mut out = Vec::new();
+        for k in 0..=200 {
+            out.clear();
+            s.due(k as f64 * 0.005, &mut out);
+            n += out.iter().filter(|&&i| i == id::LOCAL_POSITION_NED).count();
+        }
+        assert_eq!(n, 11);
+        s.set(id::LOCAL_POSITION_NED, None, 1.0);
+        assert_eq!(s.interval(id::LOCAL_POSITION_NED), None);
+        s.set_default(id::HEARTBEAT, 1.0);
+        assert_eq!(s.interval(id::HEARTBEAT), Some(1.0));
+    }
+
+    #[test]
+    fn health_bits_tell_the_truth() {
+        let ok = sensor_health(VehicleKind::Copter, true, false);
+        assert!(ok.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS));
+        let faulty = sensor_health(VehicleKind::Copter, true, true);
+        assert!(!faulty.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS));
+        let booting = sensor_health(VehicleKind::Rover, false, false);
+        assert!(!booting.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS));
+    }
+}

@@ -1,0 +1,147 @@
+//! `sitl-plant`: simulated boats and a copter that look like ArduPilot SITL instances on the
+//! wire (instance i: system id i + 1, TCP 5760 + 10 i; boats first, the copter last).
+//!
+//! ```text
+//! cargo run --release -p sitl-plant -- [--config FILE] [--usvs N] [--uav|--no-uav]
+//!     [--speedup X] [--seed S] [--base-port P] [--bind ADDR] [--udp-out HOST:PORT]
+//!     [--ready-after S] [--physics-hz HZ] [--local-origin ekf|world]
+//! ```
+//!
+//! Command-line options override the configuration file. Runs until Ctrl-C / SIGTERM.
+
+use std::net::{IpAddr, SocketAddr};
+use std::path::PathBuf;
+
+use clap::Parser;
+use sitl_plant::autopilot::{spawn_plant, LocalOrigin, PlantConfig};
+
+#[derive(Debug, Parser)]
+#[command(name = "sitl-plant", version, about)]
+struct Args {
+    /// TOML configuration file (every field optional; see `PlantConfig`).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Number of boats (default 4, the paper's initial poses).
+    #[arg(long)]
+    usvs: Option<usize>,
+    /// Simulate the copter (default).
+    #[arg(long, overrides_with = "no_uav")]
+    uav: bool,
+    /// No copter.
+    #[arg(long)]
+    no_uav: bool,
+    /// Real-time factor (default 1).
+    #[arg(long)]
+    speedup: Option<f64>,
+    /// Seed of everything random.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// TCP port of instance 0; instance i listens on BASE + 10 i (0: ephemeral ports).
+    #[arg(long)]
+    base_port: Option<u16>,
+    /// Address to bind the TCP servers (default 127.0.0.1).
+    #[arg(long)]
+    bind: Option<IpAddr>,
+    /// UDP output: instance i sends to HOST:PORT + 10 i.
+    #[arg(long)]
+    udp_out: Option<SocketAddr>,
+    /// Simulated seconds before the position estimate is ready (arming refused until then).
+    #[arg(long)]
+    ready_after: Option<f64>,
+    /// Physics rate (Hz, default 200).
+    #[arg(long)]
+    physics_hz: Option<f64>,
+    /// Origin of LOCAL_POSITION_NED: `ekf` (each vehicle's position when ready, like
+    /// ArduPilot) or `world` (the shared home point).
+    #[arg(long, value_parser = parse_origin)]
+    local_origin: Option<LocalOrigin>,
+}
+
+fn parse_origin(s: &str) -> Result<LocalOrigin, String> {
+    match s {
+        "ekf" => Ok(LocalOrigin::Ekf),
+        "world" => Ok(LocalOrigin::World),
+        other => Err(format!("expected ekf or world, got {other}")),
+    }
+}
+
+fn config(args: &Args) -> Result<PlantConfig, Box<dyn std::error::Error>> {
+    let mut cfg = match &args.config {
+        Some(path) => PlantConfig::from_file(path)?,
+        None => PlantConfig::default(),
+    };
+    if let Some(n) = args.usvs {
+        cfg.usvs = n;
+    }
+    if args.no_uav {
+        cfg.uav = false;
+    } else if args.uav {
+        cfg.uav = true;
+    }
+    if let Some(x) = args.speedup {
+        cfg.speedup = x;
+    }
+    if let Some(s) = args.seed {
+        cfg.seed = s;
+    }
+    if let Some(p) = args.base_port {
+        cfg.base_port = p;
+    }
+    if let Some(b) = args.bind {
+        cfg.bind = b;
+    }
+    if let Some(u) = args.udp_out {
+        cfg.udp_out = Some(u);
+    }
+    if let Some(r) = args.ready_after {
+        cfg.ready_after_s = r;
+    }
+    if let Some(h) = args.physics_hz {
+        cfg.physics_hz = h;
+    }
+    if let Some(o) = args.local_origin {
+        cfg.local_origin = o;
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+#[tokio::main]
+async fn main() -> Result<(), Box<dyn std::error::Error>> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
+    let args = Args::parse();
+    let cfg = config(&args)?;
+    let plant = spawn_plant(cfg.clone()).await?;
+    for (i, port) in plant.tcp_ports().iter().enumerate() {
+        let kind = if i < cfg.usvs { "boat" } else { "copter" };
+        tracing::info!(
+            instance = i,
+            sysid = usize::from(cfg.sysid_base) + i,
+            kind,
+            "listening on tcp:{}:{port}",
+            cfg.bind
+        );
+    }
+    // One machine-readable line for scripts that start the plant.
+    println!(
+        "sitl-plant ready: ports {}",
+        plant
+            .tcp_ports()
+            .iter()
+            .map(u16::to_string)
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+    plant.shutdown().await;
+    Ok(())
+}
