@@ -13,7 +13,7 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser, Subcommand};
 
-mod simulate;
+use bridge::simulate;
 
 #[derive(Debug, Parser)]
 #[command(

@@ -173,6 +173,7 @@ impl Client {
 
     /// Returns once everything sent so far has been handled (a command round trip on this
     /// connection: the plant handles one connection's messages in order).
+    #[allow(deprecated)]
     pub async fn sync(&mut self) {
         let ack = self
             .command(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL, [0.0; 7])

@@ -1,0 +1,330 @@
+//! The contract between the service and its clients (the HTTP/WebSocket API, the tests).
+//!
+//! Mutating requests go to the mission task as [`Request`] messages with a reply channel
+//! (never by sharing a lock with the control loop); state comes back as snapshots on `watch`
+//! channels and as a `broadcast` telemetry stream, which a slow client can only lag behind,
+//! never block. Every type here is serialisable: the API returns them as JSON as they are.
+//!
+//! Frames: positions are in the mission frame, local NED around the mission origin
+//! (x north, y east, z down) except where a field says `altitude` (up, m).
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+
+/// The mission state machine's states (issue 4): idle -> preparing -> running ->
+/// holding / stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MissionState {
+    /// Connected or waiting for vehicles; nothing commanded.
+    Idle,
+    /// Setting GUIDED, arming, taking off; each step confirmed from telemetry and acks.
+    Preparing,
+    /// The control loop flies the formation.
+    Running,
+    /// A failsafe or the operator holds every vehicle (boats hold position, UAV loiters).
+    Holding,
+    /// Stopped by the operator or by a failure; `reason` says which.
+    Stopped,
+}
+
+/// The leader's reference trajectory in the mission definition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum ReferenceDef {
+    /// centre + radius [cos(omega t + phase), sin(omega t + phase)] (m, rad/s, rad).
+    Circle {
+        centre: [f64; 2],
+        radius: f64,
+        omega: f64,
+        phase: f64,
+    },
+    /// From `start` along `heading` (rad from north) at `speed` (m/s).
+    Line {
+        start: [f64; 2],
+        heading: f64,
+        speed: f64,
+    },
+    /// Through the points in order at `speed` (m/s), then holding the last.
+    Waypoints { points: Vec<[f64; 2]>, speed: f64 },
+    /// The leader is driven by its own autopilot or a person; only the followers and the UAV
+    /// are controlled (eq 17 literally).
+    External,
+}
+
+/// How a USV is actuated (architecture.md, "Actuation profiles").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum UsvActuation {
+    Velocity,
+    Force,
+}
+
+/// How the UAV is actuated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum UavActuation {
+    Attitude,
+    Velocity,
+}
+
+/// The mission definition (GET/PUT /mission).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionDef {
+    pub reference: ReferenceDef,
+    /// Controller profile: `paper` or `improved`.
+    pub profile: controller::Profile,
+    pub usv_actuation: UsvActuation,
+    pub uav_actuation: UavActuation,
+    /// Control loop rate (Hz), 1..=200.
+    pub control_rate_hz: f64,
+    /// Telemetry WebSocket frame rate (Hz).
+    pub telemetry_rate_hz: f64,
+    /// Actuator and speed limits on (the improved profile's saturation handling).
+    pub saturation: bool,
+}
+
+/// The formation (GET/PUT /formation).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FormationDef {
+    /// Delta_i per USV (north, east, m), leader first.
+    pub usv_offsets: Vec<[f64; 2]>,
+    /// The UAV's horizontal offset from the formation centre (north, east, m).
+    pub uav_offset: [f64; 2],
+    /// The UAV's altitude above the mission origin (m, > 0).
+    pub altitude: f64,
+}
+
+/// Which kind of vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VehicleKind {
+    Usv,
+    Uav,
+}
+
+/// A link's health as the registry measures it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct LinkHealth {
+    /// The endpoint URL of the vehicle's link.
+    pub endpoint: String,
+    pub connected: bool,
+    /// Seconds since the last HEARTBEAT (None: never heard).
+    pub heartbeat_age_s: Option<f64>,
+    /// Seconds since the last position message.
+    pub position_age_s: Option<f64>,
+    /// Messages per second over the last few seconds.
+    pub message_rate_hz: f64,
+    /// Frames lost, counted from sequence-number gaps.
+    pub dropped: u64,
+    /// Marked lost by the failsafe (stale beyond the configured time).
+    pub lost: bool,
+}
+
+/// One vehicle in GET /status.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleStatus {
+    /// MAVLink system id.
+    pub sysid: u8,
+    pub kind: VehicleKind,
+    /// Formation index (USV 0 is the leader; the UAV has none).
+    pub index: Option<usize>,
+    /// Flight mode name as the autopilot reports it (e.g. GUIDED), and its number.
+    pub mode: String,
+    pub custom_mode: u32,
+    pub armed: bool,
+    pub link: LinkHealth,
+    /// Position in the mission frame, NED (m), if known.
+    pub position_ned: Option<[f64; 3]>,
+    pub yaw: Option<f64>,
+}
+
+/// GET /status.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Status {
+    pub state: MissionState,
+    /// Why the mission is in this state (a failure, a failsafe, the operator).
+    pub reason: Option<String>,
+    /// Service time (s) when the state was entered.
+    pub since_s: f64,
+    /// Service time now (s).
+    pub t_s: f64,
+    pub vehicles: Vec<VehicleStatus>,
+    /// Control loop rate achieved over the last second (Hz).
+    pub control_rate_hz: f64,
+    /// Whether the built-in plant runs in this process (the /sim routes exist).
+    pub simulated: bool,
+}
+
+/// An alarm in plain words.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Alarm {
+    /// Stable identifier, e.g. `uav.efficiency.z`.
+    pub id: String,
+    /// e.g. "efficiency below 0.95 on z since 12.3 s".
+    pub message: String,
+    /// Service time the condition started (s).
+    pub since_s: f64,
+}
+
+/// The UAV's fault estimates per axis [x, y, z].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct UavFaults {
+    pub rho_hat: [f64; 3],
+    pub c_hat: [f64; 3],
+    pub d_hat: [f64; 3],
+    /// chat + dhat: the only identifiable sum (spec, "Known defects").
+    pub c_plus_d_hat: [f64; 3],
+    /// Alarm when rhohat drops below this (default 0.95).
+    pub rho_threshold: f64,
+    /// Alarm when |chat + dhat| exceeds this (N).
+    pub bias_threshold: f64,
+}
+
+/// One USV's disturbance estimates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UsvFaults {
+    pub sysid: u8,
+    pub index: usize,
+    /// Position-loop estimate dhat_p (m/s, north/east).
+    pub d_hat_p: [f64; 2],
+    /// Velocity/yaw-loop estimate dhat_v (surge, sway m/s^2, yaw rad/s^2).
+    pub d_hat_v: [f64; 3],
+}
+
+/// GET /faults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct FaultReport {
+    pub uav: UavFaults,
+    pub usvs: Vec<UsvFaults>,
+    /// Active alarms, UAV estimates and links alike.
+    pub alarms: Vec<Alarm>,
+}
+
+/// One USV in a telemetry frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UsvFrame {
+    pub sysid: u8,
+    pub position_ned: [f64; 2],
+    pub yaw: f64,
+    pub desired_ned: [f64; 2],
+    pub error_m: f64,
+    /// The command sent: body velocity (velocity profile) or force (force profile).
+    pub command: [f64; 3],
+}
+
+/// The UAV in a telemetry frame (altitude up, as the controller sees it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UavFrame {
+    pub sysid: u8,
+    /// [north, east, altitude] (m).
+    pub position: [f64; 3],
+    pub target: [f64; 3],
+    pub error: [f64; 3],
+    pub eps: [f64; 3],
+    pub path: [f64; 3],
+    /// Funnel half-width p(t) per axis (m).
+    pub funnel: [f64; 3],
+    pub rho_hat: [f64; 3],
+    pub c_plus_d_hat: [f64; 3],
+    /// Force command [north, east, up] (N).
+    pub force: [f64; 3],
+}
+
+/// One frame of the telemetry WebSocket.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TelemetryFrame {
+    pub t_s: f64,
+    pub state: MissionState,
+    pub usvs: Vec<UsvFrame>,
+    pub uav: Option<UavFrame>,
+}
+
+/// Fault injection into the built-in plant (POST /sim/faults). Absent fields are unchanged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct SimFaults {
+    /// UAV efficiency rho per axis, in (0, 1].
+    pub uav_efficiency: Option<[f64; 3]>,
+    /// UAV bias c per axis (N).
+    pub uav_bias: Option<[f64; 3]>,
+    /// USV thruster efficiency per axis, in (0, 1], for one boat.
+    pub usv_efficiency: Option<UsvEfficiency>,
+    /// Plant time of onset (s); now when absent.
+    pub onset_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UsvEfficiency {
+    pub index: usize,
+    pub efficiency: [f64; 3],
+}
+
+/// Disturbances of the built-in plant (POST /sim/disturbances). Absent fields are unchanged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct SimDisturbances {
+    /// Ocean current (north, east, m/s).
+    pub current: Option<[f64; 2]>,
+    /// Constant wind force on the UAV (north, east, up, N).
+    pub wind: Option<[f64; 3]>,
+    /// Constant USV body force disturbance (surge N, sway N, yaw N m).
+    pub usv_force: Option<[f64; 3]>,
+}
+
+/// What a client may ask of the mission task.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    Start,
+    Hold,
+    Resume,
+    Stop,
+    SetMission(MissionDef),
+    SetFormation(FormationDef),
+    SimFaults(SimFaults),
+    SimDisturbances(SimDisturbances),
+}
+
+/// Why a request was refused. The API maps `Invalid` to 422 (with the field), `Conflict` to
+/// 409, `NotSimulated` to 404 and `Unavailable` to 503.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RequestError {
+    #[error("{field}: {message}")]
+    Invalid { field: String, message: String },
+    #[error("not allowed in state {state:?}: {message}")]
+    Conflict {
+        state: MissionState,
+        message: String,
+    },
+    #[error("the plant is not built in")]
+    NotSimulated,
+    #[error("the service is not running")]
+    Unavailable,
+}
+
+/// A request with its reply channel.
+pub type Envelope = (Request, oneshot::Sender<Result<(), RequestError>>);
+
+/// The clients' handle on a running service. Cheap to clone.
+#[derive(Clone)]
+pub struct BridgeHandle {
+    pub requests: mpsc::Sender<Envelope>,
+    pub status: watch::Receiver<Arc<Status>>,
+    pub mission: watch::Receiver<Arc<MissionDef>>,
+    pub formation: watch::Receiver<Arc<FormationDef>>,
+    pub faults: watch::Receiver<Arc<FaultReport>>,
+    pub telemetry: broadcast::Sender<Arc<TelemetryFrame>>,
+}
+
+impl BridgeHandle {
+    /// Sends `request` to the mission task and waits for its verdict.
+    pub async fn request(&self, request: Request) -> Result<(), RequestError> {
+        let (tx, rx) = oneshot::channel();
+        self.requests
+            .send((request, tx))
+            .await
+            .map_err(|_| RequestError::Unavailable)?;
+        rx.await.map_err(|_| RequestError::Unavailable)?
+    }
+}
