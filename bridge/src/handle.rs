@@ -11,11 +11,12 @@
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
 /// The mission state machine's states (issue 4): idle -> preparing -> running ->
 /// holding / stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum MissionState {
     /// Connected or waiting for vehicles; nothing commanded.
@@ -31,7 +32,7 @@ pub enum MissionState {
 }
 
 /// The leader's reference trajectory in the mission definition.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum ReferenceDef {
     /// centre + radius [cos(omega t + phase), sin(omega t + phase)] (m, rad/s, rad).
@@ -55,7 +56,7 @@ pub enum ReferenceDef {
 }
 
 /// How a USV is actuated (architecture.md, "Actuation profiles").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum UsvActuation {
     Velocity,
@@ -63,7 +64,7 @@ pub enum UsvActuation {
 }
 
 /// How the UAV is actuated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum UavActuation {
     Attitude,
@@ -71,10 +72,11 @@ pub enum UavActuation {
 }
 
 /// The mission definition (GET/PUT /mission).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct MissionDef {
     pub reference: ReferenceDef,
     /// Controller profile: `paper` or `improved`.
+    #[schema(value_type = String, example = "improved")]
     pub profile: controller::Profile,
     pub usv_actuation: UsvActuation,
     pub uav_actuation: UavActuation,
@@ -87,7 +89,7 @@ pub struct MissionDef {
 }
 
 /// The formation (GET/PUT /formation).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct FormationDef {
     /// Delta_i per USV (north, east, m), leader first.
     pub usv_offsets: Vec<[f64; 2]>,
@@ -98,7 +100,7 @@ pub struct FormationDef {
 }
 
 /// Which kind of vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum VehicleKind {
     Usv,
@@ -106,7 +108,7 @@ pub enum VehicleKind {
 }
 
 /// A link's health as the registry measures it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, ToSchema)]
 pub struct LinkHealth {
     /// The endpoint URL of the vehicle's link.
     pub endpoint: String,
@@ -124,7 +126,7 @@ pub struct LinkHealth {
 }
 
 /// One vehicle in GET /status.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct VehicleStatus {
     /// MAVLink system id.
     pub sysid: u8,
@@ -142,7 +144,7 @@ pub struct VehicleStatus {
 }
 
 /// GET /status.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Status {
     pub state: MissionState,
     /// Why the mission is in this state (a failure, a failsafe, the operator).
@@ -159,7 +161,7 @@ pub struct Status {
 }
 
 /// An alarm in plain words.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Alarm {
     /// Stable identifier, e.g. `uav.efficiency.z`.
     pub id: String,
@@ -170,7 +172,7 @@ pub struct Alarm {
 }
 
 /// The UAV's fault estimates per axis [x, y, z].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, ToSchema)]
 pub struct UavFaults {
     pub rho_hat: [f64; 3],
     pub c_hat: [f64; 3],
@@ -184,7 +186,7 @@ pub struct UavFaults {
 }
 
 /// One USV's disturbance estimates.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct UsvFaults {
     pub sysid: u8,
     pub index: usize,
@@ -195,7 +197,7 @@ pub struct UsvFaults {
 }
 
 /// GET /faults.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, ToSchema)]
 pub struct FaultReport {
     pub uav: UavFaults,
     pub usvs: Vec<UsvFaults>,
@@ -204,7 +206,7 @@ pub struct FaultReport {
 }
 
 /// One USV in a telemetry frame.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct UsvFrame {
     pub sysid: u8,
     pub position_ned: [f64; 2],
@@ -216,7 +218,7 @@ pub struct UsvFrame {
 }
 
 /// The UAV in a telemetry frame (altitude up, as the controller sees it).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct UavFrame {
     pub sysid: u8,
     /// [north, east, altitude] (m).
@@ -234,7 +236,7 @@ pub struct UavFrame {
 }
 
 /// One frame of the telemetry WebSocket.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct TelemetryFrame {
     pub t_s: f64,
     pub state: MissionState,
@@ -243,7 +245,7 @@ pub struct TelemetryFrame {
 }
 
 /// Fault injection into the built-in plant (POST /sim/faults). Absent fields are unchanged.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, ToSchema)]
 pub struct SimFaults {
     /// UAV efficiency rho per axis, in (0, 1].
     pub uav_efficiency: Option<[f64; 3]>,
@@ -255,14 +257,14 @@ pub struct SimFaults {
     pub onset_s: Option<f64>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct UsvEfficiency {
     pub index: usize,
     pub efficiency: [f64; 3],
 }
 
 /// Disturbances of the built-in plant (POST /sim/disturbances). Absent fields are unchanged.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, ToSchema)]
 pub struct SimDisturbances {
     /// Ocean current (north, east, m/s).
     pub current: Option<[f64; 2]>,

@@ -2,14 +2,36 @@
 //!
 //! A library (so the end-to-end tests can run the service in-process) and a thin binary.
 //!
-//! Layout:
+//! Layout, one concept per module (data flow as in `architecture.md`):
 //!
+//! * [`link`]: our MAVLink link type over tokio sockets (tcpout/tcpin/udpin/udpout/serial
+//!   URLs), frame codec (v1 + v2, malformed input skipped and counted).
+//! * [`registry`]: vehicles by system id, latest telemetry, link health.
+//! * [`frames`]: NED <-> altitude up, geodetic -> mission frame.
+//! * [`mavmsg`]: the GCS's messages (heartbeat, commands, stream requests, parameters).
+//! * [`adapters`]: the actuation profiles (controller command -> MAVLink setpoint).
+//! * [`mission`]: the state machine and the per-vehicle preparation steps.
+//! * [`failsafe`]: link loss -> lost -> hold.
+//! * [`recorder`]: .tlog of every frame in and out, controller CSV.
+//! * [`config`], [`validate`]: TOML configuration, request checks.
+//! * [`sim`]: the built-in plant's fault and disturbance requests.
+//! * [`service`]: the mission task that ties it together and yields the [`handle`].
+//! * [`handle`]: the service's face to its clients (the HTTP API, tests).
+//! * [`api`]: the HTTP/WebSocket API and the dashboard.
 //! * [`simulate`]: the offline experiment (the paper's scenario against the plant library).
-//! * [`handle`]: the service's face to its clients (the HTTP API, tests): commands in as
-//!   messages, state out as snapshots and a telemetry stream.
-//!
-//! The service modules (links, registry, mission state machine, control loop, failsafes,
-//! recording, HTTP API) are listed here as they land.
 
+pub mod adapters;
+pub mod api;
+pub mod config;
+pub mod failsafe;
+pub mod frames;
 pub mod handle;
+pub mod link;
+pub mod mavmsg;
+pub mod mission;
+pub mod recorder;
+pub mod registry;
+pub mod service;
+pub mod sim;
 pub mod simulate;
+pub mod validate;

@@ -1,19 +1,23 @@
 //! # bridge: the MAVLink ground-station bridge of the UAV-USV formation
 //!
-//! Subcommands:
+//! ```text
+//! bridge                         # the embedded default: built-in plant (4 boats + copter,
+//!                                # real MAVLink over TCP on 127.0.0.1), the paper's formation,
+//!                                # the dashboard on http://127.0.0.1:8080
+//! bridge serve --config FILE     # the service with a TOML configuration (config/*.toml)
+//! bridge simulate [...]          # the offline experiment (see `bridge simulate --help`)
+//! ```
 //!
-//! * `simulate`: the offline experiment (the paper's scenario against the built-in plant),
-//!   writing metrics, a time series and plots; see [`simulate`].
-//!
-//! The service (MAVLink links, control loop, HTTP API) will be the default when no subcommand
-//! is given; until it lands, running without a subcommand prints the help and exits with
-//! status 2.
+//! Logs go to stderr through `tracing`; set `RUST_LOG` (e.g. `RUST_LOG=bridge=debug`) to
+//! filter. The service runs until Ctrl-C.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{CommandFactory, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 
-use bridge::simulate;
+use bridge::config::Config;
+use bridge::{service, simulate};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -22,15 +26,96 @@ use bridge::simulate;
     about = "MAVLink ground-station bridge of the UAV-USV formation"
 )]
 struct Cli {
-    /// Without a subcommand the service will run (not yet available).
+    /// Without a subcommand the service runs with the built-in plant (the embedded default).
     #[command(subcommand)]
     command: Option<Command>,
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the service with a TOML configuration.
+    Serve(ServeArgs),
     /// Run the offline experiment: the formation controller against the simulated plant.
     Simulate(simulate::SimulateArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct ServeArgs {
+    /// The configuration file (see config/paper.toml, config/ardupilot-sitl.toml).
+    #[arg(long)]
+    config: PathBuf,
+    /// Override the API bind address (e.g. 127.0.0.1:0).
+    #[arg(long)]
+    bind: Option<std::net::SocketAddr>,
+    /// Do not serve the HTTP API.
+    #[arg(long)]
+    no_api: bool,
+}
+
+fn init_logs() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+async fn serve(config: Config) -> Result<(), String> {
+    let serve_api = config.serve_api;
+    let api_cfg = config.api.clone();
+    let simulated = config.plant.is_some();
+    let running = service::start(config, None).await.map_err(|e| e.to_string())?;
+    for v in &running.vehicles {
+        println!("vehicle {} ({:?}) at {}", v.sysid, v.kind, v.endpoint);
+    }
+    if let Some(t) = &running.tlog {
+        println!("recording to {}", t.display());
+    }
+    let _api = if serve_api {
+        let (addr, url, task) = service::serve_api(running.handle.clone(), api_cfg)
+            .await
+            .map_err(|e| format!("cannot serve the API: {e}"))?;
+        println!("API on http://{addr}/api/v1");
+        println!("dashboard: {url}");
+        Some(task)
+    } else {
+        None
+    };
+    if simulated {
+        println!("built-in plant running; start a mission from the dashboard or with");
+        println!("  curl -X POST -H 'Authorization: Bearer TOKEN' http://127.0.0.1:8080/api/v1/mission/start");
+    }
+    println!("ready (Ctrl-C to stop)");
+    let _ = tokio::signal::ctrl_c().await;
+    let summary = running.shutdown().await;
+    if let Some(t) = summary.tlog {
+        println!(
+            "tlog {}: {} frames in, {} out",
+            t.display(),
+            summary.recorded.frames_in,
+            summary.recorded.frames_out
+        );
+    }
+    Ok(())
+}
+
+fn run_service(config: Config) -> ExitCode {
+    init_logs();
+    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("error: cannot start the runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match rt.block_on(serve(config)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -43,10 +128,22 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
-        None => {
-            eprintln!("{}", Cli::command().render_help());
-            eprintln!("error: the service is not available yet; give a subcommand");
-            ExitCode::from(2)
+        Some(Command::Serve(args)) => {
+            let mut config = match Config::from_file(&args.config) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            if let Some(b) = args.bind {
+                config.api.bind = b;
+            }
+            if args.no_api {
+                config.serve_api = false;
+            }
+            run_service(config)
         }
+        None => run_service(Config::embedded()),
     }
 }

@@ -175,3 +175,95 @@ fn validate(c: &FormationConfig) -> Result<(), ConfigError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Profile, UavCase};
+    use crate::types::{UavMeasurement, UsvMeasurement};
+
+    fn snapshot(t: f64) -> FormationMeasurement {
+        FormationMeasurement {
+            t,
+            usvs: (0..4)
+                .map(|i| UsvMeasurement {
+                    eta: Vector3::new(i as f64, 1.0, 0.2),
+                    nu: Vector3::new(0.5, 0.0, 0.0),
+                    vel_ne: Vector2::new(0.5, 0.1),
+                    acc_ne: Vector2::zeros(),
+                })
+                .collect(),
+            uav: UavMeasurement {
+                p: Vector3::new(2.0, 2.0, 5.0),
+                v: Vector3::new(0.0, 0.0, -0.5),
+                yaw: 0.0,
+            },
+        }
+    }
+
+    #[test]
+    fn invalid_configurations_are_refused_with_the_field() {
+        let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
+        c.offsets.clear();
+        let e = Formation::new(c).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("offsets"), "{e}");
+        let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
+        c.altitude = f64::NAN;
+        assert!(Formation::new(c).is_err());
+        let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
+        c.funnel.delta = 1.5;
+        assert!(Formation::new(c).is_err());
+    }
+
+    /// Followers track the measured leader plus their offset (eq 17); the UAV targets the
+    /// centre of all USVs at H_d (eq 30).
+    #[test]
+    fn desired_points_follow_eq_17_and_eq_30() {
+        let mut f = Formation::new(FormationConfig::paper(Profile::Improved, UavCase::Case1))
+            .expect("valid");
+        let mut cmd = FormationCommand::default();
+        f.step(0.005, &snapshot(0.0), &mut cmd);
+        let st = f.status();
+        assert_eq!(st.usvs[0].p_d, Vector2::new(5.0, 0.0));
+        assert_eq!(st.usvs[1].p_d, Vector2::new(1.5, 1.0));
+        assert_eq!(st.usvs[3].p_d, Vector2::new(0.0, 2.0));
+        assert_eq!(st.uav.target, Vector3::new(1.5, 1.0, 5.0));
+    }
+
+    /// The controller's state serialises for replay: a copy restored from JSON mid-run gives
+    /// bit-identical commands.
+    #[test]
+    fn state_round_trips_for_replay() {
+        let mut a = Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1))
+            .expect("valid");
+        let mut cmd = FormationCommand::default();
+        for k in 0..50 {
+            a.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);
+        }
+        let json = serde_json::to_string(&a).expect("serialise");
+        let mut b: Formation = serde_json::from_str(&json).expect("deserialise");
+        let (mut ca, mut cb) = (FormationCommand::default(), FormationCommand::default());
+        for k in 50..100 {
+            let m = snapshot(k as f64 * 0.005);
+            a.step(0.005, &m, &mut ca);
+            b.step(0.005, &m, &mut cb);
+            assert_eq!(ca, cb);
+        }
+    }
+
+    /// After a restart the funnel starts again from the current error.
+    #[test]
+    fn restart_uav_restarts_the_funnel() {
+        let mut f = Formation::new(FormationConfig::paper(Profile::Improved, UavCase::Case1))
+            .expect("valid");
+        let mut cmd = FormationCommand::default();
+        for k in 0..800 {
+            f.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);
+        }
+        assert!(f.status().uav.t_funnel > 3.0);
+        f.restart_uav();
+        f.step(0.005, &snapshot(4.0), &mut cmd);
+        assert_eq!(f.status().uav.t_funnel, 0.0);
+        assert_eq!(f.status().uav.eps, Vector3::zeros());
+    }
+}

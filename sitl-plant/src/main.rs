@@ -5,9 +5,12 @@
 //! cargo run --release -p sitl-plant -- [--config FILE] [--usvs N] [--uav|--no-uav]
 //!     [--speedup X] [--seed S] [--base-port P] [--bind ADDR] [--udp-out HOST:PORT]
 //!     [--ready-after S] [--physics-hz HZ] [--local-origin ekf|world]
+//!     [--lockstep] [--control-port P] [--wait-for-client]
 //! ```
 //!
-//! Command-line options override the configuration file. Runs until Ctrl-C / SIGTERM.
+//! Command-line options override the configuration file. Prints one line
+//! `sitl-plant ready: ports P0,P1,... [control PC]` when listening; runs until Ctrl-C /
+//! SIGTERM. `--lockstep` makes simulated time advance only through the control socket.
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
@@ -48,6 +51,17 @@ struct Args {
     /// Simulated seconds before the position estimate is ready (arming refused until then).
     #[arg(long)]
     ready_after: Option<f64>,
+    /// Lock-step: simulated time advances only on `{"cmd":"advance","steps":N}` at the
+    /// control socket (use with --control-port).
+    #[arg(long)]
+    lockstep: bool,
+    /// JSON-lines control socket port on the bind address (status, advance, faults,
+    /// disturbances at run time; 0 = ephemeral, printed at start).
+    #[arg(long)]
+    control_port: Option<u16>,
+    /// Like ArduPilot SITL: simulated time stands still until the first client connects.
+    #[arg(long)]
+    wait_for_client: bool,
     /// Physics rate (Hz, default 200).
     #[arg(long)]
     physics_hz: Option<f64>,
@@ -99,6 +113,15 @@ fn config(args: &Args) -> Result<PlantConfig, Box<dyn std::error::Error>> {
     if let Some(h) = args.physics_hz {
         cfg.physics_hz = h;
     }
+    if args.wait_for_client {
+        cfg.wait_for_client = true;
+    }
+    if args.lockstep {
+        cfg.lockstep = true;
+    }
+    if let Some(p) = args.control_port {
+        cfg.control_port = Some(p);
+    }
     if let Some(o) = args.local_origin {
         cfg.local_origin = o;
     }
@@ -129,13 +152,16 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     // One machine-readable line for scripts that start the plant.
     println!(
-        "sitl-plant ready: ports {}",
+        "sitl-plant ready: ports {}{}",
         plant
             .tcp_ports()
             .iter()
             .map(u16::to_string)
             .collect::<Vec<_>>()
-            .join(",")
+            .join(","),
+        plant
+            .control_addr()
+            .map_or(String::new(), |a| format!(" control {}", a.port()))
     );
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
     tokio::select! {

@@ -360,3 +360,38 @@ async fn climb_rate_reading_of_thrust_by_default() {
     assert!((climb - 2.5).abs() < 0.3, "climb rate demand: {climb}");
     plant.shutdown().await;
 }
+
+/// The same messages at the same simulated times give the same run.
+#[tokio::test]
+async fn lockstep_runs_are_deterministic() {
+    async fn run() -> sitl_plant::World {
+        let plant = lockstep_plant(2, true, 0.5).await;
+        let mut boat = Client::connect(plant.tcp_ports()[1], 2).await;
+        let mut copter = Client::connect(plant.tcp_ports()[2], 3).await;
+        advance_s(&plant, 1.0).await;
+        ok(
+            &mut boat,
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 15.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await;
+        ok(
+            &mut boat,
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await;
+        airborne_copter(&plant, &mut copter, 2, 4.0).await;
+        let v = velocity(2, 0x0DC7, 0.7, 0.7, 0.0, 0.0);
+        stream(&plant, &mut boat, &v, 3.0).await;
+        let w = velocity(3, 0x0DC7, -1.0, 0.5, 0.0, 0.0);
+        stream(&plant, &mut copter, &w, 2.0).await;
+        let world = plant.with_plant(|p| p.world.clone()).await.expect("world");
+        plant.shutdown().await;
+        world
+    }
+    let a = run().await;
+    let b = run().await;
+    assert_eq!(a, b);
+    assert!(a.usvs[1].state.eta.x > 1.5, "the boat moved");
+}

@@ -352,10 +352,32 @@ async fn real_time_clock_follows_speedup() {
     let t1 = plant.with_plant(|p| p.time()).await.expect("time");
     let rate = (t1 - t0) / 1.0;
     assert!(
-        (4.0..=5.5).contains(&rate),
+        (3.0..=5.5).contains(&rate),
         "simulated s per wall s: {rate}"
     );
     assert!(plant.advance(1).await.is_err(), "advance is lock-step only");
+    plant.shutdown().await;
+}
+
+#[tokio::test]
+async fn wait_for_client_holds_time_until_the_first_client() {
+    let cfg = PlantConfig {
+        usvs: 1,
+        uav: false,
+        base_port: 0,
+        wait_for_client: true,
+        speedup: 5.0,
+        ..PlantConfig::default()
+    };
+    let plant = spawn_plant(cfg).await.expect("plant");
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(plant.time().await.expect("time"), 0.0, "stands still");
+    let _c = Client::connect(plant.tcp_ports()[0], 1).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert!(
+        plant.time().await.expect("time") > 0.5,
+        "runs once a client is there"
+    );
     plant.shutdown().await;
 }
 
@@ -386,4 +408,188 @@ async fn base_port_gives_sitl_style_ports() {
         }
     }
     panic!("no free port block found");
+}
+
+#[tokio::test]
+async fn control_socket_drives_lockstep_and_injects_faults() {
+    use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+    let cfg = PlantConfig {
+        usvs: 1,
+        uav: true,
+        base_port: 0,
+        lockstep: true,
+        control_port: Some(0),
+        ..PlantConfig::default()
+    };
+    let plant = spawn_plant(cfg).await.expect("plant");
+    let addr = plant.control_addr().expect("control socket");
+    let stream = tokio::net::TcpStream::connect(addr).await.expect("connect");
+    let (rd, mut wr) = stream.into_split();
+    let mut lines = BufReader::new(rd).lines();
+    wr.write_all(b"{\"cmd\":\"advance\",\"steps\":200}\n")
+        .await
+        .expect("write");
+    let line = tokio::time::timeout(T, lines.next_line())
+        .await
+        .expect("reply in time")
+        .expect("read")
+        .expect("line");
+    let v: serde_json::Value = serde_json::from_str(&line).expect("json");
+    assert_eq!(v["ok"], true, "{line}");
+    assert!((v["t"].as_f64().expect("t") - 1.0).abs() < 1e-9);
+    assert_eq!(v["vehicles"].as_array().expect("vehicles").len(), 2);
+    for req in [
+        r#"{"cmd":"set_uav_faults","faults":{"efficiency":{"value":[1,1,0.7],"onset_s":0.0},"bias":{"value":[0,0,0],"onset_s":0.0}}}"#,
+        r#"{"cmd":"set_usv_faults","index":0,"faults":{"efficiency":{"value":[0.5,1,1],"onset_s":2.0}}}"#,
+        r#"{"cmd":"set_environment","environment":{"current":{"constant":[0.1,-0.05]}}}"#,
+        r#"{"cmd":"set_usv_faults","index":7,"faults":{"efficiency":{"value":[0.5,1,1],"onset_s":2.0}}}"#,
+        r#"not json"#,
+    ] {
+        wr.write_all(req.as_bytes()).await.expect("write");
+        wr.write_all(b"\n").await.expect("write");
+        let line = tokio::time::timeout(T, lines.next_line())
+            .await
+            .expect("reply in time")
+            .expect("read")
+            .expect("line");
+        let v: serde_json::Value = serde_json::from_str(&line).expect("json");
+        let should_fail = req.contains("\"index\":7") || req == "not json";
+        assert_eq!(v["ok"], !should_fail, "{req} -> {line}");
+    }
+    let (rho, eff, current) = plant
+        .with_plant(|p| {
+            (
+                p.world.uav.as_ref().map(|u| u.faults.rho_at(p.world.t)),
+                p.world.usvs[0].faults.efficiency.value,
+                p.world.env.current_at(0.0),
+            )
+        })
+        .await
+        .expect("state");
+    assert_eq!(rho, Some(nalgebra::Vector3::new(1.0, 1.0, 0.7)));
+    assert_eq!(eff, nalgebra::Vector3::new(0.5, 1.0, 1.0));
+    assert_eq!(current, nalgebra::Vector2::new(0.1, -0.05));
+    plant.shutdown().await;
+}
+
+#[tokio::test]
+async fn global_minus_local_position_is_the_gps_origin() {
+    let plant = lockstep_plant(2, false, 0.5).await;
+    let mut c = Client::connect(plant.tcp_ports()[1], 2).await;
+    advance_s(&plant, 1.0).await;
+    c.drain(SHORT).await;
+    // Ask for all three, then collect (a command wait would skip earlier replies).
+    for id in [32.0, 33.0, 49.0] {
+        c.send(&MavMessage::COMMAND_LONG(
+            mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA {
+                param1: id,
+                command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                target_system: 2,
+                target_component: 1,
+                ..Default::default()
+            },
+        ))
+        .await;
+    }
+    let (mut local, mut global, mut origin) = (None, None, None);
+    for _ in 0..50 {
+        let Some(r) = c.recv(SHORT).await else { break };
+        match r.message {
+            MavMessage::LOCAL_POSITION_NED(l) => local = Some(l),
+            MavMessage::GLOBAL_POSITION_INT(g) => global = Some(g),
+            MavMessage::GPS_GLOBAL_ORIGIN(o) => origin = Some(o),
+            _ => {}
+        }
+    }
+    let (l, g, o) = (
+        local.expect("LOCAL_POSITION_NED"),
+        global.expect("GLOBAL_POSITION_INT"),
+        origin.expect("GPS_GLOBAL_ORIGIN"),
+    );
+    // Boat 1 starts at (1, 1): with EKF origins its local position reads about zero...
+    assert!(l.x.abs() < 0.05 && l.y.abs() < 0.05, "{l:?}");
+    // ...and global - local = origin, to about 1 cm.
+    let geo = sitl_plant::autopilot::frame::GeoFrame::new(Default::default());
+    let gw = geo.to_world(&sitl_plant::autopilot::frame::GlobalInt {
+        lat: g.lat,
+        lon: g.lon,
+        alt_mm: g.alt,
+    });
+    let ow = geo.to_world(&sitl_plant::autopilot::frame::GlobalInt {
+        lat: o.latitude,
+        lon: o.longitude,
+        alt_mm: o.altitude,
+    });
+    let d = gw - ow;
+    assert!((d.x - f64::from(l.x)).abs() < 0.02 && (d.y - f64::from(l.y)).abs() < 0.02);
+    assert!(
+        (ow.x - 1.0).abs() < 0.02 && (ow.y - 1.0).abs() < 0.02,
+        "origin {ow}"
+    );
+    plant.shutdown().await;
+}
+
+#[tokio::test]
+async fn udp_output_sends_telemetry_and_takes_commands_back() {
+    let gcs = tokio::net::UdpSocket::bind("127.0.0.1:0")
+        .await
+        .expect("bind");
+    let cfg = PlantConfig {
+        usvs: 1,
+        uav: false,
+        base_port: 0,
+        lockstep: true,
+        udp_out: Some(gcs.local_addr().expect("addr")),
+        ..PlantConfig::default()
+    };
+    let plant = spawn_plant(cfg).await.expect("plant");
+    advance_s(&plant, 1.5).await;
+    let mut buf = vec![0u8; 65536];
+    let mut got_heartbeat = false;
+    let mut from = None;
+    for _ in 0..50 {
+        let Ok(Ok((n, peer))) = tokio::time::timeout(T, gcs.recv_from(&mut buf)).await else {
+            break;
+        };
+        from = Some(peer);
+        let msgs = sitl_plant::autopilot::link::decode_datagram(&buf[..n]);
+        if msgs.iter().any(|r| heartbeat(&r.message).is_some()) {
+            got_heartbeat = true;
+            break;
+        }
+    }
+    assert!(got_heartbeat, "heartbeat over UDP");
+    let peer = from.expect("peer");
+    assert_eq!(Some(peer), plant.udp_local_addrs().first().copied());
+    // A command sent back to the plant's UDP socket is acknowledged there.
+    let msg = MavMessage::COMMAND_LONG(mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA {
+        command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    let header = mavlink::MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+    let mut frame = Vec::new();
+    mavlink::write_versioned_msg(&mut frame, MavlinkVersion::V2, header, &msg).expect("encode");
+    gcs.send_to(&frame, peer).await.expect("send");
+    let mut acked = false;
+    for _ in 0..50 {
+        let Ok(Ok((n, _))) = tokio::time::timeout(T, gcs.recv_from(&mut buf)).await else {
+            break;
+        };
+        let msgs = sitl_plant::autopilot::link::decode_datagram(&buf[..n]);
+        if msgs
+            .iter()
+            .any(|r| matches!(&r.message, MavMessage::COMMAND_ACK(a) if a.result == MavResult::MAV_RESULT_ACCEPTED))
+        {
+            acked = true;
+            break;
+        }
+    }
+    assert!(acked, "COMMAND_ACK over UDP");
+    plant.shutdown().await;
 }

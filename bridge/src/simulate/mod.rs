@@ -12,8 +12,10 @@
 //!
 //! `--all` runs the three cases in both profiles (`case{c}-{profile}/`, saturation as given)
 //! and the initial-error sweep 1, 5, 20, 100 m of Case 1 in both profiles with saturation off
-//! (`sweep-{profile}-e{E}/`), then writes `summary.json` (every run's metrics, in that order)
-//! and `summary.md` (a table of the key figures).
+//! (`sweep-{profile}-e{E}/`), the same sweep sampled at 1 ms for at most 10 s
+//! (`sweep-{profile}-e{E}-dt1ms/`), and Case 1 with the limits on in both profiles
+//! (`case1-{profile}-saturated/`), then writes `summary.json` (every run's metrics, in that
+//! order) and `summary.md` (a table of the key figures).
 
 pub mod csv;
 pub mod plots;
@@ -222,6 +224,11 @@ pub fn step_count(dt: f64, duration: f64) -> Result<usize> {
     Ok(n as usize)
 }
 
+/// dt of the fine-sampled initial-error sweep of `--all` (s).
+const FINE_SWEEP_DT_S: f64 = 0.001;
+/// Longest duration of the fine-sampled sweep (s).
+const FINE_SWEEP_DURATION_S: f64 = 10.0;
+
 /// The runs `args` asks for.
 pub fn plan(args: &SimulateArgs) -> Result<Vec<RunSpec>> {
     let base = |name: String, case, profile, saturation, e| RunSpec {
@@ -266,6 +273,22 @@ pub fn plan(args: &SimulateArgs) -> Result<Vec<RunSpec>> {
             let name = format!("sweep-{}-e{e}", profile_name(p));
             runs.push(base(name, UavCase::Case1, p, false, Some(e)));
         }
+    }
+    // The same sweep sampled at 1 ms: at the paper's 5 ms both profiles diverge from 100 m
+    // (docs/results.md, claim 2); 10 s cover the settling and a steady state.
+    for p in profiles {
+        for e in SWEEP_ERRORS_M {
+            let name = format!("sweep-{}-e{e}-dt1ms", profile_name(p));
+            let mut run = base(name, UavCase::Case1, p, false, Some(e));
+            run.dt = FINE_SWEEP_DT_S;
+            run.duration = args.duration.min(FINE_SWEEP_DURATION_S);
+            runs.push(run);
+        }
+    }
+    // Case 1 with the actuator limits on, both profiles.
+    for p in profiles {
+        let name = format!("case1-{}-saturated", profile_name(p));
+        runs.push(base(name, UavCase::Case1, p, true, None));
     }
     Ok(runs)
 }

@@ -77,3 +77,59 @@ impl PpcLaw {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::FunnelParams;
+
+    fn law() -> PpcLaw {
+        PpcLaw::new(UavGains::default(), UavModel::default(), true)
+    }
+
+    fn input(e: Vector3<f64>, v: Vector3<f64>) -> LawInput {
+        LawInput {
+            t: 0.0,
+            e,
+            v,
+            target_v: Vector3::zeros(),
+            target_a: Vector3::zeros(),
+        }
+    }
+
+    #[test]
+    fn on_target_at_rest_the_law_is_gravity_compensation() {
+        let mut l = law();
+        let x = input(Vector3::zeros(), Vector3::zeros());
+        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let out = l.control(&x, &env, 1.0);
+        assert!((out.force - Vector3::new(0.0, 0.0, 9.8)).norm() < 1e-12);
+        assert_eq!(out.s, Vector3::zeros());
+    }
+
+    /// e(0) = [1, 0, 0] at rest: Y(0) = e(0) so eps = z = 0 and Pi = 0; alpha = dY/dt(0) =
+    /// -n e0 / T_c = [-2/3, 0, 0]; alpha_f = alpha; s = v - alpha_f = [2/3, 0, 0];
+    /// F_x = m (-K2 s) = -8 * 2/3; F_z = m g.
+    #[test]
+    fn first_step_hand_values() {
+        let mut l = law();
+        let x = input(Vector3::new(1.0, 0.0, 0.0), Vector3::zeros());
+        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let out = l.control(&x, &env, 1.0);
+        assert!((out.alpha - Vector3::new(-2.0 / 3.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((out.s - Vector3::new(2.0 / 3.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((out.force - Vector3::new(-16.0 / 3.0, 0.0, 9.8)).norm() < 1e-12);
+        assert_eq!(out.funnel, Vector3::new(1.5, 0.5, 0.5));
+    }
+
+    /// The efficiency estimate divides the bracket (eq 45).
+    #[test]
+    fn rho_hat_scales_the_force() {
+        let mut l = law();
+        l.estimates.rho_hat = Vector3::repeat(0.5);
+        let x = input(Vector3::zeros(), Vector3::zeros());
+        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let out = l.control(&x, &env, 1.0);
+        assert!((out.force.z - 19.6).abs() < 1e-12);
+    }
+}

@@ -128,3 +128,45 @@ mod tests {
         assert!((fd - phi_slope(0.004, e0)).abs() < 1e-5);
     }
 }
+
+#[cfg(test)]
+mod law_tests {
+    use super::*;
+    use crate::config::FunnelParams;
+
+    #[test]
+    fn on_target_at_rest_the_law_is_gravity_compensation() {
+        let mut l = SmcLaw::new(SmcGains::default(), UavGains::default(), UavModel::default());
+        let x = LawInput {
+            t: 0.0,
+            e: Vector3::zeros(),
+            v: Vector3::zeros(),
+            target_v: Vector3::zeros(),
+            target_a: Vector3::zeros(),
+        };
+        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let out = l.control(&x, &env, 1.0);
+        assert!((out.force - Vector3::new(0.0, 0.0, 9.8)).norm() < 1e-12);
+    }
+
+    /// sigma = de/dt + l1 sig^1.5(e) + l2 phi(e); at e = [1, 0, 0], v = 0:
+    /// sigma_x = 1 + 1.5 = 2.5, reach = -2 * 2.5^1.5 - 2 * 2.5^0.5 - 0.3, shape rate 0,
+    /// F_x = m reach.
+    #[test]
+    fn hand_values() {
+        let mut l = SmcLaw::new(SmcGains::default(), UavGains::default(), UavModel::default());
+        let x = LawInput {
+            t: 0.0,
+            e: Vector3::new(1.0, 0.0, 0.0),
+            v: Vector3::zeros(),
+            target_v: Vector3::zeros(),
+            target_a: Vector3::zeros(),
+        };
+        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let out = l.control(&x, &env, 1.0);
+        assert!((out.s.x - 2.5).abs() < 1e-12);
+        let reach = -2.0 * 2.5f64.powf(1.5) - 2.0 * 2.5f64.sqrt() - 0.3;
+        assert!((out.force.x - reach).abs() < 1e-12);
+        assert!((out.velocity.x + 2.5).abs() < 1e-12);
+    }
+}

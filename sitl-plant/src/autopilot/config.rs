@@ -50,12 +50,18 @@ pub struct PlantConfig {
     pub base_port: u16,
     /// Optional UDP output: instance i sends to `HOST:PORT + 10 i` and reads replies there.
     pub udp_out: Option<SocketAddr>,
+    /// Optional JSON-lines control socket on `bind` (0 = ephemeral): status, lock-step
+    /// advance, faults and disturbances at run time (see `autopilot::control`).
+    pub control_port: Option<u16>,
     /// Physics rate (Hz).
     pub physics_hz: f64,
     /// Real-time factor (1 = real time).
     pub speedup: f64,
     /// Advance only when told (tests).
     pub lockstep: bool,
+    /// Like ArduPilot SITL: simulated time stands still until the first client connects
+    /// (real-time mode only).
+    pub wait_for_client: bool,
     /// Seed of everything random (wave phases).
     pub seed: u64,
     /// MAVLink system id of instance 0; instance i has `sysid_base + i`.
@@ -98,9 +104,11 @@ impl Default for PlantConfig {
             bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
             base_port: 5760,
             udp_out: None,
+            control_port: None,
             physics_hz: 200.0,
             speedup: 1.0,
             lockstep: false,
+            wait_for_client: false,
             seed: 0,
             sysid_base: 1,
             ready_after_s: 8.0,
@@ -285,6 +293,37 @@ mod tests {
             ..PlantConfig::default()
         };
         assert_eq!(bad.validate(), Err(ConfigError::NoVehicles));
+    }
+
+    #[test]
+    fn disturbances_and_faults_from_toml() {
+        let text = r#"
+            usvs = 2
+            seed = 7
+            [environment]
+            current = { constant = [0.1, -0.05] }
+            wind = { constant = [0.05, -0.05, -0.05] }
+            [[environment.waves]]
+            amplitude = [0.2, 0.1, 0.01]
+            omega_rad_s = 0.8
+            [uav_faults]
+            efficiency = { value = [0.9, 0.9, 0.9], onset_s = 10.0 }
+            bias = { value = [0.05, 0.05, 0.05], onset_s = 10.0 }
+            [[usv_faults]]
+            index = 1
+            faults = { efficiency = { value = [0.5, 1.0, 1.0], onset_s = 5.0 } }
+        "#;
+        let c = PlantConfig::from_toml(text).unwrap();
+        c.validate().unwrap();
+        let w = c.build_world();
+        assert_eq!(w.env.waves.len(), 1);
+        assert_eq!(w.env.current_at(0.0), Vector2::new(0.1, -0.05));
+        assert_eq!(w.usvs[1].faults.efficiency.onset_s, 5.0);
+        let uav = w.uav.as_ref().unwrap();
+        assert_eq!(uav.faults.rho_at(11.0), Vector3::repeat(0.9));
+        assert_eq!(uav.faults.rho_at(9.0), Vector3::repeat(1.0));
+        // Deterministic given the seed.
+        assert_eq!(c.build_world(), w);
     }
 
     #[test]

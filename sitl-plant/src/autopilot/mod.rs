@@ -30,9 +30,11 @@
 //! * [`telemetry`]: streams, intervals and message construction.
 //! * [`plant`]: the world plus every autopilot on one simulated clock (synchronous).
 //! * [`server`]: TCP/UDP endpoints and the simulation task ([`spawn_plant`]).
+//! * [`control`]: the optional JSON-lines control socket (status, lock-step, faults).
 
 pub mod clock;
 pub mod config;
+pub mod control;
 pub mod frame;
 pub mod guidance;
 pub mod link;
@@ -44,5 +46,5 @@ pub mod vehicle;
 
 pub use config::{LocalOrigin, PlantConfig};
 pub use plant::{Plant, VehicleStatus};
-pub use server::{spawn_plant, PlantError, PlantHandle};
+pub use server::{spawn_plant, PlantClient, PlantError, PlantHandle};
 pub use vehicle::{copter_mode, rover_mode, VehicleKind};

@@ -30,7 +30,7 @@ pub struct Outgoing {
 }
 
 /// A short summary of one vehicle, for tests and the API.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct VehicleStatus {
     pub kind: VehicleKind,
     pub sysid: u8,
@@ -176,7 +176,7 @@ impl Plant {
         let k = self.kinematics(v);
         let (attitude, rates, throttle) = if v < self.usv_count {
             let u = &self.world.usvs[v];
-            let tau_max = 100.0_f64;
+            let tau_max = ap.tau_max().x.max(1e-9);
             (
                 Vector3::new(0.0, 0.0, u.state.eta.z),
                 Vector3::new(0.0, 0.0, u.state.nu.z),

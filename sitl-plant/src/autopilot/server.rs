@@ -24,6 +24,10 @@ use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 use tokio::task::JoinHandle;
 
+use crate::environment::{Environment, EnvironmentConfig};
+use crate::uav::UavFaults;
+use crate::usv::UsvFaults;
+
 use super::clock::{Clock, ClockMode};
 use super::config::{ConfigError, PlantConfig};
 use super::link::{decode_datagram, encode, FrameReader, PeerVersion};
@@ -51,6 +55,8 @@ pub enum PlantError {
     Stopped,
     #[error("advance is only available in lock-step mode")]
     NotLockstep,
+    #[error("{0}")]
+    NoSuchVehicle(String),
 }
 
 struct Inbound {
@@ -73,26 +79,17 @@ enum Control {
     },
 }
 
-/// A running plant: its bound ports and the means to drive and stop it.
-pub struct PlantHandle {
-    tcp_ports: Vec<u16>,
-    udp_local: Vec<SocketAddr>,
+/// A cloneable way to drive a running plant (advance, inspect, inject faults) from any task.
+#[derive(Clone)]
+pub struct PlantClient {
     control: mpsc::Sender<Control>,
-    shutdown: watch::Sender<bool>,
-    sim: Option<JoinHandle<()>>,
-    tasks: Vec<JoinHandle<()>>,
     lockstep: bool,
 }
 
-impl PlantHandle {
-    /// TCP port of each instance (boats first, the copter last).
-    pub fn tcp_ports(&self) -> &[u16] {
-        &self.tcp_ports
-    }
-
-    /// Local address of each instance's UDP output socket (empty without `udp_out`).
-    pub fn udp_local_addrs(&self) -> &[SocketAddr] {
-        &self.udp_local
+impl PlantClient {
+    /// Whether the plant runs in lock-step.
+    pub fn lockstep(&self) -> bool {
+        self.lockstep
     }
 
     /// Lock-step only: runs `steps` physics steps now; returns the simulated time after.
@@ -133,6 +130,91 @@ impl PlantHandle {
             .await
     }
 
+    /// Simulated time (s).
+    pub async fn time(&self) -> Result<f64, PlantError> {
+        self.with_plant(|p| p.time()).await
+    }
+
+    /// Replaces the copter's faults (onsets are in simulated time).
+    pub async fn set_uav_faults(&self, faults: UavFaults) -> Result<(), PlantError> {
+        self.with_plant(move |p| match p.world.uav.as_mut() {
+            Some(uav) => {
+                uav.faults = faults;
+                Ok(())
+            }
+            None => Err(PlantError::NoSuchVehicle("the plant has no UAV".into())),
+        })
+        .await?
+    }
+
+    /// Replaces boat `index`'s faults (onsets are in simulated time).
+    pub async fn set_usv_faults(&self, index: usize, faults: UsvFaults) -> Result<(), PlantError> {
+        self.with_plant(move |p| {
+            let count = p.world.usvs.len();
+            match p.world.usvs.get_mut(index) {
+                Some(usv) => {
+                    usv.faults = faults;
+                    Ok(())
+                }
+                None => Err(PlantError::NoSuchVehicle(format!(
+                    "no USV {index} (there are {count})"
+                ))),
+            }
+        })
+        .await?
+    }
+
+    /// Replaces the disturbances (current, USV force disturbance, waves, wind); missing wave
+    /// phases are drawn from the plant's seed, so the same call gives the same phases.
+    pub async fn set_environment(&self, env: EnvironmentConfig) -> Result<(), PlantError> {
+        self.with_plant(move |p| {
+            let seed = p.world.env.seed;
+            p.world.env = Environment::new(&env, seed);
+        })
+        .await
+    }
+}
+
+/// A running plant: its bound ports and the means to drive and stop it.
+pub struct PlantHandle {
+    tcp_ports: Vec<u16>,
+    udp_local: Vec<SocketAddr>,
+    control_addr: Option<SocketAddr>,
+    client: PlantClient,
+    shutdown: watch::Sender<bool>,
+    sim: Option<JoinHandle<()>>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl std::ops::Deref for PlantHandle {
+    type Target = PlantClient;
+
+    fn deref(&self) -> &PlantClient {
+        &self.client
+    }
+}
+
+impl PlantHandle {
+    /// TCP port of each instance (boats first, the copter last).
+    pub fn tcp_ports(&self) -> &[u16] {
+        &self.tcp_ports
+    }
+
+    /// Local address of each instance's UDP output socket (empty without `udp_out`).
+    pub fn udp_local_addrs(&self) -> &[SocketAddr] {
+        &self.udp_local
+    }
+
+    /// Address of the JSON control socket, if configured.
+    pub fn control_addr(&self) -> Option<SocketAddr> {
+        self.control_addr
+    }
+
+    /// A cloneable client for other tasks.
+    pub fn client(&self) -> PlantClient {
+        self.client.clone()
+    }
+
     /// Stops every task and waits for the simulation task.
     pub async fn shutdown(mut self) {
         let _ = self.shutdown.send(true);
@@ -167,7 +249,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
     let client_ids = Arc::new(AtomicU64::new(1));
     let mut tasks = Vec::new();
     let mut tcp_ports = Vec::new();
-    for v in 0..n {
+    for (v, tx) in outbound.iter().enumerate() {
         let port = if cfg.base_port == 0 {
             0
         } else {
@@ -187,14 +269,14 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
             v,
             sysid,
             inbound_tx.clone(),
-            outbound[v].clone(),
+            tx.clone(),
             client_ids.clone(),
             shutdown_rx.clone(),
         )));
     }
     let mut udp_local = Vec::new();
     if let Some(target) = cfg.udp_out {
-        for v in 0..n {
+        for (v, tx) in outbound.iter().enumerate() {
             let mut dest = target;
             dest.set_port(target.port().saturating_add(10 * v as u16));
             let bind_addr: SocketAddr = if dest.is_ipv4() {
@@ -218,7 +300,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
                 sysid,
                 client,
                 inbound_tx.clone(),
-                outbound[v].subscribe(),
+                tx.subscribe(),
                 shutdown_rx.clone(),
             )));
         }
@@ -234,19 +316,41 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
     let sim = tokio::spawn(sim_loop(
         plant,
         clock,
+        cfg.wait_for_client,
         inbound_rx,
         control_rx,
         outbound,
-        shutdown_rx,
+        shutdown_rx.clone(),
     ));
+    let client = PlantClient {
+        control: control_tx,
+        lockstep: cfg.lockstep,
+    };
+    let mut control_addr = None;
+    if let Some(port) = cfg.control_port {
+        let addr = SocketAddr::new(cfg.bind, port);
+        let listener = TcpListener::bind(addr)
+            .await
+            .map_err(|source| PlantError::Bind { addr, source })?;
+        control_addr = Some(
+            listener
+                .local_addr()
+                .map_err(|source| PlantError::Bind { addr, source })?,
+        );
+        tasks.push(tokio::spawn(super::control::serve(
+            listener,
+            client.clone(),
+            shutdown_rx.clone(),
+        )));
+    }
     Ok(PlantHandle {
         tcp_ports,
         udp_local,
-        control: control_tx,
+        control_addr,
+        client,
         shutdown,
         sim: Some(sim),
         tasks,
-        lockstep: cfg.lockstep,
     })
 }
 
@@ -262,6 +366,7 @@ fn publish(outbound: &[broadcast::Sender<Arc<Outgoing>>], out: &mut Vec<Outgoing
 async fn sim_loop(
     mut plant: Plant,
     mut clock: Clock,
+    wait_for_client: bool,
     mut inbound: mpsc::Receiver<Inbound>,
     mut control: mpsc::Receiver<Control>,
     outbound: Vec<broadcast::Sender<Arc<Outgoing>>>,
@@ -271,6 +376,7 @@ async fn sim_loop(
     let mut ticker = tokio::time::interval(clock.wake_period());
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut out = Vec::new();
+    let mut started = !wait_for_client;
     let listening_of = |outbound: &[broadcast::Sender<Arc<Outgoing>>]| {
         outbound
             .iter()
@@ -312,6 +418,14 @@ async fn sim_loop(
                 }
             }
             _ = ticker.tick(), if realtime => {
+                if !started {
+                    if outbound.iter().all(|tx| tx.receiver_count() == 0) {
+                        continue;
+                    }
+                    // The first client: simulated time starts now.
+                    started = true;
+                    clock = Clock::new(clock.mode(), plant.dt());
+                }
                 let steps = clock.steps_due(Instant::now());
                 let listening = listening_of(&outbound);
                 for _ in 0..steps {

@@ -170,6 +170,8 @@ pub enum Dest {
 }
 
 /// What the autopilot wants sent.
+// Actions live briefly in a reused buffer; boxing every message would cost an allocation each.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
     Send {
@@ -613,39 +615,34 @@ impl Autopilot {
                     msg: ack(header, MavCmd::MAV_CMD_DO_SET_MODE, result),
                 });
             }
-            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
-                if is_guided(self.kind, self.mode) {
-                    match self.kind {
-                        VehicleKind::Rover => self.rover_position_target(t, kin, sp, out),
-                        VehicleKind::Copter => self.copter_position_target(t, kin, sp),
-                    }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) if is_guided(self.kind, self.mode) => {
+                match self.kind {
+                    VehicleKind::Rover => self.rover_position_target(t, kin, sp, out),
+                    VehicleKind::Copter => self.copter_position_target(t, kin, sp),
                 }
             }
-            MavMessage::SET_ATTITUDE_TARGET(at) => {
-                if is_guided(self.kind, self.mode) {
-                    self.attitude_target(t, at);
-                }
+            MavMessage::SET_ATTITUDE_TARGET(at) if is_guided(self.kind, self.mode) => {
+                self.attitude_target(t, at);
             }
-            MavMessage::MANUAL_CONTROL(mc) => {
+            MavMessage::MANUAL_CONTROL(mc)
                 if mc.target == self.sysid
                     && self.kind == VehicleKind::Rover
-                    && self.mode == rover_mode::MANUAL
-                {
-                    let axis = |v: i16, max: f64| {
-                        if v == i16::MAX {
-                            0.0
-                        } else {
-                            f64::from(v).clamp(-1000.0, 1000.0) / 1000.0 * max
-                        }
-                    };
-                    let tau = Vector3::new(
-                        axis(mc.x, self.tau_max.x),
-                        axis(mc.y, self.tau_max.y),
-                        axis(mc.r, self.tau_max.z),
-                    );
-                    self.setpoint = Setpoint::UsvForce { tau };
-                    self.expiry = Some(t + self.timeouts.manual_s);
-                }
+                    && self.mode == rover_mode::MANUAL =>
+            {
+                let axis = |v: i16, max: f64| {
+                    if v == i16::MAX {
+                        0.0
+                    } else {
+                        f64::from(v).clamp(-1000.0, 1000.0) / 1000.0 * max
+                    }
+                };
+                let tau = Vector3::new(
+                    axis(mc.x, self.tau_max.x),
+                    axis(mc.y, self.tau_max.y),
+                    axis(mc.r, self.tau_max.z),
+                );
+                self.setpoint = Setpoint::UsvForce { tau };
+                self.expiry = Some(t + self.timeouts.manual_s);
             }
             MavMessage::PARAM_SET(ps) => {
                 let name = ps.param_id.to_str().unwrap_or("").to_owned();
@@ -1224,5 +1221,225 @@ impl Autopilot {
     /// The `force` profile's full-scale forces.
     pub fn tau_max(&self) -> Vector3<f64> {
         self.tau_max
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA;
+
+    fn gcs() -> MavHeader {
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        }
+    }
+
+    fn ready(kind: VehicleKind) -> (Autopilot, Kinematics) {
+        let cfg = PlantConfig {
+            ready_after_s: 0.0,
+            ..PlantConfig::default()
+        };
+        let mut ap = Autopilot::new(kind, 0, &cfg);
+        let kin = Kinematics {
+            p: Vector3::new(1.0, 2.0, 5.0),
+            ..Default::default()
+        };
+        let mut out = Vec::new();
+        ap.tick(0.0, &kin, &mut out);
+        assert!(ap.ready);
+        (ap, kin)
+    }
+
+    fn cmd(ap: &mut Autopilot, kin: &Kinematics, command: MavCmd, p1: f32, p2: f32) -> MavResult {
+        let mut out = Vec::new();
+        let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p1,
+            param2: p2,
+            command,
+            target_system: ap.sysid,
+            target_component: 1,
+            ..Default::default()
+        });
+        ap.handle(0.0, kin, 7, &gcs(), &msg, &mut out);
+        out.iter()
+            .find_map(|a| match a {
+                Action::Send {
+                    dest: Dest::Client(7),
+                    msg: MavMessage::COMMAND_ACK(a),
+                } => Some(a.result),
+                _ => None,
+            })
+            .expect("an ACK to the asking client")
+    }
+
+    fn target(mask: u16, vx: f32, vy: f32, vz: f32, afx: f32) -> MavMessage {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vx,
+            vy,
+            vz,
+            afx,
+            type_mask: PositionTargetTypemask::from_bits_retain(mask),
+            target_system: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn copter_base_mode_like_arducopter() {
+        assert_eq!(
+            base_mode(VehicleKind::Copter, copter_mode::GUIDED, true).bits(),
+            217
+        );
+        assert_eq!(
+            base_mode(VehicleKind::Copter, copter_mode::GUIDED, false).bits(),
+            89
+        );
+        assert_eq!(
+            base_mode(VehicleKind::Copter, copter_mode::STABILIZE, false).bits(),
+            81
+        );
+    }
+
+    #[test]
+    fn copter_type_masks() {
+        let (mut ap, kin) = ready(VehicleKind::Copter);
+        assert_eq!(
+            cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 4.0),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        let mut out = Vec::new();
+        ap.handle(
+            1.0,
+            &kin,
+            7,
+            &gcs(),
+            &target(0x0DC7, 1.0, 2.0, -0.5, 0.0),
+            &mut out,
+        );
+        assert!(
+            matches!(ap.setpoint, Setpoint::CopterVelocity { v, .. } if v == Vector3::new(1.0, 2.0, 0.5))
+        );
+        assert_eq!(ap.expiry, Some(4.0));
+        ap.handle(
+            1.0,
+            &kin,
+            7,
+            &gcs(),
+            &target(0x0C3F, 0.0, 0.0, 0.0, 1.0),
+            &mut out,
+        );
+        assert!(
+            matches!(ap.setpoint, Setpoint::CopterAccel { a, .. } if a == Vector3::new(1.0, 0.0, 0.0))
+        );
+        // 0x09E7 ignores vz, hence the whole velocity: stop and hold here.
+        ap.handle(
+            1.0,
+            &kin,
+            7,
+            &gcs(),
+            &target(0x09E7, 1.0, 0.0, 0.0, 0.0),
+            &mut out,
+        );
+        assert!(matches!(ap.setpoint, Setpoint::CopterPosition { p, .. } if p == kin.p));
+        // Velocity times out 3 s after the last target: hold.
+        ap.handle(
+            1.0,
+            &kin,
+            7,
+            &gcs(),
+            &target(0x0DC7, 1.0, 0.0, 0.0, 0.0),
+            &mut out,
+        );
+        ap.tick(3.9, &kin, &mut out);
+        assert!(matches!(ap.setpoint, Setpoint::CopterVelocity { .. }));
+        ap.tick(4.1, &kin, &mut out);
+        assert!(matches!(ap.setpoint, Setpoint::CopterPosition { .. }));
+    }
+
+    #[test]
+    fn rover_type_masks() {
+        let (mut ap, kin) = ready(VehicleKind::Rover);
+        assert_eq!(
+            cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 15.0),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        let mut out = Vec::new();
+        ap.handle(
+            0.0,
+            &kin,
+            7,
+            &gcs(),
+            &target(0x0DC7, 0.0, 1.0, 0.0, 0.0),
+            &mut out,
+        );
+        assert!(
+            matches!(ap.setpoint, Setpoint::RoverSpeedHeading { speed, heading }
+            if (speed - 1.0).abs() < 1e-9 && (heading - std::f64::consts::FRAC_PI_2).abs() < 1e-9)
+        );
+        // Acceleration used: rejected, with a STATUSTEXT every time.
+        out.clear();
+        ap.handle(
+            0.0,
+            &kin,
+            7,
+            &gcs(),
+            &target(0x0007, 1.0, 0.0, 0.0, 0.0),
+            &mut out,
+        );
+        assert!(out.iter().any(|a| matches!(
+            a,
+            Action::Send {
+                msg: MavMessage::STATUSTEXT(_),
+                ..
+            }
+        )));
+        // Speed is capped at WP_SPEED.
+        ap.handle(
+            0.0,
+            &kin,
+            7,
+            &gcs(),
+            &target(0x0DC7, 30.0, 0.0, 0.0, 0.0),
+            &mut out,
+        );
+        assert!(matches!(ap.setpoint, Setpoint::RoverSpeedHeading { speed, .. } if speed == 3.0));
+    }
+
+    #[test]
+    fn arming_refused_until_ready_unless_forced() {
+        let cfg = PlantConfig {
+            ready_after_s: 5.0,
+            ..PlantConfig::default()
+        };
+        let mut ap = Autopilot::new(VehicleKind::Rover, 0, &cfg);
+        let kin = Kinematics::default();
+        assert_eq!(
+            cmd(
+                &mut ap,
+                &kin,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                1.0,
+                0.0
+            ),
+            MavResult::MAV_RESULT_FAILED
+        );
+        assert_eq!(
+            cmd(
+                &mut ap,
+                &kin,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                1.0,
+                FORCE_ARM_MAGIC
+            ),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_SERVO, 1.0, 1500.0),
+            MavResult::MAV_RESULT_UNSUPPORTED
+        );
     }
 }

@@ -55,6 +55,8 @@ impl Client {
         .await
         .expect("connect in time")
         .expect("connect");
+        // Small frames back to back: without this, Nagle + delayed ACK hold them ~40 ms.
+        stream.set_nodelay(true).expect("nodelay");
         let (rd, wr) = stream.into_split();
         let mut c = Client {
             reader: FrameReader::new(rd),

@@ -1,0 +1,113 @@
+//! The API's errors, as JSON: `{ "error": "what went wrong", "field": "which field" }`.
+//!
+//! Status codes: malformed JSON -> 400; a value of the wrong type, out of range or not finite
+//! -> 422 naming the field; missing or wrong token -> 401; a request the mission state machine
+//! refuses in its current state -> 409; the built-in plant is not in this process -> 404; the
+//! service is gone -> 503. A refused call changes nothing.
+
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::handle::RequestError;
+
+/// The JSON body of every error response.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ErrorBody {
+    /// What went wrong, in plain words.
+    pub error: String,
+    /// The offending field as a path into the request (e.g. `usv_offsets[1][0]`), if any.
+    pub field: Option<String>,
+}
+
+/// An error response: a status code and an [`ErrorBody`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ApiError {
+    pub status: StatusCode,
+    pub body: ErrorBody,
+}
+
+impl ApiError {
+    fn new(status: StatusCode, error: impl Into<String>, field: Option<String>) -> Self {
+        Self {
+            status,
+            body: ErrorBody {
+                error: error.into(),
+                field,
+            },
+        }
+    }
+
+    /// 400: the body is not JSON (or not complete).
+    pub fn bad_json(error: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, error, None)
+    }
+
+    /// 422: a field's value is of the wrong type, out of range or not finite.
+    pub fn invalid(field: Option<String>, error: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNPROCESSABLE_ENTITY, error, field)
+    }
+
+    /// 401: the bearer token is missing or wrong.
+    pub fn unauthorized() -> Self {
+        Self::new(
+            StatusCode::UNAUTHORIZED,
+            "missing or wrong bearer token (send `Authorization: Bearer <token>`)",
+            None,
+        )
+    }
+
+    /// 404: no such route, or the built-in plant is not in this process.
+    pub fn not_found(error: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, error, None)
+    }
+
+    /// 409: the mission state machine refuses the request in its current state.
+    pub fn conflict(error: impl Into<String>) -> Self {
+        Self::new(StatusCode::CONFLICT, error, None)
+    }
+
+    /// 503: the service's mission task is not running.
+    pub fn unavailable() -> Self {
+        Self::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "the service is not running",
+            None,
+        )
+    }
+}
+
+impl From<RequestError> for ApiError {
+    fn from(e: RequestError) -> Self {
+        match e {
+            RequestError::Invalid { field, message } => Self::invalid(Some(field), message),
+            e @ RequestError::Conflict { .. } => Self::conflict(e.to_string()),
+            RequestError::NotSimulated => {
+                Self::not_found("the built-in plant is not running in this process")
+            }
+            RequestError::Unavailable => Self::unavailable(),
+        }
+    }
+}
+
+impl From<crate::api::validate::Invalid> for ApiError {
+    fn from(e: crate::api::validate::Invalid) -> Self {
+        Self::invalid(Some(e.field), e.message)
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let unauthorized = self.status == StatusCode::UNAUTHORIZED;
+        let mut response = (self.status, Json(self.body)).into_response();
+        if unauthorized {
+            response.headers_mut().insert(
+                header::WWW_AUTHENTICATE,
+                HeaderValue::from_static("Bearer realm=\"bridge\""),
+            );
+        }
+        response
+    }
+}

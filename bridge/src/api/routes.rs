@@ -1,0 +1,211 @@
+//! The REST routes under `/api/v1`: thin. Each parses and validates its input, sends one
+//! [`Request`] to the mission task and maps the verdict; reads return the latest snapshot from
+//! the service's `watch` channels. Mutating routes sit behind [`super::auth`].
+
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::error::{ApiError, ErrorBody};
+use super::json::{self, ApiJson};
+use super::validate;
+use super::AppState;
+use crate::handle::{
+    FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, Status,
+};
+
+/// The answer to an accepted mutating call.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Accepted {
+    /// Always true.
+    pub ok: bool,
+    /// What was accepted, e.g. `start`, `formation`.
+    pub request: String,
+}
+
+fn accepted(request: &str) -> Json<Accepted> {
+    Json(Accepted {
+        ok: true,
+        request: request.to_owned(),
+    })
+}
+
+async fn send(state: &AppState, request: Request, name: &str) -> Result<Json<Accepted>, ApiError> {
+    state.handle.request(request).await?;
+    Ok(accepted(name))
+}
+
+/// The number of USVs in the current formation: a new one must have as many offsets.
+fn usv_count(state: &AppState) -> usize {
+    state.handle.formation.borrow().usv_offsets.len()
+}
+
+/// Mission state and why, vehicles with their link health, the control rate achieved.
+#[utoipa::path(get, path = "/api/v1/status", tag = "status",
+    responses((status = 200, description = "The latest status", body = Status)))]
+pub async fn get_status(State(state): State<AppState>) -> Json<Status> {
+    Json(Status::clone(&state.handle.status.borrow()))
+}
+
+/// The mission definition in force.
+#[utoipa::path(get, path = "/api/v1/mission", tag = "mission",
+    responses((status = 200, description = "The mission definition", body = MissionDef)))]
+pub async fn get_mission(State(state): State<AppState>) -> Json<MissionDef> {
+    Json(MissionDef::clone(&state.handle.mission.borrow()))
+}
+
+/// Replaces the mission definition (validated; the state machine may refuse it while flying).
+#[utoipa::path(put, path = "/api/v1/mission", tag = "mission", request_body = MissionDef,
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Accepted", body = Accepted),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 409, description = "Not allowed in the current state", body = ErrorBody),
+        (status = 422, description = "Invalid value; `field` names it", body = ErrorBody)))]
+pub async fn put_mission(
+    State(state): State<AppState>,
+    ApiJson(mission): ApiJson<MissionDef>,
+) -> Result<Json<Accepted>, ApiError> {
+    validate::mission(&mission, &state.settings.limits)?;
+    send(&state, Request::SetMission(mission), "mission").await
+}
+
+macro_rules! mission_action {
+    ($name:ident, $path:literal, $request:expr, $what:literal, $doc:literal) => {
+        #[doc = $doc]
+        #[utoipa::path(post, path = $path, tag = "mission", security(("bearer" = [])),
+            responses(
+                (status = 200, description = "Accepted", body = Accepted),
+                (status = 401, description = "Missing or wrong token", body = ErrorBody),
+                (status = 409, description = "Not allowed in the current state", body = ErrorBody),
+                (status = 503, description = "The service is not running", body = ErrorBody)))]
+        pub async fn $name(State(state): State<AppState>) -> Result<Json<Accepted>, ApiError> {
+            send(&state, $request, $what).await
+        }
+    };
+}
+
+mission_action!(
+    start,
+    "/api/v1/mission/start",
+    Request::Start,
+    "start",
+    "Starts the mission: GUIDED, arm, take off, then fly the formation."
+);
+mission_action!(
+    hold,
+    "/api/v1/mission/hold",
+    Request::Hold,
+    "hold",
+    "Holds every vehicle (boats hold position, the UAV loiters)."
+);
+mission_action!(
+    resume,
+    "/api/v1/mission/resume",
+    Request::Resume,
+    "resume",
+    "Resumes a held mission."
+);
+mission_action!(
+    stop,
+    "/api/v1/mission/stop",
+    Request::Stop,
+    "stop",
+    "Stops the mission."
+);
+
+/// The formation in force: per-USV offsets, the UAV's offset and altitude.
+#[utoipa::path(get, path = "/api/v1/formation", tag = "formation",
+    responses((status = 200, description = "The formation", body = FormationDef)))]
+pub async fn get_formation(State(state): State<AppState>) -> Json<FormationDef> {
+    Json(FormationDef::clone(&state.handle.formation.borrow()))
+}
+
+/// Replaces the formation; during a mission the service applies it smoothly (the funnel
+/// restarts from the new error).
+#[utoipa::path(put, path = "/api/v1/formation", tag = "formation", request_body = FormationDef,
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Accepted", body = Accepted),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 409, description = "Not allowed in the current state", body = ErrorBody),
+        (status = 422, description = "Invalid value (not finite, out of bounds, duplicate \
+            offsets, wrong count, altitude not positive); `field` names it", body = ErrorBody)))]
+pub async fn put_formation(
+    State(state): State<AppState>,
+    ApiJson(formation): ApiJson<FormationDef>,
+) -> Result<Json<Accepted>, ApiError> {
+    validate::formation(&formation, usv_count(&state), &state.settings.limits)?;
+    send(&state, Request::SetFormation(formation), "formation").await
+}
+
+/// Fault estimates: per UAV axis rhohat, chat + dhat (the only identifiable sum) and the
+/// separate estimates, the thresholds, the alarms in plain words, the USV disturbance
+/// estimates; link faults appear among the alarms.
+#[utoipa::path(get, path = "/api/v1/faults", tag = "faults",
+    responses((status = 200, description = "The fault report", body = FaultReport)))]
+pub async fn get_faults(State(state): State<AppState>) -> Json<FaultReport> {
+    Json(FaultReport::clone(&state.handle.faults.borrow()))
+}
+
+fn require_simulated(state: &AppState) -> Result<(), ApiError> {
+    if state.handle.status.borrow().simulated {
+        Ok(())
+    } else {
+        Err(ApiError::not_found(
+            "the built-in plant is not running in this process (status.simulated is false)",
+        ))
+    }
+}
+
+/// Injects actuator faults into the built-in plant (absent fields unchanged).
+#[utoipa::path(post, path = "/api/v1/sim/faults", tag = "simulation", request_body = SimFaults,
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Accepted", body = Accepted),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 404, description = "No built-in plant here", body = ErrorBody),
+        (status = 422, description = "Invalid value; `field` names it", body = ErrorBody)))]
+pub async fn sim_faults(
+    State(state): State<AppState>,
+    body: Bytes,
+) -> Result<Json<Accepted>, ApiError> {
+    require_simulated(&state)?;
+    let faults: SimFaults = json::parse(&body)?;
+    validate::sim_faults(&faults, usv_count(&state), &state.settings.limits)?;
+    send(&state, Request::SimFaults(faults), "sim_faults").await
+}
+
+/// Changes the built-in plant's disturbances (absent fields unchanged).
+#[utoipa::path(post, path = "/api/v1/sim/disturbances", tag = "simulation",
+    request_body = SimDisturbances, security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Accepted", body = Accepted),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 404, description = "No built-in plant here", body = ErrorBody),
+        (status = 422, description = "Invalid value; `field` names it", body = ErrorBody)))]
+pub async fn sim_disturbances(
+    State(state): State<AppState>,
+    body: Bytes,
+) -> Result<Json<Accepted>, ApiError> {
+    require_simulated(&state)?;
+    let disturbances: SimDisturbances = json::parse(&body)?;
+    validate::sim_disturbances(&disturbances, &state.settings.limits)?;
+    send(
+        &state,
+        Request::SimDisturbances(disturbances),
+        "sim_disturbances",
+    )
+    .await
+}
+
+/// Any other path under `/api/v1`.
+pub async fn not_found() -> ApiError {
+    ApiError::not_found("no such route (see /api/v1/openapi.json)")
+}

@@ -1,0 +1,440 @@
+//! The service's configuration (TOML): vehicles and their endpoints, the mission (reference,
+//! profile, actuation, rates), the formation, limits, time-outs, the failsafe, recording,
+//! GCS pass-through, the API, and optionally the built-in plant.
+//!
+//! Every section has defaults; [`Config::embedded`] is the embedded default (the built-in
+//! plant with the paper's formation: 4 boats + the copter). See `config/*.toml` for examples.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::api::ApiConfig;
+use crate::frames::Geo;
+use crate::handle::{
+    FormationDef, MissionDef, ReferenceDef, UavActuation, UsvActuation, VehicleKind,
+};
+use crate::link::Endpoint;
+
+/// One vehicle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleConfig {
+    /// MAVLink system id of the vehicle.
+    pub sysid: u8,
+    pub kind: VehicleKind,
+    /// Endpoint URL (`tcpout://127.0.0.1:5760`, `udpin://0.0.0.0:14550`, ...). Vehicles may
+    /// share one endpoint (frames are routed by system id).
+    pub endpoint: Endpoint,
+}
+
+/// The bridge's own MAVLink identity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GcsConfig {
+    /// System id (ArduPilot's GCS failsafe counts heartbeats from SYSID_MYGCS, 255).
+    pub sysid: u8,
+    /// Component id (MAV_COMP_ID_MISSIONPLANNER = 190).
+    pub component: u8,
+    /// Optional GCS endpoints (QGroundControl, MAVProxy) that get every vehicle frame and
+    /// whose frames are routed to the vehicle they target.
+    pub passthrough: Vec<Endpoint>,
+}
+
+impl Default for GcsConfig {
+    fn default() -> Self {
+        Self {
+            sysid: 255,
+            component: 190,
+            passthrough: Vec::new(),
+        }
+    }
+}
+
+/// Telemetry the bridge asks each vehicle for (MAV_CMD_SET_MESSAGE_INTERVAL).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StreamConfig {
+    /// LOCAL_POSITION_NED and ATTITUDE (Hz).
+    pub position_hz: f64,
+    /// GLOBAL_POSITION_INT (Hz).
+    pub global_hz: f64,
+    /// SYS_STATUS (Hz).
+    pub status_hz: f64,
+}
+
+impl Default for StreamConfig {
+    fn default() -> Self {
+        Self {
+            position_hz: 50.0,
+            global_hz: 5.0,
+            status_hz: 1.0,
+        }
+    }
+}
+
+/// Time-outs and retries of the preparation and of commands (s).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimeoutConfig {
+    /// A command without COMMAND_ACK within this time is sent again.
+    pub ack_s: f64,
+    /// ... at most this many times, then reported.
+    pub command_attempts: u32,
+    /// Waiting for a vehicle's heartbeat and position before preparing it.
+    pub telemetry_s: f64,
+    /// Mode change confirmed by HEARTBEAT.custom_mode.
+    pub mode_s: f64,
+    /// Arming (refusals retried with back-off; ArduPilot refuses for tens of seconds after
+    /// boot while its EKF waits for GPS).
+    pub arm_s: f64,
+    /// Parameter set confirmed by PARAM_VALUE.
+    pub param_s: f64,
+    /// Copter takeoff confirmed from altitude.
+    pub takeoff_s: f64,
+}
+
+impl Default for TimeoutConfig {
+    fn default() -> Self {
+        Self {
+            ack_s: 1.0,
+            command_attempts: 5,
+            telemetry_s: 30.0,
+            mode_s: 10.0,
+            arm_s: 90.0,
+            param_s: 10.0,
+            takeoff_s: 40.0,
+        }
+    }
+}
+
+/// Failsafe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FailsafeConfig {
+    /// A vehicle whose heartbeat or position is older than this is lost (s).
+    pub stale_s: f64,
+}
+
+impl Default for FailsafeConfig {
+    fn default() -> Self {
+        Self { stale_s: 3.0 }
+    }
+}
+
+/// Actuator scalings shared with the autopilots.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScalingConfig {
+    /// USV `force` profile: MANUAL_CONTROL x, y, r = +-1000 are these |tau_u|, |tau_v| (N),
+    /// |tau_r| (N m) (the plant's `usv_tau_max`).
+    pub usv_tau_max: [f64; 3],
+    /// UAV `attitude` profile: normalised thrust 1 is this force (N) (the plant's
+    /// `uav_thrust_max_n`; a real copter: its maximum total thrust).
+    pub uav_thrust_max_n: f64,
+}
+
+impl Default for ScalingConfig {
+    fn default() -> Self {
+        Self {
+            usv_tau_max: [100.0, 80.0, 30.0],
+            uav_thrust_max_n: 19.6,
+        }
+    }
+}
+
+/// Recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecordingConfig {
+    /// Directory of the .tlog and the controller CSV; none: no recording.
+    pub dir: Option<PathBuf>,
+}
+
+/// Controller parameters beyond the mission definition (all optional: the paper's values).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    pub usv_gains: Option<controller::config::UsvGains>,
+    pub uav_gains: Option<controller::config::UavGains>,
+    pub funnel: Option<controller::config::FunnelParams>,
+    pub usv_limits: Option<controller::config::UsvLimits>,
+    pub uav_limits: Option<controller::config::UavLimits>,
+    pub case: Option<controller::UavCase>,
+    pub follower_target: Option<controller::config::FollowerTarget>,
+    /// Time constant of the low-pass filter on the finite difference of the leader's
+    /// velocity that feeds the followers' d^2 p_d/dt^2 (eq 17) (s); 0 = use zero.
+    pub acc_filter_s: f64,
+}
+
+/// The whole configuration.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    pub vehicles: Vec<VehicleConfig>,
+    /// The mission frame's origin; none: the first fix of any vehicle.
+    pub origin: Option<Geo>,
+    pub mission: MissionDef,
+    pub formation: FormationDef,
+    pub controller: ControllerConfig,
+    pub gcs: GcsConfig,
+    pub streams: StreamConfig,
+    pub timeouts: TimeoutConfig,
+    pub failsafe: FailsafeConfig,
+    pub scaling: ScalingConfig,
+    pub recording: RecordingConfig,
+    pub api: ApiConfig,
+    /// Serve the HTTP API (the binary does; tests usually do not).
+    pub serve_api: bool,
+    /// Simulated seconds per service second: the controller's time and steps are scaled by
+    /// it (for a plant running faster than real time; 1 for real vehicles).
+    pub time_scale: f64,
+    /// The built-in plant: when present the service starts it in-process and, if
+    /// `vehicles` is empty, connects to every instance.
+    pub plant: Option<sitl_plant::autopilot::PlantConfig>,
+}
+
+/// The paper's mission: circle 5 m, 0.1 rad/s, improved profile, velocity/attitude.
+pub fn default_mission() -> MissionDef {
+    MissionDef {
+        reference: ReferenceDef::Circle {
+            centre: [0.0, 0.0],
+            radius: 5.0,
+            omega: 0.1,
+            phase: 0.0,
+        },
+        profile: controller::Profile::Improved,
+        usv_actuation: UsvActuation::Velocity,
+        uav_actuation: UavActuation::Attitude,
+        control_rate_hz: 50.0,
+        telemetry_rate_hz: 10.0,
+        saturation: true,
+    }
+}
+
+/// The paper's formation.
+pub fn default_formation() -> FormationDef {
+    FormationDef {
+        usv_offsets: vec![[0.0, 0.0], [1.5, 0.0], [-1.5, 0.0], [0.0, 1.0]],
+        uav_offset: [0.0, 0.0],
+        altitude: 5.0,
+    }
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            vehicles: Vec::new(),
+            origin: None,
+            mission: default_mission(),
+            formation: default_formation(),
+            controller: ControllerConfig {
+                acc_filter_s: 0.2,
+                ..Default::default()
+            },
+            gcs: GcsConfig::default(),
+            streams: StreamConfig::default(),
+            timeouts: TimeoutConfig::default(),
+            failsafe: FailsafeConfig::default(),
+            scaling: ScalingConfig::default(),
+            recording: RecordingConfig::default(),
+            api: ApiConfig::default(),
+            serve_api: true,
+            time_scale: 1.0,
+            plant: None,
+        }
+    }
+}
+
+/// A configuration that cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read {path}: {message}")]
+    Read { path: String, message: String },
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{field}: {message}")]
+    Invalid { field: String, message: String },
+}
+
+fn invalid(field: &str, message: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+impl Config {
+    /// The embedded default: the built-in plant (paper's 4 boats + copter, positions ready
+    /// after 2 s) on ephemeral ports, mission origin at the plant's geodetic reference.
+    pub fn embedded() -> Self {
+        let plant = sitl_plant::autopilot::PlantConfig {
+            base_port: 0,
+            ready_after_s: 2.0,
+            ..Default::default()
+        };
+        let home = plant.home;
+        Self {
+            origin: Some(Geo {
+                lat_deg: home.lat_deg,
+                lon_deg: home.lon_deg,
+                alt_m: home.alt_m,
+            }),
+            plant: Some(plant),
+            recording: RecordingConfig {
+                dir: Some(PathBuf::from("logs")),
+            },
+            ..Default::default()
+        }
+    }
+
+    /// Parses TOML text (`path` names it in errors).
+    pub fn from_toml(text: &str, path: &str) -> Result<Self, ConfigError> {
+        let c: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Checks what the service needs before it starts.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.vehicles.is_empty() && self.plant.is_none() {
+            return Err(invalid("vehicles", "no vehicles and no built-in plant"));
+        }
+        let mut ids = std::collections::HashSet::new();
+        for (i, v) in self.vehicles.iter().enumerate() {
+            if v.sysid == 0 || v.sysid == self.gcs.sysid {
+                return Err(invalid(
+                    &format!("vehicles[{i}].sysid"),
+                    "must be 1..=254 and differ from gcs.sysid",
+                ));
+            }
+            if !ids.insert(v.sysid) {
+                return Err(invalid(&format!("vehicles[{i}].sysid"), "duplicate system id"));
+            }
+        }
+        let usvs = self.vehicles.iter().filter(|v| v.kind == VehicleKind::Usv).count();
+        let uavs = self.vehicles.iter().filter(|v| v.kind == VehicleKind::Uav).count();
+        if !self.vehicles.is_empty() {
+            if usvs == 0 {
+                return Err(invalid("vehicles", "at least one USV (the leader) is needed"));
+            }
+            if uavs > 1 {
+                return Err(invalid("vehicles", "at most one UAV"));
+            }
+            if self.formation.usv_offsets.len() != usvs {
+                return Err(invalid(
+                    "formation.usv_offsets",
+                    format!("{} offsets for {usvs} USVs", self.formation.usv_offsets.len()),
+                ));
+            }
+        }
+        crate::validate::mission(&self.mission).map_err(|(f, m)| invalid(&format!("mission.{f}"), m))?;
+        crate::validate::formation(&self.formation, None)
+            .map_err(|(f, m)| invalid(&format!("formation.{f}"), m))?;
+        let pos = |x: f64| x.is_finite() && x > 0.0;
+        if !pos(self.failsafe.stale_s) {
+            return Err(invalid("failsafe.stale_s", "must be > 0"));
+        }
+        if !pos(self.time_scale) {
+            return Err(invalid("time_scale", "must be > 0"));
+        }
+        if !pos(self.streams.position_hz) || !pos(self.streams.global_hz) || !pos(self.streams.status_hz) {
+            return Err(invalid("streams", "rates must be > 0"));
+        }
+        if !self.scaling.usv_tau_max.iter().all(|x| pos(*x)) || !pos(self.scaling.uav_thrust_max_n) {
+            return Err(invalid("scaling", "every scale must be > 0"));
+        }
+        let t = &self.timeouts;
+        for (name, v) in [
+            ("ack_s", t.ack_s),
+            ("telemetry_s", t.telemetry_s),
+            ("mode_s", t.mode_s),
+            ("arm_s", t.arm_s),
+            ("param_s", t.param_s),
+            ("takeoff_s", t.takeoff_s),
+        ] {
+            if !pos(v) {
+                return Err(invalid(&format!("timeouts.{name}"), "must be > 0"));
+            }
+        }
+        if t.command_attempts == 0 {
+            return Err(invalid("timeouts.command_attempts", "must be >= 1"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_validates() {
+        Config::embedded().validate().unwrap();
+    }
+
+    #[test]
+    fn toml_with_vehicles() {
+        let text = r#"
+            serve_api = false
+            [[vehicles]]
+            sysid = 1
+            kind = "usv"
+            endpoint = "tcpout://127.0.0.1:5760"
+            [[vehicles]]
+            sysid = 2
+            kind = "uav"
+            endpoint = "udpin://0.0.0.0:14550"
+            [formation]
+            usv_offsets = [[0.0, 0.0]]
+            uav_offset = [0.0, 0.0]
+            altitude = 4.0
+            [mission]
+            reference = { kind = "line", start = [0.0, 0.0], heading = 0.0, speed = 0.5 }
+            profile = "paper"
+            usv_actuation = "force"
+            uav_actuation = "velocity"
+            control_rate_hz = 100.0
+            telemetry_rate_hz = 10.0
+            saturation = true
+            [failsafe]
+            stale_s = 2.0
+        "#;
+        let c = Config::from_toml(text, "test").unwrap();
+        assert_eq!(c.vehicles.len(), 2);
+        assert_eq!(c.mission.usv_actuation, UsvActuation::Force);
+        assert_eq!(c.failsafe.stale_s, 2.0);
+        assert_eq!(c.gcs.sysid, 255);
+    }
+
+    #[test]
+    fn bad_configs_name_the_field() {
+        let text = r#"
+            [[vehicles]]
+            sysid = 1
+            kind = "usv"
+            endpoint = "tcpout://127.0.0.1:5760"
+            [[vehicles]]
+            sysid = 1
+            kind = "usv"
+            endpoint = "tcpout://127.0.0.1:5770"
+        "#;
+        let e = Config::from_toml(text, "t").unwrap_err().to_string();
+        assert!(e.contains("vehicles[1].sysid"), "{e}");
+        let e = Config::from_toml("[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"ftp://x:1\"\n", "t")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown scheme"), "{e}");
+    }
+}

@@ -1,0 +1,370 @@
+//! The socket loops behind [`super::Link`]: TCP client with reconnect and exponential
+//! back-off, TCP server with any number of clients, UDP in (answers every peer heard from),
+//! UDP out, serial (reopened with back-off). Every loop ends when the service shuts down.
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio::time::Instant;
+
+use super::codec::Decoder;
+use super::{Endpoint, LinkCounters, LinkEvent};
+
+/// First back-off after a failed connect; doubles up to [`BACKOFF_MAX`].
+pub const BACKOFF_MIN: Duration = Duration::from_millis(100);
+pub const BACKOFF_MAX: Duration = Duration::from_secs(5);
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(3);
+const WRITE_TIMEOUT: Duration = Duration::from_secs(2);
+/// A UDP peer not heard from for this long gets no more frames.
+const UDP_PEER_EXPIRY: Duration = Duration::from_secs(30);
+
+/// What every loop needs.
+pub struct Ctx {
+    pub id: usize,
+    pub events: mpsc::Sender<LinkEvent>,
+    pub counters: Arc<LinkCounters>,
+    pub shutdown: watch::Receiver<bool>,
+}
+
+impl Ctx {
+    fn stopping(&self) -> bool {
+        *self.shutdown.borrow()
+    }
+
+    async fn set_connected(&self, up: bool, reason: &str) {
+        let was = self.counters.connected.swap(up, Ordering::Relaxed);
+        if was == up {
+            return;
+        }
+        let ev = if up {
+            self.counters.connects.fetch_add(1, Ordering::Relaxed);
+            LinkEvent::Connected { link: self.id }
+        } else {
+            LinkEvent::Disconnected {
+                link: self.id,
+                reason: reason.to_string(),
+            }
+        };
+        let _ = self.events.send(ev).await;
+    }
+
+    /// Decodes what `decoder` holds and forwards the frames; false when the service is gone.
+    async fn forward(&self, decoder: &mut Decoder) -> bool {
+        let before = decoder.stats;
+        while let Some(frame) = decoder.next_frame() {
+            self.counters.frames_in.fetch_add(1, Ordering::Relaxed);
+            if self
+                .events
+                .send(LinkEvent::Frame {
+                    link: self.id,
+                    frame,
+                })
+                .await
+                .is_err()
+            {
+                return false;
+            }
+        }
+        let s = decoder.stats;
+        let bad = (s.skipped_bytes - before.skipped_bytes)
+            + (s.bad_crc - before.bad_crc)
+            + (s.undecodable - before.undecodable);
+        if bad > 0 {
+            self.counters.malformed.fetch_add(bad, Ordering::Relaxed);
+        }
+        true
+    }
+}
+
+/// Runs the link of `endpoint` until shutdown.
+pub async fn run(endpoint: Endpoint, rx: mpsc::Receiver<Arc<Vec<u8>>>, mut ctx: Ctx) {
+    let r = match &endpoint {
+        Endpoint::TcpOut { .. } => tcp_out(&endpoint, rx, &mut ctx).await,
+        Endpoint::TcpIn { .. } => tcp_in(&endpoint, rx, &mut ctx).await,
+        Endpoint::UdpIn { .. } => udp(&endpoint, true, rx, &mut ctx).await,
+        Endpoint::UdpOut { .. } => udp(&endpoint, false, rx, &mut ctx).await,
+        Endpoint::Serial { path, baud } => serial(path, *baud, rx, &mut ctx).await,
+    };
+    if let Err(e) = r {
+        tracing::error!(link = ctx.id, %endpoint, error = %e, "link stopped");
+    }
+    ctx.set_connected(false, "link stopped").await;
+}
+
+fn next_backoff(b: Duration) -> Duration {
+    (b * 2).min(BACKOFF_MAX)
+}
+
+/// Sleeps `d` unless shutdown comes first; false on shutdown.
+async fn pause(d: Duration, shutdown: &mut watch::Receiver<bool>) -> bool {
+    tokio::select! {
+        _ = tokio::time::sleep(d) => !*shutdown.borrow(),
+        _ = shutdown.changed() => false,
+    }
+}
+
+/// One connected byte stream: reads frames, writes what the service sends. Returns why it
+/// ended.
+async fn session<S: AsyncRead + AsyncWrite + Unpin>(
+    stream: S,
+    rx: &mut mpsc::Receiver<Arc<Vec<u8>>>,
+    ctx: &mut Ctx,
+) -> String {
+    let (mut rd, mut wr) = tokio::io::split(stream);
+    let mut decoder = Decoder::new();
+    let mut buf = vec![0u8; 4096];
+    loop {
+        tokio::select! {
+            _ = ctx.shutdown.changed() => return "shutdown".into(),
+            n = rd.read(&mut buf) => match n {
+                Ok(0) => return "closed by peer".into(),
+                Ok(n) => {
+                    ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
+                    decoder.push(&buf[..n]);
+                    if !ctx.forward(&mut decoder).await {
+                        return "service gone".into();
+                    }
+                }
+                Err(e) => return format!("read: {e}"),
+            },
+            out = rx.recv() => match out {
+                Some(bytes) => {
+                    match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&bytes)).await {
+                        Ok(Ok(())) => { ctx.counters.frames_out.fetch_add(1, Ordering::Relaxed); }
+                        Ok(Err(e)) => return format!("write: {e}"),
+                        Err(_) => return "write timed out".into(),
+                    }
+                }
+                None => return "service gone".into(),
+            },
+        }
+    }
+}
+
+fn drain(rx: &mut mpsc::Receiver<Arc<Vec<u8>>>, counters: &LinkCounters) {
+    while rx.try_recv().is_ok() {
+        counters.dropped_out.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+async fn tcp_out(
+    endpoint: &Endpoint,
+    mut rx: mpsc::Receiver<Arc<Vec<u8>>>,
+    ctx: &mut Ctx,
+) -> Result<(), String> {
+    let addr = endpoint.address().ok_or("not a network endpoint")?;
+    let mut backoff = BACKOFF_MIN;
+    while !ctx.stopping() {
+        let attempt = tokio::time::timeout(CONNECT_TIMEOUT, TcpStream::connect(&addr)).await;
+        match attempt {
+            Ok(Ok(stream)) => {
+                let _ = stream.set_nodelay(true);
+                backoff = BACKOFF_MIN;
+                drain(&mut rx, &ctx.counters);
+                ctx.set_connected(true, "").await;
+                tracing::info!(link = ctx.id, %endpoint, "connected");
+                let why = session(stream, &mut rx, ctx).await;
+                tracing::warn!(link = ctx.id, %endpoint, reason = %why, "disconnected");
+                ctx.set_connected(false, &why).await;
+            }
+            Ok(Err(e)) => {
+                tracing::debug!(link = ctx.id, %endpoint, error = %e, ?backoff, "connect failed");
+            }
+            Err(_) => tracing::debug!(link = ctx.id, %endpoint, "connect timed out"),
+        }
+        drain(&mut rx, &ctx.counters);
+        if !pause(backoff, &mut ctx.shutdown).await {
+            break;
+        }
+        backoff = next_backoff(backoff);
+    }
+    Ok(())
+}
+
+async fn tcp_in(
+    endpoint: &Endpoint,
+    mut rx: mpsc::Receiver<Arc<Vec<u8>>>,
+    ctx: &mut Ctx,
+) -> Result<(), String> {
+    let addr = endpoint.address().ok_or("not a network endpoint")?;
+    let listener = TcpListener::bind(&addr)
+        .await
+        .map_err(|e| format!("bind {addr}: {e}"))?;
+    let (fan, _) = broadcast::channel::<Arc<Vec<u8>>>(crate::link::OUTBOUND_CAPACITY);
+    let clients = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    // A server is "connected" while it has at least one client.
+    loop {
+        tokio::select! {
+            _ = ctx.shutdown.changed() => break,
+            accepted = listener.accept() => {
+                let Ok((stream, peer)) = accepted else { continue };
+                let _ = stream.set_nodelay(true);
+                tracing::info!(link = ctx.id, %peer, "client connected");
+                clients.fetch_add(1, Ordering::Relaxed);
+                ctx.set_connected(true, "").await;
+                let mut client_rx = fan.subscribe();
+                let (cr_tx, mut cr_rx) = mpsc::channel(crate::link::OUTBOUND_CAPACITY);
+                let mut sub = Ctx {
+                    id: ctx.id,
+                    events: ctx.events.clone(),
+                    counters: ctx.counters.clone(),
+                    shutdown: ctx.shutdown.clone(),
+                };
+                let clients = clients.clone();
+                tokio::spawn(async move {
+                    // Bridge the broadcast into the session's mpsc.
+                    let pump = tokio::spawn(async move {
+                        loop {
+                            match client_rx.recv().await {
+                                Ok(b) => { if cr_tx.send(b).await.is_err() { break; } }
+                                Err(broadcast::error::RecvError::Lagged(_)) => continue,
+                                Err(broadcast::error::RecvError::Closed) => break,
+                            }
+                        }
+                    });
+                    let why = session(stream, &mut cr_rx, &mut sub).await;
+                    pump.abort();
+                    tracing::info!(link = sub.id, %peer, reason = %why, "client gone");
+                    if clients.fetch_sub(1, Ordering::Relaxed) == 1 {
+                        sub.set_connected(false, &why).await;
+                    }
+                });
+            }
+            out = rx.recv() => match out {
+                Some(bytes) => { let _ = fan.send(bytes); }
+                None => break,
+            },
+        }
+    }
+    Ok(())
+}
+
+async fn udp(
+    endpoint: &Endpoint,
+    server: bool,
+    mut rx: mpsc::Receiver<Arc<Vec<u8>>>,
+    ctx: &mut Ctx,
+) -> Result<(), String> {
+    let addr = endpoint.address().ok_or("not a network endpoint")?;
+    let (socket, target) = if server {
+        let s = UdpSocket::bind(&addr)
+            .await
+            .map_err(|e| format!("bind {addr}: {e}"))?;
+        (s, None)
+    } else {
+        let target: SocketAddr = tokio::net::lookup_host(&addr)
+            .await
+            .map_err(|e| format!("resolve {addr}: {e}"))?
+            .next()
+            .ok_or_else(|| format!("resolve {addr}: no address"))?;
+        let local: SocketAddr = if target.is_ipv4() {
+            "0.0.0.0:0".parse().map_err(|_| "bad bind address")?
+        } else {
+            "[::]:0".parse().map_err(|_| "bad bind address")?
+        };
+        let s = UdpSocket::bind(local)
+            .await
+            .map_err(|e| format!("bind {local}: {e}"))?;
+        (s, Some(target))
+    };
+    if target.is_some() {
+        // udpout can always send.
+        ctx.set_connected(true, "").await;
+    }
+    let mut peers: HashMap<SocketAddr, Instant> = HashMap::new();
+    let mut datagram = vec![0u8; 65536];
+    loop {
+        tokio::select! {
+            _ = ctx.shutdown.changed() => break,
+            got = socket.recv_from(&mut datagram) => {
+                let Ok((n, peer)) = got else { continue };
+                ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
+                if server && peers.insert(peer, Instant::now()).is_none() {
+                    tracing::info!(link = ctx.id, %peer, "udp peer");
+                    ctx.set_connected(true, "").await;
+                }
+                let mut decoder = Decoder::new();
+                decoder.push(&datagram[..n]);
+                if !ctx.forward(&mut decoder).await {
+                    break;
+                }
+                // Bytes left over are an incomplete frame: malformed in a datagram.
+                if decoder.pending() > 0 {
+                    ctx.counters.malformed.fetch_add(decoder.pending() as u64, Ordering::Relaxed);
+                }
+            }
+            out = rx.recv() => {
+                let Some(bytes) = out else { break };
+                let mut sent = false;
+                if let Some(t) = target {
+                    sent = socket.send_to(&bytes, t).await.is_ok();
+                } else {
+                    let now = Instant::now();
+                    peers.retain(|_, seen| now.duration_since(*seen) < UDP_PEER_EXPIRY);
+                    for p in peers.keys() {
+                        sent |= socket.send_to(&bytes, p).await.is_ok();
+                    }
+                }
+                if sent {
+                    ctx.counters.frames_out.fetch_add(1, Ordering::Relaxed);
+                } else {
+                    ctx.counters.dropped_out.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+async fn serial(
+    path: &str,
+    baud: u32,
+    mut rx: mpsc::Receiver<Arc<Vec<u8>>>,
+    ctx: &mut Ctx,
+) -> Result<(), String> {
+    use tokio_serial::SerialPortBuilderExt;
+    let mut backoff = BACKOFF_MIN;
+    while !ctx.stopping() {
+        match tokio_serial::new(path, baud).open_native_async() {
+            Ok(port) => {
+                backoff = BACKOFF_MIN;
+                drain(&mut rx, &ctx.counters);
+                ctx.set_connected(true, "").await;
+                tracing::info!(link = ctx.id, path, baud, "serial port open");
+                let why = session(port, &mut rx, ctx).await;
+                tracing::warn!(link = ctx.id, path, reason = %why, "serial port closed");
+                ctx.set_connected(false, &why).await;
+            }
+            Err(e) => tracing::debug!(link = ctx.id, path, error = %e, "cannot open serial port"),
+        }
+        drain(&mut rx, &ctx.counters);
+        if !pause(backoff, &mut ctx.shutdown).await {
+            break;
+        }
+        backoff = next_backoff(backoff);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn backoff_doubles_to_the_cap() {
+        let mut b = BACKOFF_MIN;
+        let mut seen = vec![b];
+        for _ in 0..10 {
+            b = next_backoff(b);
+            seen.push(b);
+        }
+        assert_eq!(seen[1], Duration::from_millis(200));
+        assert_eq!(*seen.last().unwrap(), BACKOFF_MAX);
+    }
+}

@@ -1,0 +1,564 @@
+//! The vehicle registry: vehicles keyed by MAVLink system id, each with its latest telemetry
+//! (HEARTBEAT mode and armed state, LOCAL_POSITION_NED, GLOBAL_POSITION_INT,
+//! GPS_GLOBAL_ORIGIN, ATTITUDE, SYS_STATUS, STATUSTEXT, COMMAND_ACK, PARAM_VALUE) and its link
+//! health (last heartbeat, message rate, frames lost by sequence gaps).
+//!
+//! Owned by the service task alone (no locks): frames go in through [`Registry::ingest`], the
+//! control loop reads [`Registry::snapshot_usv`] / [`Registry::snapshot_uav`] once per tick.
+//! Times are `tokio::time::Instant` (the service's one clock).
+
+use std::collections::HashMap;
+
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult};
+use nalgebra::{Vector2, Vector3};
+use tokio::time::{Duration, Instant};
+
+use crate::frames::{ne_to_body, Geo, MissionFrame};
+use crate::handle::{LinkHealth, VehicleKind};
+use crate::link::Frame;
+
+/// Counts frames lost from gaps in the 8-bit sequence numbers of each (system, component).
+#[derive(Debug, Default, Clone)]
+pub struct SequenceTracker {
+    last: HashMap<(u32, u8), u8>,
+    pub dropped: u64,
+    pub received: u64,
+}
+
+impl SequenceTracker {
+    /// Records a frame's sequence number; returns the frames lost before it.
+    pub fn observe(&mut self, system: u32, component: u8, seq: u8) -> u64 {
+        self.received += 1;
+        let lost = match self.last.insert((system, component), seq) {
+            // A repeat (seq == last) counts as a restart of the sender, not a loss.
+            Some(last) => u64::from(seq.wrapping_sub(last).wrapping_sub(1)) % 256,
+            None => 0,
+        };
+        // A wrap-back of more than half the space is a sender restart or reordering.
+        let lost = if lost >= 128 { 0 } else { lost };
+        self.dropped += lost;
+        lost
+    }
+}
+
+/// Messages per second, over windows of about a second.
+#[derive(Debug, Clone)]
+pub struct RateMeter {
+    window_start: Option<Instant>,
+    count: u64,
+    pub rate_hz: f64,
+}
+
+impl Default for RateMeter {
+    fn default() -> Self {
+        Self {
+            window_start: None,
+            count: 0,
+            rate_hz: 0.0,
+        }
+    }
+}
+
+impl RateMeter {
+    pub fn tick(&mut self, now: Instant) {
+        let start = *self.window_start.get_or_insert(now);
+        self.count += 1;
+        let dt = now.duration_since(start).as_secs_f64();
+        if dt >= 1.0 {
+            self.rate_hz = self.count as f64 / dt;
+            self.count = 0;
+            self.window_start = Some(now);
+        }
+    }
+
+    /// The rate, decayed to zero when nothing arrived for a while.
+    pub fn rate(&self, now: Instant) -> f64 {
+        match self.window_start {
+            Some(s) if now.duration_since(s).as_secs_f64() > 2.0 => 0.0,
+            _ => self.rate_hz,
+        }
+    }
+}
+
+/// LOCAL_POSITION_NED as received (the vehicle's own origin), NED.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalSample {
+    pub at: Instant,
+    pub p: Vector3<f64>,
+    pub v: Vector3<f64>,
+}
+
+/// GLOBAL_POSITION_INT as received.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalSample {
+    pub at: Instant,
+    pub geo: Geo,
+    /// NED velocity (m/s).
+    pub v: Vector3<f64>,
+}
+
+/// ATTITUDE as received.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AttitudeSample {
+    pub roll: f64,
+    pub pitch: f64,
+    pub yaw: f64,
+    pub yaw_rate: f64,
+}
+
+/// One COMMAND_ACK.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ack {
+    pub at: Instant,
+    pub result: MavResult,
+}
+
+/// Everything known of one vehicle.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    pub sysid: u8,
+    pub kind: VehicleKind,
+    pub index: Option<usize>,
+    pub link: usize,
+    pub endpoint: String,
+    pub custom_mode: Option<u32>,
+    pub armed: bool,
+    pub last_heartbeat: Option<Instant>,
+    pub last_position: Option<Instant>,
+    pub local: Option<LocalSample>,
+    pub global: Option<GlobalSample>,
+    /// GPS_GLOBAL_ORIGIN: where the vehicle's LOCAL_POSITION_NED has its origin.
+    pub gps_origin: Option<Geo>,
+    /// Mission-frame NED position of the local origin, estimated from GLOBAL - LOCAL while
+    /// no GPS_GLOBAL_ORIGIN is known.
+    origin_estimate: Option<Vector3<f64>>,
+    pub attitude: Option<AttitudeSample>,
+    pub attitude_at: Option<Instant>,
+    pub battery_v: Option<f64>,
+    pub last_text: Option<(Instant, String)>,
+    pub acks: HashMap<u32, Ack>,
+    pub params: HashMap<String, (Instant, f32)>,
+    pub seq: SequenceTracker,
+    pub rate: RateMeter,
+    /// Marked lost by the failsafe.
+    pub lost: bool,
+}
+
+impl Vehicle {
+    pub fn new(sysid: u8, kind: VehicleKind, index: Option<usize>, link: usize, endpoint: String) -> Self {
+        Self {
+            sysid,
+            kind,
+            index,
+            link,
+            endpoint,
+            custom_mode: None,
+            armed: false,
+            last_heartbeat: None,
+            last_position: None,
+            local: None,
+            global: None,
+            gps_origin: None,
+            origin_estimate: None,
+            attitude: None,
+            attitude_at: None,
+            battery_v: None,
+            last_text: None,
+            acks: HashMap::new(),
+            params: HashMap::new(),
+            seq: SequenceTracker::default(),
+            rate: RateMeter::default(),
+            lost: false,
+        }
+    }
+
+    /// Mission-frame NED position of this vehicle's local origin, if known.
+    pub fn origin_in(&self, frame: &MissionFrame) -> Option<Vector3<f64>> {
+        self.gps_origin
+            .map(|g| frame.to_ned(&g))
+            .or(self.origin_estimate)
+    }
+
+    /// Position (NED, mission frame) and velocity (NED), if known.
+    pub fn position_ned(&self, frame: Option<&MissionFrame>) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let frame = frame?;
+        if let (Some(l), Some(o)) = (self.local, self.origin_in(frame)) {
+            return Some((l.p + o, l.v));
+        }
+        self.global.map(|g| (frame.to_ned(&g.geo), g.v))
+    }
+
+    /// Yaw from ATTITUDE (rad).
+    pub fn yaw(&self) -> Option<f64> {
+        self.attitude.map(|a| a.yaw)
+    }
+
+    /// Why this vehicle counts as stale at `now`, if it does.
+    pub fn staleness(&self, now: Instant, limit: Duration) -> Option<String> {
+        let age = |t: Option<Instant>| t.map(|t| now.duration_since(t));
+        match age(self.last_heartbeat) {
+            None => return Some("no heartbeat yet".into()),
+            Some(a) if a > limit => {
+                return Some(format!("heartbeat stale for {:.1} s", a.as_secs_f64()))
+            }
+            _ => {}
+        }
+        match age(self.last_position) {
+            None => Some("no position yet".into()),
+            Some(a) if a > limit => Some(format!("position stale for {:.1} s", a.as_secs_f64())),
+            _ => None,
+        }
+    }
+
+    pub fn link_health(&self, now: Instant, connected: bool) -> LinkHealth {
+        let age = |t: Option<Instant>| t.map(|t| now.duration_since(t).as_secs_f64());
+        LinkHealth {
+            endpoint: self.endpoint.clone(),
+            connected,
+            heartbeat_age_s: age(self.last_heartbeat),
+            position_age_s: age(self.last_position),
+            message_rate_hz: self.rate.rate(now),
+            dropped: self.seq.dropped,
+            lost: self.lost,
+        }
+    }
+
+    fn update_origin_estimate(&mut self, frame: Option<&MissionFrame>) {
+        let (Some(frame), Some(l), Some(g)) = (frame, self.local, self.global) else {
+            return;
+        };
+        // Only from samples taken together (the autopilot sends both in the same burst).
+        let dt = if l.at > g.at { l.at - g.at } else { g.at - l.at };
+        if dt <= Duration::from_millis(50) {
+            let est = frame.to_ned(&g.geo) - l.p;
+            self.origin_estimate = Some(match self.origin_estimate {
+                // Smooth the integer rounding of the global position.
+                Some(prev) => prev + (est - prev) * 0.05,
+                None => est,
+            });
+        }
+    }
+
+    /// Applies one decoded message received at `now`.
+    fn apply(&mut self, msg: &MavMessage, now: Instant, frame: Option<&MissionFrame>) {
+        match msg {
+            MavMessage::HEARTBEAT(h) => {
+                // Only autopilot heartbeats (a GCS or companion on the same id is not the vehicle).
+                if h.autopilot == mavlink::dialects::ardupilotmega::MavAutopilot::MAV_AUTOPILOT_INVALID {
+                    return;
+                }
+                self.last_heartbeat = Some(now);
+                self.custom_mode = Some(h.custom_mode);
+                self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+            }
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                self.local = Some(LocalSample {
+                    at: now,
+                    p: Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)),
+                    v: Vector3::new(f64::from(p.vx), f64::from(p.vy), f64::from(p.vz)),
+                });
+                if self.origin_in_any(frame) {
+                    self.last_position = Some(now);
+                }
+                self.update_origin_estimate(frame);
+            }
+            MavMessage::GLOBAL_POSITION_INT(g) => {
+                self.global = Some(GlobalSample {
+                    at: now,
+                    geo: Geo::from_int(g.lat, g.lon, g.alt),
+                    v: Vector3::new(f64::from(g.vx), f64::from(g.vy), f64::from(g.vz)) * 0.01,
+                });
+                if frame.is_some() {
+                    self.last_position = Some(now);
+                }
+                self.update_origin_estimate(frame);
+            }
+            MavMessage::GPS_GLOBAL_ORIGIN(o) => {
+                self.gps_origin = Some(Geo::from_int(o.latitude, o.longitude, o.altitude));
+            }
+            MavMessage::ATTITUDE(a) => {
+                self.attitude = Some(AttitudeSample {
+                    roll: f64::from(a.roll),
+                    pitch: f64::from(a.pitch),
+                    yaw: f64::from(a.yaw),
+                    yaw_rate: f64::from(a.yawspeed),
+                });
+                self.attitude_at = Some(now);
+            }
+            MavMessage::SYS_STATUS(s) => {
+                if s.voltage_battery != u16::MAX {
+                    self.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
+                }
+            }
+            MavMessage::STATUSTEXT(t) => {
+                let text = t.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                tracing::info!(sysid = self.sysid, text = %text, "STATUSTEXT");
+                self.last_text = Some((now, text));
+            }
+            MavMessage::COMMAND_ACK(a) => {
+                self.acks.insert(
+                    a.command as u32,
+                    Ack {
+                        at: now,
+                        result: a.result,
+                    },
+                );
+            }
+            MavMessage::PARAM_VALUE(p) => {
+                let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                self.params.insert(name, (now, p.param_value));
+            }
+            _ => {}
+        }
+    }
+
+    fn origin_in_any(&self, frame: Option<&MissionFrame>) -> bool {
+        frame.is_some_and(|f| self.origin_in(f).is_some())
+    }
+
+    /// The ack of `cmd` received after `since`, if any.
+    pub fn ack_since(&self, cmd: MavCmd, since: Instant) -> Option<MavResult> {
+        self.acks
+            .get(&(cmd as u32))
+            .filter(|a| a.at >= since)
+            .map(|a| a.result)
+    }
+
+    /// The last STATUSTEXT received after `since`.
+    pub fn text_since(&self, since: Instant) -> Option<&str> {
+        self.last_text
+            .as_ref()
+            .filter(|(t, _)| *t >= since)
+            .map(|(_, s)| s.as_str())
+    }
+}
+
+/// All vehicles, and the mission frame.
+#[derive(Debug, Default)]
+pub struct Registry {
+    pub vehicles: Vec<Vehicle>,
+    by_sysid: HashMap<u8, usize>,
+    pub frame: Option<MissionFrame>,
+    /// Frames from systems that are not configured vehicles (GCSs, companions, strangers).
+    pub foreign_frames: u64,
+}
+
+impl Registry {
+    pub fn new(frame: Option<MissionFrame>) -> Self {
+        Self {
+            frame,
+            ..Default::default()
+        }
+    }
+
+    pub fn add(&mut self, v: Vehicle) {
+        self.by_sysid.insert(v.sysid, self.vehicles.len());
+        self.vehicles.push(v);
+    }
+
+    pub fn get(&self, sysid: u8) -> Option<&Vehicle> {
+        self.by_sysid.get(&sysid).map(|&i| &self.vehicles[i])
+    }
+
+    pub fn get_mut(&mut self, sysid: u8) -> Option<&mut Vehicle> {
+        self.by_sysid.get(&sysid).map(|&i| &mut self.vehicles[i])
+    }
+
+    /// Applies a frame received on a vehicle link at `now`. Returns the vehicle's sysid when
+    /// it belongs to a configured vehicle.
+    pub fn ingest(&mut self, frame: &Frame, now: Instant) -> Option<u8> {
+        let sysid = u8::try_from(frame.header.system_id).ok()?;
+        let Some(&i) = self.by_sysid.get(&sysid) else {
+            self.foreign_frames += 1;
+            return None;
+        };
+        // The first fix sets the mission origin when none is configured.
+        if self.frame.is_none() {
+            match &frame.message {
+                Some(MavMessage::GLOBAL_POSITION_INT(g)) => {
+                    self.frame = Some(MissionFrame::new(Geo::from_int(g.lat, g.lon, g.alt)));
+                    tracing::info!(sysid, "mission origin set from the first fix");
+                }
+                Some(MavMessage::GPS_GLOBAL_ORIGIN(o)) => {
+                    self.frame =
+                        Some(MissionFrame::new(Geo::from_int(o.latitude, o.longitude, o.altitude)));
+                    tracing::info!(sysid, "mission origin set from GPS_GLOBAL_ORIGIN");
+                }
+                _ => {}
+            }
+        }
+        let frame_ref = self.frame;
+        let v = &mut self.vehicles[i];
+        v.seq
+            .observe(frame.header.system_id, frame.header.component_id, frame.header.sequence);
+        v.rate.tick(now);
+        if let Some(msg) = &frame.message {
+            v.apply(msg, now, frame_ref.as_ref());
+        }
+        Some(sysid)
+    }
+
+    /// The controller's view of USV `sysid`: eta, nu, ground velocity (acceleration left
+    /// zero; the service filters it).
+    pub fn snapshot_usv(&self, sysid: u8) -> Option<controller::types::UsvMeasurement> {
+        let v = self.get(sysid)?;
+        let (p, vel) = v.position_ned(self.frame.as_ref())?;
+        let att = v.attitude?;
+        let vel_ne = Vector2::new(vel.x, vel.y);
+        // Only ground velocity is measured: nu = R1(psi)^T v_ground (the current included).
+        let body = ne_to_body(att.yaw, &vel_ne);
+        Some(controller::types::UsvMeasurement {
+            eta: Vector3::new(p.x, p.y, att.yaw),
+            nu: Vector3::new(body.x, body.y, att.yaw_rate),
+            vel_ne,
+            acc_ne: Vector2::zeros(),
+        })
+    }
+
+    /// The controller's view of the UAV (altitude up).
+    pub fn snapshot_uav(&self, sysid: u8) -> Option<controller::types::UavMeasurement> {
+        let v = self.get(sysid)?;
+        let (p, vel) = v.position_ned(self.frame.as_ref())?;
+        let yaw = v.yaw()?;
+        Some(controller::types::UavMeasurement {
+            p: crate::frames::ned_to_up(&p),
+            v: crate::frames::ned_to_up(&vel),
+            yaw,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::codec::{encode, Decoder};
+    use mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavState, MavType, GLOBAL_POSITION_INT_DATA, GPS_GLOBAL_ORIGIN_DATA,
+        HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
+    };
+    use mavlink::{MavHeader, MavlinkVersion};
+
+    #[test]
+    fn sequence_gaps_count_drops() {
+        let mut s = SequenceTracker::default();
+        assert_eq!(s.observe(1, 1, 10), 0);
+        assert_eq!(s.observe(1, 1, 11), 0);
+        assert_eq!(s.observe(1, 1, 14), 2);
+        // Wrap-around: 254, 255, 0, 1 is no loss; 254 -> 2 loses 3.
+        s.observe(1, 1, 254);
+        assert_eq!(s.observe(1, 1, 255), 0);
+        assert_eq!(s.observe(1, 1, 0), 0);
+        assert_eq!(s.observe(1, 1, 1), 0);
+        s.observe(1, 1, 254);
+        assert_eq!(s.observe(1, 1, 2), 3);
+        // Components are counted separately.
+        assert_eq!(s.observe(1, 2, 100), 0);
+        assert_eq!(s.observe(1, 2, 101), 0);
+        // A restart (big jump backwards) is not a loss.
+        assert_eq!(s.observe(1, 2, 5), 0);
+        assert_eq!(s.dropped, 5);
+    }
+
+    #[test]
+    fn rate_meter_measures_and_decays() {
+        let t0 = Instant::now();
+        let mut r = RateMeter::default();
+        for k in 0..=50 {
+            r.tick(t0 + Duration::from_millis(20 * k));
+        }
+        assert!((r.rate(t0 + Duration::from_secs(1)) - 51.0).abs() < 1.5, "{}", r.rate_hz);
+        assert_eq!(r.rate(t0 + Duration::from_secs(10)), 0.0);
+    }
+
+    fn frame(sys: u8, seq: u8, msg: MavMessage) -> Frame {
+        let raw = encode(
+            MavlinkVersion::V2,
+            MavHeader {
+                system_id: u32::from(sys),
+                component_id: 1,
+                sequence: seq,
+            },
+            &msg,
+        )
+        .unwrap();
+        let mut d = Decoder::new();
+        d.push(&raw);
+        d.next_frame().unwrap()
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn vehicle_state_origin_and_staleness() {
+        let origin = Geo::from_int(-353_632_610, 1_491_652_300, 584_000);
+        let mut reg = Registry::new(Some(MissionFrame::new(origin)));
+        reg.add(Vehicle::new(2, VehicleKind::Usv, Some(1), 0, "tcpout://x:1".into()));
+        let now = Instant::now();
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 15,
+            mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+                | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        assert_eq!(reg.ingest(&frame(2, 0, hb), now), Some(2));
+        assert_eq!(reg.ingest(&frame(9, 0, MavMessage::HEARTBEAT(Default::default())), now), None);
+        let v = reg.get(2).unwrap();
+        assert_eq!((v.custom_mode, v.armed), (Some(15), true));
+        assert!(v.staleness(now, Duration::from_secs(3)).unwrap().contains("position"));
+        // The vehicle's EKF origin is 1 m north, 2 m east of the mission origin.
+        let f = MissionFrame::new(origin);
+        let o = f.to_geo(&Vector3::new(1.0, 2.0, 0.0));
+        let og = MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
+            latitude: (o.lat_deg * 1e7).round() as i32,
+            longitude: (o.lon_deg * 1e7).round() as i32,
+            altitude: (o.alt_m * 1e3).round() as i32,
+            time_usec: 0,
+        });
+        reg.ingest(&frame(2, 1, og), now);
+        let lp = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            x: 3.0,
+            y: -1.0,
+            z: 0.0,
+            vx: 0.5,
+            ..Default::default()
+        });
+        reg.ingest(&frame(2, 3, lp), now);
+        let v = reg.get(2).unwrap();
+        assert_eq!(v.seq.dropped, 1);
+        let (p, vel) = v.position_ned(reg.frame.as_ref()).unwrap();
+        assert!((p - Vector3::new(4.0, 1.0, 0.0)).norm() < 0.02, "{p}");
+        assert_eq!(vel.x, 0.5);
+        assert!(v.staleness(now, Duration::from_secs(3)).is_none());
+        tokio::time::advance(Duration::from_millis(3100)).await;
+        let later = Instant::now();
+        let why = reg.get(2).unwrap().staleness(later, Duration::from_secs(3)).unwrap();
+        assert!(why.contains("heartbeat stale"), "{why}");
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn first_fix_sets_the_origin_and_global_minus_local_estimates_it() {
+        let mut reg = Registry::new(None);
+        reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into()));
+        let now = Instant::now();
+        let gp = MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            lat: -353_632_610,
+            lon: 1_491_652_300,
+            alt: 584_000,
+            ..Default::default()
+        });
+        reg.ingest(&frame(1, 0, gp), now);
+        assert!(reg.frame.is_some());
+        let lp = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            x: 2.0,
+            y: 3.0,
+            ..Default::default()
+        });
+        reg.ingest(&frame(1, 1, lp), now);
+        let (p, _) = reg.get(1).unwrap().position_ned(reg.frame.as_ref()).unwrap();
+        // The vehicle is at the origin; its local frame says (2, 3): origin at (-2, -3).
+        assert!(p.norm() < 1e-6, "{p}");
+        let m = reg.snapshot_usv(1);
+        assert!(m.is_none(), "no attitude yet");
+    }
+}

@@ -1,0 +1,441 @@
+//! The fixed-rate control step: one consistent snapshot of the registry, one
+//! `controller::Formation::step`, each vehicle's command through its actuation adapter,
+//! the CSV row and the telemetry frame. Also the controller's construction from the mission
+//! definition, and the step lists of preparing, holding and stopping.
+
+use std::sync::Arc;
+
+use controller::config::FormationConfig;
+use controller::reference::Reference;
+use controller::types::{FormationMeasurement, UavMeasurement};
+use controller::Formation;
+use nalgebra::Vector2;
+use tokio::time::Instant;
+
+use crate::adapters;
+use crate::config::Config;
+use crate::handle::{
+    FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavActuation,
+    UavFrame, UsvActuation, UsvFrame,
+};
+use crate::mission::prepare::{Job, Step};
+
+use super::core::{Core, JobPurpose};
+
+/// ArduPilot custom modes the bridge uses.
+pub mod modes {
+    pub const ROVER_MANUAL: u32 = 0;
+    pub const ROVER_HOLD: u32 = 4;
+    pub const ROVER_LOITER: u32 = 5;
+    pub const ROVER_GUIDED: u32 = 15;
+    pub const COPTER_GUIDED: u32 = 4;
+    pub const COPTER_LOITER: u32 = 5;
+    pub const COPTER_LAND: u32 = 9;
+}
+
+/// GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate.
+pub const GUID_OPTIONS_THRUST: u32 = 8;
+
+/// The controller for a mission and formation.
+pub fn build_formation(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Result<Formation, String> {
+    let c = &cfg.controller;
+    let mut fc = FormationConfig::paper(m.profile, c.case.unwrap_or_default());
+    fc.reference = match &m.reference {
+        ReferenceDef::Circle {
+            centre,
+            radius,
+            omega,
+            phase,
+        } => Reference::Circle {
+            centre: Vector2::from(*centre),
+            radius: *radius,
+            omega: *omega,
+            phase: *phase,
+        },
+        ReferenceDef::Line {
+            start,
+            heading,
+            speed,
+        } => Reference::Line {
+            start: Vector2::from(*start),
+            heading: *heading,
+            speed: *speed,
+        },
+        // The leader is not commanded: its reference only feeds the (unused) leader loop.
+        ReferenceDef::External => Reference::Hold {
+            point: Vector2::zeros(),
+        },
+        ReferenceDef::Waypoints { .. } => return Err("reference: waypoints are not supported".into()),
+    };
+    fc.offsets = f.usv_offsets.iter().map(|o| Vector2::from(*o)).collect();
+    fc.uav_offset = Vector2::from(f.uav_offset);
+    fc.altitude = f.altitude;
+    fc.saturation = m.saturation;
+    if let Some(g) = c.usv_gains {
+        fc.usv_gains = g;
+    }
+    if let Some(g) = c.uav_gains {
+        fc.uav_gains = g;
+    }
+    if let Some(p) = c.funnel {
+        fc.funnel = p;
+    }
+    if let Some(l) = c.usv_limits {
+        fc.usv_limits = l;
+    }
+    if let Some(l) = c.uav_limits {
+        fc.uav_limits = l;
+    }
+    if let Some(t) = c.follower_target {
+        fc.follower_target = t;
+    }
+    Formation::new(fc).map_err(|e| e.to_string())
+}
+
+/// The controller CSV's columns.
+pub fn csv_header(usvs: usize, uav: bool) -> Vec<String> {
+    let mut h = vec!["t_s".to_string(), "mission_t_s".to_string()];
+    for i in 0..usvs {
+        for c in ["x", "y", "psi", "xd", "yd", "err", "cmd0", "cmd1", "cmd2", "dhat_p_x", "dhat_p_y"] {
+            h.push(format!("usv{i}_{c}"));
+        }
+    }
+    if uav {
+        for c in ["p", "target", "e", "eps", "funnel", "rho_hat", "cd_hat", "force", "alpha_f"] {
+            for a in ["x", "y", "z"] {
+                h.push(format!("uav_{c}_{a}"));
+            }
+        }
+        h.push("uav_clips".into());
+    }
+    h
+}
+
+fn v3(v: nalgebra::Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl Core {
+    fn external_leader(&self) -> bool {
+        matches!(self.mission.reference, ReferenceDef::External)
+    }
+
+    /// The steps that put vehicle `sysid` under control.
+    fn prepare_steps(&self, sysid: u8, resume: bool) -> Vec<Step> {
+        let mut steps = vec![Step::Telemetry];
+        if Some(sysid) == self.uav_id {
+            steps.push(Step::Mode {
+                mode: modes::COPTER_GUIDED,
+                name: "GUIDED",
+            });
+            if self.mission.uav_actuation == UavActuation::Attitude {
+                steps.push(Step::Param {
+                    name: "GUID_OPTIONS",
+                    bit: GUID_OPTIONS_THRUST,
+                });
+            }
+            steps.push(Step::Arm);
+            steps.push(Step::Takeoff {
+                altitude: self.formation_def.altitude,
+            });
+        } else {
+            if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
+                // Driven by its own autopilot or a person: only watched.
+                return steps;
+            }
+            let (mode, name) = match self.mission.usv_actuation {
+                UsvActuation::Velocity => (modes::ROVER_GUIDED, "GUIDED"),
+                UsvActuation::Force => (modes::ROVER_MANUAL, "MANUAL"),
+            };
+            steps.push(Step::Mode { mode, name });
+            steps.push(Step::Arm);
+        }
+        let _ = resume;
+        steps
+    }
+
+    /// Starts preparing every vehicle (a start, or a resume after a hold).
+    pub fn start_prepare_jobs(&mut self, resume: bool) {
+        let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
+        self.jobs = ids
+            .into_iter()
+            .map(|id| Job::new(id, self.prepare_steps(id, resume)))
+            .collect();
+        self.purpose = JobPurpose::Prepare { resume };
+    }
+
+    /// Holding: boats LOITER (hold position), the copter LOITER (holds position and altitude).
+    pub fn start_hold_jobs(&mut self) {
+        let mut jobs = Vec::new();
+        for v in &self.registry.vehicles {
+            if self.external_leader() && self.usv_ids.first() == Some(&v.sysid) {
+                continue;
+            }
+            let (mode, name) = if Some(v.sysid) == self.uav_id {
+                (modes::COPTER_LOITER, "LOITER")
+            } else {
+                (modes::ROVER_LOITER, "LOITER")
+            };
+            jobs.push(Job::new(v.sysid, vec![Step::Mode { mode, name }]));
+        }
+        self.jobs = jobs;
+        self.purpose = JobPurpose::BestEffort;
+    }
+
+    /// Stopped by the operator: boats HOLD (motors stop), the copter LAND.
+    pub fn start_stop_jobs(&mut self) {
+        let mut jobs = Vec::new();
+        for v in &self.registry.vehicles {
+            if self.external_leader() && self.usv_ids.first() == Some(&v.sysid) {
+                continue;
+            }
+            let (mode, name) = if Some(v.sysid) == self.uav_id {
+                (modes::COPTER_LAND, "LAND")
+            } else {
+                (modes::ROVER_HOLD, "HOLD")
+            };
+            jobs.push(Job::new(v.sysid, vec![Step::Mode { mode, name }]));
+        }
+        self.jobs = jobs;
+        self.purpose = JobPurpose::BestEffort;
+    }
+
+    /// Every vehicle is prepared: the control loop takes over.
+    pub fn enter_running(&mut self, resume: bool) {
+        if resume {
+            // Funnel and path restart from the current error at the next step; the mission
+            // time (and so the reference) continues from where it was held.
+            self.formation.restart_uav();
+        } else {
+            self.mission_t = 0.0;
+        }
+        for a in &mut self.acc {
+            a.reset();
+        }
+        self.last_tick = None;
+        self.uav_yaw_hold = self.uav_id.and_then(|id| self.registry.get(id)).and_then(|v| v.yaw());
+        let why = if resume { "resumed" } else { "prepared" };
+        self.transition(crate::mission::state::Event::Prepared, Some(why.into()));
+    }
+
+    /// One consistent snapshot of the formation, or why there is none.
+    fn snapshot(&mut self) -> Result<FormationMeasurement, String> {
+        let mut usvs = Vec::with_capacity(self.usv_ids.len());
+        let tau = self.cfg.controller.acc_filter_s;
+        let scale = self.cfg.time_scale;
+        for (i, &id) in self.usv_ids.iter().enumerate() {
+            let mut m = self
+                .registry
+                .snapshot_usv(id)
+                .ok_or_else(|| format!("no measurement of USV {id}"))?;
+            if let Some(l) = self.registry.get(id).and_then(|v| v.local) {
+                let f = &mut self.acc[i];
+                f.update(l.at, m.vel_ne, tau, scale);
+                m.acc_ne = f.acc;
+            }
+            usvs.push(m);
+        }
+        let uav = match self.uav_id {
+            Some(id) => self
+                .registry
+                .snapshot_uav(id)
+                .ok_or_else(|| format!("no measurement of UAV {id}"))?,
+            None => UavMeasurement::default(),
+        };
+        Ok(FormationMeasurement {
+            t: self.mission_t,
+            usvs,
+            uav,
+        })
+    }
+
+    /// The control tick.
+    pub fn on_tick(&mut self) {
+        let now = Instant::now();
+        if self.state != MissionState::Running {
+            self.idle_telemetry(now);
+            return;
+        }
+        let nominal = 1.0 / self.mission.control_rate_hz;
+        let dt_wall = match self.last_tick {
+            Some(t) => now.duration_since(t).as_secs_f64().clamp(0.2 * nominal, 5.0 * nominal),
+            None => nominal,
+        };
+        let m = match self.snapshot() {
+            Ok(m) => m,
+            Err(why) => {
+                tracing::debug!(%why, "tick skipped");
+                return;
+            }
+        };
+        self.last_tick = Some(now);
+        let dt = dt_wall * self.cfg.time_scale;
+        self.mission_t += dt;
+        let m = FormationMeasurement { t: self.mission_t, ..m };
+        let mut cmd = std::mem::take(&mut self.cmd);
+        self.formation.step(dt, &m, &mut cmd);
+        self.ticks += 1;
+        let boot = self.boot_ms();
+        let external = self.external_leader();
+        let tau_max = self.cfg.scaling.usv_tau_max;
+        let ids = self.usv_ids.clone();
+        for (i, &id) in ids.iter().enumerate() {
+            if external && i == 0 {
+                continue;
+            }
+            let c = &cmd.usvs[i];
+            let msg = match self.mission.usv_actuation {
+                UsvActuation::Velocity => adapters::usv_velocity(id, boot, &c.v_ne),
+                UsvActuation::Force => adapters::usv_force(id, &c.tau, &tau_max),
+            };
+            self.send_to(id, &msg);
+        }
+        if let Some(id) = self.uav_id {
+            let yaw = self.uav_yaw_hold.unwrap_or(m.uav.yaw);
+            let msg = match self.mission.uav_actuation {
+                UavActuation::Attitude => adapters::uav_attitude(
+                    id,
+                    boot,
+                    &cmd.uav.force,
+                    yaw,
+                    self.cfg.scaling.uav_thrust_max_n,
+                ),
+                UavActuation::Velocity => adapters::uav_velocity(id, boot, &cmd.uav.velocity),
+            };
+            self.send_to(id, &msg);
+        }
+        self.cmd = cmd;
+        let frame = self.telemetry_frame(now, &m);
+        self.record_row(now, &m, &frame);
+        self.last_frame = Some(frame.clone());
+        if now >= self.next_telemetry {
+            self.next_telemetry = now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+            let _ = self.telemetry_tx.send(Arc::new(frame));
+        }
+    }
+
+    fn telemetry_frame(&self, now: Instant, m: &FormationMeasurement) -> TelemetryFrame {
+        let st = self.formation.status();
+        let usvs = self
+            .usv_ids
+            .iter()
+            .enumerate()
+            .map(|(i, &sysid)| {
+                let s = st.usvs.get(i).copied().unwrap_or_default();
+                let c = self.cmd.usvs.get(i).copied().unwrap_or_default();
+                let command = match self.mission.usv_actuation {
+                    UsvActuation::Velocity => [c.v_body.x, c.v_body.y, c.psi_d],
+                    UsvActuation::Force => v3(c.tau),
+                };
+                UsvFrame {
+                    sysid,
+                    position_ned: [m.usvs[i].eta.x, m.usvs[i].eta.y],
+                    yaw: m.usvs[i].eta.z,
+                    desired_ned: [s.p_d.x, s.p_d.y],
+                    error_m: s.e_p.norm(),
+                    command,
+                }
+            })
+            .collect();
+        let uav = self.uav_id.map(|sysid| {
+            let u = &st.uav;
+            UavFrame {
+                sysid,
+                position: v3(m.uav.p),
+                target: v3(u.target),
+                error: v3(u.e),
+                eps: v3(u.eps),
+                path: v3(u.path),
+                funnel: v3(u.funnel),
+                rho_hat: v3(u.rho_hat),
+                c_plus_d_hat: v3(u.c_hat + u.d_hat),
+                force: v3(self.cmd.uav.force),
+            }
+        });
+        TelemetryFrame {
+            t_s: self.t_s(now),
+            state: self.state,
+            usvs,
+            uav,
+        }
+    }
+
+    /// Telemetry outside Running: positions only (desired = actual, no command).
+    fn idle_telemetry(&mut self, now: Instant) {
+        if now < self.next_telemetry {
+            return;
+        }
+        self.next_telemetry = now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+        let frame_ref = self.registry.frame;
+        let usvs = self
+            .usv_ids
+            .iter()
+            .filter_map(|&sysid| {
+                let v = self.registry.get(sysid)?;
+                let (p, _) = v.position_ned(frame_ref.as_ref())?;
+                Some(UsvFrame {
+                    sysid,
+                    position_ned: [p.x, p.y],
+                    yaw: v.yaw().unwrap_or(0.0),
+                    desired_ned: [p.x, p.y],
+                    error_m: 0.0,
+                    command: [0.0; 3],
+                })
+            })
+            .collect();
+        let uav = self.uav_id.and_then(|sysid| {
+            let v = self.registry.get(sysid)?;
+            let (p, _) = v.position_ned(frame_ref.as_ref())?;
+            let p = [p.x, p.y, -p.z];
+            Some(UavFrame {
+                sysid,
+                position: p,
+                target: p,
+                error: [0.0; 3],
+                eps: [0.0; 3],
+                path: [0.0; 3],
+                funnel: [0.0; 3],
+                rho_hat: [1.0; 3],
+                c_plus_d_hat: [0.0; 3],
+                force: [0.0; 3],
+            })
+        });
+        let frame = TelemetryFrame {
+            t_s: self.t_s(now),
+            state: self.state,
+            usvs,
+            uav,
+        };
+        let _ = self.telemetry_tx.send(Arc::new(frame));
+    }
+
+    fn record_row(&mut self, now: Instant, m: &FormationMeasurement, f: &TelemetryFrame) {
+        let Some(csv) = self.csv.as_mut() else { return };
+        let st = self.formation.status();
+        let mut row = vec![now.duration_since(self.started).as_secs_f64(), m.t];
+        for (i, u) in f.usvs.iter().enumerate() {
+            let s = st.usvs.get(i).copied().unwrap_or_default();
+            row.extend([
+                u.position_ned[0],
+                u.position_ned[1],
+                u.yaw,
+                u.desired_ned[0],
+                u.desired_ned[1],
+                u.error_m,
+                u.command[0],
+                u.command[1],
+                u.command[2],
+                s.d_hat_p.x,
+                s.d_hat_p.y,
+            ]);
+        }
+        if let Some(u) = &f.uav {
+            for v in [u.position, u.target, u.error, u.eps, u.funnel, u.rho_hat, u.c_plus_d_hat, u.force] {
+                row.extend(v);
+            }
+            row.extend(v3(self.cmd.uav.velocity));
+            row.push(st.uav.clips as f64);
+        }
+        csv.row(&row);
+    }
+}

@@ -1,0 +1,711 @@
+//! The mission task's state and its loop: link events into the registry (and to the GCS
+//! pass-through), our GCS heartbeat, stream requests, the failsafe, the preparation jobs,
+//! status publication and recording. The control step is in `control.rs`, requests in
+//! `requests.rs`.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use controller::types::FormationCommand;
+use controller::Formation;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MavHeader, MavlinkVersion, Message};
+use sitl_plant::autopilot::PlantHandle;
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio::time::{Duration, Instant, MissedTickBehavior};
+
+use crate::config::Config;
+use crate::failsafe::{self, Change};
+use crate::frames::MissionFrame;
+use crate::handle::{
+    Alarm, Envelope, FaultReport, FormationDef, MissionDef, MissionState, Status,
+    TelemetryFrame, UavFaults, UsvFaults, VehicleKind, VehicleStatus,
+};
+use crate::link::{codec, Link, LinkEvent};
+use crate::mavmsg::{self, id};
+use crate::mission::prepare::{Job, Out, Poll};
+use crate::mission::state::{self, Event};
+use crate::recorder::{Csv, Tlog};
+use crate::registry::{Registry, Vehicle};
+
+use super::{StartError, Summary};
+
+/// What the running jobs are for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum JobPurpose {
+    /// Preparing (start or resume): all done -> running, one failed -> stopped.
+    Prepare { resume: bool },
+    /// Best effort (hold modes, stop modes): failures are logged.
+    BestEffort,
+}
+
+/// The leader's acceleration estimate: a low-pass filtered finite difference of its
+/// measured velocity, updated when a new LOCAL_POSITION_NED sample arrives.
+#[derive(Debug, Clone, Default)]
+pub(super) struct AccFilter {
+    last: Option<(Instant, nalgebra::Vector2<f64>)>,
+    pub acc: nalgebra::Vector2<f64>,
+}
+
+impl AccFilter {
+    pub fn update(&mut self, at: Instant, v: nalgebra::Vector2<f64>, tau_s: f64, time_scale: f64) {
+        if tau_s <= 0.0 {
+            self.acc = nalgebra::Vector2::zeros();
+            return;
+        }
+        if let Some((t0, v0)) = self.last {
+            let dt = at.duration_since(t0).as_secs_f64() * time_scale;
+            if dt <= 0.0 {
+                return;
+            }
+            let raw = (v - v0) / dt;
+            let a = dt / (tau_s + dt);
+            self.acc += (raw - self.acc) * a;
+        }
+        self.last = Some((at, v));
+    }
+
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+pub(super) struct Core {
+    pub cfg: Config,
+    pub plant: Option<Arc<PlantHandle>>,
+    pub shutdown: watch::Receiver<bool>,
+    pub links: Vec<Link>,
+    /// Index of the first GCS pass-through link in `links`.
+    pub gcs_from: usize,
+    pub seq: Vec<u8>,
+    /// Links on which only v1 was ever heard (we answer them in v1).
+    pub v1_only: Vec<bool>,
+    pub v2_seen: Vec<bool>,
+    pub events: Option<mpsc::Receiver<LinkEvent>>,
+    pub registry: Registry,
+    /// USV system ids in formation order (leader first), and the UAV's.
+    pub usv_ids: Vec<u8>,
+    pub uav_id: Option<u8>,
+    // Mission.
+    pub state: MissionState,
+    pub reason: Option<String>,
+    pub since: Instant,
+    pub started: Instant,
+    pub mission: MissionDef,
+    pub formation_def: FormationDef,
+    pub formation: Formation,
+    pub cmd: FormationCommand,
+    pub mission_t: f64,
+    pub last_tick: Option<Instant>,
+    pub jobs: Vec<Job>,
+    pub purpose: JobPurpose,
+    pub acc: Vec<AccFilter>,
+    pub uav_yaw_hold: Option<f64>,
+    pub ticks: u64,
+    pub rate_window: (Instant, u64),
+    pub control_rate: f64,
+    pub next_telemetry: Instant,
+    pub stream_requested: HashMap<u8, Instant>,
+    pub frames_sent: u64,
+    // Outputs.
+    pub status_tx: watch::Sender<Arc<Status>>,
+    pub mission_tx: watch::Sender<Arc<MissionDef>>,
+    pub formation_tx: watch::Sender<Arc<FormationDef>>,
+    pub faults_tx: watch::Sender<Arc<FaultReport>>,
+    pub telemetry_tx: broadcast::Sender<Arc<TelemetryFrame>>,
+    pub tlog: Option<Tlog>,
+    pub csv: Option<Csv>,
+    pub csv_path: Option<PathBuf>,
+    pub last_frame: Option<TelemetryFrame>,
+}
+
+impl Core {
+    pub fn new(
+        cfg: Config,
+        plant: Option<Arc<PlantHandle>>,
+        shutdown: watch::Receiver<bool>,
+        telemetry_tx: broadcast::Sender<Arc<TelemetryFrame>>,
+    ) -> Result<Self, StartError> {
+        let (ev_tx, ev_rx) = mpsc::channel(4096);
+        let frame = cfg.origin.map(MissionFrame::new);
+        let mut registry = Registry::new(frame);
+        let mut links: Vec<Link> = Vec::new();
+        let mut by_endpoint: HashMap<String, usize> = HashMap::new();
+        let mut usv_ids = Vec::new();
+        let mut uav_id = None;
+        for v in &cfg.vehicles {
+            let key = v.endpoint.to_string();
+            let link = *by_endpoint.entry(key.clone()).or_insert_with(|| {
+                let id = links.len();
+                links.push(Link::spawn(id, v.endpoint.clone(), ev_tx.clone(), shutdown.clone()));
+                id
+            });
+            let index = match v.kind {
+                VehicleKind::Usv => {
+                    usv_ids.push(v.sysid);
+                    Some(usv_ids.len() - 1)
+                }
+                VehicleKind::Uav => {
+                    uav_id = Some(v.sysid);
+                    None
+                }
+            };
+            registry.add(Vehicle::new(v.sysid, v.kind, index, link, key));
+        }
+        let gcs_from = links.len();
+        for e in &cfg.gcs.passthrough {
+            let id = links.len();
+            links.push(Link::spawn(id, e.clone(), ev_tx.clone(), shutdown.clone()));
+        }
+        let mission = cfg.mission.clone();
+        let formation_def = cfg.formation.clone();
+        let formation = super::control::build_formation(&cfg, &mission, &formation_def)
+            .map_err(StartError::Controller)?;
+        let now = Instant::now();
+        let n = usv_ids.len();
+        let status = Arc::new(Status {
+            state: MissionState::Idle,
+            reason: None,
+            since_s: 0.0,
+            t_s: 0.0,
+            vehicles: Vec::new(),
+            control_rate_hz: 0.0,
+            simulated: plant.is_some(),
+        });
+        let (tlog, csv, csv_path) = match &cfg.recording.dir {
+            Some(dir) => {
+                let stamp = crate::recorder::unix_us() / 1_000_000;
+                let base = dir.join(format!("bridge-{stamp}"));
+                let tlog = Tlog::create(&base.with_extension("tlog"))?;
+                let csv_path = base.with_extension("csv");
+                let csv = Csv::create(&csv_path, &super::control::csv_header(n, uav_id.is_some()))?;
+                tracing::info!(tlog = %tlog.path().display(), "recording");
+                (Some(tlog), Some(csv), Some(csv_path))
+            }
+            None => (None, None, None),
+        };
+        let link_count = links.len();
+        Ok(Self {
+            plant,
+            shutdown,
+            seq: vec![0; link_count],
+            v1_only: vec![false; link_count],
+            v2_seen: vec![false; link_count],
+            links,
+            gcs_from,
+            events: Some(ev_rx),
+            registry,
+            usv_ids,
+            uav_id,
+            state: MissionState::Idle,
+            reason: None,
+            since: now,
+            started: now,
+            mission: mission.clone(),
+            formation_def: formation_def.clone(),
+            formation,
+            cmd: FormationCommand::default(),
+            mission_t: 0.0,
+            last_tick: None,
+            jobs: Vec::new(),
+            purpose: JobPurpose::BestEffort,
+            acc: vec![AccFilter::default(); n],
+            uav_yaw_hold: None,
+            ticks: 0,
+            rate_window: (now, 0),
+            control_rate: 0.0,
+            next_telemetry: now,
+            stream_requested: HashMap::new(),
+            frames_sent: 0,
+            status_tx: watch::channel(status).0,
+            mission_tx: watch::channel(Arc::new(mission)).0,
+            formation_tx: watch::channel(Arc::new(formation_def)).0,
+            faults_tx: watch::channel(Arc::new(FaultReport::default())).0,
+            telemetry_tx,
+            tlog,
+            csv,
+            csv_path,
+            last_frame: None,
+            cfg,
+        })
+    }
+
+    pub fn status_rx(&self) -> watch::Receiver<Arc<Status>> {
+        self.status_tx.subscribe()
+    }
+    pub fn mission_rx(&self) -> watch::Receiver<Arc<MissionDef>> {
+        self.mission_tx.subscribe()
+    }
+    pub fn formation_rx(&self) -> watch::Receiver<Arc<FormationDef>> {
+        self.formation_tx.subscribe()
+    }
+    pub fn faults_rx(&self) -> watch::Receiver<Arc<FaultReport>> {
+        self.faults_tx.subscribe()
+    }
+    pub fn tlog_path(&self) -> Option<PathBuf> {
+        self.tlog.as_ref().map(|t| t.path().to_path_buf())
+    }
+
+    fn control_interval(&self) -> tokio::time::Interval {
+        let period = Duration::from_secs_f64(1.0 / self.mission.control_rate_hz.clamp(1.0, 200.0));
+        let mut i = tokio::time::interval(period);
+        i.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        i
+    }
+
+    /// The task.
+    pub async fn run(mut self, mut requests: mpsc::Receiver<Envelope>) -> Summary {
+        let Some(mut events) = self.events.take() else {
+            return Summary::default();
+        };
+        let mut control = self.control_interval();
+        let mut control_period = self.mission.control_rate_hz;
+        let mut heartbeat = tokio::time::interval(Duration::from_secs(1));
+        heartbeat.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut house = tokio::time::interval(Duration::from_millis(100));
+        house.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut flush = tokio::time::interval(Duration::from_secs(1));
+        flush.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut shutdown = self.shutdown.clone();
+        loop {
+            tokio::select! {
+                biased;
+                _ = shutdown.changed() => break,
+                Some(ev) = events.recv() => {
+                    self.on_link_event(ev);
+                    // Drain what else is queued, bounded, so a tick sees fresh telemetry.
+                    for _ in 0..256 {
+                        match events.try_recv() {
+                            Ok(ev) => self.on_link_event(ev),
+                            Err(_) => break,
+                        }
+                    }
+                }
+                Some((req, reply)) = requests.recv() => {
+                    let verdict = self.on_request(req).await;
+                    let _ = reply.send(verdict);
+                    if self.mission.control_rate_hz != control_period {
+                        control_period = self.mission.control_rate_hz;
+                        control = self.control_interval();
+                    }
+                }
+                _ = control.tick() => self.on_tick(),
+                _ = heartbeat.tick() => self.send_heartbeats(),
+                _ = house.tick() => self.housekeeping(),
+                _ = flush.tick() => {
+                    if let Some(t) = self.tlog.as_mut() { t.flush(); }
+                    if let Some(c) = self.csv.as_mut() { c.flush(); }
+                }
+            }
+        }
+        if let Some(t) = self.tlog.as_mut() {
+            t.flush();
+        }
+        if let Some(c) = self.csv.as_mut() {
+            c.flush();
+        }
+        Summary {
+            tlog: self.tlog_path(),
+            csv: self.csv_path.clone(),
+            recorded: self.tlog.as_ref().map(|t| t.counts).unwrap_or_default(),
+            frames_sent: self.frames_sent,
+        }
+    }
+
+    /// Service time (s).
+    pub fn t_s(&self, now: Instant) -> f64 {
+        now.duration_since(self.started).as_secs_f64()
+    }
+
+    /// time_boot_ms field of our setpoints.
+    pub fn boot_ms(&self) -> u32 {
+        (Instant::now().duration_since(self.started).as_millis() & 0xFFFF_FFFF) as u32
+    }
+
+    fn on_link_event(&mut self, ev: LinkEvent) {
+        match ev {
+            LinkEvent::Frame { link, frame } => {
+                if let Some(t) = self.tlog.as_mut() {
+                    t.write(&frame.raw, true);
+                }
+                match frame.version {
+                    MavlinkVersion::V1 => {
+                        if !self.v2_seen[link] {
+                            self.v1_only[link] = true;
+                        }
+                    }
+                    MavlinkVersion::V2 => {
+                        self.v2_seen[link] = true;
+                        self.v1_only[link] = false;
+                    }
+                }
+                if link < self.gcs_from {
+                    self.registry.ingest(&frame, Instant::now());
+                    // Pass-through: every vehicle frame to every GCS.
+                    if self.gcs_from < self.links.len() {
+                        let raw = Arc::new(frame.raw);
+                        for l in &self.links[self.gcs_from..] {
+                            l.send(raw.clone());
+                        }
+                    }
+                } else {
+                    self.route_from_gcs(frame);
+                }
+            }
+            LinkEvent::Connected { link } => {
+                tracing::info!(link, endpoint = %self.links[link].endpoint, "link up");
+                // Ask for streams again on this link.
+                let ids: Vec<u8> = self
+                    .registry
+                    .vehicles
+                    .iter()
+                    .filter(|v| v.link == link)
+                    .map(|v| v.sysid)
+                    .collect();
+                for id in ids {
+                    self.stream_requested.remove(&id);
+                }
+            }
+            LinkEvent::Disconnected { link, reason } => {
+                tracing::warn!(link, endpoint = %self.links[link].endpoint, %reason, "link down");
+            }
+        }
+    }
+
+    /// A GCS's frame goes to the vehicle it targets (all vehicle links when broadcast).
+    fn route_from_gcs(&mut self, frame: crate::link::Frame) {
+        let target = frame.message.as_ref().and_then(|m| m.target_system_id());
+        let raw = Arc::new(frame.raw);
+        let links: Vec<usize> = match target {
+            Some(t) if t != 0 => self.registry.get(t).map(|v| v.link).into_iter().collect(),
+            _ => (0..self.gcs_from).collect(),
+        };
+        for l in links {
+            self.links[l].send(raw.clone());
+        }
+    }
+
+    /// Encodes `msg` from us and sends it on `link`; recorded when sent.
+    pub fn send_on(&mut self, link: usize, msg: &MavMessage) {
+        let Some(l) = self.links.get(link) else { return };
+        let version = if self.v1_only[link] && msg.message_id() <= 255 {
+            MavlinkVersion::V1
+        } else {
+            MavlinkVersion::V2
+        };
+        let header = MavHeader {
+            system_id: u32::from(self.cfg.gcs.sysid),
+            component_id: self.cfg.gcs.component,
+            sequence: self.seq[link],
+        };
+        let Some(raw) = codec::encode(version, header, msg) else {
+            tracing::warn!(message = msg.message_name(), "cannot encode");
+            return;
+        };
+        let raw = Arc::new(raw);
+        if l.send(raw.clone()) {
+            self.seq[link] = self.seq[link].wrapping_add(1);
+            self.frames_sent += 1;
+            if let Some(t) = self.tlog.as_mut() {
+                t.write(&raw, false);
+            }
+        }
+    }
+
+    /// Sends `msg` to vehicle `sysid`.
+    pub fn send_to(&mut self, sysid: u8, msg: &MavMessage) {
+        if let Some(link) = self.registry.get(sysid).map(|v| v.link) {
+            self.send_on(link, msg);
+        }
+    }
+
+    fn send_heartbeats(&mut self) {
+        let hb = mavmsg::gcs_heartbeat();
+        for link in 0..self.gcs_from {
+            self.send_on(link, &hb);
+        }
+    }
+
+    /// Asks each heard vehicle for the streams it is not sending (every 2 s at most).
+    fn request_streams(&mut self, now: Instant) {
+        let s = self.cfg.streams.clone();
+        let pos_age = Duration::from_secs_f64((5.0 / s.position_hz).max(0.5));
+        let mut todo = Vec::new();
+        for v in &self.registry.vehicles {
+            let Some(hb) = v.last_heartbeat else { continue };
+            if now.duration_since(hb) > Duration::from_secs(3) {
+                continue;
+            }
+            let stale = |t: Option<Instant>, limit: Duration| t.is_none_or(|t| now.duration_since(t) > limit);
+            let need_local = stale(v.local.map(|l| l.at), pos_age);
+            let need_att = stale(v.attitude_at, pos_age);
+            let need_global = stale(
+                v.global.map(|g| g.at),
+                Duration::from_secs_f64(5.0 / s.global_hz),
+            );
+            let need_origin = v.gps_origin.is_none();
+            if !(need_local || need_att || need_global || need_origin) {
+                continue;
+            }
+            if self
+                .stream_requested
+                .get(&v.sysid)
+                .is_some_and(|t| now.duration_since(*t) < Duration::from_secs(2))
+            {
+                continue;
+            }
+            todo.push((v.sysid, need_local || need_att || need_global, need_origin));
+        }
+        for (sysid, streams, origin) in todo {
+            self.stream_requested.insert(sysid, now);
+            if streams {
+                for (mid, hz) in [
+                    (id::LOCAL_POSITION_NED, s.position_hz),
+                    (id::ATTITUDE, s.position_hz),
+                    (id::GLOBAL_POSITION_INT, s.global_hz),
+                    (id::SYS_STATUS, s.status_hz),
+                ] {
+                    self.send_to(sysid, &mavmsg::set_message_interval(sysid, mid, hz));
+                }
+            }
+            if origin {
+                self.send_to(sysid, &mavmsg::request_message(sysid, id::GPS_GLOBAL_ORIGIN));
+            }
+        }
+    }
+
+    fn housekeeping(&mut self) {
+        let now = Instant::now();
+        self.request_streams(now);
+        let stale = Duration::from_secs_f64(self.cfg.failsafe.stale_s);
+        for change in failsafe::check(&mut self.registry, now, stale) {
+            match change {
+                Change::Lost { sysid, reason } => {
+                    tracing::warn!(sysid, %reason, "vehicle lost");
+                    if matches!(self.state, MissionState::Running | MissionState::Preparing) {
+                        let why = format!("failsafe: vehicle {sysid} lost ({reason})");
+                        self.transition(Event::Failsafe, Some(why));
+                    }
+                }
+                Change::Back { sysid } => {
+                    tracing::info!(sysid, "vehicle back; resume to continue");
+                }
+            }
+        }
+        self.poll_jobs(now);
+        self.publish_status(now);
+    }
+
+    /// Advances the preparation (or hold/stop) jobs.
+    pub fn poll_jobs(&mut self, now: Instant) {
+        if self.jobs.is_empty() {
+            return;
+        }
+        let mut outs: Vec<(u8, Out)> = Vec::new();
+        let mut failure = None;
+        let mut all_done = true;
+        let t = self.cfg.timeouts.clone();
+        let uav_alt = self
+            .uav_id
+            .and_then(|id| self.registry.snapshot_uav(id))
+            .map(|m| m.p.z)
+            .or_else(|| {
+                // Altitude before ATTITUDE arrives: from the position alone.
+                let id = self.uav_id?;
+                let v = self.registry.get(id)?;
+                v.position_ned(self.registry.frame.as_ref()).map(|(p, _)| -p.z)
+            });
+        for job in &mut self.jobs {
+            let Some(v) = self.registry.get(job.sysid) else { continue };
+            let alt = if Some(job.sysid) == self.uav_id { uav_alt } else { None };
+            let mut out = Vec::new();
+            match job.poll(v, alt, now, &t, &mut out) {
+                Poll::Done => {}
+                Poll::Busy => all_done = false,
+                Poll::Failed(why) => {
+                    all_done = false;
+                    failure.get_or_insert(why);
+                }
+            }
+            outs.extend(out.into_iter().map(|o| (job.sysid, o)));
+        }
+        for (sysid, o) in outs {
+            let msg = match o {
+                Out::Command { cmd, params } => mavmsg::command_long(sysid, cmd, params),
+                Out::ParamRead { name } => mavmsg::param_request_read(sysid, name),
+                Out::ParamSet { name, value } => mavmsg::param_set(sysid, name, value),
+            };
+            self.send_to(sysid, &msg);
+        }
+        match self.purpose {
+            JobPurpose::Prepare { resume } => {
+                if let Some(why) = failure {
+                    self.jobs.clear();
+                    if self.state == MissionState::Preparing {
+                        self.transition(Event::PrepFailed, Some(why));
+                    }
+                } else if all_done {
+                    self.jobs.clear();
+                    if self.state == MissionState::Preparing {
+                        self.enter_running(resume);
+                    }
+                }
+            }
+            JobPurpose::BestEffort => {
+                if let Some(why) = failure {
+                    tracing::warn!(reason = %why, "hold/stop step failed");
+                    self.jobs.retain(|j| j.failure().is_none());
+                }
+                if all_done {
+                    self.jobs.clear();
+                }
+            }
+        }
+    }
+
+    /// Applies a mission event; logs the transition.
+    pub fn transition(&mut self, event: Event, reason: Option<String>) -> bool {
+        match state::next(self.state, event) {
+            Ok(next) => {
+                tracing::info!(from = ?self.state, to = ?next, ?event, reason = reason.as_deref().unwrap_or(""), "mission transition");
+                let entering_hold = next == MissionState::Holding && self.state != MissionState::Holding;
+                let entering_stop = next == MissionState::Stopped && self.state != MissionState::Stopped;
+                self.state = next;
+                self.reason = reason;
+                self.since = Instant::now();
+                if entering_hold {
+                    self.start_hold_jobs();
+                }
+                if entering_stop && event == Event::Stop {
+                    self.start_stop_jobs();
+                }
+                self.publish_status(Instant::now());
+                true
+            }
+            Err(why) => {
+                tracing::debug!(state = ?self.state, ?event, why, "transition refused");
+                false
+            }
+        }
+    }
+
+    pub fn vehicle_status(&self, now: Instant) -> Vec<VehicleStatus> {
+        self.registry
+            .vehicles
+            .iter()
+            .map(|v| {
+                let kind = match v.kind {
+                    VehicleKind::Usv => sitl_plant::autopilot::VehicleKind::Rover,
+                    VehicleKind::Uav => sitl_plant::autopilot::VehicleKind::Copter,
+                };
+                let mode = v
+                    .custom_mode
+                    .map(|m| {
+                        sitl_plant::autopilot::vehicle::mode_name(kind, m)
+                            .map_or_else(|| format!("MODE{m}"), str::to_string)
+                    })
+                    .unwrap_or_else(|| "UNKNOWN".into());
+                let pos = v.position_ned(self.registry.frame.as_ref());
+                let connected = self.links.get(v.link).is_some_and(|l| l.counters.is_connected());
+                VehicleStatus {
+                    sysid: v.sysid,
+                    kind: v.kind,
+                    index: v.index,
+                    mode,
+                    custom_mode: v.custom_mode.unwrap_or(0),
+                    armed: v.armed,
+                    link: v.link_health(now, connected),
+                    position_ned: pos.map(|(p, _)| [p.x, p.y, p.z]),
+                    yaw: v.yaw(),
+                }
+            })
+            .collect()
+    }
+
+    pub fn publish_status(&mut self, now: Instant) {
+        // Control rate achieved over the last second.
+        let (w0, n0) = self.rate_window;
+        let dt = now.duration_since(w0).as_secs_f64();
+        if dt >= 1.0 {
+            self.control_rate = (self.ticks - n0) as f64 / dt;
+            self.rate_window = (now, self.ticks);
+        }
+        let status = Status {
+            state: self.state,
+            reason: self.reason.clone(),
+            since_s: self.t_s(self.since),
+            t_s: self.t_s(now),
+            vehicles: self.vehicle_status(now),
+            control_rate_hz: if self.state == MissionState::Running {
+                self.control_rate
+            } else {
+                0.0
+            },
+            simulated: self.plant.is_some(),
+        };
+        self.status_tx.send_replace(Arc::new(status));
+        self.faults_tx.send_replace(Arc::new(self.fault_report(now)));
+    }
+
+    fn fault_report(&self, now: Instant) -> FaultReport {
+        let st = self.formation.status();
+        let u = &st.uav;
+        let v3 = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];
+        let uav = UavFaults {
+            rho_hat: v3(u.rho_hat),
+            c_hat: v3(u.c_hat),
+            d_hat: v3(u.d_hat),
+            c_plus_d_hat: v3(u.c_hat + u.d_hat),
+            rho_threshold: 0.95,
+            bias_threshold: 0.5,
+        };
+        let usvs = st
+            .usvs
+            .iter()
+            .zip(&self.usv_ids)
+            .enumerate()
+            .map(|(i, (s, &sysid))| UsvFaults {
+                sysid,
+                index: i,
+                d_hat_p: [s.d_hat_p.x, s.d_hat_p.y],
+                d_hat_v: v3(s.d_hat_v),
+            })
+            .collect();
+        let mut alarms = Vec::new();
+        let t = self.t_s(now);
+        if self.state == MissionState::Running && self.uav_id.is_some() {
+            for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+                if uav.rho_hat[k] < uav.rho_threshold && uav.rho_hat[k] > 0.0 {
+                    alarms.push(Alarm {
+                        id: format!("uav.efficiency.{axis}"),
+                        message: format!("efficiency estimate {:.3} below {:.2} on {axis}", uav.rho_hat[k], uav.rho_threshold),
+                        since_s: t,
+                    });
+                }
+                if uav.c_plus_d_hat[k].abs() > uav.bias_threshold {
+                    alarms.push(Alarm {
+                        id: format!("uav.bias.{axis}"),
+                        message: format!("bias estimate {:.3} N beyond {:.2} N on {axis}", uav.c_plus_d_hat[k], uav.bias_threshold),
+                        since_s: t,
+                    });
+                }
+            }
+        }
+        for v in &self.registry.vehicles {
+            if v.lost {
+                alarms.push(Alarm {
+                    id: format!("link.{}", v.sysid),
+                    message: format!(
+                        "vehicle {} lost: {}",
+                        v.sysid,
+                        v.staleness(now, Duration::from_secs_f64(self.cfg.failsafe.stale_s))
+                            .unwrap_or_default()
+                    ),
+                    since_s: t,
+                });
+            }
+        }
+        FaultReport { uav, usvs, alarms }
+    }
+}

@@ -1,0 +1,877 @@
+//! Tests of the HTTP/WebSocket API's route layer, every route: success, each kind of bad input,
+//! missing and wrong tokens, and that a refused call changed nothing (the GET before and after
+//! are equal and no request reached the service).
+//!
+//! The router is driven with a real [`BridgeHandle`] whose request channel is served by the
+//! test itself: the test plays the mission task, records exactly which requests arrived,
+//! answers with a scripted verdict and, on success, publishes the new state the way the
+//! service does.
+
+use std::collections::VecDeque;
+use std::net::{Ipv4Addr, SocketAddr};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use axum::body::Body;
+use axum::http::{header, Method, Request as HttpRequest, StatusCode};
+use axum::Router;
+use http_body_util::BodyExt;
+use serde_json::{json, Value};
+use tokio::sync::{broadcast, mpsc, watch};
+use tower::ServiceExt;
+
+use bridge::api::{self, ApiConfig};
+use bridge::handle::*;
+
+const TOKEN: &str = "test-token-0123456789";
+
+fn square() -> FormationDef {
+    FormationDef {
+        usv_offsets: vec![[5.0, 5.0], [5.0, -5.0], [-5.0, -5.0], [-5.0, 5.0]],
+        uav_offset: [0.0, 0.0],
+        altitude: 10.0,
+    }
+}
+
+fn circle() -> MissionDef {
+    MissionDef {
+        reference: ReferenceDef::Circle {
+            centre: [0.0, 0.0],
+            radius: 20.0,
+            omega: 0.05,
+            phase: 0.0,
+        },
+        profile: controller::Profile::Improved,
+        usv_actuation: UsvActuation::Velocity,
+        uav_actuation: UavActuation::Attitude,
+        control_rate_hz: 50.0,
+        telemetry_rate_hz: 20.0,
+        saturation: true,
+    }
+}
+
+fn status(simulated: bool) -> Status {
+    Status {
+        state: MissionState::Idle,
+        reason: None,
+        since_s: 0.0,
+        t_s: 1.5,
+        vehicles: vec![VehicleStatus {
+            sysid: 1,
+            kind: VehicleKind::Usv,
+            index: Some(0),
+            mode: "HOLD".into(),
+            custom_mode: 4,
+            armed: false,
+            link: LinkHealth {
+                endpoint: "tcp:127.0.0.1:5760".into(),
+                connected: true,
+                heartbeat_age_s: Some(0.2),
+                ..LinkHealth::default()
+            },
+            position_ned: Some([1.0, 2.0, 0.0]),
+            yaw: Some(0.1),
+        }],
+        control_rate_hz: 50.0,
+        simulated,
+    }
+}
+
+/// The test's stand-in for the mission task.
+struct Harness {
+    app: Router,
+    handle: BridgeHandle,
+    /// Every request that reached the "service", in order.
+    log: Arc<Mutex<Vec<Request>>>,
+    /// Verdicts to answer with, in order; `Ok(())` when empty.
+    verdicts: Arc<Mutex<VecDeque<Result<(), RequestError>>>>,
+    _status: watch::Sender<Arc<Status>>,
+    _faults: watch::Sender<Arc<FaultReport>>,
+}
+
+impl Harness {
+    fn new(simulated: bool) -> Self {
+        let (req_tx, mut req_rx) = mpsc::channel::<Envelope>(16);
+        let (status_tx, status_rx) = watch::channel(Arc::new(status(simulated)));
+        let (mission_tx, mission_rx) = watch::channel(Arc::new(circle()));
+        let (formation_tx, formation_rx) = watch::channel(Arc::new(square()));
+        let (faults_tx, faults_rx) = watch::channel(Arc::new(FaultReport {
+            uav: UavFaults {
+                rho_hat: [1.0, 1.0, 0.91],
+                c_hat: [0.0, 0.0, -0.06],
+                d_hat: [0.0, 0.0, -0.1],
+                c_plus_d_hat: [0.0, 0.0, -0.16],
+                rho_threshold: 0.95,
+                bias_threshold: 1.0,
+            },
+            usvs: vec![],
+            alarms: vec![Alarm {
+                id: "uav.efficiency.z".into(),
+                message: "efficiency below 0.95 on z since 12.3 s".into(),
+                since_s: 12.3,
+            }],
+        }));
+        let (telemetry, _) = broadcast::channel(64);
+        let handle = BridgeHandle {
+            requests: req_tx,
+            status: status_rx,
+            mission: mission_rx,
+            formation: formation_rx,
+            faults: faults_rx,
+            telemetry,
+        };
+        let log = Arc::new(Mutex::new(Vec::new()));
+        let verdicts = Arc::new(Mutex::new(VecDeque::new()));
+        let (log2, verdicts2) = (log.clone(), verdicts.clone());
+        tokio::spawn(async move {
+            while let Some((request, reply)) = req_rx.recv().await {
+                log2.lock().unwrap().push(request.clone());
+                let verdict = verdicts2.lock().unwrap().pop_front().unwrap_or(Ok(()));
+                if verdict.is_ok() {
+                    match request {
+                        Request::SetFormation(f) => {
+                            formation_tx.send_replace(Arc::new(f));
+                        }
+                        Request::SetMission(m) => {
+                            mission_tx.send_replace(Arc::new(m));
+                        }
+                        _ => {}
+                    }
+                }
+                let _ = reply.send(verdict);
+            }
+        });
+        let cfg = ApiConfig {
+            token: Some(TOKEN.into()),
+            ..ApiConfig::default()
+        };
+        Self {
+            app: api::router(handle.clone(), cfg),
+            handle,
+            log,
+            verdicts,
+            _status: status_tx,
+            _faults: faults_tx,
+        }
+    }
+
+    fn requests(&self) -> Vec<Request> {
+        self.log.lock().unwrap().clone()
+    }
+
+    fn refuse_next(&self, verdict: RequestError) {
+        self.verdicts.lock().unwrap().push_back(Err(verdict));
+    }
+
+    async fn call(&self, method: Method, path: &str, auth: Auth, body: Option<&str>) -> Reply {
+        let mut req = HttpRequest::builder().method(method).uri(path);
+        match auth {
+            Auth::Good => req = req.header(header::AUTHORIZATION, format!("Bearer {TOKEN}")),
+            Auth::Wrong => req = req.header(header::AUTHORIZATION, "Bearer not-the-token"),
+            Auth::Basic => req = req.header(header::AUTHORIZATION, format!("Basic {TOKEN}")),
+            Auth::None => {}
+        }
+        if body.is_some() {
+            req = req.header(header::CONTENT_TYPE, "application/json");
+        }
+        let req = req
+            .body(body.map_or_else(Body::empty, |b| Body::from(b.to_owned())))
+            .unwrap();
+        let resp = tokio::time::timeout(Duration::from_secs(10), self.app.clone().oneshot(req))
+            .await
+            .expect("the route answers")
+            .unwrap();
+        let status = resp.status();
+        let headers = resp.headers().clone();
+        let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+        let json = serde_json::from_slice(&bytes).unwrap_or(Value::Null);
+        Reply {
+            status,
+            json,
+            headers,
+            text: String::from_utf8_lossy(&bytes).into_owned(),
+        }
+    }
+
+    async fn get(&self, path: &str) -> Value {
+        let r = self.call(Method::GET, path, Auth::None, None).await;
+        assert_eq!(r.status, StatusCode::OK, "GET {path}: {}", r.text);
+        r.json
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Auth {
+    Good,
+    Wrong,
+    Basic,
+    None,
+}
+
+#[derive(Debug)]
+struct Reply {
+    status: StatusCode,
+    json: Value,
+    headers: axum::http::HeaderMap,
+    text: String,
+}
+
+impl Reply {
+    fn field(&self) -> Option<&str> {
+        self.json.get("field").and_then(Value::as_str)
+    }
+
+    fn assert_error(&self, status: StatusCode, field: Option<&str>, what: &str) {
+        assert_eq!(self.status, status, "{what}: {}", self.text);
+        assert!(
+            self.json.get("error").and_then(Value::as_str).is_some(),
+            "{what}: error body {}",
+            self.text
+        );
+        if let Some(f) = field {
+            assert_eq!(self.field(), Some(f), "{what}: {}", self.text);
+        }
+    }
+}
+
+/// Calls `method path` with `body`, expects the error, and checks that nothing changed.
+async fn refused(
+    h: &Harness,
+    method: Method,
+    path: &str,
+    watch_path: &str,
+    auth: Auth,
+    body: &str,
+    status: StatusCode,
+    field: Option<&str>,
+) {
+    let before = h.get(watch_path).await;
+    let sent = h.requests().len();
+    let r = h.call(method.clone(), path, auth, Some(body)).await;
+    let what = format!("{method} {path} {body}");
+    r.assert_error(status, field, &what);
+    assert_eq!(h.get(watch_path).await, before, "{what}: state changed");
+    assert_eq!(h.requests().len(), sent, "{what}: a request reached the service");
+}
+
+// ---------------------------------------------------------------- reads, docs, dashboard
+
+#[tokio::test]
+async fn get_status_returns_the_snapshot() {
+    let h = Harness::new(true);
+    let v = h.get("/api/v1/status").await;
+    let s: Status = serde_json::from_value(v).unwrap();
+    assert_eq!(s, status(true));
+}
+
+#[tokio::test]
+async fn get_faults_shows_the_sum_and_the_alarms() {
+    let h = Harness::new(true);
+    let v = h.get("/api/v1/faults").await;
+    assert_eq!(v["uav"]["c_plus_d_hat"][2], json!(-0.16));
+    assert_eq!(v["uav"]["rho_threshold"], json!(0.95));
+    assert_eq!(
+        v["alarms"][0]["message"],
+        json!("efficiency below 0.95 on z since 12.3 s")
+    );
+    let _: FaultReport = serde_json::from_value(v).unwrap();
+}
+
+#[tokio::test]
+async fn get_mission_and_formation() {
+    let h = Harness::new(true);
+    let m: MissionDef = serde_json::from_value(h.get("/api/v1/mission").await).unwrap();
+    assert_eq!(m, circle());
+    let f: FormationDef = serde_json::from_value(h.get("/api/v1/formation").await).unwrap();
+    assert_eq!(f, square());
+    assert!(h.requests().is_empty());
+}
+
+#[tokio::test]
+async fn openapi_documents_every_route() {
+    let h = Harness::new(true);
+    let doc = h.get("/api/v1/openapi.json").await;
+    assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
+    let paths = doc["paths"].as_object().unwrap();
+    for (path, methods) in [
+        ("/api/v1/status", &["get"][..]),
+        ("/api/v1/mission", &["get", "put"]),
+        ("/api/v1/mission/start", &["post"]),
+        ("/api/v1/mission/hold", &["post"]),
+        ("/api/v1/mission/resume", &["post"]),
+        ("/api/v1/mission/stop", &["post"]),
+        ("/api/v1/formation", &["get", "put"]),
+        ("/api/v1/faults", &["get"]),
+        ("/api/v1/sim/faults", &["post"]),
+        ("/api/v1/sim/disturbances", &["post"]),
+        ("/api/v1/telemetry", &["get"]),
+        ("/api/v1/openapi.json", &["get"]),
+    ] {
+        for m in methods {
+            assert!(paths[path].get(*m).is_some(), "{m} {path} not documented");
+        }
+    }
+    assert!(doc["components"]["securitySchemes"]["bearer"].is_object());
+    assert!(doc["components"]["schemas"]["FormationDef"].is_object());
+}
+
+#[tokio::test]
+async fn dashboard_is_served_from_the_binary() {
+    let h = Harness::new(true);
+    let r = h.call(Method::GET, "/", Auth::None, None).await;
+    assert_eq!(r.status, StatusCode::OK);
+    assert!(r.headers[header::CONTENT_TYPE]
+        .to_str()
+        .unwrap()
+        .starts_with("text/html"));
+    assert!(r.text.contains("<canvas"), "index.html has the canvases");
+    for (path, ty) in [
+        ("/style.css", "text/css"),
+        ("/js/main.js", "text/javascript"),
+        ("/js/api.js", "text/javascript"),
+        ("/js/plot.js", "text/javascript"),
+        ("/js/topview.js", "text/javascript"),
+        ("/js/panels.js", "text/javascript"),
+    ] {
+        let r = h.call(Method::GET, path, Auth::None, None).await;
+        assert_eq!(r.status, StatusCode::OK, "{path}");
+        assert!(r.headers[header::CONTENT_TYPE].to_str().unwrap().starts_with(ty));
+        assert!(!r.text.is_empty(), "{path} is empty");
+    }
+    let r = h.call(Method::GET, "/nope.js", Auth::None, None).await;
+    assert_eq!(r.status, StatusCode::NOT_FOUND);
+}
+
+#[tokio::test]
+async fn unknown_api_route_is_a_json_404() {
+    let h = Harness::new(true);
+    let r = h.call(Method::GET, "/api/v1/nope", Auth::None, None).await;
+    r.assert_error(StatusCode::NOT_FOUND, None, "GET /api/v1/nope");
+}
+
+// ---------------------------------------------------------------- mission actions
+
+#[tokio::test]
+async fn mission_actions_send_exactly_their_request() {
+    let h = Harness::new(true);
+    for (path, request) in [
+        ("/api/v1/mission/start", Request::Start),
+        ("/api/v1/mission/hold", Request::Hold),
+        ("/api/v1/mission/resume", Request::Resume),
+        ("/api/v1/mission/stop", Request::Stop),
+    ] {
+        let before = h.requests().len();
+        let r = h.call(Method::POST, path, Auth::Good, None).await;
+        assert_eq!(r.status, StatusCode::OK, "{path}: {}", r.text);
+        assert_eq!(r.json["ok"], json!(true));
+        assert_eq!(h.requests()[before..], [request]);
+    }
+}
+
+#[tokio::test]
+async fn mission_actions_need_the_token() {
+    let h = Harness::new(true);
+    for path in [
+        "/api/v1/mission/start",
+        "/api/v1/mission/hold",
+        "/api/v1/mission/resume",
+        "/api/v1/mission/stop",
+    ] {
+        for auth in [Auth::None, Auth::Wrong, Auth::Basic] {
+            let before = h.get("/api/v1/status").await;
+            let r = h.call(Method::POST, path, auth, None).await;
+            r.assert_error(StatusCode::UNAUTHORIZED, None, path);
+            assert!(r.headers[header::WWW_AUTHENTICATE]
+                .to_str()
+                .unwrap()
+                .starts_with("Bearer"));
+            assert_eq!(h.get("/api/v1/status").await, before);
+        }
+    }
+    assert!(h.requests().is_empty(), "no request reached the service");
+}
+
+#[tokio::test]
+async fn refusals_of_the_state_machine_map_to_409_and_503() {
+    let h = Harness::new(true);
+    h.refuse_next(RequestError::Conflict {
+        state: MissionState::Idle,
+        message: "nothing to resume".into(),
+    });
+    let r = h
+        .call(Method::POST, "/api/v1/mission/resume", Auth::Good, None)
+        .await;
+    r.assert_error(StatusCode::CONFLICT, None, "resume when idle");
+    assert!(r.json["error"].as_str().unwrap().contains("nothing to resume"));
+
+    h.refuse_next(RequestError::Invalid {
+        field: "usv_offsets".into(),
+        message: "the fleet changed".into(),
+    });
+    let r = h
+        .call(
+            Method::PUT,
+            "/api/v1/formation",
+            Auth::Good,
+            Some(&serde_json::to_string(&square()).unwrap()),
+        )
+        .await;
+    r.assert_error(StatusCode::UNPROCESSABLE_ENTITY, Some("usv_offsets"), "service says invalid");
+
+    h.refuse_next(RequestError::Unavailable);
+    let r = h
+        .call(Method::POST, "/api/v1/mission/start", Auth::Good, None)
+        .await;
+    r.assert_error(StatusCode::SERVICE_UNAVAILABLE, None, "service gone");
+}
+
+#[tokio::test]
+async fn a_stopped_service_is_503() {
+    let (req_tx, req_rx) = mpsc::channel::<Envelope>(1);
+    drop(req_rx);
+    let h = Harness::new(true);
+    let handle = BridgeHandle {
+        requests: req_tx,
+        ..h.handle.clone()
+    };
+    let app = api::router(
+        handle,
+        ApiConfig {
+            token: Some(TOKEN.into()),
+            ..ApiConfig::default()
+        },
+    );
+    let req = HttpRequest::post("/api/v1/mission/start")
+        .header(header::AUTHORIZATION, format!("Bearer {TOKEN}"))
+        .body(Body::empty())
+        .unwrap();
+    let resp = app.oneshot(req).await.unwrap();
+    assert_eq!(resp.status(), StatusCode::SERVICE_UNAVAILABLE);
+}
+
+// ---------------------------------------------------------------- formation
+
+#[tokio::test]
+async fn put_formation_sends_it_and_get_returns_it() {
+    let h = Harness::new(true);
+    let mut f = square();
+    f.usv_offsets[1] = [8.0, -8.0];
+    f.uav_offset = [1.0, -1.0];
+    f.altitude = 12.5;
+    let body = serde_json::to_string(&f).unwrap();
+    let r = h
+        .call(Method::PUT, "/api/v1/formation", Auth::Good, Some(&body))
+        .await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.text);
+    assert_eq!(h.requests(), [Request::SetFormation(f.clone())]);
+    let got: FormationDef = serde_json::from_value(h.get("/api/v1/formation").await).unwrap();
+    assert_eq!(got, f);
+}
+
+fn formation_json(offsets: &str, uav: &str, altitude: &str) -> String {
+    format!(r#"{{"usv_offsets": {offsets}, "uav_offset": {uav}, "altitude": {altitude}}}"#)
+}
+
+#[tokio::test]
+async fn bad_formations_are_refused_and_change_nothing() {
+    let h = Harness::new(true);
+    let ok = "[[5,5],[5,-5],[-5,-5],[-5,5]]";
+    let u422 = StatusCode::UNPROCESSABLE_ENTITY;
+    let cases: Vec<(String, StatusCode, Option<&str>)> = vec![
+        // malformed JSON
+        (r#"{"usv_offsets": [[5,5],"#.into(), StatusCode::BAD_REQUEST, None),
+        ("".into(), StatusCode::BAD_REQUEST, None),
+        ("not json".into(), StatusCode::BAD_REQUEST, None),
+        (formation_json(ok, "[0,0]", "10") + "}", StatusCode::BAD_REQUEST, None),
+        // wrong types
+        (formation_json("[[5,5],[5,\"a\"],[-5,-5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[1][1]")),
+        (formation_json(ok, "[0,0]", "\"10\""), u422, Some("altitude")),
+        (formation_json(ok, "[0,0,0]", "10"), u422, Some("uav_offset")),
+        (formation_json(ok, "[0]", "10"), u422, Some("uav_offset")),
+        (formation_json("[[5,5],[5],[-5,-5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[1]")),
+        (formation_json(ok, "{}", "10"), u422, Some("uav_offset")),
+        ("[1, 2, 3]".into(), u422, None),
+        (r#"{"usv_offsets": [[5,5],[5,-5],[-5,-5],[-5,5]], "uav_offset": [0,0]}"#.into(), u422, Some("altitude")),
+        // NaN / infinity cannot be JSON: as strings, as numbers too big for f64
+        (formation_json(ok, "[0,0]", "\"NaN\""), u422, Some("altitude")),
+        (formation_json(ok, "[\"inf\",0]", "10"), u422, Some("uav_offset[0]")),
+        (formation_json("[[5,5],[5,-5],[-5,1e400],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[2][1]")),
+        (formation_json(ok, "[0,0]", "1e400"), u422, Some("altitude")),
+        (formation_json(ok, "[0,0]", "-1e400"), u422, Some("altitude")),
+        // out-of-range offsets
+        (formation_json("[[5,5],[501,0],[-5,-5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[1]")),
+        (formation_json("[[5,5],[5,-5],[-400,-400],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[2]")),
+        (formation_json(ok, "[0,1e6]", "10"), u422, Some("uav_offset")),
+        // duplicate offsets
+        (formation_json("[[5,5],[5,-5],[5,5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[2]")),
+        (formation_json("[[5,5],[5,-5],[-5,-5],[-5,-5.1]]", "[0,0]", "10"), u422, Some("usv_offsets[3]")),
+        // wrong count
+        (formation_json("[[5,5],[5,-5],[-5,-5]]", "[0,0]", "10"), u422, Some("usv_offsets")),
+        (formation_json("[[5,5],[5,-5],[-5,-5],[-5,5],[0,9]]", "[0,0]", "10"), u422, Some("usv_offsets")),
+        (formation_json("[]", "[0,0]", "10"), u422, Some("usv_offsets")),
+        // altitude not positive, or too high
+        (formation_json(ok, "[0,0]", "-5"), u422, Some("altitude")),
+        (formation_json(ok, "[0,0]", "0"), u422, Some("altitude")),
+        (formation_json(ok, "[0,0]", "1000"), u422, Some("altitude")),
+    ];
+    for (body, status, field) in &cases {
+        refused(&h, Method::PUT, "/api/v1/formation", "/api/v1/formation", Auth::Good, body, *status, *field).await;
+    }
+    assert!(h.requests().is_empty());
+}
+
+#[tokio::test]
+async fn put_formation_needs_the_token_before_reading_the_body() {
+    let h = Harness::new(true);
+    let mut f = square();
+    f.altitude = 20.0;
+    let good = serde_json::to_string(&f).unwrap();
+    for auth in [Auth::None, Auth::Wrong, Auth::Basic] {
+        for body in [good.as_str(), "garbage"] {
+            refused(&h, Method::PUT, "/api/v1/formation", "/api/v1/formation", auth, body,
+                StatusCode::UNAUTHORIZED, None).await;
+        }
+    }
+    assert!(h.requests().is_empty());
+}
+
+// ---------------------------------------------------------------- mission definition
+
+#[tokio::test]
+async fn put_mission_sends_it_and_get_returns_it() {
+    let h = Harness::new(true);
+    for reference in [
+        ReferenceDef::Line {
+            start: [10.0, -3.0],
+            heading: 0.5,
+            speed: 1.5,
+        },
+        ReferenceDef::Waypoints {
+            points: vec![[0.0, 0.0], [50.0, 0.0], [50.0, 50.0]],
+            speed: 2.0,
+        },
+        ReferenceDef::External,
+    ] {
+        let mut m = circle();
+        m.reference = reference;
+        m.profile = controller::Profile::Paper;
+        m.control_rate_hz = 100.0;
+        let r = h
+            .call(Method::PUT, "/api/v1/mission", Auth::Good, Some(&serde_json::to_string(&m).unwrap()))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.text);
+        assert_eq!(h.requests().last(), Some(&Request::SetMission(m.clone())));
+        let got: MissionDef = serde_json::from_value(h.get("/api/v1/mission").await).unwrap();
+        assert_eq!(got, m);
+    }
+}
+
+#[tokio::test]
+async fn bad_missions_are_refused_and_change_nothing() {
+    let h = Harness::new(true);
+    let base = serde_json::to_value(circle()).unwrap();
+    let with = |path: &[&str], v: Value| {
+        let mut m = base.clone();
+        let mut at = &mut m;
+        for p in &path[..path.len() - 1] {
+            at = &mut at[*p];
+        }
+        at[path[path.len() - 1]] = v;
+        serde_json::to_string(&m).unwrap()
+    };
+    let u422 = StatusCode::UNPROCESSABLE_ENTITY;
+    let cases: Vec<(String, StatusCode, Option<&str>)> = vec![
+        (r#"{"reference": {"kind": "circle""#.into(), StatusCode::BAD_REQUEST, None),
+        (with(&["reference", "radius"], json!(-1.0)), u422, Some("reference.radius")),
+        // inside the tagged `reference` serde names the enum, not the member
+        (with(&["reference", "radius"], json!("big")), u422, Some("reference")),
+        (with(&["reference", "omega"], json!(5.0)), u422, Some("reference.omega")),
+        (with(&["reference", "radius"], json!(1000.0)), u422, Some("reference.omega")),
+        (with(&["reference", "centre"], json!([1e5, 0.0])), u422, Some("reference.centre")),
+        (with(&["reference", "kind"], json!("spiral")), u422, Some("reference.kind")),
+        (with(&["reference"], json!({"kind": "line", "start": [0, 0], "heading": 0, "speed": 50})), u422, Some("reference.speed")),
+        (with(&["reference"], json!({"kind": "line", "start": [0, 0], "heading": 0, "speed": -1})), u422, Some("reference.speed")),
+        (with(&["reference"], json!({"kind": "waypoints", "points": [], "speed": 1})), u422, Some("reference.points")),
+        (with(&["reference"], json!({"kind": "waypoints", "points": [[0, 0]], "speed": 0})), u422, Some("reference.speed")),
+        (with(&["profile"], json!("fast")), u422, Some("profile")),
+        (with(&["usv_actuation"], json!("sail")), u422, Some("usv_actuation")),
+        (with(&["control_rate_hz"], json!(0.0)), u422, Some("control_rate_hz")),
+        (with(&["control_rate_hz"], json!(500.0)), u422, Some("control_rate_hz")),
+        (with(&["telemetry_rate_hz"], json!(0.0)), u422, Some("telemetry_rate_hz")),
+        (with(&["saturation"], json!("yes")), u422, Some("saturation")),
+        (serde_json::to_string(&base).unwrap().replace("\"phase\":0.0", "\"phase\":1e400"), u422, Some("reference.phase")),
+    ];
+    for (body, status, field) in &cases {
+        refused(&h, Method::PUT, "/api/v1/mission", "/api/v1/mission", Auth::Good, body, *status, *field).await;
+    }
+    let good = serde_json::to_string(&circle()).unwrap();
+    for auth in [Auth::None, Auth::Wrong] {
+        refused(&h, Method::PUT, "/api/v1/mission", "/api/v1/mission", auth, &good, StatusCode::UNAUTHORIZED, None).await;
+    }
+    assert!(h.requests().is_empty());
+}
+
+#[tokio::test]
+async fn a_mission_refused_by_the_state_machine_changes_nothing() {
+    let h = Harness::new(true);
+    h.refuse_next(RequestError::Conflict {
+        state: MissionState::Running,
+        message: "stop the mission first".into(),
+    });
+    let mut m = circle();
+    m.control_rate_hz = 20.0;
+    let before = h.get("/api/v1/mission").await;
+    let r = h
+        .call(Method::PUT, "/api/v1/mission", Auth::Good, Some(&serde_json::to_string(&m).unwrap()))
+        .await;
+    r.assert_error(StatusCode::CONFLICT, None, "mission while running");
+    assert_eq!(h.get("/api/v1/mission").await, before);
+    assert_eq!(h.requests(), [Request::SetMission(m)], "asked once, refused");
+}
+
+// ---------------------------------------------------------------- simulation
+
+#[tokio::test]
+async fn sim_faults_and_disturbances_reach_the_plant() {
+    let h = Harness::new(true);
+    let r = h
+        .call(Method::POST, "/api/v1/sim/faults", Auth::Good,
+            Some(r#"{"uav_efficiency": [1, 1, 0.8], "uav_bias": [0, 0, -0.5]}"#))
+        .await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.text);
+    let r = h
+        .call(Method::POST, "/api/v1/sim/faults", Auth::Good,
+            Some(r#"{"usv_efficiency": {"index": 2, "efficiency": [0.5, 1, 1]}, "onset_s": 3}"#))
+        .await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.text);
+    let r = h
+        .call(Method::POST, "/api/v1/sim/disturbances", Auth::Good,
+            Some(r#"{"current": [0.2, -0.1], "wind": [1, 0, 0], "usv_force": [5, 0, 0]}"#))
+        .await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.text);
+    assert_eq!(
+        h.requests(),
+        [
+            Request::SimFaults(SimFaults {
+                uav_efficiency: Some([1.0, 1.0, 0.8]),
+                uav_bias: Some([0.0, 0.0, -0.5]),
+                ..SimFaults::default()
+            }),
+            Request::SimFaults(SimFaults {
+                usv_efficiency: Some(UsvEfficiency {
+                    index: 2,
+                    efficiency: [0.5, 1.0, 1.0]
+                }),
+                onset_s: Some(3.0),
+                ..SimFaults::default()
+            }),
+            Request::SimDisturbances(SimDisturbances {
+                current: Some([0.2, -0.1]),
+                wind: Some([1.0, 0.0, 0.0]),
+                usv_force: Some([5.0, 0.0, 0.0]),
+            }),
+        ]
+    );
+}
+
+#[tokio::test]
+async fn bad_sim_inputs_are_refused_and_change_nothing() {
+    let h = Harness::new(true);
+    let u422 = StatusCode::UNPROCESSABLE_ENTITY;
+    let faults: Vec<(&str, StatusCode, Option<&str>)> = vec![
+        (r#"{"uav_efficiency": [1, 1,"#, StatusCode::BAD_REQUEST, None),
+        (r#"{"uav_efficiency": [1, 1, 0]}"#, u422, Some("uav_efficiency[2]")),
+        (r#"{"uav_efficiency": [1, 1.5, 1]}"#, u422, Some("uav_efficiency[1]")),
+        (r#"{"uav_efficiency": [-0.5, 1, 1]}"#, u422, Some("uav_efficiency[0]")),
+        (r#"{"uav_efficiency": [1, 1, "NaN"]}"#, u422, Some("uav_efficiency[2]")),
+        (r#"{"uav_efficiency": [1, 1, 1e400]}"#, u422, Some("uav_efficiency[2]")),
+        (r#"{"uav_efficiency": [1, 1]}"#, u422, Some("uav_efficiency")),
+        (r#"{"uav_bias": [0, 0, 1e9]}"#, u422, Some("uav_bias[2]")),
+        (r#"{"usv_efficiency": {"index": 4, "efficiency": [1, 1, 1]}}"#, u422, Some("usv_efficiency.index")),
+        (r#"{"usv_efficiency": {"index": -1, "efficiency": [1, 1, 1]}}"#, u422, Some("usv_efficiency.index")),
+        (r#"{"usv_efficiency": {"index": 0, "efficiency": [1, 2, 1]}}"#, u422, Some("usv_efficiency.efficiency[1]")),
+        (r#"{"onset_s": -1}"#, u422, Some("onset_s")),
+    ];
+    for (body, status, field) in faults {
+        refused(&h, Method::POST, "/api/v1/sim/faults", "/api/v1/faults", Auth::Good, body, status, field).await;
+    }
+    let disturbances: Vec<(&str, StatusCode, Option<&str>)> = vec![
+        ("{", StatusCode::BAD_REQUEST, None),
+        (r#"{"current": [10, 0]}"#, u422, Some("current")),
+        (r#"{"current": [1e400, 0]}"#, u422, Some("current[0]")),
+        (r#"{"wind": [0, 0, 1000]}"#, u422, Some("wind[2]")),
+        (r#"{"wind": "strong"}"#, u422, Some("wind")),
+        (r#"{"usv_force": [0, 1e6, 0]}"#, u422, Some("usv_force[1]")),
+    ];
+    for (body, status, field) in disturbances {
+        refused(&h, Method::POST, "/api/v1/sim/disturbances", "/api/v1/status", Auth::Good, body, status, field).await;
+    }
+    for path in ["/api/v1/sim/faults", "/api/v1/sim/disturbances"] {
+        for auth in [Auth::None, Auth::Wrong] {
+            refused(&h, Method::POST, path, "/api/v1/faults", auth, r#"{}"#, StatusCode::UNAUTHORIZED, None).await;
+        }
+    }
+    assert!(h.requests().is_empty());
+}
+
+#[tokio::test]
+async fn sim_routes_are_404_without_the_built_in_plant() {
+    let h = Harness::new(false);
+    refused(&h, Method::POST, "/api/v1/sim/faults", "/api/v1/faults", Auth::Good,
+        r#"{"uav_efficiency": [1, 1, 0.8]}"#, StatusCode::NOT_FOUND, None).await;
+    refused(&h, Method::POST, "/api/v1/sim/disturbances", "/api/v1/status", Auth::Good,
+        r#"{"current": [0.1, 0]}"#, StatusCode::NOT_FOUND, None).await;
+    // The service's own word counts too.
+    let h = Harness::new(true);
+    h.refuse_next(RequestError::NotSimulated);
+    let r = h
+        .call(Method::POST, "/api/v1/sim/faults", Auth::Good, Some(r#"{"uav_bias": [0, 0, 1]}"#))
+        .await;
+    r.assert_error(StatusCode::NOT_FOUND, None, "service says not simulated");
+}
+
+// ---------------------------------------------------------------- serving, telemetry
+
+async fn served(h: &Harness, telemetry_rate_hz: f64) -> SocketAddr {
+    let cfg = ApiConfig {
+        bind: SocketAddr::from((Ipv4Addr::LOCALHOST, 0)),
+        token: Some(TOKEN.into()),
+        telemetry_rate_hz,
+        ..ApiConfig::default()
+    };
+    let (addr, _task) = api::serve(h.handle.clone(), cfg).await.unwrap();
+    assert!(addr.ip().is_loopback() && addr.port() != 0);
+    addr
+}
+
+fn frame(t_s: f64) -> Arc<TelemetryFrame> {
+    Arc::new(TelemetryFrame {
+        t_s,
+        state: MissionState::Running,
+        usvs: vec![UsvFrame {
+            sysid: 1,
+            position_ned: [t_s, 0.0],
+            yaw: 0.0,
+            desired_ned: [t_s, 0.1],
+            error_m: 0.1,
+            command: [1.0, 0.0, 0.0],
+        }],
+        uav: None,
+    })
+}
+
+/// Publishes frames at `hz` until the returned sender is dropped; returns how long the
+/// slowest `broadcast::send` took.
+fn publish(h: &Harness, hz: f64, stop: Arc<std::sync::atomic::AtomicBool>) -> tokio::task::JoinHandle<Duration> {
+    let tx = h.handle.telemetry.clone();
+    tokio::spawn(async move {
+        let mut worst = Duration::ZERO;
+        let mut t = 0.0;
+        let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            tick.tick().await;
+            t += 1.0 / hz;
+            let t0 = Instant::now();
+            let _ = tx.send(frame(t));
+            worst = worst.max(t0.elapsed());
+        }
+        worst
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn telemetry_websocket_streams_frames_at_the_rate() {
+    use futures_util::StreamExt;
+    let h = Harness::new(true);
+    let addr = served(&h, 20.0).await;
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let publisher = publish(&h, 100.0, stop.clone());
+
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry"))
+        .await
+        .unwrap();
+    // A client that never reads: it must not hold anything up.
+    let (_slow, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=100"))
+        .await
+        .unwrap();
+    let t0 = Instant::now();
+    let mut frames = Vec::new();
+    while t0.elapsed() < Duration::from_secs(2) {
+        let msg = tokio::time::timeout(Duration::from_secs(5), ws.next())
+            .await
+            .expect("a frame within 5 s")
+            .expect("open")
+            .unwrap();
+        if let tokio_tungstenite::tungstenite::Message::Text(text) = msg {
+            let f: TelemetryFrame = serde_json::from_str(&text).unwrap();
+            frames.push(f);
+        }
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let worst = publisher.await.unwrap();
+    // 20 Hz for 2 s: about 40 frames, not the 200 published.
+    assert!((25..=48).contains(&frames.len()), "{} frames", frames.len());
+    assert!(frames.windows(2).all(|w| w[1].t_s > w[0].t_s), "newest first, in order");
+    assert!(worst < Duration::from_millis(50), "a send took {worst:?}");
+
+    // Another rate on request; a rate out of range is refused.
+    let (mut ws5, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=5"))
+        .await
+        .unwrap();
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let publisher = publish(&h, 100.0, stop.clone());
+    let t0 = Instant::now();
+    let mut n = 0;
+    while t0.elapsed() < Duration::from_secs(2) {
+        if let Ok(Some(Ok(_))) = tokio::time::timeout(Duration::from_millis(500), ws5.next()).await {
+            n += 1;
+        }
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    publisher.await.unwrap();
+    assert!((6..=13).contains(&n), "{n} frames at 5 Hz in 2 s");
+    let err = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=1e6"))
+        .await
+        .err()
+        .expect("refused");
+    match err {
+        tokio_tungstenite::tungstenite::Error::Http(resp) => {
+            assert_eq!(resp.status(), StatusCode::UNPROCESSABLE_ENTITY)
+        }
+        e => panic!("unexpected {e}"),
+    }
+}
+
+#[tokio::test]
+async fn serve_binds_loopback_and_answers() {
+    let h = Harness::new(true);
+    let addr = served(&h, 20.0).await;
+    let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    stream
+        .write_all(b"GET /api/v1/status HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        .await
+        .unwrap();
+    let mut out = String::new();
+    tokio::time::timeout(Duration::from_secs(5), stream.read_to_string(&mut out))
+        .await
+        .unwrap()
+        .unwrap();
+    assert!(out.starts_with("HTTP/1.1 200"), "{out}");
+    assert!(out.contains("\"simulated\":true"));
+}
+
+#[test]
+fn default_config_binds_loopback_8080_and_redacts_the_token() {
+    let cfg = ApiConfig {
+        token: Some("secret".into()),
+        ..ApiConfig::default()
+    };
+    assert_eq!(cfg.bind, SocketAddr::from((Ipv4Addr::LOCALHOST, 8080)));
+    assert_eq!(cfg.telemetry_rate_hz, 20.0);
+    assert!(!format!("{cfg:?}").contains("secret"));
+    assert_eq!(
+        cfg.dashboard_url(SocketAddr::from((Ipv4Addr::LOCALHOST, 8080))),
+        "http://127.0.0.1:8080/?token=secret"
+    );
+}

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The project's test command (README, .ci/run): set-up, format and lint checks, the Rust
+# test suites (unit, property, closed-loop, MAVLink over real sockets, API, browser), and the
+# pymavlink suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/setup.sh
+
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+# Build first so that the Python suite finds the plant and bridge binaries.
+cargo build --workspace --bins --locked
+cargo test --workspace --locked -- --test-threads 2
+
+SITL_PLANT_BIN="$PWD/target/debug/sitl-plant" BRIDGE_BIN="$PWD/target/debug/bridge" \
+  .venv/bin/python -m pytest -q tests/python

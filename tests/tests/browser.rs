@@ -1,0 +1,342 @@
+//! The dashboard in a real browser: headless Chromium driven over WebDriver (Debian's
+//! `chromium` and `chromium-driver`) against the bridge with the built-in plant, in-process.
+//!
+//! It loads the dashboard with the token in the URL, presses Start and sees the plots and the
+//! top view update, changes an offset in the editor and sees the formation follow, injects a
+//! UAV efficiency fault and sees the alarm, saving a screenshot at each step to
+//! `docs/screenshots/` (and the final set to `docs/` for the README).
+//!
+//! It skips, saying why, only when chromium or chromedriver is not installed. Every wait is
+//! bounded (at most 30 s) and the whole test is bounded at 170 s.
+
+use std::net::{Ipv4Addr, SocketAddr, TcpListener};
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use bridge::api::{self, ApiConfig};
+use fantoccini::{Client, ClientBuilder, Locator};
+use serde_json::{json, Value};
+use tokio::process::{Child, Command};
+
+const WAIT: Duration = Duration::from_secs(30);
+const WHOLE: Duration = Duration::from_secs(170);
+
+/// The flags CI's Chromium runs with: headless, no sandbox (root in a container), nothing
+/// that reaches the network.
+const CHROMIUM_FLAGS: &[&str] = &[
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+    "--window-size=1280,800",
+    "--hide-scrollbars",
+    "--force-device-scale-factor=1",
+];
+
+fn tool(env: &str, names: &[&str]) -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os(env) {
+        return Some(PathBuf::from(p)).filter(|p| p.is_file());
+    }
+    for name in names {
+        let abs = Path::new("/usr/bin").join(name);
+        if abs.is_file() {
+            return Some(abs);
+        }
+        if let Some(path) = std::env::var_os("PATH") {
+            if let Some(p) = std::env::split_paths(&path)
+                .map(|d| d.join(name))
+                .find(|p| p.is_file())
+            {
+                return Some(p);
+            }
+        }
+    }
+    None
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind((Ipv4Addr::LOCALHOST, 0))
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port on 127.0.0.1")
+}
+
+fn screenshots_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/screenshots")
+}
+
+async fn start_chromedriver(driver: &Path) -> (Child, String) {
+    let port = free_port();
+    let child = Command::new(driver)
+        .arg(format!("--port={port}"))
+        .arg("--allowed-ips=127.0.0.1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .kill_on_drop(true)
+        .spawn()
+        .expect("chromedriver starts");
+    let url = format!("http://127.0.0.1:{port}");
+    let t0 = Instant::now();
+    loop {
+        if tokio::net::TcpStream::connect((Ipv4Addr::LOCALHOST, port)).await.is_ok() {
+            break;
+        }
+        assert!(t0.elapsed() < WAIT, "chromedriver did not listen on {port} within {WAIT:?}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    (child, url)
+}
+
+async fn browser(driver_url: &str, chromium: &Path, profile: &Path) -> Client {
+    let mut args: Vec<String> = CHROMIUM_FLAGS.iter().map(|s| s.to_string()).collect();
+    args.push(format!("--user-data-dir={}", profile.display()));
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".into(),
+        json!({ "binary": chromium.display().to_string(), "args": args }),
+    );
+    let connect = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+        .capabilities(caps)
+        .connect(driver_url);
+    tokio::time::timeout(WAIT, connect)
+        .await
+        .expect("chromium starts within 30 s")
+        .expect("a WebDriver session")
+}
+
+/// Evaluates `js` (a function body that returns a value) every 200 ms until it returns
+/// something truthy; panics with `what` and the last value after [`WAIT`].
+async fn wait_for(c: &Client, what: &str, js: &str) -> Value {
+    let t0 = Instant::now();
+    let mut last = Value::Null;
+    while t0.elapsed() < WAIT {
+        match c.execute(js, vec![]).await {
+            Ok(v) if truthy(&v) => return v,
+            Ok(v) => last = v,
+            Err(e) => last = Value::String(e.to_string()),
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    panic!("waited {WAIT:?} for {what}; last: {last}");
+}
+
+fn truthy(v: &Value) -> bool {
+    match v {
+        Value::Null => false,
+        Value::Bool(b) => *b,
+        Value::Number(n) => n.as_f64().is_some_and(|x| x != 0.0),
+        Value::String(s) => !s.is_empty(),
+        _ => true,
+    }
+}
+
+async fn js(c: &Client, body: &str) -> Value {
+    c.execute(body, vec![]).await.expect("script runs")
+}
+
+async fn screenshot(c: &Client, name: &str) {
+    let png = c.screenshot().await.expect("a screenshot");
+    let dir = screenshots_dir();
+    std::fs::create_dir_all(&dir).expect("docs/screenshots");
+    std::fs::write(dir.join(name), &png).expect("screenshot written");
+}
+
+/// A canvas's pixels as a data URL, to see it change.
+async fn canvas(c: &Client, id: &str) -> String {
+    js(c, &format!("return document.getElementById('{id}').toDataURL();"))
+        .await
+        .as_str()
+        .unwrap_or_default()
+        .to_owned()
+}
+
+async fn type_into(c: &Client, id: &str, text: &str) {
+    let e = c.find(Locator::Id(id)).await.expect(id);
+    e.clear().await.expect("clear");
+    e.send_keys(text).await.expect("type");
+}
+
+async fn click(c: &Client, id: &str) {
+    c.find(Locator::Id(id))
+        .await
+        .expect(id)
+        .click()
+        .await
+        .expect("click");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dashboard_in_headless_chromium() {
+    let (Some(chromium), Some(driver)) = (
+        tool("CHROMIUM", &["chromium", "chromium-browser"]),
+        tool("CHROMEDRIVER", &["chromedriver"]),
+    ) else {
+        eprintln!(
+            "SKIPPED browser test: chromium and/or chromedriver not installed \
+             (apt-get install -y chromium chromium-driver)"
+        );
+        return;
+    };
+    tokio::time::timeout(WHOLE, run(&chromium, &driver))
+        .await
+        .expect("the browser test finishes within 170 s");
+}
+
+async fn run(chromium: &Path, driver: &Path) {
+    // The service with the built-in plant, in-process; the API on an ephemeral loopback port.
+    let mut cfg = bridge::config::Config::embedded();
+    cfg.recording.dir = None;
+    cfg.serve_api = false;
+    let service = bridge::service::start(cfg, None)
+        .await
+        .expect("the service starts with the built-in plant");
+    let token = bridge::api::auth::generate_token();
+    let api_cfg = ApiConfig {
+        bind: SocketAddr::from((Ipv4Addr::LOCALHOST, 0)),
+        token: Some(token.clone()),
+        ..ApiConfig::default()
+    };
+    let (addr, _server) = api::serve(service.handle.clone(), api_cfg)
+        .await
+        .expect("the API binds");
+
+    let (mut chromedriver, driver_url) = start_chromedriver(driver).await;
+    let profile = std::env::temp_dir().join(format!("bridge-browser-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&profile);
+    let c = browser(&driver_url, chromium, &profile).await;
+
+    // The steps on their own task, so that the browser is closed even when one fails.
+    let outcome = tokio::spawn({
+        let c = c.clone();
+        async move { steps(&c, addr, &token).await }
+    })
+    .await;
+    let _ = c.close().await;
+    let _ = chromedriver.kill().await;
+    let _ = std::fs::remove_dir_all(&profile);
+    service.shutdown().await;
+    if let Err(e) = outcome {
+        std::panic::resume_unwind(e.into_panic());
+    }
+}
+
+async fn steps(c: &Client, addr: SocketAddr, token: &str) {
+    c.goto(&format!("http://{addr}/?token={token}"))
+        .await
+        .expect("the dashboard loads");
+    let size = js(c, "return [window.innerWidth, window.innerHeight];").await;
+    assert_eq!(size, json!([1280, 800]), "viewport");
+    // The token went from the URL into the field (and out of the address bar).
+    assert_eq!(
+        js(c, "return document.getElementById('token').value;").await,
+        json!(token)
+    );
+    wait_for(
+        c,
+        "the vehicles in the link table",
+        "return document.querySelectorAll('#links tbody tr[title]').length >= 5;",
+    )
+    .await;
+    wait_for(
+        c,
+        "the idle state and an enabled Start button",
+        "return document.getElementById('state').dataset.state === 'idle' \
+         && !document.getElementById('btn-start').disabled;",
+    )
+    .await;
+    wait_for(
+        c,
+        "the formation editor",
+        "return document.getElementById('off-1-n') !== null;",
+    )
+    .await;
+    screenshot(c, "01-idle.png").await;
+
+    // Start: the state machine runs, frames arrive, the plots and the top view move.
+    click(c, "btn-start").await;
+    wait_for(
+        c,
+        "the mission to run",
+        "return document.getElementById('state').dataset.state === 'running';",
+    )
+    .await;
+    wait_for(c, "telemetry frames", "return window.dashboard.frames > 40 && window.dashboard.last && window.dashboard.last.uav;").await;
+    let (p0, t0) = (canvas(c, "plot-ez").await, canvas(c, "topview").await);
+    let u0 = canvas(c, "plot-usv").await;
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    assert_ne!(canvas(c, "plot-ez").await, p0, "the UAV error plot updates");
+    assert_ne!(canvas(c, "plot-usv").await, u0, "the USV error plot updates");
+    assert_ne!(canvas(c, "topview").await, t0, "the top view updates");
+    // Let the formation settle for the picture.
+    wait_for(
+        c,
+        "the boats in formation",
+        "const f = window.dashboard.last; \
+         return f.usvs.length === 4 && f.usvs.every(u => u.error_m < 0.5);",
+    )
+    .await;
+    screenshot(c, "02-running.png").await;
+
+    // Change USV 1's offset in the editor: the formation follows.
+    let before = js(c, "return window.dashboard.formation.usv_offsets;").await;
+    let north = before[1][0].as_f64().expect("an offset") + 3.0;
+    type_into(c, "off-1-n", &format!("{north}")).await;
+    click(c, "formation-apply").await;
+    wait_for(
+        c,
+        "the formation accepted",
+        "return document.getElementById('formation-msg').classList.contains('ok');",
+    )
+    .await;
+    let check = format!(
+        "const f = window.dashboard.last; const d = window.dashboard.formation.usv_offsets; \
+         const dn = (f.usvs[1].desired_ned[0] - f.usvs[0].desired_ned[0]) - (d[1][0] - d[0][0]); \
+         return Math.abs(dn) < 0.05 && Math.abs({north} - d[1][0]) < 1e-9;"
+    );
+    wait_for(c, "the desired point of USV 1 moved by the new offset", &check).await;
+    wait_for(
+        c,
+        "USV 1 at its new place",
+        "return window.dashboard.last.usvs[1].error_m < 0.3;",
+    )
+    .await;
+    screenshot(c, "03-formation-changed.png").await;
+
+    // Inject a UAV efficiency fault on z: the alarm shows in plain words.
+    type_into(c, "eff-z", "0.6").await;
+    click(c, "sim-inject").await;
+    wait_for(
+        c,
+        "the injection accepted",
+        "return document.getElementById('sim-msg').classList.contains('ok');",
+    )
+    .await;
+    let alarm = wait_for(
+        c,
+        "the efficiency alarm on z",
+        "const li = [...document.querySelectorAll('#alarms li:not(.ok)')]; \
+         const a = li.find(l => /efficiency/i.test(l.textContent) && /\\bz\\b/.test(l.textContent)); \
+         return a ? a.textContent : null;",
+    )
+    .await;
+    eprintln!("alarm shown: {alarm}");
+    screenshot(c, "04-fault-alarm.png").await;
+
+    // The final set beside the README.
+    let docs = screenshots_dir().join("..");
+    for name in [
+        "01-idle.png",
+        "02-running.png",
+        "03-formation-changed.png",
+        "04-fault-alarm.png",
+    ] {
+        std::fs::copy(screenshots_dir().join(name), docs.join(format!("dashboard-{name}")))
+            .expect("copy to docs/");
+    }
+}
