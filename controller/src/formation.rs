@@ -78,13 +78,57 @@ impl Formation {
         self.uav.restart();
     }
 
-    /// One control step of `dt` seconds on the snapshot `m`; writes every command into `out`
-    /// (which must hold one slot per USV).
+    /// Replaces the formation (offsets Delta_i, the UAV's horizontal offset and altitude)
+    /// during a mission: validated first (nothing changes when refused), then the UAV's
+    /// funnel restarts from the new error so that it is never violated by the change. The
+    /// number of USVs cannot change.
+    pub fn set_formation(
+        &mut self,
+        offsets: Vec<Vector2<f64>>,
+        uav_offset: Vector2<f64>,
+        altitude: f64,
+    ) -> Result<(), ConfigError> {
+        if offsets.len() != self.usvs.len() {
+            return Err(ConfigError::Invalid(format!(
+                "offsets: {} given for {} USVs",
+                offsets.len(),
+                self.usvs.len()
+            )));
+        }
+        let mut next = self.config.clone();
+        next.offsets = offsets;
+        next.uav_offset = uav_offset;
+        next.altitude = altitude;
+        if !uav_offset.iter().all(|x| x.is_finite()) {
+            return Err(ConfigError::Invalid("uav_offset: must be finite".into()));
+        }
+        validate(&next)?;
+        self.config = next;
+        self.uav.restart();
+        Ok(())
+    }
+
+    /// Replaces the leader's reference trajectory (the UAV's funnel restarts).
+    pub fn set_reference(&mut self, reference: crate::reference::Reference) {
+        self.config.reference = reference;
+        self.uav.restart();
+    }
+
+    /// One control step of `dt` seconds on the snapshot `m`; writes every command into `out`.
+    /// A snapshot with another number of USVs than the formation is the caller's error, never
+    /// a panic: the USVs get zero commands and the UAV the altitude-hold force.
     pub fn step(&mut self, dt: f64, m: &FormationMeasurement, out: &mut FormationCommand) {
         let n = self.usvs.len();
-        debug_assert_eq!(m.usvs.len(), n);
         out.usvs.resize(n, Default::default());
         self.status.usvs.resize(n, Default::default());
+        if m.usvs.len() != n {
+            out.usvs.iter_mut().for_each(|c| *c = Default::default());
+            out.uav = crate::types::UavCommand {
+                force: self.uav.hold_force(),
+                velocity: Vector3::zeros(),
+            };
+            return;
+        }
 
         let r = self.config.reference.sample(m.t);
         let h = heading_of(&r, self.heading_hold);
@@ -249,6 +293,51 @@ mod tests {
             b.step(0.005, &m, &mut cb);
             assert_eq!(ca, cb);
         }
+    }
+
+    #[test]
+    fn set_formation_validates_and_restarts_the_funnel() {
+        let mut f = Formation::new(FormationConfig::paper(Profile::Improved, UavCase::Case1))
+            .expect("valid");
+        let mut cmd = FormationCommand::default();
+        for k in 0..700 {
+            f.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);
+        }
+        let before = f.config().clone();
+        assert!(f
+            .set_formation(vec![Vector2::zeros(); 3], Vector2::zeros(), 5.0)
+            .is_err());
+        assert!(f
+            .set_formation(vec![Vector2::zeros(); 4], Vector2::zeros(), -1.0)
+            .is_err());
+        assert_eq!(f.config(), &before);
+        let offsets = vec![
+            Vector2::new(0.0, 0.0),
+            Vector2::new(3.0, 0.0),
+            Vector2::new(-3.0, 0.0),
+            Vector2::new(0.0, 2.0),
+        ];
+        f.set_formation(offsets.clone(), Vector2::new(1.0, 0.0), 8.0)
+            .expect("valid formation");
+        assert_eq!(f.config().offsets, offsets);
+        f.step(0.005, &snapshot(3.5), &mut cmd);
+        assert_eq!(f.status().uav.t_funnel, 0.0);
+        assert_eq!(f.status().uav.target.z, 8.0);
+    }
+
+    #[test]
+    fn a_snapshot_of_the_wrong_size_gets_zero_commands() {
+        let mut f = Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1))
+            .expect("valid");
+        let mut cmd = FormationCommand::default();
+        let mut m = snapshot(0.0);
+        m.usvs.truncate(2);
+        f.step(0.005, &m, &mut cmd);
+        assert_eq!(cmd.usvs.len(), 4);
+        assert!(cmd.usvs.iter().all(|c| c.tau == Vector3::zeros()));
+        m.usvs.clear();
+        f.step(0.005, &m, &mut cmd);
+        assert_eq!(cmd.uav.force, Vector3::new(0.0, 0.0, 9.8));
     }
 
     /// After a restart the funnel starts again from the current error.

@@ -101,10 +101,10 @@ async fn browser(driver_url: &str, chromium: &Path, profile: &Path) -> Client {
         "goog:chromeOptions".into(),
         json!({ "binary": chromium.display().to_string(), "args": args }),
     );
-    let connect = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
-        .capabilities(caps)
-        .connect(driver_url);
-    tokio::time::timeout(WAIT, connect)
+    let mut builder =
+        ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new());
+    builder.capabilities(caps);
+    tokio::time::timeout(WAIT, builder.connect(driver_url))
         .await
         .expect("chromium starts within 30 s")
         .expect("a WebDriver session")

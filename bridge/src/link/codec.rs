@@ -281,7 +281,7 @@ mod tests {
     fn v1_cannot_carry_large_ids() {
         let msg = MavMessage::PARAM_SET(PARAM_SET_DATA::default());
         assert!(encode(MavlinkVersion::V1, header(255, 0), &msg).is_some());
-        let big = MavMessage::MESSAGE_INTERVAL(Default::default());
+        let big = MavMessage::default_message_from_id(256).unwrap(); // SETUP_SIGNING
         assert!(encode(MavlinkVersion::V1, header(255, 0), &big).is_none());
         assert!(encode(MavlinkVersion::V2, header(255, 0), &big).is_some());
         let raw = encode(MavlinkVersion::V2, header(42, 0), &big).unwrap();

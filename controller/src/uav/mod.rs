@@ -223,7 +223,7 @@ impl UavController {
     }
 
     /// Gravity compensation on the current efficiency estimate: the safe command.
-    fn hold_force(&self) -> Vector3<f64> {
+    pub fn hold_force(&self) -> Vector3<f64> {
         let rho_z = self.estimates().rho_hat.z;
         Vector3::new(0.0, 0.0, self.model.mass * self.model.g / rho_z)
     }
