@@ -1,3 +1,218 @@
 //! # tests: end-to-end suites
 //!
-//! Shared helpers of the end-to-end tests live here; the suites are in `tests/tests/`.
+//! Shared helpers of the end-to-end tests (the suites are in `tests/tests/`): the plant and
+//! bridge configurations the suites use, waiting on the bridge's status with a time-out, a
+//! TCP proxy whose link can be cut and restored, and a fake autopilot that refuses to arm.
+//! Everything binds 127.0.0.1 on ephemeral ports; every wait is bounded.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use bridge::config::Config;
+use bridge::frames::Geo;
+use bridge::handle::{BridgeHandle, MissionState, Status, TelemetryFrame};
+use sitl_plant::autopilot::PlantConfig;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+/// The plant of the suites: the paper's 4 boats and the copter, ephemeral ports, position
+/// estimates ready after 0.5 s, real time.
+pub fn plant_config() -> PlantConfig {
+    PlantConfig {
+        base_port: 0,
+        ready_after_s: 0.5,
+        ..Default::default()
+    }
+}
+
+/// A bridge configuration for `plant` (vehicles filled in by the service from the plant's
+/// ports unless given), no API, recording into `dir`.
+pub fn bridge_config(plant: &PlantConfig, dir: Option<&std::path::Path>) -> Config {
+    let home = plant.home;
+    Config {
+        origin: Some(Geo {
+            lat_deg: home.lat_deg,
+            lon_deg: home.lon_deg,
+            alt_m: home.alt_m,
+        }),
+        serve_api: false,
+        recording: bridge::config::RecordingConfig {
+            dir: dir.map(|d| d.to_path_buf()),
+        },
+        ..Config::default()
+    }
+}
+
+/// Waits until `pred` holds for the status, at most `timeout`.
+pub async fn wait_status(
+    handle: &BridgeHandle,
+    timeout: Duration,
+    pred: impl Fn(&Status) -> bool,
+) -> Result<Arc<Status>, Arc<Status>> {
+    let mut rx = handle.status.clone();
+    let deadline = tokio::time::Instant::now() + timeout;
+    loop {
+        let s = rx.borrow_and_update().clone();
+        if pred(&s) {
+            return Ok(s);
+        }
+        match tokio::time::timeout_at(deadline, rx.changed()).await {
+            Ok(Ok(())) => {}
+            _ => return Err(rx.borrow().clone()),
+        }
+    }
+}
+
+/// Waits for mission state `state`.
+pub async fn wait_state(
+    handle: &BridgeHandle,
+    state: MissionState,
+    timeout: Duration,
+) -> Result<Arc<Status>, Arc<Status>> {
+    wait_status(handle, timeout, |s| s.state == state).await
+}
+
+/// Figures of a formation held: all USV errors below `usv_tol` and the UAV inside its
+/// funnel, continuously for `hold_for`.
+#[derive(Debug, Clone, Default)]
+pub struct Held {
+    /// Service time when the hold began (s).
+    pub since_s: f64,
+    /// Service time of the last frame (s).
+    pub t_s: f64,
+    pub usv_errors: Vec<f64>,
+    pub uav_error: [f64; 3],
+    pub uav_funnel: [f64; 3],
+    pub max_usv_error_while_held: f64,
+}
+
+fn uav_inside(f: &TelemetryFrame) -> bool {
+    match &f.uav {
+        Some(u) => (0..3).all(|k| u.funnel[k] > 0.0 && u.error[k].abs() < u.funnel[k]),
+        None => true,
+    }
+}
+
+/// Follows the telemetry until the formation is held for `hold_for`, or `timeout`. Returns
+/// the figures, or the last frame's when it never held.
+pub async fn wait_held(
+    handle: &BridgeHandle,
+    usv_tol: f64,
+    hold_for: Duration,
+    timeout: Duration,
+) -> Result<Held, Held> {
+    let mut rx = handle.telemetry.subscribe();
+    let deadline = tokio::time::Instant::now() + timeout;
+    let mut since: Option<f64> = None;
+    let mut best = Held::default();
+    let mut max_err: f64 = 0.0;
+    loop {
+        let f = match tokio::time::timeout_at(deadline, rx.recv()).await {
+            Ok(Ok(f)) => f,
+            Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
+            _ => return Err(best),
+        };
+        if f.state != MissionState::Running || f.usvs.is_empty() {
+            continue;
+        }
+        let errs: Vec<f64> = f.usvs.iter().map(|u| u.error_m).collect();
+        let ok = errs.iter().all(|e| *e < usv_tol) && uav_inside(&f);
+        best.usv_errors = errs.clone();
+        best.t_s = f.t_s;
+        if let Some(u) = &f.uav {
+            best.uav_error = u.error;
+            best.uav_funnel = u.funnel;
+        }
+        if ok {
+            let s = *since.get_or_insert(f.t_s);
+            max_err = max_err.max(errs.iter().cloned().fold(0.0, f64::max));
+            if f.t_s - s >= hold_for.as_secs_f64() {
+                best.since_s = s;
+                best.max_usv_error_while_held = max_err;
+                return Ok(best);
+            }
+        } else {
+            since = None;
+            max_err = 0.0;
+        }
+    }
+}
+
+/// A TCP proxy in front of `target` whose link can be cut (every connection closed, new ones
+/// refused) and restored.
+pub struct Proxy {
+    pub port: u16,
+    enabled: watch::Sender<bool>,
+    task: JoinHandle<()>,
+}
+
+impl Proxy {
+    pub async fn start(target: u16) -> std::io::Result<Self> {
+        let listener = TcpListener::bind("127.0.0.1:0").await?;
+        let port = listener.local_addr()?.port();
+        let (enabled, rx) = watch::channel(true);
+        let task = tokio::spawn(async move {
+            loop {
+                let Ok((client, _)) = listener.accept().await else { continue };
+                if !*rx.borrow() {
+                    drop(client);
+                    continue;
+                }
+                let Ok(upstream) = TcpStream::connect(("127.0.0.1", target)).await else {
+                    continue;
+                };
+                let mut cut = rx.clone();
+                tokio::spawn(async move {
+                    let (mut cr, mut cw) = client.into_split();
+                    let (mut ur, mut uw) = upstream.into_split();
+                    let a = async {
+                        let mut buf = vec![0u8; 8192];
+                        while let Ok(n) = cr.read(&mut buf).await {
+                            if n == 0 || uw.write_all(&buf[..n]).await.is_err() {
+                                break;
+                            }
+                        }
+                    };
+                    let b = async {
+                        let mut buf = vec![0u8; 8192];
+                        while let Ok(n) = ur.read(&mut buf).await {
+                            if n == 0 || cw.write_all(&buf[..n]).await.is_err() {
+                                break;
+                            }
+                        }
+                    };
+                    tokio::select! {
+                        _ = a => {}
+                        _ = b => {}
+                        _ = cut.wait_for(|on| !*on) => {}
+                    }
+                });
+            }
+        });
+        Ok(Self {
+            port,
+            enabled,
+            task,
+        })
+    }
+
+    /// Closes every connection and refuses new ones.
+    pub fn cut(&self) {
+        let _ = self.enabled.send(false);
+    }
+
+    /// Accepts connections again.
+    pub fn restore(&self) {
+        let _ = self.enabled.send(true);
+    }
+}
+
+impl Drop for Proxy {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+pub mod fake;
