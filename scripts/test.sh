@@ -14,5 +14,10 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo build --workspace --bins --locked
 cargo test --workspace --locked -- --test-threads 2
 
+# Opt-in: the formation against real ArduPilot SITL binaries (tests/tests/ardupilot_sitl.rs).
+if [ -n "${ARDUPILOT_SITL_DIR:-}" ]; then
+  cargo test -p tests --test ardupilot_sitl --locked -- --ignored --nocapture
+fi
+
 SITL_PLANT_BIN="$PWD/target/debug/sitl-plant" BRIDGE_BIN="$PWD/target/debug/bridge" \
   .venv/bin/python -m pytest -q tests/python

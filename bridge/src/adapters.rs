@@ -1,11 +1,13 @@
 //! Actuation adapters (`architecture.md`, "Actuation profiles"): one vehicle's controller
 //! command into the MAVLink message of its profile.
 //!
-//! * USV `velocity` (Rover GUIDED): SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED, type_mask
-//!   0x0DC7 (velocity only: position, acceleration, yaw and yaw rate ignored), vx, vy = the
-//!   controller's inertial desired velocity `v_ne` (eq 21 rotated back). Observed on Rover:
-//!   velocity-only works and the heading follows the velocity; the controller's `psi_d` is
-//!   then not used (a Rover cannot sway).
+//! * USV `velocity` (Rover GUIDED): SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED, from the
+//!   controller's inertial desired velocity `v_ne` (eq 21 rotated back). Default
+//!   ([`RoverVelocityMode::Course`]): type_mask 0x09E7, yaw = course of `v_ne` (or its
+//!   reverse when that is nearer the boat's heading), vx = +-|v_ne|, vy = 0; alternative
+//!   ([`RoverVelocityMode::Velocity`]): 0x0DC7 velocity only, the heading follows the
+//!   velocity. The controller's `psi_d` is not used (a Rover cannot sway, so its heading
+//!   must serve the velocity).
 //! * USV `force` (Rover MANUAL): MANUAL_CONTROL x, y, r = tau_u, tau_v, tau_r normalised to
 //!   +-1000 against `usv_tau_max` (clamped), z = 0, as the plant documents
 //!   (sitl-plant/src/autopilot/vehicle.rs).
@@ -42,7 +44,60 @@ fn finite_or_zero(x: f64) -> f32 {
 
 /// USV `velocity`: the inertial desired velocity (north, east).
 pub fn usv_velocity(target: u8, time_boot_ms: u32, v_ne: &Vector2<f64>) -> MavMessage {
-    velocity_target(target, time_boot_ms, Vector3::new(v_ne.x, v_ne.y, 0.0), MASK_VELOCITY)
+    velocity_target(
+        target,
+        time_boot_ms,
+        Vector3::new(v_ne.x, v_ne.y, 0.0),
+        MASK_VELOCITY,
+    )
+}
+
+/// Rover speed + course (0x09E7).
+pub const MASK_ROVER_SPEED_COURSE: u16 = 0x09E7;
+
+/// How the USV `velocity` profile is sent to a Rover.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RoverVelocityMode {
+    /// 0x09E7: yaw = the course of v_ne or its reverse, whichever is nearer the boat's
+    /// heading, vx = +-|v_ne| (negative = reverse), vy = 0. A boat that overshoots backs up
+    /// instead of turning round (Rover reads the sign of vx as forward/reverse).
+    #[default]
+    Course,
+    /// 0x0DC7: velocity only; the heading follows the velocity (a boat turns round to go
+    /// back).
+    Velocity,
+}
+
+/// USV `velocity` as speed and course (0x09E7), reversing when the course is behind the
+/// boat's heading `psi`.
+pub fn usv_speed_course(
+    target: u8,
+    time_boot_ms: u32,
+    v_ne: &Vector2<f64>,
+    psi: f64,
+) -> MavMessage {
+    let speed = v_ne.norm();
+    let mut course = if speed > 1e-6 {
+        v_ne.y.atan2(v_ne.x)
+    } else {
+        psi
+    };
+    let mut vx = speed;
+    if crate::frames::wrap_pi(course - psi).abs() > std::f64::consts::FRAC_PI_2 {
+        course = crate::frames::wrap_pi(course + std::f64::consts::PI);
+        vx = -speed;
+    }
+    let mut msg = velocity_target(
+        target,
+        time_boot_ms,
+        Vector3::new(vx, 0.0, 0.0),
+        MASK_ROVER_SPEED_COURSE,
+    );
+    if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) = &mut msg {
+        sp.yaw = finite_or_zero(course);
+    }
+    msg
 }
 
 /// UAV `velocity`: alpha_f, altitude up.
@@ -144,6 +199,26 @@ mod tests {
     }
 
     #[test]
+    fn speed_course_reverses_behind() {
+        match usv_speed_course(2, 0, &Vector2::new(0.0, 1.0), 0.0) {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                assert_eq!(sp.type_mask.bits(), 0x09E7);
+                assert!((sp.vx - 1.0).abs() < 1e-6 && sp.vy == 0.0);
+                assert!((f64::from(sp.yaw) - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+            }
+            other => panic!("{other:?}"),
+        }
+        // Going south while facing north: reverse, keep facing north.
+        match usv_speed_course(2, 0, &Vector2::new(-0.5, 0.0), 0.0) {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                assert!((sp.vx + 0.5).abs() < 1e-6);
+                assert!(f64::from(sp.yaw).abs() < 1e-6);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
     fn uav_velocity_is_converted_to_ned() {
         match uav_velocity(5, 0, &Vector3::new(1.0, 2.0, 0.5)) {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
@@ -159,7 +234,9 @@ mod tests {
         assert_eq!(manual_axis(-500.0, 100.0), -1000);
         assert_eq!(manual_axis(f64::NAN, 100.0), 0);
         match usv_force(1, &Vector3::new(10.0, -8.0, 3.0), &[100.0, 80.0, 30.0]) {
-            MavMessage::MANUAL_CONTROL(m) => assert_eq!((m.x, m.y, m.r, m.target), (100, -100, 100, 1)),
+            MavMessage::MANUAL_CONTROL(m) => {
+                assert_eq!((m.x, m.y, m.r, m.target), (100, -100, 100, 1))
+            }
             other => panic!("{other:?}"),
         }
     }

@@ -23,7 +23,7 @@ pub struct VehicleConfig {
     /// MAVLink system id of the vehicle.
     pub sysid: u8,
     pub kind: VehicleKind,
-    /// Endpoint URL (`tcpout://127.0.0.1:5760`, `udpin://0.0.0.0:14550`, ...). Vehicles may
+    /// Endpoint URL (`tcpout://127.0.0.1:5760`, `udpin://127.0.0.1:14550`, ...). Vehicles may
     /// share one endpoint (frames are routed by system id).
     pub endpoint: Endpoint,
 }
@@ -132,6 +132,9 @@ pub struct ScalingConfig {
     /// UAV `attitude` profile: normalised thrust 1 is this force (N) (the plant's
     /// `uav_thrust_max_n`; a real copter: its maximum total thrust).
     pub uav_thrust_max_n: f64,
+    /// How the USV `velocity` profile is sent (`course`: 0x09E7 with reverse, `velocity`:
+    /// 0x0DC7).
+    pub rover_velocity: crate::adapters::RoverVelocityMode,
 }
 
 impl Default for ScalingConfig {
@@ -139,6 +142,7 @@ impl Default for ScalingConfig {
         Self {
             usv_tau_max: [100.0, 80.0, 30.0],
             uav_thrust_max_n: 19.6,
+            rover_velocity: crate::adapters::RoverVelocityMode::Course,
         }
     }
 }
@@ -274,7 +278,7 @@ impl Config {
             ..Default::default()
         };
         let home = plant.home;
-        Self {
+        let mut c = Self {
             origin: Some(Geo {
                 lat_deg: home.lat_deg,
                 lon_deg: home.lon_deg,
@@ -285,7 +289,18 @@ impl Config {
                 dir: Some(PathBuf::from("logs")),
             },
             ..Default::default()
-        }
+        };
+        // The full paper law at 100 Hz; the UAV funnel widened to 0.2 m (the paper's 0.05 m
+        // is left over MAVLink with the copter's attitude lag; see the mission tests).
+        c.mission.usv_actuation = UsvActuation::Force;
+        c.mission.uav_actuation = UavActuation::Attitude;
+        c.mission.control_rate_hz = 100.0;
+        c.streams.position_hz = 100.0;
+        c.controller.funnel = Some(controller::config::FunnelParams {
+            p_inf: nalgebra::Vector3::repeat(0.2),
+            ..Default::default()
+        });
+        c
     }
 
     /// Parses TOML text (`path` names it in errors).
@@ -320,14 +335,28 @@ impl Config {
                 ));
             }
             if !ids.insert(v.sysid) {
-                return Err(invalid(&format!("vehicles[{i}].sysid"), "duplicate system id"));
+                return Err(invalid(
+                    &format!("vehicles[{i}].sysid"),
+                    "duplicate system id",
+                ));
             }
         }
-        let usvs = self.vehicles.iter().filter(|v| v.kind == VehicleKind::Usv).count();
-        let uavs = self.vehicles.iter().filter(|v| v.kind == VehicleKind::Uav).count();
+        let usvs = self
+            .vehicles
+            .iter()
+            .filter(|v| v.kind == VehicleKind::Usv)
+            .count();
+        let uavs = self
+            .vehicles
+            .iter()
+            .filter(|v| v.kind == VehicleKind::Uav)
+            .count();
         if !self.vehicles.is_empty() {
             if usvs == 0 {
-                return Err(invalid("vehicles", "at least one USV (the leader) is needed"));
+                return Err(invalid(
+                    "vehicles",
+                    "at least one USV (the leader) is needed",
+                ));
             }
             if uavs > 1 {
                 return Err(invalid("vehicles", "at most one UAV"));
@@ -335,11 +364,15 @@ impl Config {
             if self.formation.usv_offsets.len() != usvs {
                 return Err(invalid(
                     "formation.usv_offsets",
-                    format!("{} offsets for {usvs} USVs", self.formation.usv_offsets.len()),
+                    format!(
+                        "{} offsets for {usvs} USVs",
+                        self.formation.usv_offsets.len()
+                    ),
                 ));
             }
         }
-        crate::validate::mission(&self.mission).map_err(|(f, m)| invalid(&format!("mission.{f}"), m))?;
+        crate::validate::mission(&self.mission)
+            .map_err(|(f, m)| invalid(&format!("mission.{f}"), m))?;
         crate::validate::formation(&self.formation, None)
             .map_err(|(f, m)| invalid(&format!("formation.{f}"), m))?;
         let pos = |x: f64| x.is_finite() && x > 0.0;
@@ -349,10 +382,14 @@ impl Config {
         if !pos(self.time_scale) {
             return Err(invalid("time_scale", "must be > 0"));
         }
-        if !pos(self.streams.position_hz) || !pos(self.streams.global_hz) || !pos(self.streams.status_hz) {
+        if !pos(self.streams.position_hz)
+            || !pos(self.streams.global_hz)
+            || !pos(self.streams.status_hz)
+        {
             return Err(invalid("streams", "rates must be > 0"));
         }
-        if !self.scaling.usv_tau_max.iter().all(|x| pos(*x)) || !pos(self.scaling.uav_thrust_max_n) {
+        if !self.scaling.usv_tau_max.iter().all(|x| pos(*x)) || !pos(self.scaling.uav_thrust_max_n)
+        {
             return Err(invalid("scaling", "every scale must be > 0"));
         }
         let t = &self.timeouts;
@@ -395,7 +432,7 @@ mod tests {
             [[vehicles]]
             sysid = 2
             kind = "uav"
-            endpoint = "udpin://0.0.0.0:14550"
+            endpoint = "udpin://127.0.0.1:14550"
             [formation]
             usv_offsets = [[0.0, 0.0]]
             uav_offset = [0.0, 0.0]
@@ -432,9 +469,12 @@ mod tests {
         "#;
         let e = Config::from_toml(text, "t").unwrap_err().to_string();
         assert!(e.contains("vehicles[1].sysid"), "{e}");
-        let e = Config::from_toml("[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"ftp://x:1\"\n", "t")
-            .unwrap_err()
-            .to_string();
+        let e = Config::from_toml(
+            "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"ftp://x:1\"\n",
+            "t",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("unknown scheme"), "{e}");
     }
 }

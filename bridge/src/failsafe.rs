@@ -19,7 +19,8 @@ pub enum Change {
 pub fn check(reg: &mut Registry, now: Instant, stale: Duration) -> Vec<Change> {
     let mut out = Vec::new();
     for v in &mut reg.vehicles {
-        let heard = v.last_heartbeat.is_some();
+        // Only a vehicle that was complete once (heartbeat and position) can be lost.
+        let heard = v.last_heartbeat.is_some() && v.last_position.is_some();
         match v.staleness(now, stale) {
             Some(reason) if heard && !v.lost => {
                 v.lost = true;
@@ -50,7 +51,9 @@ mod tests {
         reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into()));
         reg.add(Vehicle::new(2, VehicleKind::Usv, Some(1), 0, "x".into()));
         let stale = Duration::from_secs(3);
-        // Never heard: not lost (not connected yet).
+        // Never heard: not lost (not connected yet); heartbeat only: not yet complete.
+        assert!(check(&mut reg, Instant::now(), stale).is_empty());
+        reg.get_mut(1).unwrap().last_heartbeat = Some(Instant::now());
         assert!(check(&mut reg, Instant::now(), stale).is_empty());
         let t0 = Instant::now();
         for v in &mut reg.vehicles {
@@ -76,7 +79,10 @@ mod tests {
         assert!(reg.get(1).unwrap().lost && !reg.get(2).unwrap().lost);
         let now = Instant::now();
         reg.get_mut(1).unwrap().last_heartbeat = Some(now);
-        assert!(check(&mut reg, now, stale).is_empty(), "position still stale");
+        assert!(
+            check(&mut reg, now, stale).is_empty(),
+            "position still stale"
+        );
         reg.get_mut(1).unwrap().last_position = Some(now);
         assert_eq!(check(&mut reg, now, stale), vec![Change::Back { sysid: 1 }]);
     }

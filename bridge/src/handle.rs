@@ -11,8 +11,8 @@
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
-use utoipa::ToSchema;
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
+use utoipa::ToSchema;
 
 /// The mission state machine's states (issue 4): idle -> preparing -> running ->
 /// holding / stopped.

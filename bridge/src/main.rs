@@ -65,26 +65,35 @@ async fn serve(config: Config) -> Result<(), String> {
     let serve_api = config.serve_api;
     let api_cfg = config.api.clone();
     let simulated = config.plant.is_some();
-    let running = service::start(config, None).await.map_err(|e| e.to_string())?;
+    let running = service::start(config, None)
+        .await
+        .map_err(|e| e.to_string())?;
     for v in &running.vehicles {
         println!("vehicle {} ({:?}) at {}", v.sysid, v.kind, v.endpoint);
     }
     if let Some(t) = &running.tlog {
         println!("recording to {}", t.display());
     }
-    let _api = if serve_api {
+    let api = if serve_api {
         let (addr, url, task) = service::serve_api(running.handle.clone(), api_cfg)
             .await
             .map_err(|e| format!("cannot serve the API: {e}"))?;
         println!("API on http://{addr}/api/v1");
         println!("dashboard: {url}");
-        Some(task)
+        Some((addr, url, task))
     } else {
         None
     };
-    if simulated {
-        println!("built-in plant running; start a mission from the dashboard or with");
-        println!("  curl -X POST -H 'Authorization: Bearer TOKEN' http://127.0.0.1:8080/api/v1/mission/start");
+    if let Some((addr, url, _)) = &api {
+        let token = url.split("token=").nth(1).unwrap_or("TOKEN");
+        if simulated {
+            println!("built-in plant running; start a mission from the dashboard or with");
+        } else {
+            println!("start a mission from the dashboard or with");
+        }
+        println!(
+            "  curl -X POST -H 'Authorization: Bearer {token}' http://{addr}/api/v1/mission/start"
+        );
     }
     println!("ready (Ctrl-C to stop)");
     let _ = tokio::signal::ctrl_c().await;
@@ -102,7 +111,10 @@ async fn serve(config: Config) -> Result<(), String> {
 
 fn run_service(config: Config) -> ExitCode {
     init_logs();
-    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("error: cannot start the runtime: {e}");

@@ -2,11 +2,11 @@
 //! requests (MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE) and parameters.
 //! The actuation setpoints are in [`crate::adapters`].
 
+use mavlink::dialects::ardupilotmega::MavParamType;
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA,
     HEARTBEAT_DATA, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA,
 };
-use mavlink::dialects::ardupilotmega::MavParamType;
 
 /// Component id of the autopilot (MAV_COMP_ID_AUTOPILOT1).
 pub const AUTOPILOT: u8 = 1;
@@ -111,6 +111,8 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
-        assert!(matches!(gcs_heartbeat(), MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS));
+        assert!(
+            matches!(gcs_heartbeat(), MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS)
+        );
     }
 }

@@ -133,7 +133,13 @@ mod tests {
         let ts = u64::from_be_bytes(bytes[..8].try_into().unwrap());
         assert!(ts > 1_600_000_000_000_000);
         assert_eq!(&bytes[8..12], &[0xFD, 1, 2, 3]);
-        assert_eq!(t.counts, Counts { frames_in: 1, frames_out: 1 });
+        assert_eq!(
+            t.counts,
+            Counts {
+                frames_in: 1,
+                frames_out: 1
+            }
+        );
         let mut c = Csv::create(&dir.path().join("a.csv"), &["t".into(), "x".into()]).unwrap();
         c.row(&[0.5, 1.25]);
         c.flush();

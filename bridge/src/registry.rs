@@ -142,10 +142,18 @@ pub struct Vehicle {
     pub rate: RateMeter,
     /// Marked lost by the failsafe.
     pub lost: bool,
+    /// Our (the bridge's) system id: acks to others are ignored.
+    pub our_sysid: u8,
 }
 
 impl Vehicle {
-    pub fn new(sysid: u8, kind: VehicleKind, index: Option<usize>, link: usize, endpoint: String) -> Self {
+    pub fn new(
+        sysid: u8,
+        kind: VehicleKind,
+        index: Option<usize>,
+        link: usize,
+        endpoint: String,
+    ) -> Self {
         Self {
             sysid,
             kind,
@@ -169,6 +177,7 @@ impl Vehicle {
             seq: SequenceTracker::default(),
             rate: RateMeter::default(),
             lost: false,
+            our_sysid: 255,
         }
     }
 
@@ -180,7 +189,10 @@ impl Vehicle {
     }
 
     /// Position (NED, mission frame) and velocity (NED), if known.
-    pub fn position_ned(&self, frame: Option<&MissionFrame>) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    pub fn position_ned(
+        &self,
+        frame: Option<&MissionFrame>,
+    ) -> Option<(Vector3<f64>, Vector3<f64>)> {
         let frame = frame?;
         if let (Some(l), Some(o)) = (self.local, self.origin_in(frame)) {
             return Some((l.p + o, l.v));
@@ -228,7 +240,11 @@ impl Vehicle {
             return;
         };
         // Only from samples taken together (the autopilot sends both in the same burst).
-        let dt = if l.at > g.at { l.at - g.at } else { g.at - l.at };
+        let dt = if l.at > g.at {
+            l.at - g.at
+        } else {
+            g.at - l.at
+        };
         if dt <= Duration::from_millis(50) {
             let est = frame.to_ned(&g.geo) - l.p;
             self.origin_estimate = Some(match self.origin_estimate {
@@ -244,12 +260,16 @@ impl Vehicle {
         match msg {
             MavMessage::HEARTBEAT(h) => {
                 // Only autopilot heartbeats (a GCS or companion on the same id is not the vehicle).
-                if h.autopilot == mavlink::dialects::ardupilotmega::MavAutopilot::MAV_AUTOPILOT_INVALID {
+                if h.autopilot
+                    == mavlink::dialects::ardupilotmega::MavAutopilot::MAV_AUTOPILOT_INVALID
+                {
                     return;
                 }
                 self.last_heartbeat = Some(now);
                 self.custom_mode = Some(h.custom_mode);
-                self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.armed = h
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             }
             MavMessage::LOCAL_POSITION_NED(p) => {
                 self.local = Some(LocalSample {
@@ -285,17 +305,24 @@ impl Vehicle {
                 });
                 self.attitude_at = Some(now);
             }
-            MavMessage::SYS_STATUS(s) => {
-                if s.voltage_battery != u16::MAX {
-                    self.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
-                }
+            MavMessage::SYS_STATUS(s) if s.voltage_battery != u16::MAX => {
+                self.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
             }
             MavMessage::STATUSTEXT(t) => {
-                let text = t.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                let text = t
+                    .text
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_string();
                 tracing::info!(sysid = self.sysid, text = %text, "STATUSTEXT");
                 self.last_text = Some((now, text));
             }
             MavMessage::COMMAND_ACK(a) => {
+                // Acks addressed to another GCS (pass-through) are not ours.
+                if a.target_system != 0 && a.target_system != self.our_sysid {
+                    return;
+                }
                 self.acks.insert(
                     a.command as u32,
                     Ack {
@@ -305,7 +332,12 @@ impl Vehicle {
                 );
             }
             MavMessage::PARAM_VALUE(p) => {
-                let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                let name = p
+                    .param_id
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_string();
                 self.params.insert(name, (now, p.param_value));
             }
             _ => {}
@@ -380,8 +412,11 @@ impl Registry {
                     tracing::info!(sysid, "mission origin set from the first fix");
                 }
                 Some(MavMessage::GPS_GLOBAL_ORIGIN(o)) => {
-                    self.frame =
-                        Some(MissionFrame::new(Geo::from_int(o.latitude, o.longitude, o.altitude)));
+                    self.frame = Some(MissionFrame::new(Geo::from_int(
+                        o.latitude,
+                        o.longitude,
+                        o.altitude,
+                    )));
                     tracing::info!(sysid, "mission origin set from GPS_GLOBAL_ORIGIN");
                 }
                 _ => {}
@@ -389,8 +424,11 @@ impl Registry {
         }
         let frame_ref = self.frame;
         let v = &mut self.vehicles[i];
-        v.seq
-            .observe(frame.header.system_id, frame.header.component_id, frame.header.sequence);
+        v.seq.observe(
+            frame.header.system_id,
+            frame.header.component_id,
+            frame.header.sequence,
+        );
         v.rate.tick(now);
         if let Some(msg) = &frame.message {
             v.apply(msg, now, frame_ref.as_ref());
@@ -466,7 +504,11 @@ mod tests {
         for k in 0..=50 {
             r.tick(t0 + Duration::from_millis(20 * k));
         }
-        assert!((r.rate(t0 + Duration::from_secs(1)) - 51.0).abs() < 1.5, "{}", r.rate_hz);
+        assert!(
+            (r.rate(t0 + Duration::from_secs(1)) - 51.0).abs() < 1.5,
+            "{}",
+            r.rate_hz
+        );
         assert_eq!(r.rate(t0 + Duration::from_secs(10)), 0.0);
     }
 
@@ -490,7 +532,13 @@ mod tests {
     async fn vehicle_state_origin_and_staleness() {
         let origin = Geo::from_int(-353_632_610, 1_491_652_300, 584_000);
         let mut reg = Registry::new(Some(MissionFrame::new(origin)));
-        reg.add(Vehicle::new(2, VehicleKind::Usv, Some(1), 0, "tcpout://x:1".into()));
+        reg.add(Vehicle::new(
+            2,
+            VehicleKind::Usv,
+            Some(1),
+            0,
+            "tcpout://x:1".into(),
+        ));
         let now = Instant::now();
         let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: 15,
@@ -502,10 +550,16 @@ mod tests {
             mavlink_version: 3,
         });
         assert_eq!(reg.ingest(&frame(2, 0, hb), now), Some(2));
-        assert_eq!(reg.ingest(&frame(9, 0, MavMessage::HEARTBEAT(Default::default())), now), None);
+        assert_eq!(
+            reg.ingest(&frame(9, 0, MavMessage::HEARTBEAT(Default::default())), now),
+            None
+        );
         let v = reg.get(2).unwrap();
         assert_eq!((v.custom_mode, v.armed), (Some(15), true));
-        assert!(v.staleness(now, Duration::from_secs(3)).unwrap().contains("position"));
+        assert!(v
+            .staleness(now, Duration::from_secs(3))
+            .unwrap()
+            .contains("position"));
         // The vehicle's EKF origin is 1 m north, 2 m east of the mission origin.
         let f = MissionFrame::new(origin);
         let o = f.to_geo(&Vector3::new(1.0, 2.0, 0.0));
@@ -532,7 +586,11 @@ mod tests {
         assert!(v.staleness(now, Duration::from_secs(3)).is_none());
         tokio::time::advance(Duration::from_millis(3100)).await;
         let later = Instant::now();
-        let why = reg.get(2).unwrap().staleness(later, Duration::from_secs(3)).unwrap();
+        let why = reg
+            .get(2)
+            .unwrap()
+            .staleness(later, Duration::from_secs(3))
+            .unwrap();
         assert!(why.contains("heartbeat stale"), "{why}");
     }
 
@@ -555,7 +613,11 @@ mod tests {
             ..Default::default()
         });
         reg.ingest(&frame(1, 1, lp), now);
-        let (p, _) = reg.get(1).unwrap().position_ned(reg.frame.as_ref()).unwrap();
+        let (p, _) = reg
+            .get(1)
+            .unwrap()
+            .position_ned(reg.frame.as_ref())
+            .unwrap();
         // The vehicle is at the origin; its local frame says (2, 3): origin at (-2, -3).
         assert!(p.norm() < 1e-6, "{p}");
         let m = reg.snapshot_usv(1);

@@ -34,7 +34,10 @@ pub fn check_faults(f: &SimFaults, usvs: usize, uav: bool) -> Result<(), Request
             return Err(invalid("uav_bias", "the plant has no UAV"));
         }
         if !b.iter().all(|x| x.is_finite() && x.abs() <= 20.0) {
-            return Err(invalid("uav_bias", "each value must be finite, |c| <= 20 N"));
+            return Err(invalid(
+                "uav_bias",
+                "each value must be finite, |c| <= 20 N",
+            ));
         }
     }
     if let Some(u) = &f.usv_efficiency {
@@ -42,7 +45,10 @@ pub fn check_faults(f: &SimFaults, usvs: usize, uav: bool) -> Result<(), Request
             return Err(invalid("usv_efficiency.index", "no such USV"));
         }
         if !efficiency_ok(&u.efficiency) {
-            return Err(invalid("usv_efficiency.efficiency", "each value must be in (0, 1]"));
+            return Err(invalid(
+                "usv_efficiency.efficiency",
+                "each value must be in (0, 1]",
+            ));
         }
     }
     if let Some(t) = f.onset_s {
@@ -57,7 +63,10 @@ pub fn check_faults(f: &SimFaults, usvs: usize, uav: bool) -> Result<(), Request
 pub fn check_disturbances(d: &SimDisturbances) -> Result<(), RequestError> {
     if let Some(c) = &d.current {
         if !c.iter().all(|x| x.is_finite() && x.abs() <= 5.0) {
-            return Err(invalid("current", "each value must be finite, |v| <= 5 m/s"));
+            return Err(invalid(
+                "current",
+                "each value must be finite, |v| <= 5 m/s",
+            ));
         }
     }
     if let Some(w) = &d.wind {
@@ -67,7 +76,10 @@ pub fn check_disturbances(d: &SimDisturbances) -> Result<(), RequestError> {
     }
     if let Some(f) = &d.usv_force {
         if !f.iter().all(|x| x.is_finite() && x.abs() <= 200.0) {
-            return Err(invalid("usv_force", "each value must be finite, |F| <= 200"));
+            return Err(invalid(
+                "usv_force",
+                "each value must be finite, |F| <= 200",
+            ));
         }
     }
     Ok(())
@@ -97,7 +109,10 @@ pub async fn apply_faults(plant: &PlantHandle, f: SimFaults) -> Result<(), Reque
 }
 
 /// Applies checked disturbances (constants replacing the configured signals).
-pub async fn apply_disturbances(plant: &PlantHandle, d: SimDisturbances) -> Result<(), RequestError> {
+pub async fn apply_disturbances(
+    plant: &PlantHandle,
+    d: SimDisturbances,
+) -> Result<(), RequestError> {
     plant
         .with_plant(move |p| {
             if let Some(c) = d.current {
@@ -130,7 +145,9 @@ mod tests {
             uav_efficiency: Some([1.0, 1.0, 0.0]),
             ..Default::default()
         };
-        assert!(matches!(check_faults(&bad, 4, true), Err(RequestError::Invalid { field, .. }) if field == "uav_efficiency"));
+        assert!(
+            matches!(check_faults(&bad, 4, true), Err(RequestError::Invalid { field, .. }) if field == "uav_efficiency")
+        );
         let bad = SimFaults {
             usv_efficiency: Some(UsvEfficiency {
                 index: 4,
@@ -138,11 +155,15 @@ mod tests {
             }),
             ..Default::default()
         };
-        assert!(matches!(check_faults(&bad, 4, true), Err(RequestError::Invalid { field, .. }) if field == "usv_efficiency.index"));
+        assert!(
+            matches!(check_faults(&bad, 4, true), Err(RequestError::Invalid { field, .. }) if field == "usv_efficiency.index")
+        );
         let bad = SimDisturbances {
             current: Some([f64::NAN, 0.0]),
             ..Default::default()
         };
-        assert!(matches!(check_disturbances(&bad), Err(RequestError::Invalid { field, .. }) if field == "current"));
+        assert!(
+            matches!(check_disturbances(&bad), Err(RequestError::Invalid { field, .. }) if field == "current")
+        );
     }
 }

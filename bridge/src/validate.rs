@@ -20,7 +20,10 @@ pub fn mission(m: &MissionDef) -> Result<(), Invalid> {
     if !(m.control_rate_hz.is_finite() && (1.0..=200.0).contains(&m.control_rate_hz)) {
         return Err(bad("control_rate_hz", "must be within 1..=200 Hz"));
     }
-    if !(m.telemetry_rate_hz.is_finite() && m.telemetry_rate_hz > 0.0 && m.telemetry_rate_hz <= 100.0) {
+    if !(m.telemetry_rate_hz.is_finite()
+        && m.telemetry_rate_hz > 0.0
+        && m.telemetry_rate_hz <= 100.0)
+    {
         return Err(bad("telemetry_rate_hz", "must be within (0, 100] Hz"));
     }
     match &m.reference {
@@ -58,11 +61,16 @@ pub fn mission(m: &MissionDef) -> Result<(), Invalid> {
                 return Err(bad("reference.speed", "must be within 0..=10 m/s"));
             }
         }
-        ReferenceDef::Waypoints { .. } => {
-            return Err(bad(
-                "reference.kind",
-                "waypoints are not supported by the controller yet (use circle, line or external)",
-            ));
+        ReferenceDef::Waypoints { points, speed } => {
+            if points.is_empty() || points.len() > 1000 {
+                return Err(bad("reference.points", "1..=1000 points are needed"));
+            }
+            if let Some(i) = points.iter().position(|p| !finite(p)) {
+                return Err((format!("reference.points[{i}]"), "must be finite".into()));
+            }
+            if !(speed.is_finite() && *speed > 0.0 && *speed <= 10.0) {
+                return Err(bad("reference.speed", "must be within (0, 10] m/s"));
+            }
         }
         ReferenceDef::External => {}
     }
@@ -78,7 +86,10 @@ pub fn formation(f: &FormationDef, usvs: Option<usize>) -> Result<(), Invalid> {
         if f.usv_offsets.len() != n {
             return Err((
                 "usv_offsets".into(),
-                format!("{} offsets given, the formation has {n} USVs", f.usv_offsets.len()),
+                format!(
+                    "{} offsets given, the formation has {n} USVs",
+                    f.usv_offsets.len()
+                ),
             ));
         }
     }

@@ -235,6 +235,7 @@ impl Reply {
 }
 
 /// Calls `method path` with `body`, expects the error, and checks that nothing changed.
+#[allow(clippy::too_many_arguments)]
 async fn refused(
     h: &Harness,
     method: Method,
@@ -251,7 +252,11 @@ async fn refused(
     let what = format!("{method} {path} {body}");
     r.assert_error(status, field, &what);
     assert_eq!(h.get(watch_path).await, before, "{what}: state changed");
-    assert_eq!(h.requests().len(), sent, "{what}: a request reached the service");
+    assert_eq!(
+        h.requests().len(),
+        sent,
+        "{what}: a request reached the service"
+    );
 }
 
 // ---------------------------------------------------------------- reads, docs, dashboard
@@ -335,7 +340,10 @@ async fn dashboard_is_served_from_the_binary() {
     ] {
         let r = h.call(Method::GET, path, Auth::None, None).await;
         assert_eq!(r.status, StatusCode::OK, "{path}");
-        assert!(r.headers[header::CONTENT_TYPE].to_str().unwrap().starts_with(ty));
+        assert!(r.headers[header::CONTENT_TYPE]
+            .to_str()
+            .unwrap()
+            .starts_with(ty));
         assert!(!r.text.is_empty(), "{path} is empty");
     }
     let r = h.call(Method::GET, "/nope.js", Auth::None, None).await;
@@ -402,7 +410,10 @@ async fn refusals_of_the_state_machine_map_to_409_and_503() {
         .call(Method::POST, "/api/v1/mission/resume", Auth::Good, None)
         .await;
     r.assert_error(StatusCode::CONFLICT, None, "resume when idle");
-    assert!(r.json["error"].as_str().unwrap().contains("nothing to resume"));
+    assert!(r.json["error"]
+        .as_str()
+        .unwrap()
+        .contains("nothing to resume"));
 
     h.refuse_next(RequestError::Invalid {
         field: "usv_offsets".into(),
@@ -416,7 +427,11 @@ async fn refusals_of_the_state_machine_map_to_409_and_503() {
             Some(&serde_json::to_string(&square()).unwrap()),
         )
         .await;
-    r.assert_error(StatusCode::UNPROCESSABLE_ENTITY, Some("usv_offsets"), "service says invalid");
+    r.assert_error(
+        StatusCode::UNPROCESSABLE_ENTITY,
+        Some("usv_offsets"),
+        "service says invalid",
+    );
 
     h.refuse_next(RequestError::Unavailable);
     let r = h
@@ -479,43 +494,129 @@ async fn bad_formations_are_refused_and_change_nothing() {
     let u422 = StatusCode::UNPROCESSABLE_ENTITY;
     let cases: Vec<(String, StatusCode, Option<&str>)> = vec![
         // malformed JSON
-        (r#"{"usv_offsets": [[5,5],"#.into(), StatusCode::BAD_REQUEST, None),
+        (
+            r#"{"usv_offsets": [[5,5],"#.into(),
+            StatusCode::BAD_REQUEST,
+            None,
+        ),
         ("".into(), StatusCode::BAD_REQUEST, None),
         ("not json".into(), StatusCode::BAD_REQUEST, None),
-        (formation_json(ok, "[0,0]", "10") + "}", StatusCode::BAD_REQUEST, None),
+        (
+            formation_json(ok, "[0,0]", "10") + "}",
+            StatusCode::BAD_REQUEST,
+            None,
+        ),
         // wrong types
-        (formation_json("[[5,5],[5,\"a\"],[-5,-5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[1][1]")),
-        (formation_json(ok, "[0,0]", "\"10\""), u422, Some("altitude")),
-        (formation_json(ok, "[0,0,0]", "10"), u422, Some("uav_offset")),
+        (
+            formation_json("[[5,5],[5,\"a\"],[-5,-5],[-5,5]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets[1][1]"),
+        ),
+        (
+            formation_json(ok, "[0,0]", "\"10\""),
+            u422,
+            Some("altitude"),
+        ),
+        (
+            formation_json(ok, "[0,0,0]", "10"),
+            u422,
+            Some("uav_offset"),
+        ),
         (formation_json(ok, "[0]", "10"), u422, Some("uav_offset")),
-        (formation_json("[[5,5],[5],[-5,-5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[1]")),
+        (
+            formation_json("[[5,5],[5],[-5,-5],[-5,5]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets[1]"),
+        ),
         (formation_json(ok, "{}", "10"), u422, Some("uav_offset")),
         ("[1, 2, 3]".into(), u422, None),
-        (r#"{"usv_offsets": [[5,5],[5,-5],[-5,-5],[-5,5]], "uav_offset": [0,0]}"#.into(), u422, Some("altitude")),
+        (
+            r#"{"usv_offsets": [[5,5],[5,-5],[-5,-5],[-5,5]], "uav_offset": [0,0]}"#.into(),
+            u422,
+            Some("altitude"),
+        ),
         // NaN / infinity cannot be JSON: as strings, as numbers too big for f64
-        (formation_json(ok, "[0,0]", "\"NaN\""), u422, Some("altitude")),
-        (formation_json(ok, "[\"inf\",0]", "10"), u422, Some("uav_offset[0]")),
-        (formation_json("[[5,5],[5,-5],[-5,1e400],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[2][1]")),
+        (
+            formation_json(ok, "[0,0]", "\"NaN\""),
+            u422,
+            Some("altitude"),
+        ),
+        (
+            formation_json(ok, "[\"inf\",0]", "10"),
+            u422,
+            Some("uav_offset[0]"),
+        ),
+        (
+            formation_json("[[5,5],[5,-5],[-5,1e400],[-5,5]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets[2][1]"),
+        ),
         (formation_json(ok, "[0,0]", "1e400"), u422, Some("altitude")),
-        (formation_json(ok, "[0,0]", "-1e400"), u422, Some("altitude")),
+        (
+            formation_json(ok, "[0,0]", "-1e400"),
+            u422,
+            Some("altitude"),
+        ),
         // out-of-range offsets
-        (formation_json("[[5,5],[501,0],[-5,-5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[1]")),
-        (formation_json("[[5,5],[5,-5],[-400,-400],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[2]")),
-        (formation_json(ok, "[0,1e6]", "10"), u422, Some("uav_offset")),
+        (
+            formation_json("[[5,5],[501,0],[-5,-5],[-5,5]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets[1]"),
+        ),
+        (
+            formation_json("[[5,5],[5,-5],[-400,-400],[-5,5]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets[2]"),
+        ),
+        (
+            formation_json(ok, "[0,1e6]", "10"),
+            u422,
+            Some("uav_offset"),
+        ),
         // duplicate offsets
-        (formation_json("[[5,5],[5,-5],[5,5],[-5,5]]", "[0,0]", "10"), u422, Some("usv_offsets[2]")),
-        (formation_json("[[5,5],[5,-5],[-5,-5],[-5,-5.1]]", "[0,0]", "10"), u422, Some("usv_offsets[3]")),
+        (
+            formation_json("[[5,5],[5,-5],[5,5],[-5,5]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets[2]"),
+        ),
+        (
+            formation_json("[[5,5],[5,-5],[-5,-5],[-5,-5.1]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets[3]"),
+        ),
         // wrong count
-        (formation_json("[[5,5],[5,-5],[-5,-5]]", "[0,0]", "10"), u422, Some("usv_offsets")),
-        (formation_json("[[5,5],[5,-5],[-5,-5],[-5,5],[0,9]]", "[0,0]", "10"), u422, Some("usv_offsets")),
-        (formation_json("[]", "[0,0]", "10"), u422, Some("usv_offsets")),
+        (
+            formation_json("[[5,5],[5,-5],[-5,-5]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets"),
+        ),
+        (
+            formation_json("[[5,5],[5,-5],[-5,-5],[-5,5],[0,9]]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets"),
+        ),
+        (
+            formation_json("[]", "[0,0]", "10"),
+            u422,
+            Some("usv_offsets"),
+        ),
         // altitude not positive, or too high
         (formation_json(ok, "[0,0]", "-5"), u422, Some("altitude")),
         (formation_json(ok, "[0,0]", "0"), u422, Some("altitude")),
         (formation_json(ok, "[0,0]", "1000"), u422, Some("altitude")),
     ];
     for (body, status, field) in &cases {
-        refused(&h, Method::PUT, "/api/v1/formation", "/api/v1/formation", Auth::Good, body, *status, *field).await;
+        refused(
+            &h,
+            Method::PUT,
+            "/api/v1/formation",
+            "/api/v1/formation",
+            Auth::Good,
+            body,
+            *status,
+            *field,
+        )
+        .await;
     }
     assert!(h.requests().is_empty());
 }
@@ -528,8 +629,17 @@ async fn put_formation_needs_the_token_before_reading_the_body() {
     let good = serde_json::to_string(&f).unwrap();
     for auth in [Auth::None, Auth::Wrong, Auth::Basic] {
         for body in [good.as_str(), "garbage"] {
-            refused(&h, Method::PUT, "/api/v1/formation", "/api/v1/formation", auth, body,
-                StatusCode::UNAUTHORIZED, None).await;
+            refused(
+                &h,
+                Method::PUT,
+                "/api/v1/formation",
+                "/api/v1/formation",
+                auth,
+                body,
+                StatusCode::UNAUTHORIZED,
+                None,
+            )
+            .await;
         }
     }
     assert!(h.requests().is_empty());
@@ -557,7 +667,12 @@ async fn put_mission_sends_it_and_get_returns_it() {
         m.profile = controller::Profile::Paper;
         m.control_rate_hz = 100.0;
         let r = h
-            .call(Method::PUT, "/api/v1/mission", Auth::Good, Some(&serde_json::to_string(&m).unwrap()))
+            .call(
+                Method::PUT,
+                "/api/v1/mission",
+                Auth::Good,
+                Some(&serde_json::to_string(&m).unwrap()),
+            )
             .await;
         assert_eq!(r.status, StatusCode::OK, "{}", r.text);
         assert_eq!(h.requests().last(), Some(&Request::SetMission(m.clone())));
@@ -581,32 +696,134 @@ async fn bad_missions_are_refused_and_change_nothing() {
     };
     let u422 = StatusCode::UNPROCESSABLE_ENTITY;
     let cases: Vec<(String, StatusCode, Option<&str>)> = vec![
-        (r#"{"reference": {"kind": "circle""#.into(), StatusCode::BAD_REQUEST, None),
-        (with(&["reference", "radius"], json!(-1.0)), u422, Some("reference.radius")),
+        (
+            r#"{"reference": {"kind": "circle""#.into(),
+            StatusCode::BAD_REQUEST,
+            None,
+        ),
+        (
+            with(&["reference", "radius"], json!(-1.0)),
+            u422,
+            Some("reference.radius"),
+        ),
         // inside the tagged `reference` serde names the enum, not the member
-        (with(&["reference", "radius"], json!("big")), u422, Some("reference")),
-        (with(&["reference", "omega"], json!(5.0)), u422, Some("reference.omega")),
-        (with(&["reference", "radius"], json!(1000.0)), u422, Some("reference.omega")),
-        (with(&["reference", "centre"], json!([1e5, 0.0])), u422, Some("reference.centre")),
-        (with(&["reference", "kind"], json!("spiral")), u422, Some("reference.kind")),
-        (with(&["reference"], json!({"kind": "line", "start": [0, 0], "heading": 0, "speed": 50})), u422, Some("reference.speed")),
-        (with(&["reference"], json!({"kind": "line", "start": [0, 0], "heading": 0, "speed": -1})), u422, Some("reference.speed")),
-        (with(&["reference"], json!({"kind": "waypoints", "points": [], "speed": 1})), u422, Some("reference.points")),
-        (with(&["reference"], json!({"kind": "waypoints", "points": [[0, 0]], "speed": 0})), u422, Some("reference.speed")),
+        (
+            with(&["reference", "radius"], json!("big")),
+            u422,
+            Some("reference"),
+        ),
+        (
+            with(&["reference", "omega"], json!(5.0)),
+            u422,
+            Some("reference.omega"),
+        ),
+        (
+            with(&["reference", "radius"], json!(1000.0)),
+            u422,
+            Some("reference.omega"),
+        ),
+        (
+            with(&["reference", "centre"], json!([1e5, 0.0])),
+            u422,
+            Some("reference.centre"),
+        ),
+        (
+            with(&["reference", "kind"], json!("spiral")),
+            u422,
+            Some("reference.kind"),
+        ),
+        (
+            with(
+                &["reference"],
+                json!({"kind": "line", "start": [0, 0], "heading": 0, "speed": 50}),
+            ),
+            u422,
+            Some("reference.speed"),
+        ),
+        (
+            with(
+                &["reference"],
+                json!({"kind": "line", "start": [0, 0], "heading": 0, "speed": -1}),
+            ),
+            u422,
+            Some("reference.speed"),
+        ),
+        (
+            with(
+                &["reference"],
+                json!({"kind": "waypoints", "points": [], "speed": 1}),
+            ),
+            u422,
+            Some("reference.points"),
+        ),
+        (
+            with(
+                &["reference"],
+                json!({"kind": "waypoints", "points": [[0, 0]], "speed": 0}),
+            ),
+            u422,
+            Some("reference.speed"),
+        ),
         (with(&["profile"], json!("fast")), u422, Some("profile")),
-        (with(&["usv_actuation"], json!("sail")), u422, Some("usv_actuation")),
-        (with(&["control_rate_hz"], json!(0.0)), u422, Some("control_rate_hz")),
-        (with(&["control_rate_hz"], json!(500.0)), u422, Some("control_rate_hz")),
-        (with(&["telemetry_rate_hz"], json!(0.0)), u422, Some("telemetry_rate_hz")),
-        (with(&["saturation"], json!("yes")), u422, Some("saturation")),
-        (serde_json::to_string(&base).unwrap().replace("\"phase\":0.0", "\"phase\":1e400"), u422, Some("reference.phase")),
+        (
+            with(&["usv_actuation"], json!("sail")),
+            u422,
+            Some("usv_actuation"),
+        ),
+        (
+            with(&["control_rate_hz"], json!(0.0)),
+            u422,
+            Some("control_rate_hz"),
+        ),
+        (
+            with(&["control_rate_hz"], json!(500.0)),
+            u422,
+            Some("control_rate_hz"),
+        ),
+        (
+            with(&["telemetry_rate_hz"], json!(0.0)),
+            u422,
+            Some("telemetry_rate_hz"),
+        ),
+        (
+            with(&["saturation"], json!("yes")),
+            u422,
+            Some("saturation"),
+        ),
+        (
+            serde_json::to_string(&base)
+                .unwrap()
+                .replace("\"phase\":0.0", "\"phase\":1e400"),
+            u422,
+            Some("reference.phase"),
+        ),
     ];
     for (body, status, field) in &cases {
-        refused(&h, Method::PUT, "/api/v1/mission", "/api/v1/mission", Auth::Good, body, *status, *field).await;
+        refused(
+            &h,
+            Method::PUT,
+            "/api/v1/mission",
+            "/api/v1/mission",
+            Auth::Good,
+            body,
+            *status,
+            *field,
+        )
+        .await;
     }
     let good = serde_json::to_string(&circle()).unwrap();
     for auth in [Auth::None, Auth::Wrong] {
-        refused(&h, Method::PUT, "/api/v1/mission", "/api/v1/mission", auth, &good, StatusCode::UNAUTHORIZED, None).await;
+        refused(
+            &h,
+            Method::PUT,
+            "/api/v1/mission",
+            "/api/v1/mission",
+            auth,
+            &good,
+            StatusCode::UNAUTHORIZED,
+            None,
+        )
+        .await;
     }
     assert!(h.requests().is_empty());
 }
@@ -622,11 +839,20 @@ async fn a_mission_refused_by_the_state_machine_changes_nothing() {
     m.control_rate_hz = 20.0;
     let before = h.get("/api/v1/mission").await;
     let r = h
-        .call(Method::PUT, "/api/v1/mission", Auth::Good, Some(&serde_json::to_string(&m).unwrap()))
+        .call(
+            Method::PUT,
+            "/api/v1/mission",
+            Auth::Good,
+            Some(&serde_json::to_string(&m).unwrap()),
+        )
         .await;
     r.assert_error(StatusCode::CONFLICT, None, "mission while running");
     assert_eq!(h.get("/api/v1/mission").await, before);
-    assert_eq!(h.requests(), [Request::SetMission(m)], "asked once, refused");
+    assert_eq!(
+        h.requests(),
+        [Request::SetMission(m)],
+        "asked once, refused"
+    );
 }
 
 // ---------------------------------------------------------------- simulation
@@ -635,18 +861,30 @@ async fn a_mission_refused_by_the_state_machine_changes_nothing() {
 async fn sim_faults_and_disturbances_reach_the_plant() {
     let h = Harness::new(true);
     let r = h
-        .call(Method::POST, "/api/v1/sim/faults", Auth::Good,
-            Some(r#"{"uav_efficiency": [1, 1, 0.8], "uav_bias": [0, 0, -0.5]}"#))
+        .call(
+            Method::POST,
+            "/api/v1/sim/faults",
+            Auth::Good,
+            Some(r#"{"uav_efficiency": [1, 1, 0.8], "uav_bias": [0, 0, -0.5]}"#),
+        )
         .await;
     assert_eq!(r.status, StatusCode::OK, "{}", r.text);
     let r = h
-        .call(Method::POST, "/api/v1/sim/faults", Auth::Good,
-            Some(r#"{"usv_efficiency": {"index": 2, "efficiency": [0.5, 1, 1]}, "onset_s": 3}"#))
+        .call(
+            Method::POST,
+            "/api/v1/sim/faults",
+            Auth::Good,
+            Some(r#"{"usv_efficiency": {"index": 2, "efficiency": [0.5, 1, 1]}, "onset_s": 3}"#),
+        )
         .await;
     assert_eq!(r.status, StatusCode::OK, "{}", r.text);
     let r = h
-        .call(Method::POST, "/api/v1/sim/disturbances", Auth::Good,
-            Some(r#"{"current": [0.2, -0.1], "wind": [1, 0, 0], "usv_force": [5, 0, 0]}"#))
+        .call(
+            Method::POST,
+            "/api/v1/sim/disturbances",
+            Auth::Good,
+            Some(r#"{"current": [0.2, -0.1], "wind": [1, 0, 0], "usv_force": [5, 0, 0]}"#),
+        )
         .await;
     assert_eq!(r.status, StatusCode::OK, "{}", r.text);
     assert_eq!(
@@ -679,21 +917,71 @@ async fn bad_sim_inputs_are_refused_and_change_nothing() {
     let h = Harness::new(true);
     let u422 = StatusCode::UNPROCESSABLE_ENTITY;
     let faults: Vec<(&str, StatusCode, Option<&str>)> = vec![
-        (r#"{"uav_efficiency": [1, 1,"#, StatusCode::BAD_REQUEST, None),
-        (r#"{"uav_efficiency": [1, 1, 0]}"#, u422, Some("uav_efficiency[2]")),
-        (r#"{"uav_efficiency": [1, 1.5, 1]}"#, u422, Some("uav_efficiency[1]")),
-        (r#"{"uav_efficiency": [-0.5, 1, 1]}"#, u422, Some("uav_efficiency[0]")),
-        (r#"{"uav_efficiency": [1, 1, "NaN"]}"#, u422, Some("uav_efficiency[2]")),
-        (r#"{"uav_efficiency": [1, 1, 1e400]}"#, u422, Some("uav_efficiency[2]")),
-        (r#"{"uav_efficiency": [1, 1]}"#, u422, Some("uav_efficiency")),
+        (
+            r#"{"uav_efficiency": [1, 1,"#,
+            StatusCode::BAD_REQUEST,
+            None,
+        ),
+        (
+            r#"{"uav_efficiency": [1, 1, 0]}"#,
+            u422,
+            Some("uav_efficiency[2]"),
+        ),
+        (
+            r#"{"uav_efficiency": [1, 1.5, 1]}"#,
+            u422,
+            Some("uav_efficiency[1]"),
+        ),
+        (
+            r#"{"uav_efficiency": [-0.5, 1, 1]}"#,
+            u422,
+            Some("uav_efficiency[0]"),
+        ),
+        (
+            r#"{"uav_efficiency": [1, 1, "NaN"]}"#,
+            u422,
+            Some("uav_efficiency[2]"),
+        ),
+        (
+            r#"{"uav_efficiency": [1, 1, 1e400]}"#,
+            u422,
+            Some("uav_efficiency[2]"),
+        ),
+        (
+            r#"{"uav_efficiency": [1, 1]}"#,
+            u422,
+            Some("uav_efficiency"),
+        ),
         (r#"{"uav_bias": [0, 0, 1e9]}"#, u422, Some("uav_bias[2]")),
-        (r#"{"usv_efficiency": {"index": 4, "efficiency": [1, 1, 1]}}"#, u422, Some("usv_efficiency.index")),
-        (r#"{"usv_efficiency": {"index": -1, "efficiency": [1, 1, 1]}}"#, u422, Some("usv_efficiency.index")),
-        (r#"{"usv_efficiency": {"index": 0, "efficiency": [1, 2, 1]}}"#, u422, Some("usv_efficiency.efficiency[1]")),
+        (
+            r#"{"usv_efficiency": {"index": 4, "efficiency": [1, 1, 1]}}"#,
+            u422,
+            Some("usv_efficiency.index"),
+        ),
+        (
+            r#"{"usv_efficiency": {"index": -1, "efficiency": [1, 1, 1]}}"#,
+            u422,
+            Some("usv_efficiency.index"),
+        ),
+        (
+            r#"{"usv_efficiency": {"index": 0, "efficiency": [1, 2, 1]}}"#,
+            u422,
+            Some("usv_efficiency.efficiency[1]"),
+        ),
         (r#"{"onset_s": -1}"#, u422, Some("onset_s")),
     ];
     for (body, status, field) in faults {
-        refused(&h, Method::POST, "/api/v1/sim/faults", "/api/v1/faults", Auth::Good, body, status, field).await;
+        refused(
+            &h,
+            Method::POST,
+            "/api/v1/sim/faults",
+            "/api/v1/faults",
+            Auth::Good,
+            body,
+            status,
+            field,
+        )
+        .await;
     }
     let disturbances: Vec<(&str, StatusCode, Option<&str>)> = vec![
         ("{", StatusCode::BAD_REQUEST, None),
@@ -704,11 +992,31 @@ async fn bad_sim_inputs_are_refused_and_change_nothing() {
         (r#"{"usv_force": [0, 1e6, 0]}"#, u422, Some("usv_force[1]")),
     ];
     for (body, status, field) in disturbances {
-        refused(&h, Method::POST, "/api/v1/sim/disturbances", "/api/v1/status", Auth::Good, body, status, field).await;
+        refused(
+            &h,
+            Method::POST,
+            "/api/v1/sim/disturbances",
+            "/api/v1/status",
+            Auth::Good,
+            body,
+            status,
+            field,
+        )
+        .await;
     }
     for path in ["/api/v1/sim/faults", "/api/v1/sim/disturbances"] {
         for auth in [Auth::None, Auth::Wrong] {
-            refused(&h, Method::POST, path, "/api/v1/faults", auth, r#"{}"#, StatusCode::UNAUTHORIZED, None).await;
+            refused(
+                &h,
+                Method::POST,
+                path,
+                "/api/v1/faults",
+                auth,
+                r#"{}"#,
+                StatusCode::UNAUTHORIZED,
+                None,
+            )
+            .await;
         }
     }
     assert!(h.requests().is_empty());
@@ -717,15 +1025,38 @@ async fn bad_sim_inputs_are_refused_and_change_nothing() {
 #[tokio::test]
 async fn sim_routes_are_404_without_the_built_in_plant() {
     let h = Harness::new(false);
-    refused(&h, Method::POST, "/api/v1/sim/faults", "/api/v1/faults", Auth::Good,
-        r#"{"uav_efficiency": [1, 1, 0.8]}"#, StatusCode::NOT_FOUND, None).await;
-    refused(&h, Method::POST, "/api/v1/sim/disturbances", "/api/v1/status", Auth::Good,
-        r#"{"current": [0.1, 0]}"#, StatusCode::NOT_FOUND, None).await;
+    refused(
+        &h,
+        Method::POST,
+        "/api/v1/sim/faults",
+        "/api/v1/faults",
+        Auth::Good,
+        r#"{"uav_efficiency": [1, 1, 0.8]}"#,
+        StatusCode::NOT_FOUND,
+        None,
+    )
+    .await;
+    refused(
+        &h,
+        Method::POST,
+        "/api/v1/sim/disturbances",
+        "/api/v1/status",
+        Auth::Good,
+        r#"{"current": [0.1, 0]}"#,
+        StatusCode::NOT_FOUND,
+        None,
+    )
+    .await;
     // The service's own word counts too.
     let h = Harness::new(true);
     h.refuse_next(RequestError::NotSimulated);
     let r = h
-        .call(Method::POST, "/api/v1/sim/faults", Auth::Good, Some(r#"{"uav_bias": [0, 0, 1]}"#))
+        .call(
+            Method::POST,
+            "/api/v1/sim/faults",
+            Auth::Good,
+            Some(r#"{"uav_bias": [0, 0, 1]}"#),
+        )
         .await;
     r.assert_error(StatusCode::NOT_FOUND, None, "service says not simulated");
 }
@@ -762,7 +1093,11 @@ fn frame(t_s: f64) -> Arc<TelemetryFrame> {
 
 /// Publishes frames at `hz` until the returned sender is dropped; returns how long the
 /// slowest `broadcast::send` took.
-fn publish(h: &Harness, hz: f64, stop: Arc<std::sync::atomic::AtomicBool>) -> tokio::task::JoinHandle<Duration> {
+fn publish(
+    h: &Harness,
+    hz: f64,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+) -> tokio::task::JoinHandle<Duration> {
     let tx = h.handle.telemetry.clone();
     tokio::spawn(async move {
         let mut worst = Duration::ZERO;
@@ -791,9 +1126,10 @@ async fn telemetry_websocket_streams_frames_at_the_rate() {
         .await
         .unwrap();
     // A client that never reads: it must not hold anything up.
-    let (_slow, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=100"))
-        .await
-        .unwrap();
+    let (_slow, _) =
+        tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=100"))
+            .await
+            .unwrap();
     let t0 = Instant::now();
     let mut frames = Vec::new();
     while t0.elapsed() < Duration::from_secs(2) {
@@ -811,34 +1147,38 @@ async fn telemetry_websocket_streams_frames_at_the_rate() {
     let worst = publisher.await.unwrap();
     // 20 Hz for 2 s: about 40 frames, not the 200 published.
     assert!((25..=48).contains(&frames.len()), "{} frames", frames.len());
-    assert!(frames.windows(2).all(|w| w[1].t_s > w[0].t_s), "newest first, in order");
+    assert!(
+        frames.windows(2).all(|w| w[1].t_s > w[0].t_s),
+        "newest first, in order"
+    );
     assert!(worst < Duration::from_millis(50), "a send took {worst:?}");
 
     // Another rate on request; a rate out of range is refused.
-    let (mut ws5, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=5"))
-        .await
-        .unwrap();
+    let (mut ws5, _) =
+        tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=5"))
+            .await
+            .unwrap();
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let publisher = publish(&h, 100.0, stop.clone());
     let t0 = Instant::now();
     let mut n = 0;
     while t0.elapsed() < Duration::from_secs(2) {
-        if let Ok(Some(Ok(_))) = tokio::time::timeout(Duration::from_millis(500), ws5.next()).await {
+        if let Ok(Some(Ok(_))) = tokio::time::timeout(Duration::from_millis(500), ws5.next()).await
+        {
             n += 1;
         }
     }
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     publisher.await.unwrap();
     assert!((6..=13).contains(&n), "{n} frames at 5 Hz in 2 s");
-    let err = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=1e6"))
+    match tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=1e6"))
         .await
-        .err()
-        .expect("refused");
-    match err {
-        tokio_tungstenite::tungstenite::Error::Http(resp) => {
+    {
+        Ok(_) => panic!("a rate of 1 MHz must be refused"),
+        Err(tokio_tungstenite::tungstenite::Error::Http(resp)) => {
             assert_eq!(resp.status(), StatusCode::UNPROCESSABLE_ENTITY)
         }
-        e => panic!("unexpected {e}"),
+        Err(e) => panic!("unexpected {e}"),
     }
 }
 

@@ -256,8 +256,12 @@ fn argument_errors_are_reported_without_panic() {
 }
 
 #[test]
-fn no_subcommand_prints_help_and_exits_2() {
-    let o = bridge(&[]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("simulate"));
+fn help_lists_the_subcommands() {
+    // Without a subcommand the binary runs the service (the embedded default), so the
+    // command-line reference is `--help`.
+    let o = bridge(&["--help"]);
+    assert_eq!(o.status.code(), Some(0));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("simulate"), "{out}");
+    assert!(out.contains("serve"), "{out}");
 }

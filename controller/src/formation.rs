@@ -249,7 +249,10 @@ mod tests {
     fn invalid_configurations_are_refused_with_the_field() {
         let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
         c.offsets.clear();
-        let e = Formation::new(c).err().map(|e| e.to_string()).unwrap_or_default();
+        let e = Formation::new(c)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(e.contains("offsets"), "{e}");
         let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
         c.altitude = f64::NAN;
@@ -278,8 +281,8 @@ mod tests {
     /// bit-identical commands.
     #[test]
     fn state_round_trips_for_replay() {
-        let mut a = Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1))
-            .expect("valid");
+        let mut a =
+            Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1)).expect("valid");
         let mut cmd = FormationCommand::default();
         for k in 0..50 {
             a.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);
@@ -327,8 +330,8 @@ mod tests {
 
     #[test]
     fn a_snapshot_of_the_wrong_size_gets_zero_commands() {
-        let mut f = Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1))
-            .expect("valid");
+        let mut f =
+            Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1)).expect("valid");
         let mut cmd = FormationCommand::default();
         let mut m = snapshot(0.0);
         m.usvs.truncate(2);
@@ -343,8 +346,10 @@ mod tests {
     /// After a restart the funnel starts again from the current error.
     #[test]
     fn restart_uav_restarts_the_funnel() {
-        let mut f = Formation::new(FormationConfig::paper(Profile::Improved, UavCase::Case1))
-            .expect("valid");
+        // The snapshot is static (nothing moves), so the improved profile would re-anchor by
+        // itself once the funnel shrinks onto the error; the paper profile keeps its funnel.
+        let mut f =
+            Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1)).expect("valid");
         let mut cmd = FormationCommand::default();
         for k in 0..800 {
             f.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);

@@ -146,6 +146,9 @@ pub struct UavMetrics {
     pub max_ratio_eps: [f64; 3],
     /// The controller's guard-clip count at the last sample.
     pub funnel_violations: u64,
+    /// Improved profile: funnel re-anchors at the last sample (0 in the paper's scenarios).
+    #[serde(default)]
+    pub reanchors: u64,
     /// Samples at which any |e_k| >= p_k.
     pub samples_e_outside: u64,
     /// Samples at which any |eps_k| >= p_k.
@@ -291,6 +294,7 @@ pub struct MetricsAccumulator {
     ratio_e: [f64; 3],
     ratio_eps: [f64; 3],
     clips: u64,
+    reanchors: u64,
     e_outside: u64,
     eps_outside: u64,
     uav_settle: [Settle; 3],
@@ -325,6 +329,7 @@ impl MetricsAccumulator {
             ratio_e: [0.0; 3],
             ratio_eps: [0.0; 3],
             clips: 0,
+            reanchors: 0,
             e_outside: 0,
             eps_outside: 0,
             uav_settle: [Settle::default(); 3],
@@ -411,6 +416,7 @@ impl MetricsAccumulator {
         self.e_outside += u64::from(e_out);
         self.eps_outside += u64::from(eps_out);
         self.clips = u.clips;
+        self.reanchors = u.reanchors;
         let alt = m.uav.p.z;
         self.min_altitude = Some(self.min_altitude.map_or(alt, |x| x.min(alt)));
         if alt.is_nan() {
@@ -465,6 +471,7 @@ impl MetricsAccumulator {
                 max_ratio_e: self.ratio_e,
                 max_ratio_eps: self.ratio_eps,
                 funnel_violations: self.clips,
+                reanchors: self.reanchors,
                 samples_e_outside: self.e_outside,
                 samples_eps_outside: self.eps_outside,
                 settle_time_s: self.uav_settle.map(|s| s.since),

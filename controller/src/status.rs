@@ -52,6 +52,10 @@ pub struct UavStatus {
     pub saturated: bool,
     /// Guard clips of |xi| below delta since the start: each one is a funnel violation.
     pub clips: u64,
+    /// Improved profile: times the funnel and path were re-anchored at the current error
+    /// because |eps_k| / p_k reached the re-anchoring bound (see `UavController`).
+    #[serde(default)]
+    pub reanchors: u64,
 }
 
 /// Everything the formation controller reports of one step.

@@ -74,6 +74,27 @@ pub async fn wait_state(
     wait_status(handle, timeout, |s| s.state == state).await
 }
 
+/// Waits (at most `telemetry`) until every vehicle has a position and a yaw, starts the
+/// mission and waits (at most `running`) until it runs; the last status either way.
+pub async fn start_when_ready(
+    handle: &BridgeHandle,
+    telemetry: Duration,
+    running: Duration,
+) -> Result<Arc<Status>, Arc<Status>> {
+    wait_status(handle, telemetry, |s| {
+        s.vehicles
+            .iter()
+            .all(|v| v.position_ned.is_some() && v.yaw.is_some())
+    })
+    .await?;
+    if let Err(e) = handle.request(bridge::handle::Request::Start).await {
+        let mut s = (*handle.status.borrow().clone()).clone();
+        s.reason = Some(format!("start refused: {e:?}"));
+        return Err(Arc::new(s));
+    }
+    wait_state(handle, MissionState::Running, running).await
+}
+
 /// Figures of a formation held: all USV errors below `usv_tol` and the UAV inside its
 /// funnel, continuously for `hold_for`.
 #[derive(Debug, Clone, Default)]
@@ -155,7 +176,9 @@ impl Proxy {
         let (enabled, rx) = watch::channel(true);
         let task = tokio::spawn(async move {
             loop {
-                let Ok((client, _)) = listener.accept().await else { continue };
+                let Ok((client, _)) = listener.accept().await else {
+                    continue;
+                };
                 if !*rx.borrow() {
                     drop(client);
                     continue;

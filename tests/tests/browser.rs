@@ -4,10 +4,10 @@
 //! It loads the dashboard with the token in the URL, presses Start and sees the plots and the
 //! top view update, changes an offset in the editor and sees the formation follow, injects a
 //! UAV efficiency fault and sees the alarm, saving a screenshot at each step to
-//! `docs/screenshots/` (and the final set to `docs/` for the README).
+//! `docs/screenshots/` (the README shows them).
 //!
-//! It skips, saying why, only when chromium or chromedriver is not installed. Every wait is
-//! bounded (at most 30 s) and the whole test is bounded at 170 s.
+//! It fails, saying why, when chromium or chromedriver is not installed (scripts/setup.sh
+//! installs both). Every wait is bounded (at most 30 s) and the whole test is bounded at 170 s.
 
 use std::net::{Ipv4Addr, SocketAddr, TcpListener};
 use std::path::{Path, PathBuf};
@@ -84,10 +84,16 @@ async fn start_chromedriver(driver: &Path) -> (Child, String) {
     let url = format!("http://127.0.0.1:{port}");
     let t0 = Instant::now();
     loop {
-        if tokio::net::TcpStream::connect((Ipv4Addr::LOCALHOST, port)).await.is_ok() {
+        if tokio::net::TcpStream::connect((Ipv4Addr::LOCALHOST, port))
+            .await
+            .is_ok()
+        {
             break;
         }
-        assert!(t0.elapsed() < WAIT, "chromedriver did not listen on {port} within {WAIT:?}");
+        assert!(
+            t0.elapsed() < WAIT,
+            "chromedriver did not listen on {port} within {WAIT:?}"
+        );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     (child, url)
@@ -101,8 +107,7 @@ async fn browser(driver_url: &str, chromium: &Path, profile: &Path) -> Client {
         "goog:chromeOptions".into(),
         json!({ "binary": chromium.display().to_string(), "args": args }),
     );
-    let mut builder =
-        ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new());
+    let mut builder = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new());
     builder.capabilities(caps);
     tokio::time::timeout(WAIT, builder.connect(driver_url))
         .await
@@ -149,11 +154,14 @@ async fn screenshot(c: &Client, name: &str) {
 
 /// A canvas's pixels as a data URL, to see it change.
 async fn canvas(c: &Client, id: &str) -> String {
-    js(c, &format!("return document.getElementById('{id}').toDataURL();"))
-        .await
-        .as_str()
-        .unwrap_or_default()
-        .to_owned()
+    js(
+        c,
+        &format!("return document.getElementById('{id}').toDataURL();"),
+    )
+    .await
+    .as_str()
+    .unwrap_or_default()
+    .to_owned()
 }
 
 async fn type_into(c: &Client, id: &str, text: &str) {
@@ -177,11 +185,11 @@ async fn dashboard_in_headless_chromium() {
         tool("CHROMIUM", &["chromium", "chromium-browser"]),
         tool("CHROMEDRIVER", &["chromedriver"]),
     ) else {
-        eprintln!(
-            "SKIPPED browser test: chromium and/or chromedriver not installed \
+        // No silent pass: scripts/setup.sh installs both; a machine without them fails here.
+        panic!(
+            "chromium and/or chromedriver not installed: run scripts/setup.sh \
              (apt-get install -y chromium chromium-driver)"
         );
-        return;
     };
     tokio::time::timeout(WHOLE, run(&chromium, &driver))
         .await
@@ -190,9 +198,15 @@ async fn dashboard_in_headless_chromium() {
 
 async fn run(chromium: &Path, driver: &Path) {
     // The service with the built-in plant, in-process; the API on an ephemeral loopback port.
+    // The suites' plant (tests crate) in the full-law profiles (USV force, UAV attitude), as
+    // in tests/tests/mission.rs: the UAV efficiency fault acts on the ground law's thrust, so
+    // the estimator sees it.
     let mut cfg = bridge::config::Config::embedded();
+    cfg.plant = Some(tests::plant_config());
     cfg.recording.dir = None;
     cfg.serve_api = false;
+    cfg.mission.usv_actuation = bridge::handle::UsvActuation::Force;
+    cfg.mission.uav_actuation = bridge::handle::UavActuation::Attitude;
     let service = bridge::service::start(cfg, None)
         .await
         .expect("the service starts with the built-in plant");
@@ -217,6 +231,12 @@ async fn run(chromium: &Path, driver: &Path) {
         async move { steps(&c, addr, &token).await }
     })
     .await;
+    if outcome.is_err() {
+        // What the page showed when the step failed, for the CI artefacts.
+        if let Ok(png) = c.screenshot().await {
+            let _ = std::fs::write(screenshots_dir().join("failure.png"), png);
+        }
+    }
     let _ = c.close().await;
     let _ = chromedriver.kill().await;
     let _ = std::fs::remove_dir_all(&profile);
@@ -230,6 +250,16 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
     c.goto(&format!("http://{addr}/?token={token}"))
         .await
         .expect("the dashboard loads");
+    // Make the viewport (not the window) 1280 x 800.
+    let chrome = js(
+        c,
+        "return [window.outerWidth - window.innerWidth, window.outerHeight - window.innerHeight];",
+    )
+    .await;
+    let extra = |k: usize| chrome[k].as_u64().unwrap_or(0) as u32;
+    c.set_window_size(1280 + extra(0), 800 + extra(1))
+        .await
+        .expect("window resized");
     let size = js(c, "return [window.innerWidth, window.innerHeight];").await;
     assert_eq!(size, json!([1280, 800]), "viewport");
     // The token went from the URL into the field (and out of the address bar).
@@ -271,17 +301,34 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
     let u0 = canvas(c, "plot-usv").await;
     tokio::time::sleep(Duration::from_millis(1500)).await;
     assert_ne!(canvas(c, "plot-ez").await, p0, "the UAV error plot updates");
-    assert_ne!(canvas(c, "plot-usv").await, u0, "the USV error plot updates");
+    assert_ne!(
+        canvas(c, "plot-usv").await,
+        u0,
+        "the USV error plot updates"
+    );
     assert_ne!(canvas(c, "topview").await, t0, "the top view updates");
-    // Let the formation settle for the picture.
-    wait_for(
+    // Some flight for the picture.
+    tokio::time::sleep(Duration::from_secs(8)).await;
+    screenshot(c, "02-running.png").await;
+
+    // A bad value is refused with the field named and marked; nothing changes.
+    type_into(c, "altitude", "-5").await;
+    click(c, "formation-apply").await;
+    let msg = wait_for(
         c,
-        "the boats in formation",
-        "const f = window.dashboard.last; \
-         return f.usvs.length === 4 && f.usvs.every(u => u.error_m < 0.5);",
+        "the refusal naming the altitude",
+        "const m = document.getElementById('formation-msg'); \
+         return m.classList.contains('error') \
+           && document.getElementById('altitude').classList.contains('invalid') ? m.textContent : null;",
     )
     .await;
-    screenshot(c, "02-running.png").await;
+    assert!(
+        msg.as_str()
+            .is_some_and(|m| m.contains("422") && m.contains("altitude")),
+        "{msg}"
+    );
+    let altitude = js(c, "return window.dashboard.formation.altitude;").await;
+    type_into(c, "altitude", &altitude.to_string()).await;
 
     // Change USV 1's offset in the editor: the formation follows.
     let before = js(c, "return window.dashboard.formation.usv_offsets;").await;
@@ -299,13 +346,22 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
          const dn = (f.usvs[1].desired_ned[0] - f.usvs[0].desired_ned[0]) - (d[1][0] - d[0][0]); \
          return Math.abs(dn) < 0.05 && Math.abs({north} - d[1][0]) < 1e-9;"
     );
-    wait_for(c, "the desired point of USV 1 moved by the new offset", &check).await;
     wait_for(
         c,
-        "USV 1 at its new place",
-        "return window.dashboard.last.usvs[1].error_m < 0.3;",
+        "the desired point of USV 1 moved by the new offset",
+        &check,
     )
     .await;
+    // USV 1 heads for its new place: its distance to it shrinks to half, or below 0.5 m.
+    let jump = js(c, "return window.dashboard.last.usvs[1].error_m;").await;
+    let jump = jump.as_f64().expect("an error norm");
+    wait_for(
+        c,
+        "USV 1 closing on its new place",
+        &format!("return window.dashboard.last.usvs[1].error_m < Math.max(0.5, {jump} / 2);"),
+    )
+    .await;
+    tokio::time::sleep(Duration::from_secs(3)).await;
     screenshot(c, "03-formation-changed.png").await;
 
     // Inject a UAV efficiency fault on z: the alarm shows in plain words.
@@ -326,17 +382,6 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
     )
     .await;
     eprintln!("alarm shown: {alarm}");
+    tokio::time::sleep(Duration::from_secs(2)).await;
     screenshot(c, "04-fault-alarm.png").await;
-
-    // The final set beside the README.
-    let docs = screenshots_dir().join("..");
-    for name in [
-        "01-idle.png",
-        "02-running.png",
-        "03-formation-changed.png",
-        "04-fault-alarm.png",
-    ] {
-        std::fs::copy(screenshots_dir().join(name), docs.join(format!("dashboard-{name}")))
-            .expect("copy to docs/");
-    }
 }

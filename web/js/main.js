@@ -132,7 +132,9 @@ function say(id, result, okText) {
 
 async function action(name) {
   const r = await call("POST", `/mission/${name}`);
-  if (!r.ok) window.alert(describe(r));
+  const m = $("action-msg");
+  m.textContent = r.ok ? "" : `${name}: ${describe(r)}`;
+  m.title = m.textContent;
   poll();
 }
 
@@ -141,7 +143,7 @@ async function applyFormation(ev) {
   const count = ui.formation ? ui.formation.usv_offsets.length : 0;
   const body = readFormation(count);
   const r = await call("PUT", "/formation", body);
-  say("formation-msg", r, "formation sent: the boats re-form smoothly");
+  say("formation-msg", r, "sent: the boats re-form");
   markField($("formation-form"), r.ok ? null : r.body && r.body.field);
   if (r.ok) ui.formation = body;
 }
@@ -149,7 +151,7 @@ async function applyFormation(ev) {
 async function injectFaults(ev) {
   ev.preventDefault();
   const r = await call("POST", "/sim/faults", readSimFaults());
-  say("sim-msg", r, "fault injected into the plant");
+  say("sim-msg", r, "injected");
   markField($("sim-form"), r.ok ? null : r.body && r.body.field);
 }
 

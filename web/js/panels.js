@@ -44,6 +44,13 @@ function biasMeter(value, threshold) {
     el("span", { class: `val mono${bad ? " bad" : ""}` }, num(value)));
 }
 
+/** An alarm in plain words, with the time it started if the message does not say. */
+function alarmText(a) {
+  const since = Number.isFinite(a.since_s) && !/\bsince\b/.test(a.message)
+    ? ` since ${a.since_s.toFixed(1)} s` : "";
+  return a.message + since;
+}
+
 /** GET /faults -> the fault panel. */
 export function renderFaults(report) {
   const u = report.uav || {};
@@ -60,7 +67,7 @@ export function renderFaults(report) {
   const alarms = document.getElementById("alarms");
   const list = report.alarms || [];
   alarms.replaceChildren(...(list.length
-    ? list.map((a) => el("li", { "data-id": a.id, title: a.id }, a.message))
+    ? list.map((a) => el("li", { "data-id": a.id, title: a.id }, alarmText(a)))
     : [el("li", { class: "ok" }, "no alarms")]));
   const dist = document.querySelector("#usv-dist tbody");
   dist.replaceChildren(...(report.usvs || []).map((s) => el("tr", {},

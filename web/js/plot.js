@@ -88,9 +88,12 @@ export class TimePlot {
     const pad = { l: 44, r: 8, t: 14, b: 16 };
     const pw = w - pad.l - pad.r;
     const ph = h - pad.t - pad.b;
+    // The time axis grows with the data up to the window, then slides.
     const tNow = this.t.length ? this.t[this.t.length - 1] : 0;
-    const t0 = Math.max(0, tNow - this.window);
-    const t1 = Math.max(t0 + this.window, tNow);
+    const tFirst = this.t.length ? this.t[0] : 0;
+    const span = Math.min(this.window, Math.max(20, (tNow - tFirst) * 1.15));
+    const t0 = Math.max(tFirst, tNow - span);
+    const t1 = t0 + span;
 
     let lo = Infinity;
     let hi = -Infinity;

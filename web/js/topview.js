@@ -113,15 +113,24 @@ export class TopView {
 
     const boats = [...this.boats.values()].sort((a, b) => (a.index ?? 0) - (b.index ?? 0));
 
-    // formation shape: the desired points joined in order
+    // formation shape: the outline (convex hull) of the desired points, spokes to the centre
     const desired = boats.filter((b) => b.desired);
     if (desired.length > 1) {
+      const pts = desired.map((b) => b.desired);
+      const cn = pts.reduce((a, p) => a + p[0], 0) / pts.length;
+      const ce = pts.reduce((a, p) => a + p[1], 0) / pts.length;
       ctx.strokeStyle = "rgba(26, 127, 55, 0.55)";
+      ctx.lineWidth = 1.2;
       ctx.setLineDash([5, 4]);
       ctx.beginPath();
-      desired.forEach((b, i) => (i ? ctx.lineTo(X(b.desired), Y(b.desired)) : ctx.moveTo(X(b.desired), Y(b.desired))));
+      hull(pts).forEach((p, i) => (i ? ctx.lineTo(X(p), Y(p)) : ctx.moveTo(X(p), Y(p))));
       ctx.closePath();
       ctx.stroke();
+      ctx.strokeStyle = "rgba(26, 127, 55, 0.25)";
+      ctx.setLineDash([2, 3]);
+      for (const p of pts) {
+        ctx.beginPath(); ctx.moveTo(X([cn, ce]), Y([cn, ce])); ctx.lineTo(X(p), Y(p)); ctx.stroke();
+      }
       ctx.setLineDash([]);
     }
 
@@ -137,9 +146,11 @@ export class TopView {
       ctx.beginPath(); ctx.arc(X(b.desired), Y(b.desired), 6, 0, 2 * Math.PI); ctx.stroke();
     }
 
-    // boats
-    for (const b of boats) {
-      if (!b.pos) continue;
+    // boats, labelled away from the fleet's centre so the labels do not overlap
+    const placed = boats.filter((b) => b.pos);
+    const cx = placed.reduce((a, b) => a + X(b.pos), 0) / Math.max(1, placed.length);
+    const cy = placed.reduce((a, b) => a + Y(b.pos), 0) / Math.max(1, placed.length);
+    for (const b of placed) {
       const px = X(b.pos); const py = Y(b.pos);
       ctx.save();
       ctx.translate(px, py);
@@ -147,12 +158,21 @@ export class TopView {
       ctx.fillStyle = b.index === 0 ? "#0b4fb3" : "#1f6feb";
       ctx.beginPath(); ctx.moveTo(0, -9); ctx.lineTo(6, 7); ctx.lineTo(0, 4); ctx.lineTo(-6, 7); ctx.closePath(); ctx.fill();
       ctx.restore();
+      let dx = px - cx; let dy = py - cy;
+      const d = Math.hypot(dx, dy);
+      if (d < 3) { dx = 1; dy = -0.6; } else { dx /= d; dy /= d; }
       ctx.fillStyle = "#1d2733";
       ctx.font = "11px system-ui, sans-serif";
+      const label = b.index === 0 ? "USV 0 leader" : `USV ${b.index}`;
+      const tw = ctx.measureText(label).width;
+      // anchor the label's box beside the boat, kept inside the canvas
+      let lx = px + dx * 12 - (dx < -0.3 ? tw : dx > 0.3 ? 0 : tw / 2);
+      let ly = py + dy * 12 + (dy < -0.3 ? -2 : dy > 0.3 ? 10 : 4);
+      lx = Math.min(Math.max(lx, 2), w - tw - 2);
+      ly = Math.min(Math.max(ly, 12), h - 4);
       ctx.textAlign = "left";
-      ctx.fillText(b.index === 0 ? "USV 0 leader" : `USV ${b.index}`, px + 9, py - 6);
+      ctx.fillText(label, lx, ly);
     }
-
     // UAV and its target
     if (this.uav && this.uav.pos) {
       if (this.uav.target) {
@@ -168,7 +188,10 @@ export class TopView {
       ctx.font = "11px system-ui, sans-serif";
       ctx.textAlign = "left";
       const alt = this.uav.pos[2];
-      ctx.fillText(`UAV ${Number.isFinite(alt) ? alt.toFixed(1) + " m" : ""}`, px + 10, py + 12);
+      const label = `UAV ${Number.isFinite(alt) ? alt.toFixed(1) + " m" : ""}`;
+      const tw = ctx.measureText(label).width;
+      const lx = px + 10 + tw + 2 > w ? px - 10 - tw : px + 10;
+      ctx.fillText(label, lx, Math.min(py + 12, h - 4));
     }
 
     // scale bar and north arrow
@@ -185,6 +208,23 @@ export class TopView {
       ctx.fillText("waiting for vehicles", w / 2, h / 2);
     }
   }
+}
+
+/** Convex hull of 2-D points (monotone chain), counter-clockwise. */
+function hull(points) {
+  const p = [...points].sort((a, b) => a[0] - b[0] || a[1] - b[1]);
+  if (p.length < 3) return p;
+  const cross = (o, a, b) => (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+  const half = (list) => {
+    const out = [];
+    for (const q of list) {
+      while (out.length >= 2 && cross(out[out.length - 2], out[out.length - 1], q) <= 0) out.pop();
+      out.push(q);
+    }
+    out.pop();
+    return out;
+  };
+  return [...half(p), ...half([...p].reverse())];
 }
 
 function pushTrail(trail, p) {

@@ -67,9 +67,7 @@ pub fn authorized(req: &Request, token: &str) -> bool {
         .and_then(|v| v.to_str().ok())
         .and_then(|v| {
             let (scheme, rest) = v.trim().split_once(' ')?;
-            scheme
-                .eq_ignore_ascii_case("bearer")
-                .then(|| rest.trim())
+            scheme.eq_ignore_ascii_case("bearer").then(|| rest.trim())
         })
         .is_some_and(|given| constant_time_eq(given.as_bytes(), token.as_bytes()))
 }

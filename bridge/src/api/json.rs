@@ -21,7 +21,8 @@ pub fn parse<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
         .map_err(|e| ApiError::bad_json(format!("malformed JSON: {e}")))?;
     let mut de = serde_json::Deserializer::from_slice(body);
     let value = serde_path_to_error::deserialize(&mut de).map_err(map_error)?;
-    de.end().map_err(|e| ApiError::bad_json(format!("malformed JSON: {e}")))?;
+    de.end()
+        .map_err(|e| ApiError::bad_json(format!("malformed JSON: {e}")))?;
     Ok(value)
 }
 
@@ -82,26 +83,26 @@ mod tests {
 
     #[test]
     fn errors_name_the_field() {
-        let e = parse::<FormationDef>(br#"{"usv_offsets":[[0,0],[1,"a"]],"uav_offset":[0,0],"altitude":5}"#)
-            .err();
-        let e = e.expect("must fail");
+        let e = parse::<FormationDef>(
+            br#"{"usv_offsets":[[0,0],[1,"a"]],"uav_offset":[0,0],"altitude":5}"#,
+        )
+        .expect_err("must fail");
         assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
         assert_eq!(e.body.field.as_deref(), Some("usv_offsets[1][1]"));
 
-        let e = parse::<FormationDef>(br#"{"usv_offsets":[],"uav_offset":[0,0]}"#).err();
-        assert_eq!(e.expect("must fail").body.field.as_deref(), Some("altitude"));
+        let e = parse::<FormationDef>(br#"{"usv_offsets":[],"uav_offset":[0,0]}"#)
+            .expect_err("must fail");
+        assert_eq!(e.body.field.as_deref(), Some("altitude"));
 
         let e = parse::<FormationDef>(br#"{"usv_offsets":[],"uav_offset":[0,0],"altitude":1e400}"#)
-            .err()
-            .expect("must fail");
+            .expect_err("must fail");
         assert_eq!(e.status, StatusCode::UNPROCESSABLE_ENTITY);
         assert_eq!(e.body.field.as_deref(), Some("altitude"));
 
-        let e = parse::<FormationDef>(br#"{"usv_offsets":"#).err().expect("must fail");
+        let e = parse::<FormationDef>(br#"{"usv_offsets":"#).expect_err("must fail");
         assert_eq!(e.status, StatusCode::BAD_REQUEST);
         let e = parse::<FormationDef>(br#"{"usv_offsets":[],"uav_offset":[0,0],"altitude":1} x"#)
-            .err()
-            .expect("must fail");
+            .expect_err("must fail");
         assert_eq!(e.status, StatusCode::BAD_REQUEST);
     }
 }

@@ -1,11 +1,11 @@
 //! The HTTP/WebSocket API under `/api/v1` and the dashboard at `/`.
 //!
-//! Routes are thin (see [`routes`]): they parse and validate ([`json`], [`validate`]), send one
+//! Routes are thin (`routes.rs`): they parse and validate ([`json`], [`validate`]), send one
 //! [`crate::handle::Request`] to the mission task through the [`BridgeHandle`] and map its
 //! verdict to a status code ([`error`]); reads return the service's latest `watch` snapshots,
-//! and the telemetry WebSocket ([`ws`]) follows the `broadcast` stream. Every mutating call
+//! and the telemetry WebSocket (`ws.rs`) follows the `broadcast` stream. Every mutating call
 //! needs the bearer token ([`auth`]). The OpenAPI document is generated from the code
-//! ([`openapi`]); the dashboard is embedded in the binary ([`assets`], from `web/`).
+//! ([`openapi`]); the dashboard is embedded in the binary (`static.rs`, from `web/`).
 //!
 //! ```no_run
 //! # async fn run(handle: bridge::handle::BridgeHandle) -> std::io::Result<()> {
@@ -17,6 +17,8 @@
 //! # let _ = server; Ok(()) }
 //! ```
 
+#[path = "static.rs"]
+mod assets;
 pub mod auth;
 pub mod error;
 pub mod json;
@@ -24,8 +26,6 @@ pub mod openapi;
 mod routes;
 pub mod validate;
 mod ws;
-#[path = "static.rs"]
-mod assets;
 
 use std::fmt;
 use std::net::{Ipv4Addr, SocketAddr};
@@ -126,8 +126,7 @@ pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
     }
     let token: Arc<str> = cfg.token.unwrap_or_default().into();
     let [lo, hi] = cfg.limits.telemetry_rate_hz;
-    let telemetry_rate_hz = if cfg.telemetry_rate_hz.is_finite() && cfg.telemetry_rate_hz > 0.0
-    {
+    let telemetry_rate_hz = if cfg.telemetry_rate_hz.is_finite() && cfg.telemetry_rate_hz > 0.0 {
         cfg.telemetry_rate_hz.clamp(lo.max(1e-3), hi.max(lo))
     } else {
         20.0

@@ -99,7 +99,10 @@ fn finite(field: &str, v: f64) -> Result<f64, Invalid> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(Invalid::new(field, format!("must be a finite number, got {v}")))
+        Err(Invalid::new(
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
     }
 }
 
@@ -115,7 +118,10 @@ fn in_range(field: &str, v: f64, [lo, hi]: [f64; 2], unit: &str) -> Result<(), I
     if (lo..=hi).contains(&finite(field, v)?) {
         Ok(())
     } else {
-        Err(Invalid::new(field, format!("{v} is outside [{lo}, {hi}] {unit}")))
+        Err(Invalid::new(
+            field,
+            format!("{v} is outside [{lo}, {hi}] {unit}"),
+        ))
     }
 }
 
@@ -138,7 +144,10 @@ fn efficiency(field: &str, v: f64) -> Result<(), Invalid> {
     if finite(field, v)? > 0.0 && v <= 1.0 {
         Ok(())
     } else {
-        Err(Invalid::new(field, format!("efficiency {v} is not in (0, 1]")))
+        Err(Invalid::new(
+            field,
+            format!("efficiency {v} is not in (0, 1]"),
+        ))
     }
 }
 
@@ -156,7 +165,12 @@ pub fn formation(f: &FormationDef, usv_count: usize, limits: &Limits) -> Result<
         ));
     }
     for (i, o) in f.usv_offsets.iter().enumerate() {
-        point_within(&format!("usv_offsets[{i}]"), *o, limits.max_offset_m, "the offset")?;
+        point_within(
+            &format!("usv_offsets[{i}]"),
+            *o,
+            limits.max_offset_m,
+            "the offset",
+        )?;
     }
     for (i, a) in f.usv_offsets.iter().enumerate() {
         for (j, b) in f.usv_offsets.iter().enumerate().skip(i + 1) {
@@ -172,7 +186,12 @@ pub fn formation(f: &FormationDef, usv_count: usize, limits: &Limits) -> Result<
             }
         }
     }
-    point_within("uav_offset", f.uav_offset, limits.max_offset_m, "the offset")?;
+    point_within(
+        "uav_offset",
+        f.uav_offset,
+        limits.max_offset_m,
+        "the offset",
+    )?;
     let alt = finite("altitude", f.altitude)?;
     if alt <= 0.0 || alt > limits.max_altitude_m {
         return Err(Invalid::new(
@@ -193,7 +212,12 @@ pub fn reference(r: &ReferenceDef, limits: &Limits) -> Result<(), Invalid> {
             omega,
             phase,
         } => {
-            point_within("reference.centre", *centre, limits.max_extent_m, "the centre")?;
+            point_within(
+                "reference.centre",
+                *centre,
+                limits.max_extent_m,
+                "the centre",
+            )?;
             let radius = finite("reference.radius", *radius)?;
             if !(0.0..=limits.max_radius_m).contains(&radius) {
                 return Err(Invalid::new(
@@ -344,27 +368,48 @@ mod tests {
     fn formation_rules() {
         let l = Limits::default();
         assert_eq!(formation(&square(), 4, &l), Ok(()));
-        assert_eq!(formation(&square(), 3, &l).map_err(|e| e.field), Err("usv_offsets".into()));
+        assert_eq!(
+            formation(&square(), 3, &l).map_err(|e| e.field),
+            Err("usv_offsets".into())
+        );
         let mut f = square();
         f.usv_offsets[2] = [f64::NAN, 0.0];
-        assert_eq!(formation(&f, 4, &l).map_err(|e| e.field), Err("usv_offsets[2][0]".into()));
+        assert_eq!(
+            formation(&f, 4, &l).map_err(|e| e.field),
+            Err("usv_offsets[2][0]".into())
+        );
         let mut f = square();
         f.usv_offsets[3] = [600.0, 0.0];
-        assert_eq!(formation(&f, 4, &l).map_err(|e| e.field), Err("usv_offsets[3]".into()));
+        assert_eq!(
+            formation(&f, 4, &l).map_err(|e| e.field),
+            Err("usv_offsets[3]".into())
+        );
         let mut f = square();
         f.usv_offsets[3] = [10.0, 10.2];
-        assert_eq!(formation(&f, 4, &l).map_err(|e| e.field), Err("usv_offsets[3]".into()));
+        assert_eq!(
+            formation(&f, 4, &l).map_err(|e| e.field),
+            Err("usv_offsets[3]".into())
+        );
         for alt in [0.0, -1.0, 121.0, f64::INFINITY] {
             let mut f = square();
             f.altitude = alt;
-            assert_eq!(formation(&f, 4, &l).map_err(|e| e.field), Err("altitude".into()));
+            assert_eq!(
+                formation(&f, 4, &l).map_err(|e| e.field),
+                Err("altitude".into())
+            );
         }
     }
 
     #[test]
     fn efficiency_bounds() {
         let l = Limits::default();
-        for (rho, ok) in [(1.0, true), (0.5, true), (0.0, false), (1.01, false), (f64::NAN, false)] {
+        for (rho, ok) in [
+            (1.0, true),
+            (0.5, true),
+            (0.0, false),
+            (1.01, false),
+            (f64::NAN, false),
+        ] {
             let f = SimFaults {
                 uav_efficiency: Some([1.0, 1.0, rho]),
                 ..SimFaults::default()

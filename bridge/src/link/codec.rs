@@ -95,7 +95,7 @@ impl Decoder {
                         Some(_) => self.stats.frames += 1,
                         None => self.stats.undecodable += 1,
                     }
-                    return Some(frame);
+                    return Some(*frame);
                 }
             }
         }
@@ -118,7 +118,11 @@ impl Decoder {
                     return Try::Skip;
                 }
                 let sig = if incompat & V2_SIGNED != 0 { 13 } else { 0 };
-                (MavlinkVersion::V2, 10usize, 10 + usize::from(plen) + 2 + sig)
+                (
+                    MavlinkVersion::V2,
+                    10usize,
+                    10 + usize::from(plen) + 2 + sig,
+                )
             }
             _ => return Try::Skip,
         };
@@ -146,7 +150,7 @@ impl Decoder {
         let message = MavMessage::parse(version, id, payload).ok();
         Try::Frame(
             len,
-            Frame {
+            Box::new(Frame {
                 raw: b[..len].to_vec(),
                 version,
                 header: MavHeader {
@@ -156,7 +160,7 @@ impl Decoder {
                 },
                 message_id: id,
                 message,
-            },
+            }),
         )
     }
 }
@@ -164,7 +168,7 @@ impl Decoder {
 enum Try {
     NeedMore,
     Skip,
-    Frame(usize, Frame),
+    Frame(usize, Box<Frame>),
 }
 
 /// Encodes `message` with `header` in `version`; `None` if the message cannot be encoded in
@@ -270,7 +274,13 @@ mod tests {
             x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
             let byte = (x >> 16) as u8;
             // Bias towards start markers to exercise the header paths.
-            let byte = if byte % 7 == 0 { 0xFD } else if byte % 11 == 0 { 0xFE } else { byte };
+            let byte = if byte.is_multiple_of(7) {
+                0xFD
+            } else if byte.is_multiple_of(11) {
+                0xFE
+            } else {
+                byte
+            };
             d.push(&[byte]);
             while d.next_frame().is_some() {}
         }

@@ -61,9 +61,13 @@ impl FromStr for Endpoint {
             .split_once("://")
             .ok_or_else(|| EndpointError::NoScheme(url.to_string()))?;
         match scheme.to_ascii_lowercase().as_str() {
-            "tcpout" | "tcp" => host_port(url, rest).map(|(host, port)| Endpoint::TcpOut { host, port }),
+            "tcpout" | "tcp" => {
+                host_port(url, rest).map(|(host, port)| Endpoint::TcpOut { host, port })
+            }
             "tcpin" => host_port(url, rest).map(|(host, port)| Endpoint::TcpIn { host, port }),
-            "udpin" | "udp" => host_port(url, rest).map(|(host, port)| Endpoint::UdpIn { host, port }),
+            "udpin" | "udp" => {
+                host_port(url, rest).map(|(host, port)| Endpoint::UdpIn { host, port })
+            }
             "udpout" => host_port(url, rest).map(|(host, port)| Endpoint::UdpOut { host, port }),
             "serial" => {
                 let (path, baud) = rest

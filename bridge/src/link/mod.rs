@@ -31,7 +31,7 @@ pub const OUTBOUND_CAPACITY: usize = 1024;
 /// What a link tells the service.
 #[derive(Debug)]
 pub enum LinkEvent {
-    Frame { link: usize, frame: Frame },
+    Frame { link: usize, frame: Box<Frame> },
     Connected { link: usize },
     Disconnected { link: usize, reason: String },
 }

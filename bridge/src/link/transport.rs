@@ -19,6 +19,8 @@ use super::{Endpoint, LinkCounters, LinkEvent};
 /// First back-off after a failed connect; doubles up to [`BACKOFF_MAX`].
 pub const BACKOFF_MIN: Duration = Duration::from_millis(100);
 pub const BACKOFF_MAX: Duration = Duration::from_secs(5);
+/// A session at least this long resets the back-off.
+const SESSION_RESETS_BACKOFF: Duration = Duration::from_secs(2);
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(3);
 const WRITE_TIMEOUT: Duration = Duration::from_secs(2);
 /// A UDP peer not heard from for this long gets no more frames.
@@ -63,7 +65,7 @@ impl Ctx {
                 .events
                 .send(LinkEvent::Frame {
                     link: self.id,
-                    frame,
+                    frame: Box::new(frame),
                 })
                 .await
                 .is_err()
@@ -165,13 +167,18 @@ async fn tcp_out(
         match attempt {
             Ok(Ok(stream)) => {
                 let _ = stream.set_nodelay(true);
-                backoff = BACKOFF_MIN;
                 drain(&mut rx, &ctx.counters);
                 ctx.set_connected(true, "").await;
                 tracing::info!(link = ctx.id, %endpoint, "connected");
+                let began = Instant::now();
                 let why = session(stream, &mut rx, ctx).await;
                 tracing::warn!(link = ctx.id, %endpoint, reason = %why, "disconnected");
                 ctx.set_connected(false, &why).await;
+                // Only a session that lasted resets the back-off (a peer that accepts and
+                // drops at once is retried ever more slowly).
+                if began.elapsed() > SESSION_RESETS_BACKOFF {
+                    backoff = BACKOFF_MIN;
+                }
             }
             Ok(Err(e)) => {
                 tracing::debug!(link = ctx.id, %endpoint, error = %e, ?backoff, "connect failed");
@@ -333,13 +340,16 @@ async fn serial(
     while !ctx.stopping() {
         match tokio_serial::new(path, baud).open_native_async() {
             Ok(port) => {
-                backoff = BACKOFF_MIN;
                 drain(&mut rx, &ctx.counters);
                 ctx.set_connected(true, "").await;
                 tracing::info!(link = ctx.id, path, baud, "serial port open");
+                let began = Instant::now();
                 let why = session(port, &mut rx, ctx).await;
                 tracing::warn!(link = ctx.id, path, reason = %why, "serial port closed");
                 ctx.set_connected(false, &why).await;
+                if began.elapsed() > SESSION_RESETS_BACKOFF {
+                    backoff = BACKOFF_MIN;
+                }
             }
             Err(e) => tracing::debug!(link = ctx.id, path, error = %e, "cannot open serial port"),
         }

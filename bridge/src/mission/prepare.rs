@@ -28,11 +28,19 @@ use crate::registry::Vehicle;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Step {
     Telemetry,
-    Mode { mode: u32, name: &'static str },
-    Param { name: &'static str, bit: u32 },
+    Mode {
+        mode: u32,
+        name: &'static str,
+    },
+    Param {
+        name: &'static str,
+        bit: u32,
+    },
     Arm,
     /// Climb to `altitude` (mission frame, up, m).
-    Takeoff { altitude: f64 },
+    Takeoff {
+        altitude: f64,
+    },
 }
 
 /// What a step wants sent.
@@ -167,6 +175,7 @@ fn secs(d: f64) -> Duration {
 }
 
 /// Bookkeeping of a command step: ack, refusal, retry. Returns `Some(verdict)` to stop.
+#[allow(clippy::too_many_arguments)] // one call per command step; a struct would only rename them
 fn command_step(
     cmd: MavCmd,
     params: [f32; 7],
@@ -195,8 +204,15 @@ fn command_step(
                     tracing::warn!(sysid = v.sysid, command = ?cmd, reason = %why, "command refused");
                 }
                 p.refusal = Some(why);
-                if matches!(result, MavResult::MAV_RESULT_UNSUPPORTED | MavResult::MAV_RESULT_DENIED) && !backoff_on_refusal {
-                    return Some(Poll::Failed(format!("refused ({})", p.refusal.clone().unwrap_or_default())));
+                if matches!(
+                    result,
+                    MavResult::MAV_RESULT_UNSUPPORTED | MavResult::MAV_RESULT_DENIED
+                ) && !backoff_on_refusal
+                {
+                    return Some(Poll::Failed(format!(
+                        "refused ({})",
+                        p.refusal.clone().unwrap_or_default()
+                    )));
                 }
                 if backoff_on_refusal {
                     // Refused: wait longer before the next attempt.
@@ -255,12 +271,18 @@ fn poll_step(
             }
             if timed_out(p, now, t.telemetry_s) {
                 let why = v.staleness(now, secs(3.0)).unwrap_or_default();
-                return Poll::Failed(format!("no telemetry within {:.0} s ({why})", t.telemetry_s));
+                return Poll::Failed(format!(
+                    "no telemetry within {:.0} s ({why})",
+                    t.telemetry_s
+                ));
             }
             Poll::Busy
         }
         Step::Mode { mode, .. } => {
-            if v.custom_mode == Some(*mode) {
+            // Confirmed by a heartbeat received after the step began (an older one may
+            // predate a mode change still in flight).
+            let fresh = v.last_heartbeat.is_some_and(|t| t >= p.started);
+            if v.custom_mode == Some(*mode) && fresh {
                 return Poll::Done;
             }
             if timed_out(p, now, t.mode_s) {
@@ -273,7 +295,7 @@ fn poll_step(
             }
         }
         Step::Arm => {
-            if v.armed {
+            if v.armed && v.last_heartbeat.is_some_and(|t| t >= p.started) {
                 return Poll::Done;
             }
             if timed_out(p, now, t.arm_s) {
@@ -304,7 +326,10 @@ fn poll_step(
                 _ => {}
             }
             if timed_out(p, now, t.param_s) {
-                return Poll::Failed(format!("no PARAM_VALUE confirming it within {:.0} s", t.param_s));
+                return Poll::Failed(format!(
+                    "no PARAM_VALUE confirming it within {:.0} s",
+                    t.param_s
+                ));
             }
             if now >= p.next_send {
                 out.push(match known {
@@ -332,7 +357,10 @@ fn poll_step(
             }
             if timed_out(p, now, t.takeoff_s) {
                 return with_reason(
-                    format!("altitude {h:.2} m, not {target:.1} m within {:.0} s", t.takeoff_s),
+                    format!(
+                        "altitude {h:.2} m, not {target:.1} m within {:.0} s",
+                        t.takeoff_s
+                    ),
                     p,
                 );
             }
@@ -345,7 +373,15 @@ fn poll_step(
             let verdict =
                 command_step(MavCmd::MAV_CMD_NAV_TAKEOFF, params, p, v, now, t, true, out);
             if p.accepted {
-                out.retain(|o| !matches!(o, Out::Command { cmd: MavCmd::MAV_CMD_NAV_TAKEOFF, .. }));
+                out.retain(|o| {
+                    !matches!(
+                        o,
+                        Out::Command {
+                            cmd: MavCmd::MAV_CMD_NAV_TAKEOFF,
+                            ..
+                        }
+                    )
+                });
                 return Poll::Busy;
             }
             verdict.unwrap_or(Poll::Busy)
@@ -382,16 +418,47 @@ mod tests {
     async fn mode_then_arm_confirmed_from_heartbeat() {
         let mut v = vehicle();
         v.custom_mode = Some(0);
-        let mut job = Job::new(3, vec![Step::Telemetry, Step::Mode { mode: 15, name: "GUIDED" }, Step::Arm]);
+        let mut job = Job::new(
+            3,
+            vec![
+                Step::Telemetry,
+                Step::Mode {
+                    mode: 15,
+                    name: "GUIDED",
+                },
+                Step::Arm,
+            ],
+        );
         let mut out = Vec::new();
-        assert_eq!(job.poll(&v, None, Instant::now(), &t(), &mut out), Poll::Busy);
-        assert!(matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_DO_SET_MODE, params } if params[1] == 15.0));
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert!(
+            matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_DO_SET_MODE, params } if params[1] == 15.0)
+        );
         out.clear();
         v.custom_mode = Some(15);
-        assert_eq!(job.poll(&v, None, Instant::now(), &t(), &mut out), Poll::Busy);
-        assert!(matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, .. }));
+        tokio::time::advance(Duration::from_millis(10)).await;
+        v.last_heartbeat = Some(Instant::now());
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert!(matches!(
+            out[0],
+            Out::Command {
+                cmd: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                ..
+            }
+        ));
         v.armed = true;
-        assert_eq!(job.poll(&v, None, Instant::now(), &t(), &mut out), Poll::Done);
+        tokio::time::advance(Duration::from_millis(10)).await;
+        v.last_heartbeat = Some(Instant::now());
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
         assert!(job.is_done());
     }
 
@@ -399,7 +466,13 @@ mod tests {
     async fn unacknowledged_commands_are_retried_then_reported() {
         let mut v = vehicle();
         v.custom_mode = Some(0);
-        let mut job = Job::new(3, vec![Step::Mode { mode: 15, name: "GUIDED" }]);
+        let mut job = Job::new(
+            3,
+            vec![Step::Mode {
+                mode: 15,
+                name: "GUIDED",
+            }],
+        );
         let mut out = Vec::new();
         let mut verdict = Poll::Busy;
         for _ in 0..100 {
@@ -454,7 +527,10 @@ mod tests {
         }
         // Back-off: 1, 2, 4, 8, 8 ... s between attempts.
         let gaps: Vec<f64> = sends.windows(2).map(|w| w[1] - w[0]).collect();
-        assert!(gaps[0] >= 0.9 && gaps[1] >= 1.9 && gaps[2] >= 3.9, "{gaps:?}");
+        assert!(
+            gaps[0] >= 0.9 && gaps[1] >= 1.9 && gaps[2] >= 3.9,
+            "{gaps:?}"
+        );
         assert!(sends.len() <= 7, "{sends:?}");
     }
 
@@ -473,16 +549,34 @@ mod tests {
         );
         let mut out = Vec::new();
         job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
-        assert_eq!(out, vec![Out::ParamRead { name: "GUID_OPTIONS" }]);
-        v.params.insert("GUID_OPTIONS".into(), (Instant::now(), 1.0));
+        assert_eq!(
+            out,
+            vec![Out::ParamRead {
+                name: "GUID_OPTIONS"
+            }]
+        );
+        v.params
+            .insert("GUID_OPTIONS".into(), (Instant::now(), 1.0));
         tokio::time::advance(Duration::from_millis(1100)).await;
         out.clear();
         job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
-        assert_eq!(out, vec![Out::ParamSet { name: "GUID_OPTIONS", value: 9.0 }]);
-        v.params.insert("GUID_OPTIONS".into(), (Instant::now(), 9.0));
+        assert_eq!(
+            out,
+            vec![Out::ParamSet {
+                name: "GUID_OPTIONS",
+                value: 9.0
+            }]
+        );
+        v.params
+            .insert("GUID_OPTIONS".into(), (Instant::now(), 9.0));
         out.clear();
         job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
-        assert!(matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_NAV_TAKEOFF, params } if params[6] == 5.0));
-        assert_eq!(job.poll(&v, Some(4.6), Instant::now(), &t(), &mut out), Poll::Done);
+        assert!(
+            matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_NAV_TAKEOFF, params } if params[6] == 5.0)
+        );
+        assert_eq!(
+            job.poll(&v, Some(4.6), Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
     }
 }

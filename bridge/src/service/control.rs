@@ -15,8 +15,8 @@ use tokio::time::Instant;
 use crate::adapters;
 use crate::config::Config;
 use crate::handle::{
-    FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavActuation,
-    UavFrame, UsvActuation, UsvFrame,
+    FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavActuation, UavFrame,
+    UsvActuation, UsvFrame,
 };
 use crate::mission::prepare::{Job, Step};
 
@@ -37,7 +37,11 @@ pub mod modes {
 pub const GUID_OPTIONS_THRUST: u32 = 8;
 
 /// The controller for a mission and formation.
-pub fn build_formation(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Result<Formation, String> {
+pub fn build_formation(
+    cfg: &Config,
+    m: &MissionDef,
+    f: &FormationDef,
+) -> Result<Formation, String> {
     let c = &cfg.controller;
     let mut fc = FormationConfig::paper(m.profile, c.case.unwrap_or_default());
     fc.reference = match &m.reference {
@@ -65,7 +69,7 @@ pub fn build_formation(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Result
         ReferenceDef::External => Reference::Hold {
             point: Vector2::zeros(),
         },
-        ReferenceDef::Waypoints { .. } => return Err("reference: waypoints are not supported".into()),
+        ReferenceDef::Waypoints { points, speed } => waypoint_reference(points, *speed, 0.0).1,
     };
     fc.offsets = f.usv_offsets.iter().map(|o| Vector2::from(*o)).collect();
     fc.uav_offset = Vector2::from(f.uav_offset);
@@ -92,21 +96,71 @@ pub fn build_formation(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Result
     Formation::new(fc).map_err(|e| e.to_string())
 }
 
+/// The waypoint list as a piecewise reference: segment k (from point k to k + 1, entered at
+/// T_k = the path length so far / speed) is the controller's `Line` through point k at T_k;
+/// after the last point, `Hold` there. Returns the segment index (points.len() - 1 when
+/// holding) and its reference at mission time `t`. The service switches the controller's
+/// reference (`Formation::set_reference`) when the index changes.
+pub fn waypoint_reference(points: &[[f64; 2]], speed: f64, t: f64) -> (usize, Reference) {
+    let Some(last) = points.last() else {
+        return (
+            0,
+            Reference::Hold {
+                point: Vector2::zeros(),
+            },
+        );
+    };
+    let mut t_k = 0.0;
+    for (k, w) in points.windows(2).enumerate() {
+        let (a, b) = (Vector2::from(w[0]), Vector2::from(w[1]));
+        let d = (b - a).norm();
+        let dt = if speed > 0.0 {
+            d / speed
+        } else {
+            f64::INFINITY
+        };
+        if d > 1e-9 && t < t_k + dt {
+            let heading = (b.y - a.y).atan2(b.x - a.x);
+            let dir = (b - a) / d;
+            return (
+                k,
+                Reference::Line {
+                    start: a - dir * (speed * t_k),
+                    heading,
+                    speed,
+                },
+            );
+        }
+        t_k += dt;
+    }
+    (
+        points.len() - 1,
+        Reference::Hold {
+            point: Vector2::from(*last),
+        },
+    )
+}
+
 /// The controller CSV's columns.
 pub fn csv_header(usvs: usize, uav: bool) -> Vec<String> {
     let mut h = vec!["t_s".to_string(), "mission_t_s".to_string()];
     for i in 0..usvs {
-        for c in ["x", "y", "psi", "xd", "yd", "err", "cmd0", "cmd1", "cmd2", "dhat_p_x", "dhat_p_y"] {
+        for c in [
+            "x", "y", "psi", "xd", "yd", "err", "cmd0", "cmd1", "cmd2", "dhat_p_x", "dhat_p_y",
+        ] {
             h.push(format!("usv{i}_{c}"));
         }
     }
     if uav {
-        for c in ["p", "target", "e", "eps", "funnel", "rho_hat", "cd_hat", "force", "alpha_f"] {
+        for c in [
+            "p", "target", "e", "eps", "funnel", "rho_hat", "cd_hat", "force", "alpha_f",
+        ] {
             for a in ["x", "y", "z"] {
                 h.push(format!("uav_{c}_{a}"));
             }
         }
         h.push("uav_clips".into());
+        h.push("uav_reanchors".into());
     }
     h
 }
@@ -135,9 +189,18 @@ impl Core {
                 });
             }
             steps.push(Step::Arm);
-            steps.push(Step::Takeoff {
-                altitude: self.formation_def.altitude,
-            });
+            // On a resume a copter already in the air is not asked to take off again
+            // (ArduCopter refuses a takeoff while flying); it climbs under the control law.
+            let flying = self
+                .registry
+                .get(sysid)
+                .and_then(|v| v.position_ned(self.registry.frame.as_ref()))
+                .is_some_and(|(p, _)| -p.z > 1.0);
+            if !(resume && flying) {
+                steps.push(Step::Takeoff {
+                    altitude: self.formation_def.altitude,
+                });
+            }
         } else {
             if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
                 // Driven by its own autopilot or a person: only watched.
@@ -150,7 +213,6 @@ impl Core {
             steps.push(Step::Mode { mode, name });
             steps.push(Step::Arm);
         }
-        let _ = resume;
         steps
     }
 
@@ -164,22 +226,38 @@ impl Core {
         self.purpose = JobPurpose::Prepare { resume };
     }
 
-    /// Holding: boats LOITER (hold position), the copter LOITER (holds position and altitude).
-    pub fn start_hold_jobs(&mut self) {
-        let mut jobs = Vec::new();
-        for v in &self.registry.vehicles {
-            if self.external_leader() && self.usv_ids.first() == Some(&v.sysid) {
-                continue;
-            }
-            let (mode, name) = if Some(v.sysid) == self.uav_id {
-                (modes::COPTER_LOITER, "LOITER")
-            } else {
-                (modes::ROVER_LOITER, "LOITER")
-            };
-            jobs.push(Job::new(v.sysid, vec![Step::Mode { mode, name }]));
+    fn hold_job(&self, sysid: u8) -> Option<Job> {
+        if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
+            return None;
         }
-        self.jobs = jobs;
+        let (mode, name) = if Some(sysid) == self.uav_id {
+            (modes::COPTER_LOITER, "LOITER")
+        } else {
+            (modes::ROVER_LOITER, "LOITER")
+        };
+        Some(Job::new(sysid, vec![Step::Mode { mode, name }]))
+    }
+
+    /// Holding: boats LOITER (hold position), the copter LOITER (holds position and
+    /// altitude). Lost vehicles are left alone until they are back.
+    pub fn start_hold_jobs(&mut self) {
+        let ids: Vec<u8> = self
+            .registry
+            .vehicles
+            .iter()
+            .filter(|v| !v.lost)
+            .map(|v| v.sysid)
+            .collect();
+        self.jobs = ids.into_iter().filter_map(|id| self.hold_job(id)).collect();
         self.purpose = JobPurpose::BestEffort;
+    }
+
+    /// A vehicle back while holding joins the hold.
+    pub fn hold_job_for(&mut self, sysid: u8) {
+        if let Some(j) = self.hold_job(sysid) {
+            self.jobs.retain(|j| j.sysid != sysid);
+            self.jobs.push(j);
+        }
     }
 
     /// Stopped by the operator: boats HOLD (motors stop), the copter LAND.
@@ -213,7 +291,10 @@ impl Core {
             a.reset();
         }
         self.last_tick = None;
-        self.uav_yaw_hold = self.uav_id.and_then(|id| self.registry.get(id)).and_then(|v| v.yaw());
+        self.uav_yaw_hold = self
+            .uav_id
+            .and_then(|id| self.registry.get(id))
+            .and_then(|v| v.yaw());
         let why = if resume { "resumed" } else { "prepared" };
         self.transition(crate::mission::state::Event::Prepared, Some(why.into()));
     }
@@ -258,7 +339,10 @@ impl Core {
         }
         let nominal = 1.0 / self.mission.control_rate_hz;
         let dt_wall = match self.last_tick {
-            Some(t) => now.duration_since(t).as_secs_f64().clamp(0.2 * nominal, 5.0 * nominal),
+            Some(t) => now
+                .duration_since(t)
+                .as_secs_f64()
+                .clamp(0.2 * nominal, 5.0 * nominal),
             None => nominal,
         };
         let m = match self.snapshot() {
@@ -271,7 +355,18 @@ impl Core {
         self.last_tick = Some(now);
         let dt = dt_wall * self.cfg.time_scale;
         self.mission_t += dt;
-        let m = FormationMeasurement { t: self.mission_t, ..m };
+        if let ReferenceDef::Waypoints { points, speed } = &self.mission.reference {
+            let (k, r) = waypoint_reference(points, *speed, self.mission_t);
+            if Some(k) != self.waypoint {
+                tracing::info!(segment = k, "waypoint segment");
+                self.formation.set_reference(r);
+                self.waypoint = Some(k);
+            }
+        }
+        let m = FormationMeasurement {
+            t: self.mission_t,
+            ..m
+        };
         let mut cmd = std::mem::take(&mut self.cmd);
         self.formation.step(dt, &m, &mut cmd);
         self.ticks += 1;
@@ -285,7 +380,14 @@ impl Core {
             }
             let c = &cmd.usvs[i];
             let msg = match self.mission.usv_actuation {
-                UsvActuation::Velocity => adapters::usv_velocity(id, boot, &c.v_ne),
+                UsvActuation::Velocity => match self.cfg.scaling.rover_velocity {
+                    adapters::RoverVelocityMode::Course => {
+                        adapters::usv_speed_course(id, boot, &c.v_ne, m.usvs[i].eta.z)
+                    }
+                    adapters::RoverVelocityMode::Velocity => {
+                        adapters::usv_velocity(id, boot, &c.v_ne)
+                    }
+                },
                 UsvActuation::Force => adapters::usv_force(id, &c.tau, &tau_max),
             };
             self.send_to(id, &msg);
@@ -309,7 +411,8 @@ impl Core {
         self.record_row(now, &m, &frame);
         self.last_frame = Some(frame.clone());
         if now >= self.next_telemetry {
-            self.next_telemetry = now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+            self.next_telemetry =
+                now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
             let _ = self.telemetry_tx.send(Arc::new(frame));
         }
     }
@@ -365,7 +468,8 @@ impl Core {
         if now < self.next_telemetry {
             return;
         }
-        self.next_telemetry = now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+        self.next_telemetry =
+            now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
         let frame_ref = self.registry.frame;
         let usvs = self
             .usv_ids
@@ -430,12 +534,45 @@ impl Core {
             ]);
         }
         if let Some(u) = &f.uav {
-            for v in [u.position, u.target, u.error, u.eps, u.funnel, u.rho_hat, u.c_plus_d_hat, u.force] {
+            for v in [
+                u.position,
+                u.target,
+                u.error,
+                u.eps,
+                u.funnel,
+                u.rho_hat,
+                u.c_plus_d_hat,
+                u.force,
+            ] {
                 row.extend(v);
             }
             row.extend(v3(self.cmd.uav.velocity));
             row.push(st.uav.clips as f64);
+            row.push(st.uav.reanchors as f64);
         }
         csv.row(&row);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn waypoints_are_lines_in_time_then_hold() {
+        let pts = [[0.0, 0.0], [10.0, 0.0], [10.0, 5.0]];
+        let (k, r) = waypoint_reference(&pts, 1.0, 3.0);
+        assert_eq!(k, 0);
+        assert!((r.sample(3.0).p - Vector2::new(3.0, 0.0)).norm() < 1e-12);
+        let (k, r) = waypoint_reference(&pts, 1.0, 12.0);
+        assert_eq!(k, 1);
+        // Continuous at the corner (t = 10 s) and on the second leg at 12 s.
+        assert!((r.sample(10.0).p - Vector2::new(10.0, 0.0)).norm() < 1e-9);
+        assert!((r.sample(12.0).p - Vector2::new(10.0, 2.0)).norm() < 1e-9);
+        let (k, r) = waypoint_reference(&pts, 1.0, 100.0);
+        assert_eq!(k, 2);
+        assert_eq!(r.sample(100.0).p, Vector2::new(10.0, 5.0));
+        let (k, _) = waypoint_reference(&[[1.0, 1.0]], 1.0, 0.0);
+        assert_eq!(k, 0);
     }
 }

@@ -19,8 +19,8 @@ use crate::config::Config;
 use crate::failsafe::{self, Change};
 use crate::frames::MissionFrame;
 use crate::handle::{
-    Alarm, Envelope, FaultReport, FormationDef, MissionDef, MissionState, Status,
-    TelemetryFrame, UavFaults, UsvFaults, VehicleKind, VehicleStatus,
+    Alarm, Envelope, FaultReport, FormationDef, MissionDef, MissionState, Status, TelemetryFrame,
+    UavFaults, UsvFaults, VehicleKind, VehicleStatus,
 };
 use crate::link::{codec, Link, LinkEvent};
 use crate::mavmsg::{self, id};
@@ -102,6 +102,8 @@ pub(super) struct Core {
     pub purpose: JobPurpose,
     pub acc: Vec<AccFilter>,
     pub uav_yaw_hold: Option<f64>,
+    /// The waypoint segment the controller's reference is on.
+    pub waypoint: Option<usize>,
     pub ticks: u64,
     pub rate_window: (Instant, u64),
     pub control_rate: f64,
@@ -138,7 +140,12 @@ impl Core {
             let key = v.endpoint.to_string();
             let link = *by_endpoint.entry(key.clone()).or_insert_with(|| {
                 let id = links.len();
-                links.push(Link::spawn(id, v.endpoint.clone(), ev_tx.clone(), shutdown.clone()));
+                links.push(Link::spawn(
+                    id,
+                    v.endpoint.clone(),
+                    ev_tx.clone(),
+                    shutdown.clone(),
+                ));
                 id
             });
             let index = match v.kind {
@@ -151,7 +158,9 @@ impl Core {
                     None
                 }
             };
-            registry.add(Vehicle::new(v.sysid, v.kind, index, link, key));
+            let mut vehicle = Vehicle::new(v.sysid, v.kind, index, link, key);
+            vehicle.our_sysid = cfg.gcs.sysid;
+            registry.add(vehicle);
         }
         let gcs_from = links.len();
         for e in &cfg.gcs.passthrough {
@@ -212,6 +221,7 @@ impl Core {
             purpose: JobPurpose::BestEffort,
             acc: vec![AccFilter::default(); n],
             uav_yaw_hold: None,
+            waypoint: None,
             ticks: 0,
             rate_window: (now, 0),
             control_rate: 0.0,
@@ -350,7 +360,7 @@ impl Core {
                         }
                     }
                 } else {
-                    self.route_from_gcs(frame);
+                    self.route_from_gcs(*frame);
                 }
             }
             LinkEvent::Connected { link } => {
@@ -388,7 +398,9 @@ impl Core {
 
     /// Encodes `msg` from us and sends it on `link`; recorded when sent.
     pub fn send_on(&mut self, link: usize, msg: &MavMessage) {
-        let Some(l) = self.links.get(link) else { return };
+        let Some(l) = self.links.get(link) else {
+            return;
+        };
         let version = if self.v1_only[link] && msg.message_id() <= 255 {
             MavlinkVersion::V1
         } else {
@@ -437,7 +449,9 @@ impl Core {
             if now.duration_since(hb) > Duration::from_secs(3) {
                 continue;
             }
-            let stale = |t: Option<Instant>, limit: Duration| t.is_none_or(|t| now.duration_since(t) > limit);
+            let stale = |t: Option<Instant>, limit: Duration| {
+                t.is_none_or(|t| now.duration_since(t) > limit)
+            };
             let need_local = stale(v.local.map(|l| l.at), pos_age);
             let need_att = stale(v.attitude_at, pos_age);
             let need_global = stale(
@@ -470,7 +484,10 @@ impl Core {
                 }
             }
             if origin {
-                self.send_to(sysid, &mavmsg::request_message(sysid, id::GPS_GLOBAL_ORIGIN));
+                self.send_to(
+                    sysid,
+                    &mavmsg::request_message(sysid, id::GPS_GLOBAL_ORIGIN),
+                );
             }
         }
     }
@@ -483,6 +500,10 @@ impl Core {
             match change {
                 Change::Lost { sysid, reason } => {
                     tracing::warn!(sysid, %reason, "vehicle lost");
+                    if self.purpose == JobPurpose::BestEffort {
+                        // Commands to a lost link would only land, stale, when it returns.
+                        self.jobs.retain(|j| j.sysid != sysid);
+                    }
                     if matches!(self.state, MissionState::Running | MissionState::Preparing) {
                         let why = format!("failsafe: vehicle {sysid} lost ({reason})");
                         self.transition(Event::Failsafe, Some(why));
@@ -490,6 +511,10 @@ impl Core {
                 }
                 Change::Back { sysid } => {
                     tracing::info!(sysid, "vehicle back; resume to continue");
+                    if self.state == MissionState::Holding && self.purpose == JobPurpose::BestEffort
+                    {
+                        self.hold_job_for(sysid);
+                    }
                 }
             }
         }
@@ -514,11 +539,18 @@ impl Core {
                 // Altitude before ATTITUDE arrives: from the position alone.
                 let id = self.uav_id?;
                 let v = self.registry.get(id)?;
-                v.position_ned(self.registry.frame.as_ref()).map(|(p, _)| -p.z)
+                v.position_ned(self.registry.frame.as_ref())
+                    .map(|(p, _)| -p.z)
             });
         for job in &mut self.jobs {
-            let Some(v) = self.registry.get(job.sysid) else { continue };
-            let alt = if Some(job.sysid) == self.uav_id { uav_alt } else { None };
+            let Some(v) = self.registry.get(job.sysid) else {
+                continue;
+            };
+            let alt = if Some(job.sysid) == self.uav_id {
+                uav_alt
+            } else {
+                None
+            };
             let mut out = Vec::new();
             match job.poll(v, alt, now, &t, &mut out) {
                 Poll::Done => {}
@@ -569,8 +601,10 @@ impl Core {
         match state::next(self.state, event) {
             Ok(next) => {
                 tracing::info!(from = ?self.state, to = ?next, ?event, reason = reason.as_deref().unwrap_or(""), "mission transition");
-                let entering_hold = next == MissionState::Holding && self.state != MissionState::Holding;
-                let entering_stop = next == MissionState::Stopped && self.state != MissionState::Stopped;
+                let entering_hold =
+                    next == MissionState::Holding && self.state != MissionState::Holding;
+                let entering_stop =
+                    next == MissionState::Stopped && self.state != MissionState::Stopped;
                 self.state = next;
                 self.reason = reason;
                 self.since = Instant::now();
@@ -607,7 +641,10 @@ impl Core {
                     })
                     .unwrap_or_else(|| "UNKNOWN".into());
                 let pos = v.position_ned(self.registry.frame.as_ref());
-                let connected = self.links.get(v.link).is_some_and(|l| l.counters.is_connected());
+                let connected = self
+                    .links
+                    .get(v.link)
+                    .is_some_and(|l| l.counters.is_connected());
                 VehicleStatus {
                     sysid: v.sysid,
                     kind: v.kind,
@@ -645,7 +682,8 @@ impl Core {
             simulated: self.plant.is_some(),
         };
         self.status_tx.send_replace(Arc::new(status));
-        self.faults_tx.send_replace(Arc::new(self.fault_report(now)));
+        self.faults_tx
+            .send_replace(Arc::new(self.fault_report(now)));
     }
 
     fn fault_report(&self, now: Instant) -> FaultReport {
@@ -679,14 +717,20 @@ impl Core {
                 if uav.rho_hat[k] < uav.rho_threshold && uav.rho_hat[k] > 0.0 {
                     alarms.push(Alarm {
                         id: format!("uav.efficiency.{axis}"),
-                        message: format!("efficiency estimate {:.3} below {:.2} on {axis}", uav.rho_hat[k], uav.rho_threshold),
+                        message: format!(
+                            "efficiency estimate {:.3} below {:.2} on {axis}",
+                            uav.rho_hat[k], uav.rho_threshold
+                        ),
                         since_s: t,
                     });
                 }
                 if uav.c_plus_d_hat[k].abs() > uav.bias_threshold {
                     alarms.push(Alarm {
                         id: format!("uav.bias.{axis}"),
-                        message: format!("bias estimate {:.3} N beyond {:.2} N on {axis}", uav.c_plus_d_hat[k], uav.bias_threshold),
+                        message: format!(
+                            "bias estimate {:.3} N beyond {:.2} N on {axis}",
+                            uav.c_plus_d_hat[k], uav.bias_threshold
+                        ),
                         since_s: t,
                     });
                 }

@@ -79,7 +79,10 @@ impl Running {
 }
 
 /// The vehicles of a plant: boats `sysid_base + i` on the instance ports, the copter last.
-pub fn plant_vehicles(cfg: &sitl_plant::autopilot::PlantConfig, ports: &[u16]) -> Vec<VehicleConfig> {
+pub fn plant_vehicles(
+    cfg: &sitl_plant::autopilot::PlantConfig,
+    ports: &[u16],
+) -> Vec<VehicleConfig> {
     ports
         .iter()
         .enumerate()
@@ -101,7 +104,10 @@ pub fn plant_vehicles(cfg: &sitl_plant::autopilot::PlantConfig, ports: &[u16]) -
 /// Starts the service; with `config.plant` set (and no `plant` given) the built-in plant is
 /// spawned in-process first and, if no vehicles are configured, the service connects to
 /// every instance over TCP on 127.0.0.1.
-pub async fn start(mut config: Config, plant: Option<Arc<PlantHandle>>) -> Result<Running, StartError> {
+pub async fn start(
+    mut config: Config,
+    plant: Option<Arc<PlantHandle>>,
+) -> Result<Running, StartError> {
     let plant = match (plant, config.plant.clone()) {
         (Some(p), _) => Some(p),
         (None, Some(pc)) => {

@@ -34,14 +34,15 @@ impl Core {
         match req {
             Request::Start => {
                 self.allowed(Event::Start)?;
-                let f = build_formation(&self.cfg, &self.mission, &self.formation_def).map_err(|m| {
-                    RequestError::Invalid {
+                let f = build_formation(&self.cfg, &self.mission, &self.formation_def).map_err(
+                    |m| RequestError::Invalid {
                         field: "mission".into(),
                         message: m,
-                    }
-                })?;
+                    },
+                )?;
                 self.formation = f;
                 self.mission_t = 0.0;
+                self.waypoint = None;
                 self.transition(Event::Start, Some("operator start".into()));
                 self.start_prepare_jobs(false);
                 Ok(())
@@ -56,7 +57,10 @@ impl Core {
             Request::Resume => {
                 self.allowed(Event::Resume)?;
                 if let Some(v) = self.registry.vehicles.iter().find(|v| v.lost) {
-                    return Err(conflict(self.state, format!("vehicle {} is still lost", v.sysid)));
+                    return Err(conflict(
+                        self.state,
+                        format!("vehicle {} is still lost", v.sysid),
+                    ));
                 }
                 self.transition(Event::Resume, Some("operator resume".into()));
                 self.start_prepare_jobs(true);
@@ -70,11 +74,16 @@ impl Core {
             Request::SetMission(def) => {
                 validate::mission(&def).map_err(invalid)?;
                 if !matches!(self.state, MissionState::Idle | MissionState::Stopped) {
-                    return Err(conflict(self.state, "the mission can only be changed when idle or stopped"));
+                    return Err(conflict(
+                        self.state,
+                        "the mission can only be changed when idle or stopped",
+                    ));
                 }
-                let f = build_formation(&self.cfg, &def, &self.formation_def).map_err(|m| RequestError::Invalid {
-                    field: "mission".into(),
-                    message: m,
+                let f = build_formation(&self.cfg, &def, &self.formation_def).map_err(|m| {
+                    RequestError::Invalid {
+                        field: "mission".into(),
+                        message: m,
+                    }
                 })?;
                 self.formation = f;
                 self.mission = def.clone();
@@ -83,14 +92,22 @@ impl Core {
             }
             Request::SetFormation(def) => {
                 validate::formation(&def, Some(self.usv_ids.len())).map_err(invalid)?;
-                let f = build_formation(&self.cfg, &self.mission, &def).map_err(|m| RequestError::Invalid {
-                    field: "formation".into(),
-                    message: m,
-                })?;
-                // A new formation while flying: the controllers restart from the current
-                // errors (the UAV funnel from its error at the next step); the mission time
-                // and the reference continue.
-                self.formation = f;
+                // Live: the controller keeps its states; the UAV's funnel restarts from the
+                // new error (Formation::set_formation); the mission time and the reference
+                // continue.
+                self.formation
+                    .set_formation(
+                        def.usv_offsets
+                            .iter()
+                            .map(|o| nalgebra::Vector2::from(*o))
+                            .collect(),
+                        nalgebra::Vector2::from(def.uav_offset),
+                        def.altitude,
+                    )
+                    .map_err(|e| RequestError::Invalid {
+                        field: "formation".into(),
+                        message: e.to_string(),
+                    })?;
                 self.formation_def = def.clone();
                 self.formation_tx.send_replace(Arc::new(def));
                 Ok(())

@@ -88,6 +88,11 @@ enum Law {
     Smc(SmcLaw),
 }
 
+/// Improved profile: the funnel and the path restart from the current error when any
+/// |xi_k| = |eps_k| / p_k reaches this fraction of delta. The paper's scenarios stay below
+/// 0.7 (docs/results.md, claim 3), so it changes nothing there.
+pub const REANCHOR_XI: f64 = 0.9;
+
 /// The UAV controller of one case and profile.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct UavController {
@@ -100,6 +105,9 @@ pub struct UavController {
     /// Freeze the adaptation while the force saturates (improved).
     saturation_aware: bool,
     envelope: Option<Envelope>,
+    /// Re-anchor the envelope when |xi_k| reaches [`REANCHOR_XI`] delta (improved).
+    reanchor: bool,
+    reanchors: u64,
     clips: u64,
     /// Steps whose command was not finite and was replaced by the hold command.
     guarded: u64,
@@ -121,6 +129,9 @@ impl UavController {
             rho_0: if improved { 1.0 } else { 0.0 },
             saturation_aware: improved,
             envelope: None,
+            // Case 3 does not use the funnel; its ratios are only reported against it.
+            reanchor: improved && c.case != UavCase::Case3,
+            reanchors: 0,
             clips: 0,
             guarded: 0,
         }
@@ -165,10 +176,10 @@ impl UavController {
             self.hold(out, st);
             return;
         }
-        let env = *self
+        let mut env = *self
             .envelope
             .get_or_insert_with(|| Envelope::start(t, &e, &self.funnel_params));
-        let x = LawInput {
+        let mut x = LawInput {
             t: t - env.t0,
             e,
             v: m.v,
@@ -176,10 +187,21 @@ impl UavController {
             target_a: target.a,
         };
         let delta = self.funnel_params.delta;
-        let mut law_out = match &mut self.law {
-            Law::Ppc(l) => l.control(&x, &env, delta),
-            Law::Smc(l) => l.control(&x, &env, delta),
-        };
+        let mut law_out = self.control(&x, &env, delta);
+        if self.reanchor && law_out.transformed.xi.amax() >= REANCHOR_XI * delta {
+            // Improved: near the funnel's edge the barrier's gain Psi grows without bound and
+            // the law turns bang-bang against the force limits (measured over MAVLink: after a
+            // resume with a 5 m error, a growing +-3 m oscillation). The funnel's guarantee is
+            // already lost there, so restart the funnel and the path from the current error
+            // (eps = 0 again) and keep the law smooth. A guard clip on this step still counts
+            // as a violation; the re-anchor is reported separately.
+            self.clips += u64::from(law_out.transformed.clipped);
+            self.reanchors += 1;
+            env = Envelope::start(t, &e, &self.funnel_params);
+            self.envelope = Some(env);
+            x.t = 0.0;
+            law_out = self.control(&x, &env, delta);
+        }
         let force_unsat = law_out.force;
         let (mut force, saturated) = match &self.limits {
             Some(l) => limits::limit_force(&force_unsat, l),
@@ -219,7 +241,15 @@ impl UavController {
             force_unsat,
             saturated,
             clips: self.clips,
+            reanchors: self.reanchors,
         };
+    }
+
+    fn control(&mut self, x: &LawInput, env: &Envelope, delta: f64) -> LawOutput {
+        match &mut self.law {
+            Law::Ppc(l) => l.control(x, env, delta),
+            Law::Smc(l) => l.control(x, env, delta),
+        }
     }
 
     /// Gravity compensation on the current efficiency estimate: the safe command.
@@ -235,5 +265,61 @@ impl UavController {
             velocity: Vector3::zeros(),
         };
         st.saturated = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{FormationConfig, Profile};
+
+    /// A point mass (m dv/dt = F - m g e3, z up, no fault) whose target jumps 5 m in x at
+    /// t = 4 s, long after the funnel shrank to p_inf: the error is far outside the funnel
+    /// at once. Returns (guard clips, re-anchors, final |e|, every force finite).
+    fn jump(profile: Profile) -> (u64, u64, f64, bool) {
+        let mut cfg = FormationConfig::paper(profile, UavCase::Case1);
+        cfg.saturation = true;
+        let mut c = UavController::new(&cfg);
+        let (mass, g, dt) = (cfg.uav_model.mass, cfg.uav_model.g, 0.005);
+        let mut m = UavMeasurement {
+            p: Vector3::new(0.3, -0.2, 4.8),
+            ..Default::default()
+        };
+        let mut target = UavTarget {
+            p: Vector3::new(0.0, 0.0, 5.0),
+            ..Default::default()
+        };
+        let (mut out, mut st) = (UavCommand::default(), UavStatus::default());
+        let mut finite = true;
+        for k in 0..4000 {
+            let t = f64::from(k) * dt;
+            if k == 800 {
+                target.p.x += 5.0;
+            }
+            c.step(dt, t, &m, &target, &mut out, &mut st);
+            finite &= out.force.iter().all(|f| f.is_finite());
+            let a = out.force / mass - Vector3::new(0.0, 0.0, g);
+            m.p += m.v * dt;
+            m.v += a * dt;
+        }
+        (st.clips, st.reanchors, (m.p - target.p).norm(), finite)
+    }
+
+    #[test]
+    fn improved_reanchors_after_an_error_jump_and_converges() {
+        let (clips, reanchors, e, finite) = jump(Profile::Improved);
+        assert!(finite);
+        // The jump's own step is a violation; after it the law is smooth again.
+        assert_eq!(clips, 1, "clips");
+        assert!(reanchors >= 1, "reanchors {reanchors}");
+        assert!(e < 0.05, "final error {e} m");
+    }
+
+    #[test]
+    fn paper_profile_clips_on_every_step_outside_the_funnel() {
+        let (clips, reanchors, _, finite) = jump(Profile::Paper);
+        assert!(finite);
+        assert_eq!(reanchors, 0);
+        assert!(clips > 10, "clips {clips}");
     }
 }

@@ -136,7 +136,11 @@ mod law_tests {
 
     #[test]
     fn on_target_at_rest_the_law_is_gravity_compensation() {
-        let mut l = SmcLaw::new(SmcGains::default(), UavGains::default(), UavModel::default());
+        let mut l = SmcLaw::new(
+            SmcGains::default(),
+            UavGains::default(),
+            UavModel::default(),
+        );
         let x = LawInput {
             t: 0.0,
             e: Vector3::zeros(),
@@ -154,7 +158,11 @@ mod law_tests {
     /// F_x = m reach.
     #[test]
     fn hand_values() {
-        let mut l = SmcLaw::new(SmcGains::default(), UavGains::default(), UavModel::default());
+        let mut l = SmcLaw::new(
+            SmcGains::default(),
+            UavGains::default(),
+            UavModel::default(),
+        );
         let x = LawInput {
             t: 0.0,
             e: Vector3::new(1.0, 0.0, 0.0),

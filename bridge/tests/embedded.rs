@@ -1,0 +1,160 @@
+//! The README's tiny mission, as a new user runs it: the built binary with the example
+//! configuration of the embedded default (`config/paper.toml`: the built-in plant over real
+//! MAVLink on 127.0.0.1, the dashboard), the API moved to an ephemeral port; read the URL
+//! and the token it prints, start the mission with curl's request, see it running with five
+//! armed vehicles, stop it. Every wait is bounded; the child is killed on every path.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// Kills the child when dropped, so a failed assertion never leaves a service running.
+struct Service(Child);
+
+impl Drop for Service {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// One HTTP/1.1 exchange with `Connection: close`: status code and body.
+fn http(addr: &str, method: &str, path: &str, token: Option<&str>) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).expect("connect to the API");
+    s.set_read_timeout(Some(Duration::from_secs(10)))
+        .expect("timeout");
+    let auth = token.map_or(String::new(), |t| format!("Authorization: Bearer {t}\r\n"));
+    let req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{auth}\
+         Content-Length: 0\r\n\r\n"
+    );
+    s.write_all(req.as_bytes()).expect("write");
+    let mut out = String::new();
+    s.read_to_string(&mut out).expect("read the answer");
+    let code = out.get(9..12).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let body = out
+        .split_once("\r\n\r\n")
+        .map_or("", |(_, b)| b)
+        .to_string();
+    (code, body)
+}
+
+fn status(addr: &str) -> serde_json::Value {
+    let (code, body) = http(addr, "GET", "/api/v1/status", None);
+    assert_eq!(code, 200, "GET /status: {body}");
+    serde_json::from_str(&body).expect("status is JSON")
+}
+
+#[test]
+fn the_readme_mission_starts_runs_and_stops() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/paper.toml");
+    let child = Command::new(env!("CARGO_BIN_EXE_bridge"))
+        .args(["serve", "--config"])
+        .arg(&config)
+        .args(["--bind", "127.0.0.1:0"])
+        .current_dir(dir.path())
+        .env_remove("BRIDGE_API_TOKEN")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start the bridge");
+    let mut service = Service(child);
+    let stdout = service.0.stdout.take().expect("stdout");
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+
+    // What the user reads on the terminal: the dashboard URL with its token, then "ready".
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut dashboard = None;
+    let mut lines = Vec::new();
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let line = rx
+            .recv_timeout(left)
+            .unwrap_or_else(|_| panic!("no \"ready\" within 60 s; printed {lines:#?}"));
+        if let Some(url) = line.strip_prefix("dashboard: ") {
+            dashboard = Some(url.to_string());
+        }
+        let ready = line.starts_with("ready");
+        lines.push(line);
+        if ready {
+            break;
+        }
+    }
+    let url = dashboard.unwrap_or_else(|| panic!("no dashboard URL in {lines:#?}"));
+    let rest = url
+        .strip_prefix("http://")
+        .expect("an http URL on loopback");
+    let (addr, query) = rest.split_once('/').expect("a path");
+    assert!(addr.starts_with("127.0.0.1:"), "{addr}");
+    let token = query
+        .split("token=")
+        .nth(1)
+        .expect("the token in the dashboard URL")
+        .to_string();
+    assert!(
+        lines.iter().filter(|l| l.starts_with("vehicle ")).count() == 5,
+        "five vehicles announced: {lines:#?}"
+    );
+
+    // The dashboard is served.
+    let (code, page) = http(addr, "GET", "/", None);
+    assert_eq!(code, 200);
+    assert!(
+        page.contains("<html") || page.contains("<!DOCTYPE"),
+        "{page}"
+    );
+
+    // Without the token the mission does not start.
+    let (code, _) = http(addr, "POST", "/api/v1/mission/start", None);
+    assert_eq!(code, 401);
+    assert_eq!(status(addr)["state"], "idle");
+
+    // Wait for every vehicle's position (the plant's estimates settle after 2 s), then start.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let s = status(addr);
+        let vehicles = s["vehicles"].as_array().cloned().unwrap_or_default();
+        if vehicles.len() == 5 && vehicles.iter().all(|v| !v["position_ned"].is_null()) {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no positions within 30 s: {s}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let (code, body) = http(addr, "POST", "/api/v1/mission/start", Some(&token));
+    assert!(code == 200 || code == 202, "start: {code} {body}");
+
+    let deadline = Instant::now() + Duration::from_secs(40);
+    let running = loop {
+        let s = status(addr);
+        if s["state"] == "running" {
+            break s;
+        }
+        assert!(s["state"] != "stopped", "the mission failed: {s}");
+        assert!(Instant::now() < deadline, "not running within 40 s: {s}");
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let vehicles = running["vehicles"].as_array().cloned().unwrap_or_default();
+    assert_eq!(vehicles.len(), 5);
+    assert!(
+        vehicles.iter().all(|v| v["armed"] == true),
+        "all armed: {running}"
+    );
+
+    let (code, body) = http(addr, "POST", "/api/v1/mission/stop", Some(&token));
+    assert!(code == 200 || code == 202, "stop: {code} {body}");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while status(addr)["state"] != "stopped" {
+        assert!(Instant::now() < deadline, "not stopped within 20 s");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}

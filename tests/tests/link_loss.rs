@@ -1,0 +1,124 @@
+//! Link loss: boat 2's link runs through a proxy; cutting it mid-mission makes the bridge
+//! mark the boat lost within the configured stale time and hold the mission (the others
+//! LOITER); a resume is refused while it is lost; after the link is restored the link
+//! reconnects by itself, the boat is back, the operator resumes and the formation is held
+//! again. Real plant, real sockets on 127.0.0.1, every wait bounded.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use bridge::config::VehicleConfig;
+use bridge::handle::{MissionState, Request, RequestError, UavActuation, UsvActuation};
+use bridge::link::Endpoint;
+use bridge::service;
+use sitl_plant::autopilot::spawn_plant;
+use tests::{
+    bridge_config, plant_config, start_when_ready, wait_held, wait_state, wait_status, Proxy,
+};
+
+const STALE_S: f64 = 1.5;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cut_link_holds_the_mission_and_it_resumes_after_reconnect() {
+    let pc = plant_config();
+    let plant = Arc::new(spawn_plant(pc.clone()).await.expect("plant"));
+    let proxy = Proxy::start(plant.tcp_ports()[1]).await.expect("proxy");
+    let rec = std::env::var_os("BRIDGE_TEST_RECORD").map(std::path::PathBuf::from);
+    let mut cfg = bridge_config(&pc, rec.as_deref());
+    let mut vehicles: Vec<VehicleConfig> = service::plant_vehicles(&pc, plant.tcp_ports());
+    vehicles[1].endpoint = Endpoint::TcpOut {
+        host: "127.0.0.1".into(),
+        port: proxy.port,
+    };
+    cfg.vehicles = vehicles;
+    cfg.failsafe.stale_s = STALE_S;
+    cfg.mission.usv_actuation = UsvActuation::Force;
+    cfg.mission.uav_actuation = UavActuation::Attitude;
+    cfg.mission.control_rate_hz = 100.0;
+    cfg.streams.position_hz = 100.0;
+    cfg.controller.funnel = Some(controller::config::FunnelParams {
+        p_inf: nalgebra::Vector3::repeat(0.2),
+        ..Default::default()
+    });
+    let running = service::start(cfg, Some(plant)).await.expect("service");
+    let h = running.handle.clone();
+    start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20))
+        .await
+        .unwrap_or_else(|s| panic!("not running: {:?} {:?}", s.state, s.reason));
+    tokio::time::sleep(Duration::from_secs(2)).await;
+
+    // Cut boat 2's link.
+    let cut_at = tokio::time::Instant::now();
+    proxy.cut();
+    let s = wait_state(
+        &h,
+        MissionState::Holding,
+        Duration::from_secs_f64(STALE_S + 2.0),
+    )
+    .await
+    .unwrap_or_else(|s| panic!("not holding: {:?} {:?}", s.state, s.reason));
+    let lost_after = cut_at.elapsed().as_secs_f64();
+    let reason = s.reason.clone().unwrap_or_default();
+    println!("lost after {lost_after:.2} s (stale time {STALE_S} s): {reason}");
+    assert!(reason.contains("vehicle 2 lost"), "{reason}");
+    assert!(
+        lost_after <= STALE_S + 0.5,
+        "lost only after {lost_after} s"
+    );
+    let v2 = s.vehicles.iter().find(|v| v.sysid == 2).expect("vehicle 2");
+    assert!(v2.link.lost);
+    // The others hold: boats and copter in LOITER (5).
+    let s = wait_status(&h, Duration::from_secs(5), |s| {
+        s.vehicles
+            .iter()
+            .filter(|v| v.sysid != 2)
+            .all(|v| v.custom_mode == 5)
+    })
+    .await
+    .unwrap_or_else(|s| panic!("others not loitering: {:?}", s.vehicles));
+    assert_eq!(s.state, MissionState::Holding);
+    // No resume while it is lost.
+    match h.request(Request::Resume).await {
+        Err(RequestError::Conflict { message, .. }) => {
+            assert!(message.contains("still lost"), "{message}")
+        }
+        other => panic!("resume while lost: {other:?}"),
+    }
+
+    // Restore: the bridge reconnects by itself (back-off), the boat is back.
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    proxy.restore();
+    let restored_at = tokio::time::Instant::now();
+    wait_status(&h, Duration::from_secs(12), |s| {
+        s.vehicles.iter().all(|v| !v.link.lost && v.link.connected)
+    })
+    .await
+    .unwrap_or_else(|s| panic!("not back: {:?}", s.vehicles));
+    let back_after = restored_at.elapsed().as_secs_f64();
+    println!("back {back_after:.2} s after the link was restored");
+    assert_eq!(
+        h.status.borrow().state,
+        MissionState::Holding,
+        "stays held until resumed"
+    );
+
+    h.request(Request::Resume).await.expect("resume");
+    wait_state(&h, MissionState::Running, Duration::from_secs(15))
+        .await
+        .unwrap_or_else(|s| panic!("not running again: {:?} {:?}", s.state, s.reason));
+    // The UAV's funnel restarted from its current error: it stays inside from the first
+    // frame on, and the formation is held again.
+    let held = wait_held(&h, 0.05, Duration::from_secs(2), Duration::from_secs(30)).await;
+    let last = h.status.borrow().clone();
+    running.shutdown().await;
+    match held {
+        Ok(f) => println!(
+            "held again after resume: USV errors {:?} m, UAV error {:?} m in funnel {:?}",
+            f.usv_errors, f.uav_error, f.uav_funnel
+        ),
+        Err(f) => panic!(
+            "not held after resume: {:?} {:?} {:?} {:#?}",
+            f.usv_errors, f.uav_error, f.uav_funnel, last.vehicles
+        ),
+    }
+}
