@@ -290,17 +290,22 @@ impl Config {
             },
             ..Default::default()
         };
-        // The full paper law at 100 Hz; the UAV funnel widened to 0.2 m (the paper's 0.05 m
-        // is left over MAVLink with the copter's attitude lag; see the mission tests).
-        c.mission.usv_actuation = UsvActuation::Force;
-        c.mission.uav_actuation = UavActuation::Attitude;
-        c.mission.control_rate_hz = 100.0;
-        c.streams.position_hz = 100.0;
-        c.controller.funnel = Some(controller::config::FunnelParams {
+        c.fly_full_law();
+        c
+    }
+
+    /// The full paper law over MAVLink (`force` + `attitude` profiles) at 100 Hz, with the
+    /// UAV funnel widened to p_inf = 0.2 m per axis (the paper's 0.05 m is left over MAVLink
+    /// with the copter's attitude lag; see tests/tests/mission.rs).
+    pub fn fly_full_law(&mut self) {
+        self.mission.usv_actuation = UsvActuation::Force;
+        self.mission.uav_actuation = UavActuation::Attitude;
+        self.mission.control_rate_hz = 100.0;
+        self.streams.position_hz = 100.0;
+        self.controller.funnel = Some(controller::config::FunnelParams {
             p_inf: nalgebra::Vector3::repeat(0.2),
             ..Default::default()
         });
-        c
     }
 
     /// Parses TOML text (`path` names it in errors).

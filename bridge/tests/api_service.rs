@@ -8,16 +8,16 @@ use std::time::{Duration, Instant};
 
 use futures_util::StreamExt;
 use serde_json::{json, Value};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::TcpStream;
 
 use bridge::api::{self, ApiConfig};
 use bridge::config::Config;
-use bridge::handle::{MissionState, TelemetryFrame, UavActuation, UsvActuation};
+use bridge::handle::{MissionState, TelemetryFrame};
+
+mod common;
 
 const TOKEN: &str = "e2e-token-9f8e7d";
 
-/// One HTTP/1.1 exchange (`Connection: close`): the status code and the JSON body.
+/// One HTTP/1.1 exchange: the status code and the JSON body (Null when it is not JSON).
 async fn http(
     addr: SocketAddr,
     method: &str,
@@ -25,27 +25,8 @@ async fn http(
     token: Option<&str>,
     body: Option<&str>,
 ) -> (u16, Value) {
-    let mut s = TcpStream::connect(addr).await.expect("connect");
-    let body = body.unwrap_or("");
-    let auth = token.map_or(String::new(), |t| format!("Authorization: Bearer {t}\r\n"));
-    let req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{auth}\
-         Content-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
-        body.len()
-    );
-    s.write_all(req.as_bytes()).await.expect("write");
-    let mut out = Vec::new();
-    tokio::time::timeout(Duration::from_secs(10), s.read_to_end(&mut out))
-        .await
-        .expect("an answer within 10 s")
-        .expect("read");
-    let text = String::from_utf8_lossy(&out);
-    let status = text[9..12].parse().expect("a status code");
-    let json = text
-        .split_once("\r\n\r\n")
-        .and_then(|(_, b)| serde_json::from_str(b).ok())
-        .unwrap_or(Value::Null);
-    (status, json)
+    let (status, text) = common::http_text(addr, method, path, token, body).await;
+    (status, serde_json::from_str(&text).unwrap_or(Value::Null))
 }
 
 async fn get(addr: SocketAddr, path: &str) -> Value {
@@ -85,10 +66,9 @@ async fn start() -> (bridge::service::Running, SocketAddr) {
     }
     cfg.recording.dir = None;
     cfg.serve_api = false;
-    // The full-law profiles: the UAV efficiency fault acts on the ground law's thrust, so the
-    // estimator sees it (in the velocity profile the autopilot's own loop hides it).
-    cfg.mission.usv_actuation = UsvActuation::Force;
-    cfg.mission.uav_actuation = UavActuation::Attitude;
+    // The embedded default flies the full-law profiles (Config::fly_full_law): the UAV
+    // efficiency fault acts on the ground law's thrust, so the estimator sees it (in the
+    // velocity profile the autopilot's own loop hides it).
     let service = bridge::service::start(cfg, None)
         .await
         .expect("the service starts");
@@ -193,16 +173,7 @@ async fn the_api_flies_the_built_in_plant() {
     let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry"))
         .await
         .expect("the WebSocket opens");
-    let (code, _) = http(addr, "POST", "/api/v1/mission/start", Some(TOKEN), None).await;
-    assert_eq!(code, 200);
-    wait_get(
-        addr,
-        "/api/v1/status",
-        Duration::from_secs(30),
-        "running",
-        |s| s["state"] == json!("running"),
-    )
-    .await;
+    start_mission(addr).await;
     let t0 = Instant::now();
     let mut running_frames = 0;
     while running_frames < 10 {

@@ -4,11 +4,13 @@
 //! and the token it prints, start the mission with curl's request, see it running with five
 //! armed vehicles, stop it. Every wait is bounded; the child is killed on every path.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+
+mod common;
 
 /// Kills the child when dropped, so a failed assertion never leaves a service running.
 struct Service(Child);
@@ -20,35 +22,18 @@ impl Drop for Service {
     }
 }
 
-/// One HTTP/1.1 exchange with `Connection: close`: status code and body.
-fn http(addr: &str, method: &str, path: &str, token: Option<&str>) -> (u16, String) {
-    let mut s = TcpStream::connect(addr).expect("connect to the API");
-    s.set_read_timeout(Some(Duration::from_secs(10)))
-        .expect("timeout");
-    let auth = token.map_or(String::new(), |t| format!("Authorization: Bearer {t}\r\n"));
-    let req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{auth}\
-         Content-Length: 0\r\n\r\n"
-    );
-    s.write_all(req.as_bytes()).expect("write");
-    let mut out = String::new();
-    s.read_to_string(&mut out).expect("read the answer");
-    let code = out.get(9..12).and_then(|c| c.parse().ok()).unwrap_or(0);
-    let body = out
-        .split_once("\r\n\r\n")
-        .map_or("", |(_, b)| b)
-        .to_string();
-    (code, body)
-}
-
-fn status(addr: &str) -> serde_json::Value {
-    let (code, body) = http(addr, "GET", "/api/v1/status", None);
+async fn status(addr: SocketAddr) -> serde_json::Value {
+    let (code, body) = common::http_text(addr, "GET", "/api/v1/status", None, None).await;
     assert_eq!(code, 200, "GET /status: {body}");
     serde_json::from_str(&body).expect("status is JSON")
 }
 
-#[test]
-fn the_readme_mission_starts_runs_and_stops() {
+async fn post(addr: SocketAddr, path: &str, token: Option<&str>) -> (u16, String) {
+    common::http_text(addr, "POST", path, token, None).await
+}
+
+#[tokio::test]
+async fn the_readme_mission_starts_runs_and_stops() {
     let dir = tempfile::tempdir().expect("tempdir");
     let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/paper.toml");
     let child = Command::new(env!("CARGO_BIN_EXE_bridge"))
@@ -96,6 +81,7 @@ fn the_readme_mission_starts_runs_and_stops() {
         .expect("an http URL on loopback");
     let (addr, query) = rest.split_once('/').expect("a path");
     assert!(addr.starts_with("127.0.0.1:"), "{addr}");
+    let addr: SocketAddr = addr.parse().expect("host:port");
     let token = query
         .split("token=")
         .nth(1)
@@ -107,7 +93,7 @@ fn the_readme_mission_starts_runs_and_stops() {
     );
 
     // The dashboard is served.
-    let (code, page) = http(addr, "GET", "/", None);
+    let (code, page) = common::http_text(addr, "GET", "/", None, None).await;
     assert_eq!(code, 200);
     assert!(
         page.contains("<html") || page.contains("<!DOCTYPE"),
@@ -115,33 +101,33 @@ fn the_readme_mission_starts_runs_and_stops() {
     );
 
     // Without the token the mission does not start.
-    let (code, _) = http(addr, "POST", "/api/v1/mission/start", None);
+    let (code, _) = post(addr, "/api/v1/mission/start", None).await;
     assert_eq!(code, 401);
-    assert_eq!(status(addr)["state"], "idle");
+    assert_eq!(status(addr).await["state"], "idle");
 
     // Wait for every vehicle's position (the plant's estimates settle after 2 s), then start.
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
-        let s = status(addr);
+        let s = status(addr).await;
         let vehicles = s["vehicles"].as_array().cloned().unwrap_or_default();
         if vehicles.len() == 5 && vehicles.iter().all(|v| !v["position_ned"].is_null()) {
             break;
         }
         assert!(Instant::now() < deadline, "no positions within 30 s: {s}");
-        std::thread::sleep(Duration::from_millis(200));
+        tokio::time::sleep(Duration::from_millis(200)).await;
     }
-    let (code, body) = http(addr, "POST", "/api/v1/mission/start", Some(&token));
+    let (code, body) = post(addr, "/api/v1/mission/start", Some(&token)).await;
     assert!(code == 200 || code == 202, "start: {code} {body}");
 
     let deadline = Instant::now() + Duration::from_secs(40);
     let running = loop {
-        let s = status(addr);
+        let s = status(addr).await;
         if s["state"] == "running" {
             break s;
         }
         assert!(s["state"] != "stopped", "the mission failed: {s}");
         assert!(Instant::now() < deadline, "not running within 40 s: {s}");
-        std::thread::sleep(Duration::from_millis(200));
+        tokio::time::sleep(Duration::from_millis(200)).await;
     };
     let vehicles = running["vehicles"].as_array().cloned().unwrap_or_default();
     assert_eq!(vehicles.len(), 5);
@@ -150,11 +136,11 @@ fn the_readme_mission_starts_runs_and_stops() {
         "all armed: {running}"
     );
 
-    let (code, body) = http(addr, "POST", "/api/v1/mission/stop", Some(&token));
+    let (code, body) = post(addr, "/api/v1/mission/stop", Some(&token)).await;
     assert!(code == 200 || code == 202, "stop: {code} {body}");
     let deadline = Instant::now() + Duration::from_secs(20);
-    while status(addr)["state"] != "stopped" {
+    while status(addr).await["state"] != "stopped" {
         assert!(Instant::now() < deadline, "not stopped within 20 s");
-        std::thread::sleep(Duration::from_millis(200));
+        tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }

@@ -75,7 +75,8 @@ pub async fn wait_state(
 }
 
 /// Waits (at most `telemetry`) until every vehicle has a position and a yaw, starts the
-/// mission and waits (at most `running`) until it runs; the last status either way.
+/// mission (panics if the request is refused) and waits (at most `running`) until it runs;
+/// the last status either way.
 pub async fn start_when_ready(
     handle: &BridgeHandle,
     telemetry: Duration,
@@ -87,11 +88,10 @@ pub async fn start_when_ready(
             .all(|v| v.position_ned.is_some() && v.yaw.is_some())
     })
     .await?;
-    if let Err(e) = handle.request(bridge::handle::Request::Start).await {
-        let mut s = (*handle.status.borrow().clone()).clone();
-        s.reason = Some(format!("start refused: {e:?}"));
-        return Err(Arc::new(s));
-    }
+    handle
+        .request(bridge::handle::Request::Start)
+        .await
+        .expect("start");
     wait_state(handle, MissionState::Running, running).await
 }
 

@@ -198,15 +198,13 @@ async fn dashboard_in_headless_chromium() {
 
 async fn run(chromium: &Path, driver: &Path) {
     // The service with the built-in plant, in-process; the API on an ephemeral loopback port.
-    // The suites' plant (tests crate) in the full-law profiles (USV force, UAV attitude), as
-    // in tests/tests/mission.rs: the UAV efficiency fault acts on the ground law's thrust, so
-    // the estimator sees it.
+    // The suites' plant (tests crate); the embedded default flies the full-law profiles (USV
+    // force, UAV attitude; Config::fly_full_law): the UAV efficiency fault acts on the ground
+    // law's thrust, so the estimator sees it.
     let mut cfg = bridge::config::Config::embedded();
     cfg.plant = Some(tests::plant_config());
     cfg.recording.dir = None;
     cfg.serve_api = false;
-    cfg.mission.usv_actuation = bridge::handle::UsvActuation::Force;
-    cfg.mission.uav_actuation = bridge::handle::UavActuation::Attitude;
     let service = bridge::service::start(cfg, None)
         .await
         .expect("the service starts with the built-in plant");

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use bridge::config::VehicleConfig;
-use bridge::handle::{MissionState, Request, RequestError, UavActuation, UsvActuation};
+use bridge::handle::{MissionState, Request, RequestError};
 use bridge::link::Endpoint;
 use bridge::service;
 use sitl_plant::autopilot::spawn_plant;
@@ -32,14 +32,7 @@ async fn a_cut_link_holds_the_mission_and_it_resumes_after_reconnect() {
     };
     cfg.vehicles = vehicles;
     cfg.failsafe.stale_s = STALE_S;
-    cfg.mission.usv_actuation = UsvActuation::Force;
-    cfg.mission.uav_actuation = UavActuation::Attitude;
-    cfg.mission.control_rate_hz = 100.0;
-    cfg.streams.position_hz = 100.0;
-    cfg.controller.funnel = Some(controller::config::FunnelParams {
-        p_inf: nalgebra::Vector3::repeat(0.2),
-        ..Default::default()
-    });
+    cfg.fly_full_law();
     let running = service::start(cfg, Some(plant)).await.expect("service");
     let h = running.handle.clone();
     start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20))

@@ -264,6 +264,9 @@ fn poll_step(
     t: &TimeoutConfig,
     out: &mut Vec<Out>,
 ) -> Poll {
+    // Mode and arming are confirmed by a heartbeat received after the step began (an older
+    // one may predate a change still in flight).
+    let fresh_heartbeat = v.last_heartbeat.is_some_and(|t| t >= p.started);
     match step {
         Step::Telemetry => {
             if v.staleness(now, secs(t.telemetry_s.min(3.0))).is_none() {
@@ -279,10 +282,7 @@ fn poll_step(
             Poll::Busy
         }
         Step::Mode { mode, .. } => {
-            // Confirmed by a heartbeat received after the step began (an older one may
-            // predate a mode change still in flight).
-            let fresh = v.last_heartbeat.is_some_and(|t| t >= p.started);
-            if v.custom_mode == Some(*mode) && fresh {
+            if v.custom_mode == Some(*mode) && fresh_heartbeat {
                 return Poll::Done;
             }
             if timed_out(p, now, t.mode_s) {
@@ -295,7 +295,7 @@ fn poll_step(
             }
         }
         Step::Arm => {
-            if v.armed && v.last_heartbeat.is_some_and(|t| t >= p.started) {
+            if v.armed && fresh_heartbeat {
                 return Poll::Done;
             }
             if timed_out(p, now, t.arm_s) {

@@ -226,29 +226,43 @@ impl Core {
         self.purpose = JobPurpose::Prepare { resume };
     }
 
-    fn hold_job(&self, sysid: u8) -> Option<Job> {
+    /// One mode change for `sysid`: `copter` for the UAV, `rover` for a boat; none for an
+    /// external leader (driven by its own autopilot or a person, only watched).
+    fn mode_job(
+        &self,
+        sysid: u8,
+        copter: (u32, &'static str),
+        rover: (u32, &'static str),
+    ) -> Option<Job> {
         if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
             return None;
         }
         let (mode, name) = if Some(sysid) == self.uav_id {
-            (modes::COPTER_LOITER, "LOITER")
+            copter
         } else {
-            (modes::ROVER_LOITER, "LOITER")
+            rover
         };
         Some(Job::new(sysid, vec![Step::Mode { mode, name }]))
+    }
+
+    fn hold_job(&self, sysid: u8) -> Option<Job> {
+        self.mode_job(
+            sysid,
+            (modes::COPTER_LOITER, "LOITER"),
+            (modes::ROVER_LOITER, "LOITER"),
+        )
     }
 
     /// Holding: boats LOITER (hold position), the copter LOITER (holds position and
     /// altitude). Lost vehicles are left alone until they are back.
     pub fn start_hold_jobs(&mut self) {
-        let ids: Vec<u8> = self
+        self.jobs = self
             .registry
             .vehicles
             .iter()
             .filter(|v| !v.lost)
-            .map(|v| v.sysid)
+            .filter_map(|v| self.hold_job(v.sysid))
             .collect();
-        self.jobs = ids.into_iter().filter_map(|id| self.hold_job(id)).collect();
         self.purpose = JobPurpose::BestEffort;
     }
 
@@ -262,19 +276,18 @@ impl Core {
 
     /// Stopped by the operator: boats HOLD (motors stop), the copter LAND.
     pub fn start_stop_jobs(&mut self) {
-        let mut jobs = Vec::new();
-        for v in &self.registry.vehicles {
-            if self.external_leader() && self.usv_ids.first() == Some(&v.sysid) {
-                continue;
-            }
-            let (mode, name) = if Some(v.sysid) == self.uav_id {
-                (modes::COPTER_LAND, "LAND")
-            } else {
-                (modes::ROVER_HOLD, "HOLD")
-            };
-            jobs.push(Job::new(v.sysid, vec![Step::Mode { mode, name }]));
-        }
-        self.jobs = jobs;
+        self.jobs = self
+            .registry
+            .vehicles
+            .iter()
+            .filter_map(|v| {
+                self.mode_job(
+                    v.sysid,
+                    (modes::COPTER_LAND, "LAND"),
+                    (modes::ROVER_HOLD, "HOLD"),
+                )
+            })
+            .collect();
         self.purpose = JobPurpose::BestEffort;
     }
 
