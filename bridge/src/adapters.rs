@@ -1,13 +1,16 @@
 //! Actuation adapters (`architecture.md`, "Actuation profiles"): one vehicle's controller
 //! command into the MAVLink message of its profile.
 //!
-//! * USV `velocity` (Rover GUIDED): SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED, from the
-//!   controller's inertial desired velocity `v_ne` (eq 21 rotated back). Default
-//!   ([`RoverVelocityMode::Course`]): type_mask 0x09E7, yaw = course of `v_ne` (or its
-//!   reverse when that is nearer the boat's heading), vx = +-|v_ne|, vy = 0; alternative
-//!   ([`RoverVelocityMode::Velocity`]): 0x0DC7 velocity only, the heading follows the
-//!   velocity. The controller's `psi_d` is not used (a Rover cannot sway, so its heading
-//!   must serve the velocity).
+//! * USV `velocity` (Rover GUIDED): SET_POSITION_TARGET_LOCAL_NED. Default
+//!   ([`RoverVelocityMode::TurnRate`]): type_mask 0x05C7 (velocity + yaw rate), LOCAL_NED,
+//!   vx = the controller's forward speed (negative = reverse: Rover takes the direction from
+//!   the sign of vx), vy = 0, yaw_rate = its turn rate; the controller runs its look-ahead
+//!   loop (`controller::usv::lookahead`) for this. The alternatives send eq 21's inertial
+//!   desired velocity `v_ne` as it is: [`RoverVelocityMode::Course`], 0x09E7 with
+//!   yaw = course of `v_ne` (or its reverse when that is nearer the boat's heading),
+//!   vx = +-|v_ne|, vy = 0; [`RoverVelocityMode::Velocity`], 0x0DC7 velocity only, the
+//!   heading follows the velocity. Both leave the heading loop to the autopilot and do not
+//!   hold the formation (measured: docs/results.md); they are kept for the comparison.
 //! * USV `force` (Rover MANUAL): MANUAL_CONTROL x, y, r = tau_u, tau_v, tau_r normalised to
 //!   +-1000 against `usv_tau_max` (clamped), z = 0, as the plant documents
 //!   (sitl-plant/src/autopilot/vehicle.rs).
@@ -55,14 +58,21 @@ pub fn usv_velocity(target: u8, time_boot_ms: u32, v_ne: &Vector2<f64>) -> MavMe
 /// Rover speed + course (0x09E7).
 pub const MASK_ROVER_SPEED_COURSE: u16 = 0x09E7;
 
+/// Rover speed + turn rate (0x05C7: velocity and yaw rate, position, acceleration and yaw
+/// ignored).
+pub const MASK_ROVER_SPEED_TURN_RATE: u16 = 0x05C7;
+
 /// How the USV `velocity` profile is sent to a Rover.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RoverVelocityMode {
+    /// 0x05C7: the look-ahead loop's forward speed and turn rate (Rover's
+    /// set_desired_turn_rate_and_speed).
+    #[default]
+    TurnRate,
     /// 0x09E7: yaw = the course of v_ne or its reverse, whichever is nearer the boat's
     /// heading, vx = +-|v_ne| (negative = reverse), vy = 0. A boat that overshoots backs up
     /// instead of turning round (Rover reads the sign of vx as forward/reverse).
-    #[default]
     Course,
     /// 0x0DC7: velocity only; the heading follows the velocity (a boat turns round to go
     /// back).
@@ -96,6 +106,27 @@ pub fn usv_speed_course(
     );
     if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) = &mut msg {
         sp.yaw = finite_or_zero(course);
+    }
+    msg
+}
+
+/// USV `velocity` as forward speed (m/s, negative = reverse) and turn rate (rad/s), 0x05C7.
+pub fn usv_speed_turn_rate(
+    target: u8,
+    time_boot_ms: u32,
+    speed: f64,
+    turn_rate: f64,
+) -> MavMessage {
+    let mut msg = velocity_target(
+        target,
+        time_boot_ms,
+        Vector3::new(speed, 0.0, 0.0),
+        MASK_ROVER_SPEED_TURN_RATE,
+    );
+    if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) = &mut msg {
+        // Rover reads the speed as +-|(vx, vy)| with the sign of vx, in any frame it accepts
+        // (LOCAL_NED kept: BODY_NED is deprecated in the dialect and BODY_FRD is refused).
+        sp.yaw_rate = finite_or_zero(turn_rate);
     }
     msg
 }
@@ -213,6 +244,25 @@ mod tests {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
                 assert!((sp.vx + 0.5).abs() < 1e-6);
                 assert!(f64::from(sp.yaw).abs() < 1e-6);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn speed_turn_rate_mask_and_values() {
+        match usv_speed_turn_rate(3, 7, -0.4, 0.25) {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                assert_eq!(sp.type_mask.bits(), 0x05C7);
+                assert_eq!((sp.vx, sp.vy, sp.vz, sp.yaw_rate), (-0.4, 0.0, 0.0, 0.25));
+                assert_eq!(sp.coordinate_frame, MavFrame::MAV_FRAME_LOCAL_NED);
+                assert_eq!(sp.target_system, 3);
+            }
+            other => panic!("{other:?}"),
+        }
+        match usv_speed_turn_rate(3, 7, f64::NAN, f64::INFINITY) {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                assert_eq!((sp.vx, sp.yaw_rate), (0.0, 0.0));
             }
             other => panic!("{other:?}"),
         }

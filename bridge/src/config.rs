@@ -114,11 +114,20 @@ impl Default for TimeoutConfig {
 pub struct FailsafeConfig {
     /// A vehicle whose heartbeat or position is older than this is lost (s).
     pub stale_s: f64,
+    /// A control tick whose position or attitude of any controlled vehicle is older than
+    /// this (s) does not run the controller: every vehicle gets its neutral command (boats
+    /// stop, the copter hovers) until the samples are fresh again or the stale time marks
+    /// the vehicle lost. 0.5 s: 25 ticks at 50 Hz, far above the stream's jitter, and a
+    /// boat at 1 m/s has covered 0.5 m on the old command.
+    pub fresh_s: f64,
 }
 
 impl Default for FailsafeConfig {
     fn default() -> Self {
-        Self { stale_s: 3.0 }
+        Self {
+            stale_s: 3.0,
+            fresh_s: 0.5,
+        }
     }
 }
 
@@ -132,8 +141,9 @@ pub struct ScalingConfig {
     /// UAV `attitude` profile: normalised thrust 1 is this force (N) (the plant's
     /// `uav_thrust_max_n`; a real copter: its maximum total thrust).
     pub uav_thrust_max_n: f64,
-    /// How the USV `velocity` profile is sent (`course`: 0x09E7 with reverse, `velocity`:
-    /// 0x0DC7).
+    /// How the USV `velocity` profile is sent (`turn_rate`: 0x05C7 speed + turn rate from
+    /// the look-ahead loop; `course`: 0x09E7 with reverse; `velocity`: 0x0DC7; the last two
+    /// send eq 21's velocity as it is and do not hold the formation, see docs/results.md).
     pub rover_velocity: crate::adapters::RoverVelocityMode,
 }
 
@@ -142,7 +152,7 @@ impl Default for ScalingConfig {
         Self {
             usv_tau_max: [100.0, 80.0, 30.0],
             uav_thrust_max_n: 19.6,
-            rover_velocity: crate::adapters::RoverVelocityMode::Course,
+            rover_velocity: crate::adapters::RoverVelocityMode::TurnRate,
         }
     }
 }
@@ -166,6 +176,8 @@ pub struct ControllerConfig {
     pub uav_limits: Option<controller::config::UavLimits>,
     pub case: Option<controller::UavCase>,
     pub follower_target: Option<controller::config::FollowerTarget>,
+    /// The look-ahead loop of the Rover `velocity` profile (`rover_velocity = "turn_rate"`).
+    pub lookahead: Option<controller::config::LookaheadParams>,
     /// Time constant of the low-pass filter on the finite difference of the leader's
     /// velocity that feeds the followers' d^2 p_d/dt^2 (eq 17) (s); 0 = use zero.
     pub acc_filter_s: f64,
@@ -384,6 +396,12 @@ impl Config {
         if !pos(self.failsafe.stale_s) {
             return Err(invalid("failsafe.stale_s", "must be > 0"));
         }
+        if !(pos(self.failsafe.fresh_s) && self.failsafe.fresh_s < self.failsafe.stale_s) {
+            return Err(invalid(
+                "failsafe.fresh_s",
+                "must be > 0 and below failsafe.stale_s",
+            ));
+        }
         if !pos(self.time_scale) {
             return Err(invalid("time_scale", "must be > 0"));
         }
@@ -481,5 +499,28 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("unknown scheme"), "{e}");
+    }
+
+    #[test]
+    fn fresh_time_must_be_below_the_stale_time() {
+        let e = Config::from_toml("[plant]\n[failsafe]\nstale_s = 1.0\nfresh_s = 1.0\n", "t")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("failsafe.fresh_s"), "{e}");
+        let c =
+            Config::from_toml("[plant]\n[failsafe]\nstale_s = 1.0\nfresh_s = 0.2\n", "t").unwrap();
+        assert_eq!(c.failsafe.fresh_s, 0.2);
+    }
+
+    #[test]
+    fn lookahead_in_toml() {
+        let text = "[plant]\n[controller]\nlookahead = { distance = 1.5 }\n[scaling]\nrover_velocity = \"course\"\n";
+        let c = Config::from_toml(text, "t").unwrap();
+        assert_eq!(c.controller.lookahead.map(|l| l.distance), Some(1.5));
+        assert_eq!(c.controller.lookahead.map(|l| l.crab_filter_s), Some(0.5));
+        assert_eq!(
+            c.scaling.rover_velocity,
+            crate::adapters::RoverVelocityMode::Course
+        );
     }
 }

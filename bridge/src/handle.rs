@@ -156,6 +156,10 @@ pub struct Status {
     pub vehicles: Vec<VehicleStatus>,
     /// Control loop rate achieved over the last second (Hz).
     pub control_rate_hz: f64,
+    /// While running: why the controller is paused and every vehicle gets its neutral
+    /// command (a sample older than `failsafe.fresh_s`).
+    #[serde(default)]
+    pub paused: Option<String>,
     /// Whether the built-in plant runs in this process (the /sim routes exist).
     pub simulated: bool,
 }
@@ -213,7 +217,9 @@ pub struct UsvFrame {
     pub yaw: f64,
     pub desired_ned: [f64; 2],
     pub error_m: f64,
-    /// The command sent: body velocity (velocity profile) or force (force profile).
+    /// The command: `force` profile tau [N, N, N m]; `velocity` profile [speed (m/s), turn
+    /// rate (rad/s), heading reference psi_r (rad)] (`turn_rate`) or eq 21's body velocity
+    /// [u, v] (m/s) and psi_d (rad) (`course`, `velocity`).
     pub command: [f64; 3],
 }
 

@@ -11,7 +11,8 @@
 //! * [`mavmsg`]: the GCS's messages (heartbeat, commands, stream requests, parameters).
 //! * [`adapters`]: the actuation profiles (controller command -> MAVLink setpoint).
 //! * [`mission`]: the state machine and the per-vehicle preparation steps.
-//! * [`failsafe`]: link loss -> lost -> hold.
+//! * [`failsafe`]: link loss -> lost -> hold (a stale sample pauses the control tick:
+//!   `service::control`).
 //! * [`recorder`]: .tlog of every frame in and out, controller CSV.
 //! * [`config`], [`validate`]: TOML configuration, request checks.
 //! * [`sim`]: the built-in plant's fault and disturbance requests.
@@ -19,6 +20,8 @@
 //! * [`handle`]: the service's face to its clients (the HTTP API, tests).
 //! * [`api`]: the HTTP/WebSocket API and the dashboard.
 //! * [`simulate`]: the offline experiment (the paper's scenario against the plant library).
+//!   `examples/rover_velocity_modes.rs`: the boats' `velocity` modes through the plant's
+//!   autopilot double, without sockets.
 
 pub mod adapters;
 pub mod api;

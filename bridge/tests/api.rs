@@ -73,6 +73,7 @@ fn status(simulated: bool) -> Status {
             yaw: Some(0.1),
         }],
         control_rate_hz: 50.0,
+        paused: None,
         simulated,
     }
 }

@@ -154,6 +154,48 @@ impl Default for UsvLimits {
     }
 }
 
+/// What the USV law commands (`architecture.md`, "Actuation profiles").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum UsvOutput {
+    /// The full law: the force tau (and eq 21's desired velocity beside it).
+    #[default]
+    Force,
+    /// A forward speed and a turn rate, for an autopilot that holds both itself (ArduPilot
+    /// Rover GUIDED): eqs 19-21 on a look-ahead point ([`crate::usv::lookahead`]).
+    SpeedTurnRate,
+}
+
+/// The look-ahead position loop of [`UsvOutput::SpeedTurnRate`]. Not in the paper (its boat
+/// is fully actuated); every value is ours.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LookaheadParams {
+    /// Distance L of the controlled point ahead of the boat (m). 1 m: the heading settles
+    /// with the time constant L / U (2 s at the paper's 0.5 m/s), and a heading error delta
+    /// moves the boat's own point by about L delta while it lasts. 0.3 m already saturates
+    /// the turn rate and does not settle (measured through the plant).
+    pub distance: f64,
+    /// Time constant of the crab-angle filter (s): its lag while the crab changes costs
+    /// about L tau dbeta/dt; GPS velocity noise passes it scaled by sqrt(dt / 2 tau).
+    pub crab_filter_s: f64,
+    /// Largest crab angle allowed for (rad).
+    pub crab_max: f64,
+    /// Below this measured |surge| (m/s) the crab angle is held, not measured.
+    pub crab_min_speed: f64,
+}
+
+impl Default for LookaheadParams {
+    fn default() -> Self {
+        Self {
+            distance: 1.0,
+            crab_filter_s: 0.5,
+            crab_max: 0.5,
+            crab_min_speed: 0.1,
+        }
+    }
+}
+
 /// UAV model used by the laws (the laws know only the mass and g; n and d_w are disturbances).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct UavModel {
@@ -300,6 +342,12 @@ pub struct FormationConfig {
     pub observer_gains: PredictionObserverGains,
     /// Applied when `saturation` is on.
     pub usv_limits: UsvLimits,
+    /// What the USV law commands.
+    #[serde(default)]
+    pub usv_output: UsvOutput,
+    /// The look-ahead loop of [`UsvOutput::SpeedTurnRate`].
+    #[serde(default)]
+    pub lookahead: LookaheadParams,
     pub uav_model: UavModel,
     pub uav_gains: UavGains,
     pub smc_gains: SmcGains,
@@ -333,6 +381,8 @@ impl FormationConfig {
             usv_gains: UsvGains::default(),
             observer_gains: PredictionObserverGains::default(),
             usv_limits: UsvLimits::default(),
+            usv_output: UsvOutput::Force,
+            lookahead: LookaheadParams::default(),
             uav_model: UavModel::default(),
             uav_gains: UavGains::default(),
             smc_gains: SmcGains::default(),

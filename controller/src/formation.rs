@@ -68,6 +68,12 @@ impl Formation {
     }
 
     /// The internal signals of the last step.
+    /// The UAV's hover force (level, weight over the efficiency estimate): its command
+    /// when the control step cannot run.
+    pub fn uav_hold_force(&self) -> Vector3<f64> {
+        self.uav.hold_force()
+    }
+
     pub fn status(&self) -> &FormationStatus {
         &self.status
     }
@@ -216,6 +222,16 @@ fn validate(c: &FormationConfig) -> Result<(), ConfigError> {
     }
     if !positive(c.altitude) {
         return bad("altitude: must be finite and > 0");
+    }
+    let la = &c.lookahead;
+    if !positive(la.distance) || !positive(la.crab_min_speed) {
+        return bad("lookahead: distance and crab_min_speed must be finite and > 0");
+    }
+    if !(la.crab_filter_s.is_finite() && la.crab_filter_s >= 0.0) {
+        return bad("lookahead.crab_filter_s: must be finite and >= 0");
+    }
+    if !(la.crab_max >= 0.0 && la.crab_max < std::f64::consts::FRAC_PI_2) {
+        return bad("lookahead.crab_max: must be in [0, pi/2)");
     }
     Ok(())
 }

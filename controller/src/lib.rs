@@ -11,7 +11,8 @@
 //! * [`reference`]: the leader's reference trajectory eta_r(t) and the heading reference.
 //! * [`config`]: every parameter, paper values as defaults, and the two profiles.
 //! * [`types`], [`status`]: measurements in, commands out, internal signals for logging.
-//! * [`usv`]: the USV loops (position, velocity, yaw) and their observers.
+//! * [`usv`]: the USV loops (position, velocity, yaw) and their observers; the look-ahead
+//!   position loop for a boat that takes speed and turn rate (`usv::lookahead`).
 //! * [`uav`]: funnel, evolution path, log transform, command filter, adaptive laws, the
 //!   PPC law (Cases 1 and 2), the sliding-mode comparison (Case 3), and the
 //!   force-to-attitude inversion of eq 12.

@@ -61,6 +61,14 @@ pub struct UsvCommand {
     pub v_ne: Vector2<f64>,
     /// Desired heading psi_d (rad).
     pub psi_d: f64,
+    /// [`crate::config::UsvOutput::SpeedTurnRate`]: forward speed (m/s, negative = reverse)
+    /// after the speed limit; zero otherwise.
+    #[serde(default)]
+    pub speed: f64,
+    /// [`crate::config::UsvOutput::SpeedTurnRate`]: turn rate (rad/s) after the yaw-rate
+    /// limit; zero otherwise.
+    #[serde(default)]
+    pub turn_rate: f64,
 }
 
 /// Command for the UAV: the total force vector of eq 45 (gravity included), altitude up.

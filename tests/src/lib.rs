@@ -109,6 +109,57 @@ pub struct Held {
     pub max_usv_error_while_held: f64,
 }
 
+/// Figures of the formation over a window of telemetry (after it was held).
+#[derive(Debug, Clone, Default)]
+pub struct Steady {
+    pub frames: usize,
+    pub usv_max: Vec<f64>,
+    pub usv_rms: Vec<f64>,
+    /// Largest |e| per UAV axis (m).
+    pub uav_max: [f64; 3],
+    /// Frames with a USV error at or above the tolerance or the UAV outside its funnel.
+    pub violations: usize,
+}
+
+/// Follows the telemetry for `window` (while running) and returns its figures against
+/// `usv_tol`; frames of another state count as violations.
+pub async fn steady_state(handle: &BridgeHandle, usv_tol: f64, window: Duration) -> Steady {
+    let mut rx = handle.telemetry.subscribe();
+    let deadline = tokio::time::Instant::now() + window;
+    let mut s = Steady::default();
+    let mut sq: Vec<f64> = Vec::new();
+    loop {
+        let f = match tokio::time::timeout_at(deadline, rx.recv()).await {
+            Ok(Ok(f)) => f,
+            Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
+            _ => break,
+        };
+        s.frames += 1;
+        if f.state != MissionState::Running {
+            s.violations += 1;
+            continue;
+        }
+        let n = f.usvs.len();
+        s.usv_max.resize(n, 0.0);
+        sq.resize(n, 0.0);
+        for (k, u) in f.usvs.iter().enumerate() {
+            s.usv_max[k] = s.usv_max[k].max(u.error_m);
+            sq[k] += u.error_m * u.error_m;
+        }
+        if let Some(u) = &f.uav {
+            for k in 0..3 {
+                s.uav_max[k] = s.uav_max[k].max(u.error[k].abs());
+            }
+        }
+        if f.usvs.iter().any(|u| u.error_m >= usv_tol) || !uav_inside(&f) {
+            s.violations += 1;
+        }
+    }
+    let n = s.frames.max(1) as f64;
+    s.usv_rms = sq.iter().map(|x| (x / n).sqrt()).collect();
+    s
+}
+
 fn uav_inside(f: &TelemetryFrame) -> bool {
     match &f.uav {
         Some(u) => (0..3).all(|k| u.funnel[k] > 0.0 && u.error[k].abs() < u.funnel[k]),
@@ -162,10 +213,12 @@ pub async fn wait_held(
 }
 
 /// A TCP proxy in front of `target` whose link can be cut (every connection closed, new ones
-/// refused) and restored.
+/// refused) and restored, or muted one way (the vehicle's bytes dropped, the bridge's still
+/// delivered).
 pub struct Proxy {
     pub port: u16,
     enabled: watch::Sender<bool>,
+    muted: watch::Sender<bool>,
     task: JoinHandle<()>,
 }
 
@@ -174,6 +227,7 @@ impl Proxy {
         let listener = TcpListener::bind("127.0.0.1:0").await?;
         let port = listener.local_addr()?.port();
         let (enabled, rx) = watch::channel(true);
+        let (muted, mute_rx) = watch::channel(false);
         let task = tokio::spawn(async move {
             loop {
                 let Ok((client, _)) = listener.accept().await else {
@@ -187,6 +241,7 @@ impl Proxy {
                     continue;
                 };
                 let mut cut = rx.clone();
+                let mute = mute_rx.clone();
                 tokio::spawn(async move {
                     let (mut cr, mut cw) = client.into_split();
                     let (mut ur, mut uw) = upstream.into_split();
@@ -201,7 +256,13 @@ impl Proxy {
                     let b = async {
                         let mut buf = vec![0u8; 8192];
                         while let Ok(n) = ur.read(&mut buf).await {
-                            if n == 0 || cw.write_all(&buf[..n]).await.is_err() {
+                            if n == 0 {
+                                break;
+                            }
+                            if *mute.borrow() {
+                                continue;
+                            }
+                            if cw.write_all(&buf[..n]).await.is_err() {
                                 break;
                             }
                         }
@@ -217,6 +278,7 @@ impl Proxy {
         Ok(Self {
             port,
             enabled,
+            muted,
             task,
         })
     }
@@ -229,6 +291,12 @@ impl Proxy {
     /// Accepts connections again.
     pub fn restore(&self) {
         let _ = self.enabled.send(true);
+    }
+
+    /// Drops (`true`) or passes again (`false`) what the vehicle sends; the connection and
+    /// the other direction stay up.
+    pub fn mute_vehicle(&self, muted: bool) {
+        let _ = self.muted.send(muted);
     }
 }
 

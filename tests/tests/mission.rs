@@ -5,11 +5,9 @@
 //! * full law: USVs by force (MANUAL_CONTROL in MANUAL), the UAV by SET_ATTITUDE_TARGET with
 //!   GUID_OPTIONS bit 3 set (thrust as thrust). "Held": every USV's formation error below
 //!   0.05 m and the UAV inside its funnel on every axis, continuously for 2 s.
-//! * `velocity`: USVs by SET_POSITION_TARGET_LOCAL_NED (Rover GUIDED speed + course), the
-//!   UAV by its outer loop's velocity (Copter GUIDED). A Rover cannot sway: the law's
-//!   desired body velocity has a sway part it cannot follow, and the formation errors stay
-//!   at decimetres (measured and printed; see the figures in the report). This test checks
-//!   the mission runs and the errors stay bounded; it does NOT claim 0.05 m.
+//! * `velocity`: USVs by SET_POSITION_TARGET_LOCAL_NED 0x05C7 (Rover GUIDED forward speed +
+//!   turn rate from the controller's look-ahead loop), the UAV by its outer loop's velocity
+//!   (Copter GUIDED). "Held" as above.
 //!
 //! Both use a UAV funnel of p_inf = 0.2 m per axis instead of the paper's [0.05, 0.05, 0.1]:
 //! over MAVLink, with the copter's 50 ms attitude lag and the sampling, the paper's funnel is
@@ -22,7 +20,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{MissionState, UavActuation, UsvActuation};
+use bridge::handle::{UavActuation, UsvActuation};
 use bridge::service;
 use sitl_plant::autopilot::spawn_plant;
 use tests::{bridge_config, plant_config, wait_held};
@@ -71,6 +69,57 @@ async fn start(usv: UsvActuation, uav: UavActuation, s: Setup) -> service::Runni
     running
 }
 
+/// Flies until held (2 s below 0.05 m and inside the funnel, within `timeout`), then
+/// checks a further 10 s of steady state; prints the figures.
+async fn fly_and_hold(
+    name: &str,
+    usv: UsvActuation,
+    uav: UavActuation,
+    s: Setup,
+    timeout: Duration,
+) {
+    let running = start(usv, uav, s).await;
+    let h = running.handle.clone();
+    let t_run = h.status.borrow().since_s;
+    let held = wait_held(&h, 0.05, Duration::from_secs(2), timeout).await;
+    let steady = match &held {
+        Ok(_) => Some(tests::steady_state(&h, 0.05, Duration::from_secs(10)).await),
+        Err(_) => None,
+    };
+    let status = h.status.borrow().clone();
+    running.shutdown().await;
+    let f = held.unwrap_or_else(|f| {
+        panic!(
+            "{name}: not held within {timeout:?}: USV errors {:?} m, UAV error {:?} in funnel \
+             {:?}, state {:?} {:?}",
+            f.usv_errors, f.uav_error, f.uav_funnel, status.state, status.reason
+        )
+    });
+    let st = steady.unwrap_or_default();
+    println!(
+        "{name}: running at t = {t_run:.1} s, held from t = {:.1} s ({:.1} s after running); \
+         the next 10 s ({} frames): USV max {:.4?} m, RMS {:.4?} m, UAV max |e| {:.4?} m in \
+         funnel {:?} m, {} violations; control rate {:.1} Hz",
+        f.since_s,
+        f.since_s - t_run,
+        st.frames,
+        st.usv_max,
+        st.usv_rms,
+        st.uav_max,
+        f.uav_funnel,
+        st.violations,
+        status.control_rate_hz
+    );
+    assert!(
+        st.frames > 50,
+        "{name}: too few frames in the steady window"
+    );
+    assert_eq!(
+        st.violations, 0,
+        "{name}: the formation was lost after it was held"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn force_and_attitude_profiles_hold_the_formation() {
     let setup = Setup {
@@ -78,81 +127,24 @@ async fn force_and_attitude_profiles_hold_the_formation() {
         p_inf: 0.2,
         speed_max: None,
     };
-    let running = start(UsvActuation::Force, UavActuation::Attitude, setup).await;
-    let h = running.handle.clone();
-    let t_run = h.status.borrow().since_s;
-    let held = wait_held(&h, 0.05, Duration::from_secs(2), Duration::from_secs(30)).await;
-    let status = h.status.borrow().clone();
-    running.shutdown().await;
-    match held {
-        Ok(f) => println!(
-            "force/attitude: running at t = {t_run:.1} s, held from t = {:.1} s ({:.1} s after \
-             running); final USV errors {:?} m (max while held {:.4} m); UAV error {:?} m in \
-             funnel {:?} m; control rate {:.1} Hz",
-            f.since_s,
-            f.since_s - t_run,
-            f.usv_errors,
-            f.max_usv_error_while_held,
-            f.uav_error,
-            f.uav_funnel,
-            status.control_rate_hz
-        ),
-        Err(f) => panic!(
-            "force/attitude: not held within 30 s: USV errors {:?} m, UAV error {:?} in funnel \
-             {:?}, state {:?} {:?}",
-            f.usv_errors, f.uav_error, f.uav_funnel, status.state, status.reason
-        ),
-    }
+    let (usv, uav) = (UsvActuation::Force, UavActuation::Attitude);
+    fly_and_hold("force/attitude", usv, uav, setup, Duration::from_secs(30)).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn velocity_profiles_fly_the_formation_with_bounded_errors() {
+async fn velocity_profiles_hold_the_formation() {
     let setup = Setup {
         rate_hz: 50.0,
         p_inf: 0.2,
         speed_max: Some(1.0),
     };
-    let running = start(UsvActuation::Velocity, UavActuation::Velocity, setup).await;
-    let h = running.handle.clone();
-    let mut rx = h.telemetry.subscribe();
-    let t0 = tokio::time::Instant::now();
-    // 25 s of flight; statistics over the last 10 s.
-    let mut usv_max = [0.0f64; 4];
-    let mut usv_sq = [0.0f64; 4];
-    let mut n = 0usize;
-    let mut uav_max = 0.0f64;
-    while t0.elapsed() < Duration::from_secs(25) {
-        let f = match tokio::time::timeout(Duration::from_secs(2), rx.recv()).await {
-            Ok(Ok(f)) => f,
-            Ok(Err(_)) => continue,
-            Err(_) => panic!("no telemetry for 2 s"),
-        };
-        assert_eq!(f.state, MissionState::Running, "left running");
-        if t0.elapsed() < Duration::from_secs(15) {
-            continue;
-        }
-        for (k, u) in f.usvs.iter().enumerate().take(4) {
-            usv_max[k] = usv_max[k].max(u.error_m);
-            usv_sq[k] += u.error_m * u.error_m;
-        }
-        n += 1;
-        if let Some(u) = &f.uav {
-            uav_max = uav_max.max(u.error.iter().map(|e| e.abs()).fold(0.0, f64::max));
-        }
-    }
-    running.shutdown().await;
-    let rms: Vec<f64> = usv_sq
-        .iter()
-        .map(|s| (s / n.max(1) as f64).sqrt())
-        .collect();
-    println!(
-        "velocity/velocity: over the last 10 s of 25 s running ({n} frames): USV RMS errors \
-         {rms:.3?} m, max {usv_max:.3?} m; UAV max |e| {uav_max:.3} m (0.05 m NOT reached)"
-    );
-    assert!(n > 50, "too few frames");
-    assert!(
-        usv_max.iter().all(|e| *e < 2.0),
-        "USV errors unbounded: {usv_max:?}"
-    );
-    assert!(uav_max < 1.0, "UAV error {uav_max}");
+    let (usv, uav) = (UsvActuation::Velocity, UavActuation::Velocity);
+    fly_and_hold(
+        "velocity/velocity",
+        usv,
+        uav,
+        setup,
+        Duration::from_secs(45),
+    )
+    .await;
 }

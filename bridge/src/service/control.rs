@@ -1,7 +1,9 @@
 //! The fixed-rate control step: one consistent snapshot of the registry, one
 //! `controller::Formation::step`, each vehicle's command through its actuation adapter,
-//! the CSV row and the telemetry frame. Also the controller's construction from the mission
-//! definition, and the step lists of preparing, holding and stopping.
+//! the CSV row and the telemetry frame; a tick whose samples are older than
+//! `failsafe.fresh_s` sends neutral commands instead (the pause). Also the controller's
+//! construction from the mission definition, and the step lists of preparing, holding and
+//! stopping.
 
 use std::sync::Arc;
 
@@ -75,6 +77,14 @@ pub fn build_formation(
     fc.uav_offset = Vector2::from(f.uav_offset);
     fc.altitude = f.altitude;
     fc.saturation = m.saturation;
+    if m.usv_actuation == UsvActuation::Velocity
+        && cfg.scaling.rover_velocity == crate::adapters::RoverVelocityMode::TurnRate
+    {
+        fc.usv_output = controller::config::UsvOutput::SpeedTurnRate;
+    }
+    if let Some(l) = c.lookahead {
+        fc.lookahead = l;
+    }
     if let Some(g) = c.usv_gains {
         fc.usv_gains = g;
     }
@@ -304,6 +314,7 @@ impl Core {
             a.reset();
         }
         self.last_tick = None;
+        self.paused = None;
         self.uav_yaw_hold = self
             .uav_id
             .and_then(|id| self.registry.get(id))
@@ -365,6 +376,16 @@ impl Core {
                 return;
             }
         };
+        if let Some(why) = self.stale_sample(now) {
+            self.pause(now, why, &m);
+            return;
+        }
+        if let Some((since, why)) = self.paused.take() {
+            let s = now.duration_since(since).as_secs_f64();
+            tracing::info!(paused_s = s, %why, "samples fresh again: control resumes");
+            // The vehicles stood still meanwhile: the UAV's funnel restarts from its error.
+            self.formation.restart_uav();
+        }
         self.last_tick = Some(now);
         let dt = dt_wall * self.cfg.time_scale;
         self.mission_t += dt;
@@ -394,6 +415,9 @@ impl Core {
             let c = &cmd.usvs[i];
             let msg = match self.mission.usv_actuation {
                 UsvActuation::Velocity => match self.cfg.scaling.rover_velocity {
+                    adapters::RoverVelocityMode::TurnRate => {
+                        adapters::usv_speed_turn_rate(id, boot, c.speed, c.turn_rate)
+                    }
                     adapters::RoverVelocityMode::Course => {
                         adapters::usv_speed_course(id, boot, &c.v_ne, m.usvs[i].eta.z)
                     }
@@ -430,6 +454,75 @@ impl Core {
         }
     }
 
+    /// The first controlled vehicle whose position or attitude is older than
+    /// `failsafe.fresh_s` at `now`, and how old.
+    fn stale_sample(&self, now: Instant) -> Option<String> {
+        let limit = self.cfg.failsafe.fresh_s;
+        let ids = self.usv_ids.iter().chain(self.uav_id.iter());
+        for &id in ids {
+            let v = self.registry.get(id)?;
+            for (what, at) in [("position", v.last_position), ("attitude", v.attitude_at)] {
+                let age = at.map_or(f64::INFINITY, |t| now.duration_since(t).as_secs_f64());
+                if age > limit {
+                    return Some(format!("vehicle {id}: {what} {age:.2} s old"));
+                }
+            }
+        }
+        None
+    }
+
+    /// A tick without the controller: every vehicle's neutral command, the telemetry of
+    /// the last step's errors at the current positions.
+    fn pause(&mut self, now: Instant, why: String, m: &FormationMeasurement) {
+        match &mut self.paused {
+            Some((_, w)) => *w = why,
+            None => {
+                tracing::warn!(%why, "stale sample: control paused, neutral commands");
+                self.paused = Some((now, why));
+            }
+        }
+        // The next step after the pause takes the nominal period, not the gap.
+        self.last_tick = None;
+        let boot = self.boot_ms();
+        let external = self.external_leader();
+        let ids = self.usv_ids.clone();
+        for (i, &id) in ids.iter().enumerate() {
+            if external && i == 0 {
+                continue;
+            }
+            let msg = match self.mission.usv_actuation {
+                UsvActuation::Velocity => adapters::usv_speed_turn_rate(id, boot, 0.0, 0.0),
+                UsvActuation::Force => adapters::usv_force(
+                    id,
+                    &nalgebra::Vector3::zeros(),
+                    &self.cfg.scaling.usv_tau_max,
+                ),
+            };
+            self.send_to(id, &msg);
+        }
+        if let Some(id) = self.uav_id {
+            let msg = match self.mission.uav_actuation {
+                UavActuation::Velocity => {
+                    adapters::uav_velocity(id, boot, &nalgebra::Vector3::zeros())
+                }
+                UavActuation::Attitude => adapters::uav_attitude(
+                    id,
+                    boot,
+                    &self.formation.uav_hold_force(),
+                    self.uav_yaw_hold.unwrap_or(m.uav.yaw),
+                    self.cfg.scaling.uav_thrust_max_n,
+                ),
+            };
+            self.send_to(id, &msg);
+        }
+        if now >= self.next_telemetry {
+            self.next_telemetry =
+                now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+            let frame = self.telemetry_frame(now, m);
+            let _ = self.telemetry_tx.send(Arc::new(frame));
+        }
+    }
+
     fn telemetry_frame(&self, now: Instant, m: &FormationMeasurement) -> TelemetryFrame {
         let st = self.formation.status();
         let usvs = self
@@ -440,7 +533,10 @@ impl Core {
                 let s = st.usvs.get(i).copied().unwrap_or_default();
                 let c = self.cmd.usvs.get(i).copied().unwrap_or_default();
                 let command = match self.mission.usv_actuation {
-                    UsvActuation::Velocity => [c.v_body.x, c.v_body.y, c.psi_d],
+                    UsvActuation::Velocity => match self.cfg.scaling.rover_velocity {
+                        adapters::RoverVelocityMode::TurnRate => [c.speed, c.turn_rate, c.psi_d],
+                        _ => [c.v_body.x, c.v_body.y, c.psi_d],
+                    },
                     UsvActuation::Force => v3(c.tau),
                 };
                 UsvFrame {

@@ -120,6 +120,8 @@ pub(super) struct Core {
     pub csv: Option<Csv>,
     pub csv_path: Option<PathBuf>,
     pub last_frame: Option<TelemetryFrame>,
+    /// The control pause of a stale sample: since when, and why.
+    pub paused: Option<(Instant, String)>,
 }
 
 impl Core {
@@ -180,6 +182,7 @@ impl Core {
             t_s: 0.0,
             vehicles: Vec::new(),
             control_rate_hz: 0.0,
+            paused: None,
             simulated: plant.is_some(),
         });
         let (tlog, csv, csv_path) = match &cfg.recording.dir {
@@ -237,6 +240,7 @@ impl Core {
             csv,
             csv_path,
             last_frame: None,
+            paused: None,
             cfg,
         })
     }
@@ -679,6 +683,11 @@ impl Core {
             } else {
                 0.0
             },
+            paused: self
+                .paused
+                .as_ref()
+                .filter(|_| self.state == MissionState::Running)
+                .map(|(_, why)| why.clone()),
             simulated: self.plant.is_some(),
         };
         self.status_tx.send_replace(Arc::new(status));
@@ -735,6 +744,13 @@ impl Core {
                     });
                 }
             }
+        }
+        if let (Some((since, why)), MissionState::Running) = (&self.paused, self.state) {
+            alarms.push(Alarm {
+                id: "control.paused".into(),
+                message: format!("control paused, neutral commands: {why}"),
+                since_s: self.t_s(*since),
+            });
         }
         for v in &self.registry.vehicles {
             if v.lost {

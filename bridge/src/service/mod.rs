@@ -15,6 +15,8 @@ mod control;
 mod core;
 mod requests;
 
+pub use control::build_formation;
+
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;

@@ -9,7 +9,12 @@
 //!   prediction-error observer ([`observer`]).
 //!
 //! The profile picks the observers; the limits (spec **I**) apply when `saturation` is on.
+//!
+//! With [`UsvOutput::SpeedTurnRate`] (the `velocity` profile of a Rover) the position loop
+//! runs on a look-ahead point instead and commands a speed and a turn rate
+//! ([`lookahead`]); the velocity and yaw loops are then the autopilot's.
 
+pub mod lookahead;
 pub mod observer;
 
 use std::f64::consts::PI;
@@ -17,7 +22,9 @@ use std::f64::consts::PI;
 use nalgebra::{Matrix2, Vector1, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{FormationConfig, Profile, UsvGains, UsvLimits, UsvModel};
+use crate::config::{
+    FormationConfig, LookaheadParams, Profile, UsvGains, UsvLimits, UsvModel, UsvOutput,
+};
 use crate::reference::{HeadingSample, ReferenceSample};
 use crate::sig::{sig, sig_dot, sig_smooth, sig_smooth_dot};
 use crate::status::UsvStatus;
@@ -86,6 +93,14 @@ pub struct UsvController {
     /// its exact derivative) instead of sig^a, removing the sampled limit cycle.
     smooth: bool,
     guarded: u64,
+    /// What the law commands (force, or speed and turn rate).
+    #[serde(default)]
+    output: UsvOutput,
+    #[serde(default)]
+    lookahead: LookaheadParams,
+    /// The look-ahead loop's filtered crab angle.
+    #[serde(default)]
+    crab: lookahead::Crab,
 }
 
 impl UsvController {
@@ -109,6 +124,9 @@ impl UsvController {
             observers,
             smooth: c.profile == Profile::Improved,
             guarded: 0,
+            output: c.usv_output,
+            lookahead: c.lookahead,
+            crab: Default::default(),
         }
     }
 
@@ -162,6 +180,10 @@ impl UsvController {
             && target.heading.ddpsi.is_finite();
         if !finite_in {
             self.guard(out, st);
+            return;
+        }
+        if self.output == UsvOutput::SpeedTurnRate {
+            self.step_lookahead(dt, m, target, out, st);
             return;
         }
         let g = self.gains;
@@ -288,6 +310,8 @@ impl UsvController {
             v_body: v_d,
             v_ne: rot * v_d,
             psi_d: h.psi,
+            speed: 0.0,
+            turn_rate: 0.0,
         };
         *st = UsvStatus {
             p_d: target.point.p,
