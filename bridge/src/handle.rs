@@ -239,6 +239,13 @@ pub struct UavFrame {
     pub c_plus_d_hat: [f64; 3],
     /// Force command [north, east, up] (N).
     pub force: [f64; 3],
+    /// Guard clips of |xi| (funnel violations) since the mission started.
+    #[serde(default)]
+    pub clips: u64,
+    /// Times the improved law restarted its funnel from the current error at the funnel's
+    /// edge, since the mission started: "inside the funnel" counts only between them.
+    #[serde(default)]
+    pub reanchors: u64,
 }
 
 /// One frame of the telemetry WebSocket.

@@ -96,7 +96,7 @@ pub async fn start_when_ready(
 }
 
 /// Figures of a formation held: all USV errors below `usv_tol` and the UAV inside its
-/// funnel, continuously for `hold_for`.
+/// funnel with no clip or re-anchor of the funnel, continuously for `hold_for`.
 #[derive(Debug, Clone, Default)]
 pub struct Held {
     /// Service time when the hold began (s).
@@ -117,8 +117,12 @@ pub struct Steady {
     pub usv_rms: Vec<f64>,
     /// Largest |e| per UAV axis (m).
     pub uav_max: [f64; 3],
-    /// Frames with a USV error at or above the tolerance or the UAV outside its funnel.
+    /// Frames with a USV error at or above the tolerance, the UAV outside its funnel, or a
+    /// funnel clip or re-anchor since the frame before.
     pub violations: usize,
+    /// Funnel re-anchors and clips during the window.
+    pub reanchors: u64,
+    pub clips: u64,
 }
 
 /// Follows the telemetry for `window` (while running) and returns its figures against
@@ -128,6 +132,8 @@ pub async fn steady_state(handle: &BridgeHandle, usv_tol: f64, window: Duration)
     let deadline = tokio::time::Instant::now() + window;
     let mut s = Steady::default();
     let mut sq: Vec<f64> = Vec::new();
+    let mut marks = None;
+    let mut first = None;
     loop {
         let f = match tokio::time::timeout_at(deadline, rx.recv()).await {
             Ok(Ok(f)) => f,
@@ -150,14 +156,30 @@ pub async fn steady_state(handle: &BridgeHandle, usv_tol: f64, window: Duration)
             for k in 0..3 {
                 s.uav_max[k] = s.uav_max[k].max(u.error[k].abs());
             }
+            let (c0, r0) = *first.get_or_insert((u.clips, u.reanchors));
+            s.clips = u.clips - c0;
+            s.reanchors = u.reanchors - r0;
         }
-        if f.usvs.iter().any(|u| u.error_m >= usv_tol) || !uav_inside(&f) {
+        let restarted = funnel_restarted(&mut marks, &f);
+        if f.usvs.iter().any(|u| u.error_m >= usv_tol) || !uav_inside(&f) || restarted {
             s.violations += 1;
         }
     }
     let n = s.frames.max(1) as f64;
     s.usv_rms = sq.iter().map(|x| (x / n).sqrt()).collect();
     s
+}
+
+/// Whether the UAV's funnel clipped or re-anchored since the last frame seen (`marks`):
+/// after a re-anchor the funnel starts again from the error, so "inside" alone would hold.
+fn funnel_restarted(marks: &mut Option<(u64, u64)>, f: &TelemetryFrame) -> bool {
+    let Some(u) = &f.uav else {
+        return false;
+    };
+    let now = (u.clips, u.reanchors);
+    let changed = marks.is_some_and(|m| m != now);
+    *marks = Some(now);
+    changed
 }
 
 fn uav_inside(f: &TelemetryFrame) -> bool {
@@ -180,6 +202,7 @@ pub async fn wait_held(
     let mut since: Option<f64> = None;
     let mut best = Held::default();
     let mut max_err: f64 = 0.0;
+    let mut marks = None;
     loop {
         let f = match tokio::time::timeout_at(deadline, rx.recv()).await {
             Ok(Ok(f)) => f,
@@ -190,7 +213,8 @@ pub async fn wait_held(
             continue;
         }
         let errs: Vec<f64> = f.usvs.iter().map(|u| u.error_m).collect();
-        let ok = errs.iter().all(|e| *e < usv_tol) && uav_inside(&f);
+        let restarted = funnel_restarted(&mut marks, &f);
+        let ok = errs.iter().all(|e| *e < usv_tol) && uav_inside(&f) && !restarted;
         best.usv_errors = errs.clone();
         best.t_s = f.t_s;
         if let Some(u) = &f.uav {

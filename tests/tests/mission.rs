@@ -7,15 +7,22 @@
 //!   0.05 m and the UAV inside its funnel on every axis, continuously for 2 s.
 //! * `velocity`: USVs by SET_POSITION_TARGET_LOCAL_NED 0x05C7 (Rover GUIDED forward speed +
 //!   turn rate from the controller's look-ahead loop), the UAV by its outer loop's velocity
-//!   (Copter GUIDED). "Held" as above.
+//!   (Copter GUIDED). "Held" as above, UAV funnel p_inf = 0.1 m per axis.
 //!
-//! Both use a UAV funnel of p_inf = 0.2 m per axis instead of the paper's [0.05, 0.05, 0.1]:
-//! over MAVLink, with the copter's 50 ms attitude lag and the sampling, the paper's funnel is
-//! left at about 3-4 s (when it has shrunk) and the law then saturates bang-bang (measured at
-//! 50 and 100 Hz; p_inf = 0.1 fails too, 0.2 holds).
+//! "Inside the funnel" counts only while the funnel neither clips nor re-anchors (the
+//! improved law restarts it from the error at its edge, after which "inside" would hold
+//! trivially); then 10 s more must pass without a violation.
+//!
+//! The full law uses p_inf = 0.2 m per axis: through the copter's 50 ms attitude lag over
+//! MAVLink the paper's funnel is left on z (e_z up to 0.16 m, 3 re-anchors in 10 s; without
+//! re-anchoring the law saturates bang-bang), p_inf = 0.1 fails too. The velocity profile's
+//! copter holds its own velocity: the paper's funnel [0.05, 0.05, 0.1] holds too
+//! (BRIDGE_TEST_PINF=paper, 4 runs: UAV max abs(e) up to 4.2 cm of 5, 0 re-anchors), but with
+//! so thin a margin on a shared machine that this test asks 0.1 m.
 //!
 //! Env overrides for experiments: BRIDGE_TEST_RECORD (dir for tlog + CSV), BRIDGE_TEST_RATE
-//! (control and position stream rate, Hz), BRIDGE_TEST_PINF (m), BRIDGE_TEST_VMAX (m/s).
+//! (control and position stream rate, Hz), BRIDGE_TEST_PINF (m per axis, or `paper`),
+//! BRIDGE_TEST_VMAX (m/s).
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -27,7 +34,8 @@ use tests::{bridge_config, plant_config, wait_held};
 
 struct Setup {
     rate_hz: f64,
-    p_inf: f64,
+    /// The funnel's p_inf on every axis; `None`: the paper's funnel.
+    p_inf: Option<f64>,
     speed_max: Option<f64>,
 }
 
@@ -46,9 +54,15 @@ async fn start(usv: UsvActuation, uav: UavActuation, s: Setup) -> service::Runni
     let rate = env_f64("BRIDGE_TEST_RATE").unwrap_or(s.rate_hz);
     cfg.mission.control_rate_hz = rate;
     cfg.streams.position_hz = rate;
+    let p_inf = match std::env::var("BRIDGE_TEST_PINF").ok().as_deref() {
+        Some("paper") => None,
+        Some(v) => v.parse().ok().or(s.p_inf),
+        None => s.p_inf,
+    };
+    let paper = controller::config::FunnelParams::default();
     cfg.controller.funnel = Some(controller::config::FunnelParams {
-        p_inf: nalgebra::Vector3::repeat(env_f64("BRIDGE_TEST_PINF").unwrap_or(s.p_inf)),
-        ..Default::default()
+        p_inf: p_inf.map_or(paper.p_inf, nalgebra::Vector3::repeat),
+        ..paper
     });
     if let Some(v) = env_f64("BRIDGE_TEST_VMAX").or(s.speed_max) {
         cfg.controller.usv_limits = Some(controller::config::UsvLimits {
@@ -99,7 +113,7 @@ async fn fly_and_hold(
     println!(
         "{name}: running at t = {t_run:.1} s, held from t = {:.1} s ({:.1} s after running); \
          the next 10 s ({} frames): USV max {:.4?} m, RMS {:.4?} m, UAV max |e| {:.4?} m in \
-         funnel {:?} m, {} violations; control rate {:.1} Hz",
+         funnel {:?} m, {} re-anchors, {} clips, {} violations; control rate {:.1} Hz",
         f.since_s,
         f.since_s - t_run,
         st.frames,
@@ -107,6 +121,8 @@ async fn fly_and_hold(
         st.usv_rms,
         st.uav_max,
         f.uav_funnel,
+        st.reanchors,
+        st.clips,
         st.violations,
         status.control_rate_hz
     );
@@ -124,7 +140,7 @@ async fn fly_and_hold(
 async fn force_and_attitude_profiles_hold_the_formation() {
     let setup = Setup {
         rate_hz: 100.0,
-        p_inf: 0.2,
+        p_inf: Some(0.2),
         speed_max: None,
     };
     let (usv, uav) = (UsvActuation::Force, UavActuation::Attitude);
@@ -135,7 +151,7 @@ async fn force_and_attitude_profiles_hold_the_formation() {
 async fn velocity_profiles_hold_the_formation() {
     let setup = Setup {
         rate_hz: 50.0,
-        p_inf: 0.2,
+        p_inf: Some(0.1),
         speed_max: Some(1.0),
     };
     let (usv, uav) = (UsvActuation::Velocity, UavActuation::Velocity);

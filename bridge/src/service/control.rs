@@ -562,6 +562,8 @@ impl Core {
                 rho_hat: v3(u.rho_hat),
                 c_plus_d_hat: v3(u.c_hat + u.d_hat),
                 force: v3(self.cmd.uav.force),
+                clips: u.clips,
+                reanchors: u.reanchors,
             }
         });
         TelemetryFrame {
@@ -611,6 +613,8 @@ impl Core {
                 rho_hat: [1.0; 3],
                 c_plus_d_hat: [0.0; 3],
                 force: [0.0; 3],
+                clips: 0,
+                reanchors: 0,
             })
         });
         let frame = TelemetryFrame {
