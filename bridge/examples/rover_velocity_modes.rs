@@ -136,15 +136,7 @@ fn run(mode: RoverVelocityMode, profile: Profile) -> Outcome {
         }
         for (v, c) in cmd.usvs.iter().enumerate() {
             let id = plant.status(v).expect("boat").sysid;
-            let msg = match mode {
-                RoverVelocityMode::TurnRate => {
-                    adapters::usv_speed_turn_rate(id, 0, c.speed, c.turn_rate)
-                }
-                RoverVelocityMode::Course => {
-                    adapters::usv_speed_course(id, 0, &c.v_ne, m.usvs[v].eta.z)
-                }
-                RoverVelocityMode::Velocity => adapters::usv_velocity(id, 0, &c.v_ne),
-            };
+            let msg = adapters::usv_velocity_command(mode, id, 0, c, m.usvs[v].eta.z);
             plant.handle(v, 1, &header, &msg, &mut out);
         }
         for _ in 0..steps {

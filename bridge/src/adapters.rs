@@ -22,6 +22,7 @@
 //!
 //! Velocities are frame-independent, so no vehicle's local origin enters these messages.
 
+use controller::types::UsvCommand;
 use mavlink::dialects::ardupilotmega::{
     AttitudeTargetTypemask, MavFrame, MavMessage, PositionTargetTypemask, MANUAL_CONTROL_DATA,
     SET_ATTITUDE_TARGET_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
@@ -47,12 +48,8 @@ fn finite_or_zero(x: f64) -> f32 {
 
 /// USV `velocity`: the inertial desired velocity (north, east).
 pub fn usv_velocity(target: u8, time_boot_ms: u32, v_ne: &Vector2<f64>) -> MavMessage {
-    velocity_target(
-        target,
-        time_boot_ms,
-        Vector3::new(v_ne.x, v_ne.y, 0.0),
-        MASK_VELOCITY,
-    )
+    let v = Vector3::new(v_ne.x, v_ne.y, 0.0);
+    velocity_target(target, time_boot_ms, v, 0.0, 0.0, MASK_VELOCITY)
 }
 
 /// Rover speed + course (0x09E7).
@@ -98,16 +95,15 @@ pub fn usv_speed_course(
         course = crate::frames::wrap_pi(course + std::f64::consts::PI);
         vx = -speed;
     }
-    let mut msg = velocity_target(
+    let v = Vector3::new(vx, 0.0, 0.0);
+    velocity_target(
         target,
         time_boot_ms,
-        Vector3::new(vx, 0.0, 0.0),
+        v,
+        course,
+        0.0,
         MASK_ROVER_SPEED_COURSE,
-    );
-    if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) = &mut msg {
-        sp.yaw = finite_or_zero(course);
-    }
-    msg
+    )
 }
 
 /// USV `velocity` as forward speed (m/s, negative = reverse) and turn rate (rad/s), 0x05C7.
@@ -117,31 +113,52 @@ pub fn usv_speed_turn_rate(
     speed: f64,
     turn_rate: f64,
 ) -> MavMessage {
-    let mut msg = velocity_target(
+    // Rover reads the speed as +-|(vx, vy)| with the sign of vx, in any frame it accepts
+    // (LOCAL_NED kept: BODY_NED is deprecated in the dialect and BODY_FRD is refused).
+    let v = Vector3::new(speed, 0.0, 0.0);
+    velocity_target(
         target,
         time_boot_ms,
-        Vector3::new(speed, 0.0, 0.0),
+        v,
+        0.0,
+        turn_rate,
         MASK_ROVER_SPEED_TURN_RATE,
-    );
-    if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) = &mut msg {
-        // Rover reads the speed as +-|(vx, vy)| with the sign of vx, in any frame it accepts
-        // (LOCAL_NED kept: BODY_NED is deprecated in the dialect and BODY_FRD is refused).
-        sp.yaw_rate = finite_or_zero(turn_rate);
+    )
+}
+
+/// USV `velocity`: the controller's command `c` as `mode` sends it to a Rover at heading
+/// `psi`.
+pub fn usv_velocity_command(
+    mode: RoverVelocityMode,
+    target: u8,
+    time_boot_ms: u32,
+    c: &UsvCommand,
+    psi: f64,
+) -> MavMessage {
+    match mode {
+        RoverVelocityMode::TurnRate => {
+            usv_speed_turn_rate(target, time_boot_ms, c.speed, c.turn_rate)
+        }
+        RoverVelocityMode::Course => usv_speed_course(target, time_boot_ms, &c.v_ne, psi),
+        RoverVelocityMode::Velocity => usv_velocity(target, time_boot_ms, &c.v_ne),
     }
-    msg
 }
 
 /// UAV `velocity`: alpha_f, altitude up.
 pub fn uav_velocity(target: u8, time_boot_ms: u32, v_up: &Vector3<f64>) -> MavMessage {
-    velocity_target(
-        target,
-        time_boot_ms,
-        crate::frames::up_to_ned(v_up),
-        MASK_VELOCITY,
-    )
+    let v = crate::frames::up_to_ned(v_up);
+    velocity_target(target, time_boot_ms, v, 0.0, 0.0, MASK_VELOCITY)
 }
 
-fn velocity_target(target: u8, time_boot_ms: u32, v_ned: Vector3<f64>, mask: u16) -> MavMessage {
+/// SET_POSITION_TARGET_LOCAL_NED in LOCAL_NED; what `mask` ignores is sent as zero anyway.
+fn velocity_target(
+    target: u8,
+    time_boot_ms: u32,
+    v_ned: Vector3<f64>,
+    yaw: f64,
+    yaw_rate: f64,
+    mask: u16,
+) -> MavMessage {
     MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
         time_boot_ms,
         x: 0.0,
@@ -153,8 +170,8 @@ fn velocity_target(target: u8, time_boot_ms: u32, v_ned: Vector3<f64>, mask: u16
         afx: 0.0,
         afy: 0.0,
         afz: 0.0,
-        yaw: 0.0,
-        yaw_rate: 0.0,
+        yaw: finite_or_zero(yaw),
+        yaw_rate: finite_or_zero(yaw_rate),
         type_mask: PositionTargetTypemask::from_bits_truncate(mask),
         target_system: target,
         target_component: AUTOPILOT,

@@ -8,10 +8,12 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::config::Config;
+use bridge::config::{Config, VehicleConfig};
 use bridge::frames::Geo;
 use bridge::handle::{BridgeHandle, MissionState, Status, TelemetryFrame};
-use sitl_plant::autopilot::PlantConfig;
+use bridge::link::Endpoint;
+use bridge::service;
+use sitl_plant::autopilot::{PlantConfig, PlantHandle};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::watch;
@@ -95,6 +97,37 @@ pub async fn start_when_ready(
     wait_state(handle, MissionState::Running, running).await
 }
 
+/// Starts the service on `cfg` (and `plant`), then the mission as [`start_when_ready`]
+/// does (10 s for telemetry, 20 s to run); panics with the status when it does not run.
+pub async fn start_mission(cfg: Config, plant: Option<Arc<PlantHandle>>) -> service::Running {
+    let running = service::start(cfg, plant).await.expect("service");
+    let h = running.handle.clone();
+    start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20))
+        .await
+        .unwrap_or_else(|s| {
+            panic!(
+                "not running: {:?} {:?} {:#?}",
+                s.state, s.reason, s.vehicles
+            )
+        });
+    running
+}
+
+/// The plant's vehicles for the bridge with instance `index` reached through a [`Proxy`].
+pub async fn vehicles_with_proxy(
+    pc: &PlantConfig,
+    plant: &PlantHandle,
+    index: usize,
+) -> (Proxy, Vec<VehicleConfig>) {
+    let proxy = Proxy::start(plant.tcp_ports()[index]).await.expect("proxy");
+    let mut vehicles = service::plant_vehicles(pc, plant.tcp_ports());
+    vehicles[index].endpoint = Endpoint::TcpOut {
+        host: "127.0.0.1".into(),
+        port: proxy.port,
+    };
+    (proxy, vehicles)
+}
+
 /// Figures of a formation held: all USV errors below `usv_tol` and the UAV inside its
 /// funnel with no clip or re-anchor of the funnel, continuously for `hold_for`.
 #[derive(Debug, Clone, Default)]
@@ -107,6 +140,21 @@ pub struct Held {
     pub uav_error: [f64; 3],
     pub uav_funnel: [f64; 3],
     pub max_usv_error_while_held: f64,
+}
+
+/// The next telemetry frame before `deadline` (frames missed by a slow reader skipped), or
+/// `None` at the deadline or when the service is gone.
+async fn next_frame(
+    rx: &mut tokio::sync::broadcast::Receiver<Arc<TelemetryFrame>>,
+    deadline: tokio::time::Instant,
+) -> Option<Arc<TelemetryFrame>> {
+    loop {
+        match tokio::time::timeout_at(deadline, rx.recv()).await {
+            Ok(Ok(f)) => return Some(f),
+            Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
+            _ => return None,
+        }
+    }
 }
 
 /// Figures of the formation over a window of telemetry (after it was held).
@@ -135,10 +183,8 @@ pub async fn steady_state(handle: &BridgeHandle, usv_tol: f64, window: Duration)
     let mut marks = None;
     let mut first = None;
     loop {
-        let f = match tokio::time::timeout_at(deadline, rx.recv()).await {
-            Ok(Ok(f)) => f,
-            Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
-            _ => break,
+        let Some(f) = next_frame(&mut rx, deadline).await else {
+            break;
         };
         s.frames += 1;
         if f.state != MissionState::Running {
@@ -204,10 +250,8 @@ pub async fn wait_held(
     let mut max_err: f64 = 0.0;
     let mut marks = None;
     loop {
-        let f = match tokio::time::timeout_at(deadline, rx.recv()).await {
-            Ok(Ok(f)) => f,
-            Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
-            _ => return Err(best),
+        let Some(f) = next_frame(&mut rx, deadline).await else {
+            return Err(best);
         };
         if f.state != MissionState::Running || f.usvs.is_empty() {
             continue;

@@ -7,13 +7,11 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::config::VehicleConfig;
 use bridge::handle::{MissionState, Request, RequestError};
-use bridge::link::Endpoint;
-use bridge::service;
 use sitl_plant::autopilot::spawn_plant;
 use tests::{
-    bridge_config, plant_config, start_when_ready, wait_held, wait_state, wait_status, Proxy,
+    bridge_config, plant_config, start_mission, vehicles_with_proxy, wait_held, wait_state,
+    wait_status,
 };
 
 const STALE_S: f64 = 1.5;
@@ -22,22 +20,14 @@ const STALE_S: f64 = 1.5;
 async fn a_cut_link_holds_the_mission_and_it_resumes_after_reconnect() {
     let pc = plant_config();
     let plant = Arc::new(spawn_plant(pc.clone()).await.expect("plant"));
-    let proxy = Proxy::start(plant.tcp_ports()[1]).await.expect("proxy");
+    let (proxy, vehicles) = vehicles_with_proxy(&pc, &plant, 1).await;
     let rec = std::env::var_os("BRIDGE_TEST_RECORD").map(std::path::PathBuf::from);
     let mut cfg = bridge_config(&pc, rec.as_deref());
-    let mut vehicles: Vec<VehicleConfig> = service::plant_vehicles(&pc, plant.tcp_ports());
-    vehicles[1].endpoint = Endpoint::TcpOut {
-        host: "127.0.0.1".into(),
-        port: proxy.port,
-    };
     cfg.vehicles = vehicles;
     cfg.failsafe.stale_s = STALE_S;
     cfg.fly_full_law();
-    let running = service::start(cfg, Some(plant)).await.expect("service");
+    let running = start_mission(cfg, Some(plant)).await;
     let h = running.handle.clone();
-    start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20))
-        .await
-        .unwrap_or_else(|s| panic!("not running: {:?} {:?}", s.state, s.reason));
     tokio::time::sleep(Duration::from_secs(2)).await;
 
     // Cut boat 2's link.

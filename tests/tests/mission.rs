@@ -70,15 +70,8 @@ async fn start(usv: UsvActuation, uav: UavActuation, s: Setup) -> service::Runni
             ..Default::default()
         });
     }
-    let running = service::start(cfg, Some(plant)).await.expect("service");
-    let h = running.handle.clone();
-    let st = tests::start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20)).await;
-    let st = st.unwrap_or_else(|s| {
-        panic!(
-            "not running: {:?} {:?} {:#?}",
-            s.state, s.reason, s.vehicles
-        )
-    });
+    let running = tests::start_mission(cfg, Some(plant)).await;
+    let st = running.handle.status.borrow().clone();
     assert!(st.vehicles.iter().all(|v| v.armed), "{:?}", st.vehicles);
     running
 }

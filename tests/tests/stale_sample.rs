@@ -9,12 +9,9 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::config::VehicleConfig;
 use bridge::handle::{MissionState, UavActuation, UsvActuation};
-use bridge::link::Endpoint;
-use bridge::service;
 use sitl_plant::autopilot::spawn_plant;
-use tests::{bridge_config, plant_config, start_when_ready, wait_status, Proxy};
+use tests::{bridge_config, plant_config, start_mission, vehicles_with_proxy, wait_status};
 
 /// Every vehicle's horizontal ground speed (m/s), as the plant has it.
 async fn speeds(plant: &sitl_plant::autopilot::PlantHandle) -> Vec<f64> {
@@ -29,13 +26,8 @@ async fn speeds(plant: &sitl_plant::autopilot::PlantHandle) -> Vec<f64> {
 async fn a_stale_sample_pauses_the_controller_with_neutral_commands() {
     let pc = plant_config();
     let plant = Arc::new(spawn_plant(pc.clone()).await.expect("plant"));
-    let proxy = Proxy::start(plant.tcp_ports()[1]).await.expect("proxy");
+    let (proxy, vehicles) = vehicles_with_proxy(&pc, &plant, 1).await;
     let mut cfg = bridge_config(&pc, None);
-    let mut vehicles: Vec<VehicleConfig> = service::plant_vehicles(&pc, plant.tcp_ports());
-    vehicles[1].endpoint = Endpoint::TcpOut {
-        host: "127.0.0.1".into(),
-        port: proxy.port,
-    };
     cfg.vehicles = vehicles;
     cfg.mission.usv_actuation = UsvActuation::Velocity;
     cfg.mission.uav_actuation = UavActuation::Velocity;
@@ -43,13 +35,8 @@ async fn a_stale_sample_pauses_the_controller_with_neutral_commands() {
     cfg.streams.position_hz = 50.0;
     let fresh_s = cfg.failsafe.fresh_s;
     let stale_s = cfg.failsafe.stale_s;
-    let running = service::start(cfg, Some(plant.clone()))
-        .await
-        .expect("service");
+    let running = start_mission(cfg, Some(plant.clone())).await;
     let h = running.handle.clone();
-    start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20))
-        .await
-        .unwrap_or_else(|s| panic!("not running: {:?} {:?}", s.state, s.reason));
     // Under way: the boats converge on the circle at up to the speed limit.
     tokio::time::sleep(Duration::from_secs(4)).await;
     let moving = speeds(&plant).await;

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use bridge::service;
 use sitl_plant::autopilot::spawn_plant;
-use tests::{bridge_config, plant_config, start_when_ready};
+use tests::{bridge_config, plant_config, start_mission};
 
 /// Frames in a tlog by our own parse of the layout: (total, from `sysid`).
 fn count_frames(path: &Path, sysid: u8) -> (u64, u64) {
@@ -39,11 +39,7 @@ async fn the_tlog_holds_every_frame_and_reads_back_with_pymavlink() {
     let plant = Arc::new(spawn_plant(pc.clone()).await.expect("plant"));
     let mut cfg = bridge_config(&pc, Some(dir.path()));
     cfg.vehicles = service::plant_vehicles(&pc, plant.tcp_ports());
-    let running = service::start(cfg, Some(plant)).await.expect("service");
-    let h = running.handle.clone();
-    start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20))
-        .await
-        .unwrap_or_else(|s| panic!("not running: {:?} {:?}", s.state, s.reason));
+    let running = start_mission(cfg, Some(plant)).await;
     tokio::time::sleep(Duration::from_secs(2)).await;
     let summary = running.shutdown().await;
     let tlog = summary.tlog.clone().expect("tlog path");

@@ -414,17 +414,13 @@ impl Core {
             }
             let c = &cmd.usvs[i];
             let msg = match self.mission.usv_actuation {
-                UsvActuation::Velocity => match self.cfg.scaling.rover_velocity {
-                    adapters::RoverVelocityMode::TurnRate => {
-                        adapters::usv_speed_turn_rate(id, boot, c.speed, c.turn_rate)
-                    }
-                    adapters::RoverVelocityMode::Course => {
-                        adapters::usv_speed_course(id, boot, &c.v_ne, m.usvs[i].eta.z)
-                    }
-                    adapters::RoverVelocityMode::Velocity => {
-                        adapters::usv_velocity(id, boot, &c.v_ne)
-                    }
-                },
+                UsvActuation::Velocity => adapters::usv_velocity_command(
+                    self.cfg.scaling.rover_velocity,
+                    id,
+                    boot,
+                    c,
+                    m.usvs[i].eta.z,
+                ),
                 UsvActuation::Force => adapters::usv_force(id, &c.tau, &tau_max),
             };
             self.send_to(id, &msg);
@@ -447,11 +443,20 @@ impl Core {
         let frame = self.telemetry_frame(now, &m);
         self.record_row(now, &m, &frame);
         self.last_frame = Some(frame.clone());
-        if now >= self.next_telemetry {
-            self.next_telemetry =
-                now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+        if self.telemetry_due(now) {
             let _ = self.telemetry_tx.send(Arc::new(frame));
         }
+    }
+
+    /// Whether a telemetry frame is due at `now` (at `telemetry_rate_hz`); if so, the next
+    /// one is scheduled.
+    fn telemetry_due(&mut self, now: Instant) -> bool {
+        if now < self.next_telemetry {
+            return false;
+        }
+        self.next_telemetry =
+            now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+        true
     }
 
     /// The first controlled vehicle whose position or attitude is older than
@@ -515,9 +520,7 @@ impl Core {
             };
             self.send_to(id, &msg);
         }
-        if now >= self.next_telemetry {
-            self.next_telemetry =
-                now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
+        if self.telemetry_due(now) {
             let frame = self.telemetry_frame(now, m);
             let _ = self.telemetry_tx.send(Arc::new(frame));
         }
@@ -576,11 +579,9 @@ impl Core {
 
     /// Telemetry outside Running: positions only (desired = actual, no command).
     fn idle_telemetry(&mut self, now: Instant) {
-        if now < self.next_telemetry {
+        if !self.telemetry_due(now) {
             return;
         }
-        self.next_telemetry =
-            now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
         let frame_ref = self.registry.frame;
         let usvs = self
             .usv_ids
