@@ -92,6 +92,8 @@ pub struct TimeoutConfig {
     pub param_s: f64,
     /// Copter takeoff confirmed from altitude.
     pub takeoff_s: f64,
+    /// Copter landing (LAND, when stopping) confirmed by its disarming itself.
+    pub land_s: f64,
 }
 
 impl Default for TimeoutConfig {
@@ -104,6 +106,7 @@ impl Default for TimeoutConfig {
             arm_s: 90.0,
             param_s: 10.0,
             takeoff_s: 40.0,
+            land_s: 60.0,
         }
     }
 }
@@ -157,6 +160,54 @@ impl Default for ScalingConfig {
     }
 }
 
+/// What a stopped boat is left as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UsvStop {
+    /// HOLD, armed (it drifts with waves and current).
+    Hold,
+    /// HOLD, then disarmed once slower than `slow_m_s`.
+    #[default]
+    Disarm,
+    /// RTL: back to its launch point.
+    Rtl,
+}
+
+/// What a stopped copter does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UavStop {
+    /// LAND where it is (ArduCopter disarms itself on the ground).
+    #[default]
+    Land,
+    /// RTL: back to its launch point, and land there.
+    Rtl,
+}
+
+/// Stop and shutdown: what each vehicle is left as, and how long a shutdown waits for it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StopConfig {
+    pub usv: UsvStop,
+    pub uav: UavStop,
+    /// A boat in HOLD is disarmed once slower than this (m/s), or after `timeouts.mode_s`.
+    pub slow_m_s: f64,
+    /// Ctrl-C or SIGTERM stop the mission and wait this long (s) for the vehicles before the
+    /// service exits (a second Ctrl-C exits at once).
+    pub shutdown_wait_s: f64,
+}
+
+impl Default for StopConfig {
+    fn default() -> Self {
+        Self {
+            usv: UsvStop::default(),
+            uav: UavStop::default(),
+            slow_m_s: 0.3,
+            shutdown_wait_s: 60.0,
+        }
+    }
+}
+
 /// Recording.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -178,6 +229,9 @@ pub struct ControllerConfig {
     pub follower_target: Option<controller::config::FollowerTarget>,
     /// The look-ahead loop of the Rover `velocity` profile (`rover_velocity = "turn_rate"`).
     pub lookahead: Option<controller::config::LookaheadParams>,
+    /// Rate limits of formation changes in flight (default 0.5 m/s for offsets and
+    /// altitude).
+    pub slew: Option<controller::config::FormationSlew>,
     /// Time constant of the low-pass filter on the finite difference of the leader's
     /// velocity that feeds the followers' d^2 p_d/dt^2 (eq 17) (s); 0 = use zero.
     pub acc_filter_s: f64,
@@ -197,6 +251,7 @@ pub struct Config {
     pub streams: StreamConfig,
     pub timeouts: TimeoutConfig,
     pub failsafe: FailsafeConfig,
+    pub stop: StopConfig,
     pub scaling: ScalingConfig,
     pub recording: RecordingConfig,
     pub api: ApiConfig,
@@ -252,6 +307,7 @@ impl Default for Config {
             streams: StreamConfig::default(),
             timeouts: TimeoutConfig::default(),
             failsafe: FailsafeConfig::default(),
+            stop: StopConfig::default(),
             scaling: ScalingConfig::default(),
             recording: RecordingConfig::default(),
             api: ApiConfig::default(),
@@ -405,11 +461,25 @@ impl Config {
         if !pos(self.time_scale) {
             return Err(invalid("time_scale", "must be > 0"));
         }
-        if !pos(self.streams.position_hz)
-            || !pos(self.streams.global_hz)
-            || !pos(self.streams.status_hz)
-        {
-            return Err(invalid("streams", "rates must be > 0"));
+        for (name, hz) in [
+            ("streams.position_hz", self.streams.position_hz),
+            ("streams.global_hz", self.streams.global_hz),
+            ("streams.status_hz", self.streams.status_hz),
+        ] {
+            if !pos(hz) {
+                return Err(invalid(name, "must be > 0 (Hz)"));
+            }
+        }
+        if !pos(self.stop.slow_m_s) {
+            return Err(invalid("stop.slow_m_s", "must be > 0 (m/s)"));
+        }
+        if !(self.stop.shutdown_wait_s.is_finite() && self.stop.shutdown_wait_s >= 0.0) {
+            return Err(invalid("stop.shutdown_wait_s", "must be >= 0 (s)"));
+        }
+        if let Some(sl) = self.controller.slew {
+            if !pos(sl.offset_m_s) || !pos(sl.altitude_m_s) {
+                return Err(invalid("controller.slew", "rates must be > 0 (m/s)"));
+            }
         }
         if !self.scaling.usv_tau_max.iter().all(|x| pos(*x)) || !pos(self.scaling.uav_thrust_max_n)
         {
@@ -423,6 +493,7 @@ impl Config {
             ("arm_s", t.arm_s),
             ("param_s", t.param_s),
             ("takeoff_s", t.takeoff_s),
+            ("land_s", t.land_s),
         ] {
             if !pos(v) {
                 return Err(invalid(&format!("timeouts.{name}"), "must be > 0"));

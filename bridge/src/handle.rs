@@ -162,6 +162,10 @@ pub struct Status {
     pub paused: Option<String>,
     /// Whether the built-in plant runs in this process (the /sim routes exist).
     pub simulated: bool,
+    /// The steps being worked on (preparing, holding, stopping), one per vehicle, e.g.
+    /// "sysid 5: takeoff to 10.0 m"; empty when nothing is pending.
+    #[serde(default)]
+    pub pending: Vec<String>,
 }
 
 /// An alarm in plain words.
@@ -187,6 +191,11 @@ pub struct UavFaults {
     pub rho_threshold: f64,
     /// Alarm when |chat + dhat| exceeds this (N).
     pub bias_threshold: f64,
+    /// Whether the profile lets the estimates mean anything: with the `attitude` profile the
+    /// controller's force reaches the motors; with `velocity` the autopilot closes the
+    /// thrust loop itself, the estimates are not of the actuators and raise no alarm.
+    #[serde(default)]
+    pub identifiable: bool,
 }
 
 /// One USV's disturbance estimates.

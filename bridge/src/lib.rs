@@ -8,7 +8,9 @@
 //!   URLs), frame codec (v1 + v2, malformed input skipped and counted).
 //! * [`registry`]: vehicles by system id, latest telemetry, link health.
 //! * [`frames`]: NED <-> altitude up, geodetic -> mission frame.
+//! * [`firmware`]: the autopilots' modes (on the dialect's enums) and parameter bits.
 //! * [`mavmsg`]: the GCS's messages (heartbeat, commands, stream requests, parameters).
+//! * [`streams`]: stream negotiation (rates asked, refused, accepted, measured).
 //! * [`adapters`]: the actuation profiles (controller command -> MAVLink setpoint).
 //! * [`mission`]: the state machine and the per-vehicle preparation steps.
 //! * [`failsafe`]: link loss -> lost -> hold (a stale sample pauses the control tick:
@@ -27,6 +29,7 @@ pub mod adapters;
 pub mod api;
 pub mod config;
 pub mod failsafe;
+pub mod firmware;
 pub mod frames;
 pub mod handle;
 pub mod link;
@@ -37,4 +40,5 @@ pub mod registry;
 pub mod service;
 pub mod sim;
 pub mod simulate;
+pub mod streams;
 pub mod validate;

@@ -9,7 +9,10 @@
 //! ```
 //!
 //! Logs go to stderr through `tracing`; set `RUST_LOG` (e.g. `RUST_LOG=bridge=debug`) to
-//! filter. The service runs until Ctrl-C.
+//! filter. The service runs until Ctrl-C or SIGTERM, which stop the mission first (every
+//! armed vehicle to its safe state: `[stop]` in the configuration), wait for the vehicles
+//! (at most `stop.shutdown_wait_s`), then exit 0 with the summary; a second Ctrl-C exits at
+//! once (130).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -65,6 +68,7 @@ async fn serve(config: Config) -> Result<(), String> {
     let serve_api = config.serve_api;
     let api_cfg = config.api.clone();
     let simulated = config.plant.is_some();
+    let stop_wait_s = config.stop.shutdown_wait_s;
     let running = service::start(config, None)
         .await
         .map_err(|e| e.to_string())?;
@@ -96,7 +100,20 @@ async fn serve(config: Config) -> Result<(), String> {
         );
     }
     println!("ready (Ctrl-C to stop)");
-    let _ = tokio::signal::ctrl_c().await;
+    let mut terminate = Termination::new();
+    let why = terminate.next().await;
+    println!("{why}: stopping the vehicles (again to exit at once)");
+    tokio::select! {
+        stopped = running.stop_vehicles(std::time::Duration::from_secs_f64(stop_wait_s)) => {
+            if !stopped {
+                println!("the vehicles did not all reach their stop state in {stop_wait_s:.0} s");
+            }
+        }
+        why = terminate.next() => {
+            eprintln!("{why} again: exiting without waiting for the vehicles");
+            std::process::exit(130);
+        }
+    }
     let summary = running.shutdown().await;
     if let Some(t) = summary.tlog {
         println!(
@@ -107,6 +124,34 @@ async fn serve(config: Config) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// Ctrl-C and, on Unix, SIGTERM.
+struct Termination {
+    #[cfg(unix)]
+    term: Option<tokio::signal::unix::Signal>,
+}
+
+impl Termination {
+    fn new() -> Self {
+        Self {
+            #[cfg(unix)]
+            term: tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok(),
+        }
+    }
+
+    /// Waits for the next Ctrl-C or SIGTERM; says which.
+    async fn next(&mut self) -> &'static str {
+        #[cfg(unix)]
+        if let Some(term) = self.term.as_mut() {
+            return tokio::select! {
+                _ = tokio::signal::ctrl_c() => "Ctrl-C",
+                _ = term.recv() => "SIGTERM",
+            };
+        }
+        let _ = tokio::signal::ctrl_c().await;
+        "Ctrl-C"
+    }
 }
 
 fn run_service(config: Config) -> ExitCode {

@@ -14,10 +14,13 @@ pub const AUTOPILOT: u8 = 1;
 /// Message ids the bridge streams.
 pub mod id {
     pub const SYS_STATUS: u32 = 1;
+    pub const GPS_RAW_INT: u32 = 24;
     pub const ATTITUDE: u32 = 30;
     pub const LOCAL_POSITION_NED: u32 = 32;
     pub const GLOBAL_POSITION_INT: u32 = 33;
     pub const GPS_GLOBAL_ORIGIN: u32 = 49;
+    pub const EKF_STATUS_REPORT: u32 = 193;
+    pub const EXTENDED_SYS_STATE: u32 = 245;
 }
 
 /// The GCS heartbeat (MAV_TYPE_GCS, no autopilot).

@@ -1,7 +1,17 @@
 //! The vehicle registry: vehicles keyed by MAVLink system id, each with its latest telemetry
 //! (HEARTBEAT mode and armed state, LOCAL_POSITION_NED, GLOBAL_POSITION_INT,
-//! GPS_GLOBAL_ORIGIN, ATTITUDE, SYS_STATUS, STATUSTEXT, COMMAND_ACK, PARAM_VALUE) and its link
-//! health (last heartbeat, message rate, frames lost by sequence gaps).
+//! GPS_GLOBAL_ORIGIN, GPS_RAW_INT, EKF_STATUS_REPORT, EXTENDED_SYS_STATE, ATTITUDE,
+//! SYS_STATUS, STATUSTEXT, COMMAND_ACK, PARAM_VALUE) and its link health (last heartbeat,
+//! message rates, frames lost by sequence gaps).
+//!
+//! A position counts only when the vehicle has one: ArduPilot sends GLOBAL_POSITION_INT
+//! with lat = lon = 0 before its GPS fix, a boat's altitude there is not its altitude, and its
+//! EKF reports "constant position mode" until it uses GPS. So a vehicle is placed in the
+//! mission frame by its LOCAL_POSITION_NED plus the horizontal position of its EKF origin
+//! (GPS_GLOBAL_ORIGIN), only while its EKF (when it reports one) has an absolute horizontal
+//! position; GLOBAL_POSITION_INT is a fallback only with a 3D GPS fix and never at (0, 0).
+//! Heights are each vehicle's own: up from its EKF origin (the copter's take-off point, the
+//! boats' water line), never from the differences of origin altitudes.
 //!
 //! Owned by the service task alone (no locks): frames go in through [`Registry::ingest`], the
 //! control loop reads [`Registry::snapshot_usv`] / [`Registry::snapshot_uav`] once per tick.
@@ -9,13 +19,16 @@
 
 use std::collections::HashMap;
 
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult};
+use mavlink::dialects::ardupilotmega::{
+    EkfStatusFlags, GpsFixType, MavCmd, MavLandedState, MavMessage, MavModeFlag, MavResult,
+};
 use nalgebra::{Vector2, Vector3};
 use tokio::time::{Duration, Instant};
 
 use crate::frames::{ne_to_body, Geo, MissionFrame};
 use crate::handle::{LinkHealth, VehicleKind};
 use crate::link::Frame;
+use mavlink::Message;
 
 /// Counts frames lost from gaps in the 8-bit sequence numbers of each (system, component).
 #[derive(Debug, Default, Clone)]
@@ -135,7 +148,19 @@ pub struct Vehicle {
     pub attitude: Option<AttitudeSample>,
     pub attitude_at: Option<Instant>,
     pub battery_v: Option<f64>,
+    /// GPS_RAW_INT fix type.
+    pub gps_fix: Option<GpsFixType>,
+    /// EKF_STATUS_REPORT flags.
+    pub ekf_flags: Option<EkfStatusFlags>,
+    /// EXTENDED_SYS_STATE landed state (the copter).
+    pub landed: Option<MavLandedState>,
     pub last_text: Option<(Instant, String)>,
+    /// The last "PreArm:" / "Arm:" STATUSTEXT: why the autopilot refuses to arm.
+    pub prearm: Option<(Instant, String)>,
+    /// A STATUSTEXT being reassembled from its chunks (id, text so far).
+    text_chunks: Option<(u16, String)>,
+    /// Arrival rate of each message id.
+    pub msg_rates: HashMap<u32, RateMeter>,
     pub acks: HashMap<u32, Ack>,
     pub params: HashMap<String, (Instant, f32)>,
     pub seq: SequenceTracker,
@@ -171,7 +196,13 @@ impl Vehicle {
             attitude: None,
             attitude_at: None,
             battery_v: None,
+            gps_fix: None,
+            ekf_flags: None,
+            landed: None,
             last_text: None,
+            prearm: None,
+            text_chunks: None,
+            msg_rates: HashMap::new(),
             acks: HashMap::new(),
             params: HashMap::new(),
             seq: SequenceTracker::default(),
@@ -181,23 +212,56 @@ impl Vehicle {
         }
     }
 
-    /// Mission-frame NED position of this vehicle's local origin, if known.
+    /// Mission-frame position of this vehicle's local origin, if known: north and east, and
+    /// down 0 (heights are the vehicle's own, see the module doc).
     pub fn origin_in(&self, frame: &MissionFrame) -> Option<Vector3<f64>> {
         self.gps_origin
             .map(|g| frame.to_ned(&g))
             .or(self.origin_estimate)
+            .map(|o| Vector3::new(o.x, o.y, 0.0))
     }
 
-    /// Position (NED, mission frame) and velocity (NED), if known.
+    /// Whether the autopilot has an absolute position: a 3D GPS fix and an EKF using it
+    /// (each checked when the vehicle reports it).
+    pub fn has_fix(&self) -> bool {
+        let gps = self
+            .gps_fix
+            .is_none_or(|f| (f as u32) >= GpsFixType::GPS_FIX_TYPE_3D_FIX as u32);
+        let ekf = self.ekf_flags.is_none_or(|f| {
+            f.contains(EkfStatusFlags::EKF_POS_HORIZ_ABS)
+                && !f.contains(EkfStatusFlags::EKF_CONST_POS_MODE)
+        });
+        gps && ekf
+    }
+
+    /// Position (NED, mission frame; down from the vehicle's own origin) and velocity (NED),
+    /// if the vehicle has one.
     pub fn position_ned(
         &self,
         frame: Option<&MissionFrame>,
     ) -> Option<(Vector3<f64>, Vector3<f64>)> {
         let frame = frame?;
+        if !self.has_fix() {
+            return None;
+        }
         if let (Some(l), Some(o)) = (self.local, self.origin_in(frame)) {
             return Some((l.p + o, l.v));
         }
+        // The global fallback has no own height: above the mission origin.
         self.global.map(|g| (frame.to_ned(&g.geo), g.v))
+    }
+
+    /// Height above the vehicle's own origin (m, up), from its latest position.
+    pub fn height(&self) -> Option<f64> {
+        if !self.has_fix() {
+            return None;
+        }
+        self.local.map(|l| -l.p.z)
+    }
+
+    /// The measured arrival rate of message `id` (Hz).
+    pub fn rate_of(&self, id: u32, now: Instant) -> f64 {
+        self.msg_rates.get(&id).map_or(0.0, |r| r.rate(now))
     }
 
     /// Yaw from ATTITUDE (rad).
@@ -245,7 +309,7 @@ impl Vehicle {
         } else {
             g.at - l.at
         };
-        if dt <= Duration::from_millis(50) {
+        if dt <= Duration::from_millis(50) && valid_global(&g.geo) && self.has_fix() {
             let est = frame.to_ned(&g.geo) - l.p;
             self.origin_estimate = Some(match self.origin_estimate {
                 // Smooth the integer rounding of the global position.
@@ -277,25 +341,36 @@ impl Vehicle {
                     p: Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)),
                     v: Vector3::new(f64::from(p.vx), f64::from(p.vy), f64::from(p.vz)),
                 });
-                if self.origin_in_any(frame) {
+                if self.origin_in_any(frame) && self.has_fix() {
                     self.last_position = Some(now);
                 }
                 self.update_origin_estimate(frame);
             }
             MavMessage::GLOBAL_POSITION_INT(g) => {
+                let geo = Geo::from_int(g.lat, g.lon, g.alt);
+                if !valid_global(&geo) {
+                    // Before the fix: not a position.
+                    return;
+                }
                 self.global = Some(GlobalSample {
                     at: now,
-                    geo: Geo::from_int(g.lat, g.lon, g.alt),
+                    geo,
                     v: Vector3::new(f64::from(g.vx), f64::from(g.vy), f64::from(g.vz)) * 0.01,
                 });
-                if frame.is_some() {
+                if frame.is_some() && self.local.is_none() && self.has_fix() {
                     self.last_position = Some(now);
                 }
                 self.update_origin_estimate(frame);
             }
             MavMessage::GPS_GLOBAL_ORIGIN(o) => {
-                self.gps_origin = Some(Geo::from_int(o.latitude, o.longitude, o.altitude));
+                let geo = Geo::from_int(o.latitude, o.longitude, o.altitude);
+                if valid_global(&geo) {
+                    self.gps_origin = Some(geo);
+                }
             }
+            MavMessage::GPS_RAW_INT(g) => self.gps_fix = Some(g.fix_type),
+            MavMessage::EKF_STATUS_REPORT(e) => self.ekf_flags = Some(e.flags),
+            MavMessage::EXTENDED_SYS_STATE(e) => self.landed = Some(e.landed_state),
             MavMessage::ATTITUDE(a) => {
                 self.attitude = Some(AttitudeSample {
                     roll: f64::from(a.roll),
@@ -309,14 +384,34 @@ impl Vehicle {
                 self.battery_v = Some(f64::from(s.voltage_battery) / 1000.0);
             }
             MavMessage::STATUSTEXT(t) => {
-                let text = t
-                    .text
-                    .to_str()
-                    .unwrap_or("")
-                    .trim_end_matches('\0')
-                    .to_string();
-                tracing::info!(sysid = self.sysid, text = %text, "STATUSTEXT");
-                self.last_text = Some((now, text));
+                let part = String::from_utf8_lossy(t.text.as_slice());
+                let complete = part.contains('\0') || part.len() < 50;
+                let part = part.trim_end_matches('\0');
+                // ArduPilot splits a long text into chunks of 50 with one id (not 0).
+                let text = match (t.id, self.text_chunks.take()) {
+                    (0, _) => Some(part.to_string()),
+                    (id, Some((prev, mut so_far))) if prev == id && t.chunk_seq > 0 => {
+                        so_far.push_str(part);
+                        if complete {
+                            Some(so_far)
+                        } else {
+                            self.text_chunks = Some((id, so_far));
+                            None
+                        }
+                    }
+                    (id, _) if complete => Some(part.to_string()).filter(|_| id > 0),
+                    (id, _) => {
+                        self.text_chunks = Some((id, part.to_string()));
+                        None
+                    }
+                };
+                if let Some(text) = text {
+                    tracing::info!(sysid = self.sysid, text = %text, "STATUSTEXT");
+                    if text.starts_with("PreArm:") || text.starts_with("Arm:") {
+                        self.prearm = Some((now, text.clone()));
+                    }
+                    self.last_text = Some((now, text));
+                }
             }
             MavMessage::COMMAND_ACK(a) => {
                 // Acks addressed to another GCS (pass-through) are not ours.
@@ -363,6 +458,20 @@ impl Vehicle {
             .filter(|(t, _)| *t >= since)
             .map(|(_, s)| s.as_str())
     }
+
+    /// The last PreArm reason received after `since`.
+    pub fn prearm_since(&self, since: Instant) -> Option<&str> {
+        self.prearm
+            .as_ref()
+            .filter(|(t, _)| *t >= since)
+            .map(|(_, s)| s.as_str())
+    }
+}
+
+/// Whether a geodetic point from the autopilot is one: ArduPilot sends lat = lon = 0 before
+/// its fix.
+fn valid_global(g: &Geo) -> bool {
+    g.lat_deg.is_finite() && g.lon_deg.is_finite() && !(g.lat_deg == 0.0 && g.lon_deg == 0.0)
 }
 
 /// All vehicles, and the mission frame.
@@ -404,24 +513,6 @@ impl Registry {
             self.foreign_frames += 1;
             return None;
         };
-        // The first fix sets the mission origin when none is configured.
-        if self.frame.is_none() {
-            match &frame.message {
-                Some(MavMessage::GLOBAL_POSITION_INT(g)) => {
-                    self.frame = Some(MissionFrame::new(Geo::from_int(g.lat, g.lon, g.alt)));
-                    tracing::info!(sysid, "mission origin set from the first fix");
-                }
-                Some(MavMessage::GPS_GLOBAL_ORIGIN(o)) => {
-                    self.frame = Some(MissionFrame::new(Geo::from_int(
-                        o.latitude,
-                        o.longitude,
-                        o.altitude,
-                    )));
-                    tracing::info!(sysid, "mission origin set from GPS_GLOBAL_ORIGIN");
-                }
-                _ => {}
-            }
-        }
         let frame_ref = self.frame;
         let v = &mut self.vehicles[i];
         v.seq.observe(
@@ -431,7 +522,29 @@ impl Registry {
         );
         v.rate.tick(now);
         if let Some(msg) = &frame.message {
+            v.msg_rates.entry(msg.message_id()).or_default().tick(now);
             v.apply(msg, now, frame_ref.as_ref());
+        }
+        // With no configured origin, the first EKF origin (GPS_GLOBAL_ORIGIN) of any vehicle,
+        // or failing that its first global position with a fix, is the mission origin.
+        if self.frame.is_none() {
+            let v = &self.vehicles[i];
+            let origin = match &frame.message {
+                Some(MavMessage::GPS_GLOBAL_ORIGIN(_)) => v.gps_origin,
+                Some(MavMessage::GLOBAL_POSITION_INT(_)) if v.has_fix() && v.gps_fix.is_some() => {
+                    v.global.map(|g| g.geo)
+                }
+                _ => None,
+            };
+            if let Some(o) = origin {
+                self.frame = Some(MissionFrame::new(o));
+                tracing::info!(
+                    sysid,
+                    lat = o.lat_deg,
+                    lon = o.lon_deg,
+                    "mission origin set"
+                );
+            }
         }
         Some(sysid)
     }
@@ -594,33 +707,143 @@ mod tests {
         assert!(why.contains("heartbeat stale"), "{why}");
     }
 
+    fn global(lat: i32, lon: i32, alt: i32) -> MavMessage {
+        MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            lat,
+            lon,
+            alt,
+            ..Default::default()
+        })
+    }
+
+    fn gps(fix: GpsFixType) -> MavMessage {
+        MavMessage::GPS_RAW_INT(mavlink::dialects::ardupilotmega::GPS_RAW_INT_DATA {
+            fix_type: fix,
+            ..Default::default()
+        })
+    }
+
     #[tokio::test(start_paused = true)]
-    async fn first_fix_sets_the_origin_and_global_minus_local_estimates_it() {
+    async fn the_first_fix_sets_the_origin_and_global_minus_local_estimates_it() {
         let mut reg = Registry::new(None);
         reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into()));
         let now = Instant::now();
-        let gp = MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-            lat: -353_632_610,
-            lon: 1_491_652_300,
-            alt: 584_000,
-            ..Default::default()
-        });
-        reg.ingest(&frame(1, 0, gp), now);
+        reg.ingest(&frame(1, 0, gps(GpsFixType::GPS_FIX_TYPE_3D_FIX)), now);
+        reg.ingest(
+            &frame(1, 1, global(-353_632_610, 1_491_652_300, 584_000)),
+            now,
+        );
         assert!(reg.frame.is_some());
         let lp = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             x: 2.0,
             y: 3.0,
+            z: -1.5,
             ..Default::default()
         });
-        reg.ingest(&frame(1, 1, lp), now);
-        let (p, _) = reg
-            .get(1)
-            .unwrap()
-            .position_ned(reg.frame.as_ref())
-            .unwrap();
+        reg.ingest(&frame(1, 2, lp), now);
+        let v = reg.get(1).unwrap();
+        let (p, _) = v.position_ned(reg.frame.as_ref()).unwrap();
         // The vehicle is at the origin; its local frame says (2, 3): origin at (-2, -3).
-        assert!(p.norm() < 1e-6, "{p}");
+        // Its height is its own (1.5 m above its origin), whatever the global altitude.
+        assert!(p.xy().norm() < 1e-6, "{p}");
+        assert_eq!(p.z, -1.5);
+        assert_eq!(v.height(), Some(1.5));
         let m = reg.snapshot_usv(1);
         assert!(m.is_none(), "no attitude yet");
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn no_position_before_the_fix() {
+        let mut reg = Registry::new(None);
+        reg.add(Vehicle::new(1, VehicleKind::Uav, None, 0, "x".into()));
+        let now = Instant::now();
+        // ArduPilot before its GPS fix: lat = lon = 0 (alt 0 on the copter).
+        reg.ingest(&frame(1, 0, global(0, 0, 0)), now);
+        assert!(reg.frame.is_none(), "lat = lon = 0 is not a fix");
+        assert!(reg.get(1).unwrap().global.is_none());
+        // A position, but the GPS says no fix: no origin from it.
+        reg.ingest(&frame(1, 1, gps(GpsFixType::GPS_FIX_TYPE_NO_FIX)), now);
+        reg.ingest(
+            &frame(1, 2, global(-353_632_610, 1_491_652_300, 584_000)),
+            now,
+        );
+        assert!(reg.frame.is_none());
+        // The EKF origin sets the mission frame; the EKF in constant position mode (not yet
+        // using GPS) still gives no position.
+        let og = MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
+            latitude: -353_632_610,
+            longitude: 1_491_652_300,
+            altitude: 584_000,
+            time_usec: 0,
+        });
+        reg.ingest(&frame(1, 3, og), now);
+        assert!(reg.frame.is_some());
+        reg.ingest(&frame(1, 4, gps(GpsFixType::GPS_FIX_TYPE_3D_FIX)), now);
+        let ekf = |flags| {
+            MavMessage::EKF_STATUS_REPORT(
+                mavlink::dialects::ardupilotmega::EKF_STATUS_REPORT_DATA {
+                    flags,
+                    ..Default::default()
+                },
+            )
+        };
+        reg.ingest(
+            &frame(
+                1,
+                5,
+                ekf(EkfStatusFlags::EKF_ATTITUDE | EkfStatusFlags::EKF_CONST_POS_MODE),
+            ),
+            now,
+        );
+        let lp = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            x: 1.0,
+            ..Default::default()
+        });
+        reg.ingest(&frame(1, 6, lp.clone()), now);
+        let v = reg.get(1).unwrap();
+        assert!(v.position_ned(reg.frame.as_ref()).is_none());
+        assert!(v.last_position.is_none(), "not a position sample");
+        reg.ingest(
+            &frame(
+                1,
+                7,
+                ekf(EkfStatusFlags::EKF_ATTITUDE | EkfStatusFlags::EKF_POS_HORIZ_ABS),
+            ),
+            now,
+        );
+        reg.ingest(&frame(1, 8, lp), now);
+        let v = reg.get(1).unwrap();
+        let (p, _) = v.position_ned(reg.frame.as_ref()).unwrap();
+        assert!((p.x - 1.0).abs() < 1e-6 && p.z == 0.0, "{p}");
+        assert!(v.last_position.is_some());
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn chunked_statustext_is_reassembled_and_prearm_kept() {
+        let mut reg = Registry::new(None);
+        reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into()));
+        let now = Instant::now();
+        let text = |s: &str, id: u16, chunk_seq: u8| {
+            MavMessage::STATUSTEXT(mavlink::dialects::ardupilotmega::STATUSTEXT_DATA {
+                severity: mavlink::dialects::ardupilotmega::MavSeverity::MAV_SEVERITY_INFO,
+                text: s.into(),
+                id,
+                chunk_seq,
+            })
+        };
+        // As Rover sends it: 50 characters, then the rest, under one id.
+        let long = "Requested rate for message ID 32 too fast. Increase SCHED_LOOP_RATE";
+        reg.ingest(&frame(1, 0, text(&long[..50], 1, 0)), now);
+        assert!(reg.get(1).unwrap().last_text.is_none());
+        reg.ingest(&frame(1, 1, text(&long[50..], 1, 1)), now);
+        assert_eq!(reg.get(1).unwrap().text_since(now), Some(long));
+        reg.ingest(
+            &frame(1, 2, text("PreArm: Need Position Estimate", 0, 0)),
+            now,
+        );
+        reg.ingest(&frame(1, 3, text("AHRS: EKF3 active", 0, 0)), now);
+        let v = reg.get(1).unwrap();
+        assert_eq!(v.text_since(now), Some("AHRS: EKF3 active"));
+        assert_eq!(v.prearm_since(now), Some("PreArm: Need Position Estimate"));
     }
 }

@@ -361,6 +361,29 @@ pub struct FormationConfig {
     pub centre_of: CentreOf,
     /// Whether the actuator/speed limits apply.
     pub saturation: bool,
+    /// How fast a new formation is approached during a mission.
+    #[serde(default)]
+    pub slew: FormationSlew,
+}
+
+/// Rate limits of a formation change (m/s): offsets (each Delta_i and the UAV's horizontal
+/// offset, as vectors) and the UAV's altitude move toward their new values at most this
+/// fast, and their rate is fed forward to the laws, so that a change is a ramp the vehicles
+/// follow, not a step that saturates them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FormationSlew {
+    pub offset_m_s: f64,
+    pub altitude_m_s: f64,
+}
+
+impl Default for FormationSlew {
+    fn default() -> Self {
+        Self {
+            offset_m_s: 0.5,
+            altitude_m_s: 0.5,
+        }
+    }
 }
 
 impl FormationConfig {
@@ -392,6 +415,7 @@ impl FormationConfig {
             altitude: 5.0,
             centre_of: CentreOf::All,
             saturation: false,
+            slew: FormationSlew::default(),
         }
     }
 }

@@ -39,6 +39,30 @@ pub struct Formation {
     status: FormationStatus,
     /// Last defined reference heading, held while the reference stands still.
     heading_hold: f64,
+    /// The formation being approached (a change under way), if any.
+    #[serde(default)]
+    goal: Option<FormationGoal>,
+}
+
+/// A formation change under way: where the offsets and the altitude are going.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct FormationGoal {
+    offsets: Vec<Vector2<f64>>,
+    uav_offset: Vector2<f64>,
+    altitude: f64,
+}
+
+/// Moves `cur` toward `goal` by at most `max` (as a vector); returns the step taken.
+fn approach<const N: usize>(
+    cur: &mut nalgebra::SVector<f64, N>,
+    goal: &nalgebra::SVector<f64, N>,
+    max: f64,
+) -> nalgebra::SVector<f64, N> {
+    let d = goal - *cur;
+    let n = d.norm();
+    let step = if n <= max { d } else { d * (max / n) };
+    *cur += step;
+    step
 }
 
 impl Formation {
@@ -53,6 +77,7 @@ impl Formation {
                 uav: Default::default(),
             },
             heading_hold: 0.0,
+            goal: None,
             config,
             usvs,
             uav,
@@ -85,8 +110,9 @@ impl Formation {
     }
 
     /// Replaces the formation (offsets Delta_i, the UAV's horizontal offset and altitude)
-    /// during a mission: validated first (nothing changes when refused), then the UAV's
-    /// funnel restarts from the new error so that it is never violated by the change. The
+    /// during a mission: validated first (nothing changes when refused), then approached at
+    /// the rates of `slew` from the next step on (a ramp with its rate fed forward), and the
+    /// UAV's funnel restarts from its error so that the change never violates it. The
     /// number of USVs cannot change.
     pub fn set_formation(
         &mut self,
@@ -102,16 +128,71 @@ impl Formation {
             )));
         }
         let mut next = self.config.clone();
-        next.offsets = offsets;
+        next.offsets = offsets.clone();
         next.uav_offset = uav_offset;
         next.altitude = altitude;
         if !uav_offset.iter().all(|x| x.is_finite()) {
             return Err(ConfigError::Invalid("uav_offset: must be finite".into()));
         }
         validate(&next)?;
-        self.config = next;
+        self.goal = Some(FormationGoal {
+            offsets,
+            uav_offset,
+            altitude,
+        });
         self.uav.restart();
         Ok(())
+    }
+
+    /// The formation the controller is going to (the one in force when no change is under
+    /// way): offsets, UAV offset, altitude.
+    pub fn goal(&self) -> (&[Vector2<f64>], Vector2<f64>, f64) {
+        match &self.goal {
+            Some(g) => (&g.offsets, g.uav_offset, g.altitude),
+            None => (
+                &self.config.offsets,
+                self.config.uav_offset,
+                self.config.altitude,
+            ),
+        }
+    }
+
+    /// One step of a formation change: moves the offsets and the altitude toward the goal
+    /// by at most their rate x dt; returns their rates (per USV, the UAV's offset, the
+    /// altitude) for the feed-forward.
+    fn slew(&mut self, dt: f64) -> (Vec<Vector2<f64>>, Vector2<f64>, f64) {
+        let n = self.config.offsets.len();
+        let Some(goal) = &self.goal else {
+            return (vec![Vector2::zeros(); n], Vector2::zeros(), 0.0);
+        };
+        let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
+        let s = self.config.slew;
+        let max_o = s.offset_m_s.max(0.0) * dt;
+        let max_h = s.altitude_m_s.max(0.0) * dt;
+        let rate = |step: Vector2<f64>| if dt > 0.0 { step / dt } else { step * 0.0 };
+        let usv_rates = self
+            .config
+            .offsets
+            .iter_mut()
+            .zip(&goal.offsets)
+            .map(|(cur, g)| rate(approach(cur, g, max_o)))
+            .collect();
+        let uav_rate = rate(approach(
+            &mut self.config.uav_offset,
+            &goal.uav_offset,
+            max_o,
+        ));
+        let mut h = nalgebra::Vector1::new(self.config.altitude);
+        let dh = approach(&mut h, &nalgebra::Vector1::new(goal.altitude), max_h).x;
+        self.config.altitude = h.x;
+        let done = self.config.offsets == goal.offsets
+            && self.config.uav_offset == goal.uav_offset
+            && self.config.altitude == goal.altitude;
+        if done {
+            self.goal = None;
+        }
+        let alt_rate = if dt > 0.0 { dh / dt } else { 0.0 };
+        (usv_rates, uav_rate, alt_rate)
     }
 
     /// Replaces the leader's reference trajectory (the UAV's funnel restarts).
@@ -139,19 +220,22 @@ impl Formation {
         let r = self.config.reference.sample(m.t);
         let h = heading_of(&r, self.heading_hold);
         self.heading_hold = h.psi;
+        let (offset_rates, uav_offset_rate, altitude_rate) = self.slew(dt);
 
         let leader = m.usvs[0];
         for i in 0..n {
             let offset = self.config.offsets[i];
+            let offset_rate = offset_rates[i];
             let point = if i == 0 || self.config.follower_target == FollowerTarget::Virtual {
                 ReferenceSample {
                     p: r.p + offset,
+                    v: r.v + offset_rate,
                     ..r
                 }
             } else {
                 ReferenceSample {
                     p: leader.position() + offset,
-                    v: leader.vel_ne,
+                    v: leader.vel_ne + offset_rate,
                     a: leader.acc_ne,
                     j: Vector2::zeros(),
                 }
@@ -179,7 +263,11 @@ impl Formation {
         let o = self.config.uav_offset;
         let target = UavTarget {
             p: Vector3::new(p_c.x + o.x, p_c.y + o.y, self.config.altitude),
-            v: Vector3::new(v_c.x, v_c.y, 0.0),
+            v: Vector3::new(
+                v_c.x + uav_offset_rate.x,
+                v_c.y + uav_offset_rate.y,
+                altitude_rate,
+            ),
             a: Vector3::new(a_c.x, a_c.y, 0.0),
         };
         self.uav
@@ -338,10 +426,24 @@ mod tests {
         ];
         f.set_formation(offsets.clone(), Vector2::new(1.0, 0.0), 8.0)
             .expect("valid formation");
-        assert_eq!(f.config().offsets, offsets);
+        assert_eq!(f.goal().0, &offsets[..]);
+        assert_eq!(f.config().offsets, before.offsets, "not applied at once");
         f.step(0.005, &snapshot(3.5), &mut cmd);
         assert_eq!(f.status().uav.t_funnel, 0.0);
+        // A ramp at 0.5 m/s: 2.5 mm per 5 ms step, the rate fed forward to the UAV.
+        let z = f.status().uav.target.z;
+        assert!((z - (5.0 + 0.0025)).abs() < 1e-12, "{z}");
+        // 3 m of altitude at 0.5 m/s: there after 6 s, not before.
+        for k in 1..1199 {
+            f.step(0.005, &snapshot(3.5 + k as f64 * 0.005), &mut cmd);
+        }
+        assert!(f.status().uav.target.z < 8.0);
+        for k in 1199..1300 {
+            f.step(0.005, &snapshot(3.5 + k as f64 * 0.005), &mut cmd);
+        }
         assert_eq!(f.status().uav.target.z, 8.0);
+        assert_eq!(f.config().offsets, offsets);
+        assert_eq!(f.config().uav_offset, Vector2::new(1.0, 0.0));
     }
 
     #[test]

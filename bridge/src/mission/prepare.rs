@@ -1,17 +1,27 @@
-//! Preparing one vehicle: a list of steps, each confirmed from telemetry and COMMAND_ACK,
+//! Preparing (and stopping) one vehicle: a list of steps, each confirmed from the vehicle's
+//! own state (HEARTBEAT mode and armed flag, its position, PARAM_VALUE) and COMMAND_ACK,
 //! each with a time-out and a reason when it fails. Polled by the service (no task of its
 //! own, so the control loop and the link events are never blocked):
 //!
-//! * `Telemetry`: heartbeat and a mission-frame position known.
+//! * `Telemetry`: heartbeat and a mission-frame position known (a real fix).
 //! * `Mode(m)`: MAV_CMD_DO_SET_MODE (176, param1 = 1, param2 = m), confirmed from
 //!   HEARTBEAT.custom_mode.
-//! * `Param`: a bit of a parameter set (PARAM_REQUEST_READ, then PARAM_SET of the value with
-//!   the bit), confirmed by PARAM_VALUE (GUID_OPTIONS bit 3 for the `attitude` profile).
-//! * `Arm`: MAV_CMD_COMPONENT_ARM_DISARM (400, param1 = 1), confirmed from HEARTBEAT;
-//!   refusals are retried with exponential back-off and the autopilot's STATUSTEXT reason is
-//!   kept for the report.
-//! * `Takeoff`: MAV_CMD_NAV_TAKEOFF (22, param7 = altitude above home), confirmed from the
-//!   altitude.
+//! * `Param`: a bit of a parameter set or cleared (PARAM_REQUEST_READ, then PARAM_SET of the
+//!   value with the bit changed), confirmed by PARAM_VALUE (GUID_OPTIONS bit 3 for the
+//!   `attitude` profile).
+//! * `Arm` / `Disarm`: MAV_CMD_COMPONENT_ARM_DISARM (400, param1 = 1 / 0), confirmed from
+//!   HEARTBEAT; refused arming is retried with exponential back-off and the autopilot's
+//!   PreArm reason is kept for the report.
+//! * `Takeoff`: MAV_CMD_NAV_TAKEOFF (22, param7 = altitude above home), confirmed from a
+//!   position received after the command, armed.
+//! * `Slow`: wait until the vehicle's ground speed is below a bound (a boat stopping in HOLD
+//!   before it is disarmed).
+//! * `Disarmed`: wait until the vehicle disarms itself (a copter after LAND).
+//!
+//! A mode or arming confirmed once is checked again while later steps run: ArduPilot applies
+//! its start-up mode a moment after boot and ArduCopter disarms itself 10 s after arming on the
+//! ground, so a step confirmed once can be undone. The step is then done again, up to
+//! [`MAX_REDO`] times, and the job fails with what the vehicle did.
 //!
 //! A command that gets no COMMAND_ACK within `ack_s` is sent again; after
 //! `command_attempts` unacknowledged sends the step fails with that reason.
@@ -22,25 +32,35 @@ use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
 use tokio::time::{Duration, Instant};
 
 use crate::config::TimeoutConfig;
+use crate::firmware::{mode_name, Mode};
 use crate::registry::Vehicle;
+
+/// How often a mode or arming undone by the vehicle is done again before the job fails.
+pub const MAX_REDO: u32 = 5;
 
 /// One preparation step.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Step {
     Telemetry,
-    Mode {
-        mode: u32,
-        name: &'static str,
-    },
+    Mode(Mode),
     Param {
         name: &'static str,
         bit: u32,
+        /// Set the bit (true) or clear it.
+        on: bool,
     },
     Arm,
-    /// Climb to `altitude` (mission frame, up, m).
+    /// Climb to `altitude` (above the vehicle's own origin, m).
     Takeoff {
         altitude: f64,
     },
+    /// Wait until the ground speed is below `speed` (m/s).
+    Slow {
+        speed: f64,
+    },
+    Disarm,
+    /// Wait until the vehicle disarms itself (after landing).
+    Disarmed,
 }
 
 /// What a step wants sent.
@@ -69,7 +89,6 @@ struct Progress {
     sends: u32,
     backoff: Duration,
     refusal: Option<String>,
-    start_altitude: Option<f64>,
     /// A COMMAND_ACK ACCEPTED was received for this step.
     accepted: bool,
 }
@@ -84,7 +103,6 @@ impl Progress {
             sends: 0,
             backoff: Duration::from_secs(1),
             refusal: None,
-            start_altitude: None,
             accepted: false,
         }
     }
@@ -98,15 +116,25 @@ pub struct Job {
     cur: Option<Progress>,
     done: bool,
     failed: Option<String>,
+    /// The mode confirmed last, and when: kept while the later steps run.
+    mode: Option<(Mode, Instant)>,
+    /// When arming was confirmed: kept while the later steps run.
+    armed: Option<Instant>,
+    redo: u32,
 }
 
 fn step_name(s: &Step) -> String {
     match s {
         Step::Telemetry => "telemetry".into(),
-        Step::Mode { name, .. } => format!("mode {name}"),
-        Step::Param { name, bit } => format!("{name} bit {bit}"),
+        Step::Mode(m) => format!("mode {}", m.name),
+        Step::Param { name, bit, on } => {
+            format!("{name} bit {bit} {}", if *on { "set" } else { "cleared" })
+        }
         Step::Arm => "arming".into(),
         Step::Takeoff { altitude } => format!("takeoff to {altitude:.1} m"),
+        Step::Slow { speed } => format!("slowing below {speed:.1} m/s"),
+        Step::Disarm => "disarming".into(),
+        Step::Disarmed => "landing (until disarmed)".into(),
     }
 }
 
@@ -118,6 +146,9 @@ impl Job {
             cur: None,
             done: false,
             failed: None,
+            mode: None,
+            armed: None,
+            redo: 0,
         }
     }
 
@@ -134,11 +165,36 @@ impl Job {
         self.steps.front()
     }
 
-    /// Advances the job; `altitude` is the vehicle's mission-frame altitude (up) if known.
+    /// What the job waits for, for the status: "sysid 5: takeoff to 10.0 m".
+    pub fn describe(&self) -> Option<String> {
+        self.current()
+            .map(|s| format!("sysid {}: {}", self.sysid, step_name(s)))
+    }
+
+    /// A mode or arming confirmed earlier and undone since (seen in a heartbeat after the
+    /// confirmation): the step to do again, and what the vehicle did.
+    fn undone(&self, v: &Vehicle, next: &Step) -> Option<(Step, String)> {
+        let hb = v.last_heartbeat?;
+        if let Some((m, at)) = self.mode {
+            if hb > at && v.custom_mode.is_some_and(|c| c != m.number) {
+                let now_in = mode_name(v.kind, v.custom_mode.unwrap_or(0));
+                return Some((Step::Mode(m), format!("left {} for {now_in}", m.name)));
+            }
+        }
+        if let Some(at) = self.armed {
+            let disarming = matches!(next, Step::Disarm | Step::Disarmed);
+            if hb > at && !v.armed && !disarming {
+                return Some((Step::Arm, "disarmed itself".into()));
+            }
+        }
+        None
+    }
+
+    /// Advances the job; `height` is the vehicle's height above its own origin, if known.
     pub fn poll(
         &mut self,
         v: &Vehicle,
-        altitude: Option<f64>,
+        height: Option<f64>,
         now: Instant,
         t: &TimeoutConfig,
         out: &mut Vec<Out>,
@@ -151,10 +207,37 @@ impl Job {
                 self.done = true;
                 return Poll::Done;
             };
+            if let Some((redo, what)) = self.undone(v, &step) {
+                self.redo += 1;
+                if self.redo > MAX_REDO {
+                    let why = format!(
+                        "sysid {}: the vehicle {what} {} times",
+                        self.sysid, self.redo
+                    );
+                    tracing::warn!(reason = %why, "step failed");
+                    self.failed = Some(why.clone());
+                    return Poll::Failed(why);
+                }
+                tracing::warn!(sysid = self.sysid, %what, step = %step_name(&redo), "undone by the vehicle: again");
+                if matches!(redo, Step::Mode(_)) {
+                    self.mode = None;
+                } else {
+                    self.armed = None;
+                }
+                self.steps.push_front(redo);
+                self.cur = None;
+                continue;
+            }
             let p = self.cur.get_or_insert_with(|| Progress::new(now));
-            match poll_step(&step, p, v, altitude, now, t, out) {
+            match poll_step(&step, p, v, height, now, t, out) {
                 Poll::Done => {
                     tracing::info!(sysid = self.sysid, step = %step_name(&step), "step confirmed");
+                    match step {
+                        Step::Mode(m) => self.mode = Some((m, v.last_heartbeat.unwrap_or(now))),
+                        Step::Arm => self.armed = Some(v.last_heartbeat.unwrap_or(now)),
+                        Step::Disarm | Step::Disarmed => self.armed = None,
+                        _ => {}
+                    }
                     self.steps.pop_front();
                     self.cur = None;
                 }
@@ -195,7 +278,12 @@ fn command_step(
             }
             Some(result) => {
                 p.unacked = 0;
-                let text = v.text_since(sent).map(str::to_string);
+                // The PreArm reason when the vehicle gave one (other texts arrive too, e.g.
+                // "AHRS: EKF3 active", and say nothing of the refusal).
+                let text = v
+                    .prearm_since(p.started)
+                    .or_else(|| v.text_since(sent))
+                    .map(str::to_string);
                 let why = match text {
                     Some(s) => format!("{result:?}: {s}"),
                     None => format!("{result:?}"),
@@ -259,14 +347,14 @@ fn poll_step(
     step: &Step,
     p: &mut Progress,
     v: &Vehicle,
-    altitude: Option<f64>,
+    height: Option<f64>,
     now: Instant,
     t: &TimeoutConfig,
     out: &mut Vec<Out>,
 ) -> Poll {
     // Mode and arming are confirmed by a heartbeat received after the step began (an older
     // one may predate a change still in flight).
-    let fresh_heartbeat = v.last_heartbeat.is_some_and(|t| t >= p.started);
+    let fresh_heartbeat = v.last_heartbeat.is_some_and(|t| t > p.started);
     match step {
         Step::Telemetry => {
             if v.staleness(now, secs(t.telemetry_s.min(3.0))).is_none() {
@@ -274,37 +362,45 @@ fn poll_step(
             }
             if timed_out(p, now, t.telemetry_s) {
                 let why = v.staleness(now, secs(3.0)).unwrap_or_default();
+                let fix = if v.has_fix() {
+                    String::new()
+                } else {
+                    "; the autopilot has no position (no GPS fix or its EKF not using it)".into()
+                };
                 return Poll::Failed(format!(
-                    "no telemetry within {:.0} s ({why})",
+                    "no telemetry within {:.0} s ({why}{fix})",
                     t.telemetry_s
                 ));
             }
             Poll::Busy
         }
-        Step::Mode { mode, .. } => {
-            if v.custom_mode == Some(*mode) && fresh_heartbeat {
+        Step::Mode(m) => {
+            if v.custom_mode == Some(m.number) && fresh_heartbeat {
                 return Poll::Done;
             }
             if timed_out(p, now, t.mode_s) {
                 return with_reason(format!("not confirmed within {:.0} s", t.mode_s), p);
             }
-            let params = [1.0, *mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0];
+            let params = [1.0, m.number as f32, 0.0, 0.0, 0.0, 0.0, 0.0];
             match command_step(MavCmd::MAV_CMD_DO_SET_MODE, params, p, v, now, t, true, out) {
                 Some(verdict) => verdict,
                 None => Poll::Busy,
             }
         }
-        Step::Arm => {
-            if v.armed && fresh_heartbeat {
+        Step::Arm | Step::Disarm => {
+            let arm = *step == Step::Arm;
+            if v.armed == arm && fresh_heartbeat {
                 return Poll::Done;
             }
-            if timed_out(p, now, t.arm_s) {
+            let limit = if arm { t.arm_s } else { t.mode_s };
+            if timed_out(p, now, limit) {
+                let what = if arm { "armed" } else { "disarmed" };
                 return with_reason(
-                    format!("not armed within {:.0} s ({} attempts)", t.arm_s, p.sends),
+                    format!("not {what} within {limit:.0} s ({} attempts)", p.sends),
                     p,
                 );
             }
-            let params = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            let params = [f32::from(u8::from(arm)), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
             match command_step(
                 MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
                 params,
@@ -319,11 +415,10 @@ fn poll_step(
                 None => Poll::Busy,
             }
         }
-        Step::Param { name, bit } => {
-            let known = v.params.get(*name).map(|(_, value)| *value);
-            match known {
-                Some(value) if (value as u32) & bit != 0 => return Poll::Done,
-                _ => {}
+        Step::Param { name, bit, on } => {
+            let known = v.params.get(*name).map(|(_, value)| *value as u32);
+            if known.is_some_and(|value| (value & bit != 0) == *on) {
+                return Poll::Done;
             }
             if timed_out(p, now, t.param_s) {
                 return Poll::Failed(format!(
@@ -335,7 +430,7 @@ fn poll_step(
                 out.push(match known {
                     Some(value) => Out::ParamSet {
                         name,
-                        value: ((value as u32) | bit) as f32,
+                        value: if *on { value | bit } else { value & !bit } as f32,
                     },
                     None => Out::ParamRead { name },
                 });
@@ -345,20 +440,19 @@ fn poll_step(
             Poll::Busy
         }
         Step::Takeoff { altitude: target } => {
-            let Some(h) = altitude else {
-                if timed_out(p, now, t.takeoff_s) {
-                    return Poll::Failed("no altitude".into());
+            // Only a position received after the command counts (and only while armed).
+            let sent_at = p.last_sent.unwrap_or(p.started);
+            let fresh = v.last_position.is_some_and(|at| at > sent_at);
+            if let (Some(h), true) = (height, fresh && p.accepted) {
+                if h >= target - 0.5 && v.armed {
+                    return Poll::Done;
                 }
-                return Poll::Busy;
-            };
-            let h0 = *p.start_altitude.get_or_insert(h);
-            if h >= target - 0.5 {
-                return Poll::Done;
             }
             if timed_out(p, now, t.takeoff_s) {
+                let h = height.map_or("unknown".into(), |h| format!("{h:.2} m"));
                 return with_reason(
                     format!(
-                        "altitude {h:.2} m, not {target:.1} m within {:.0} s",
+                        "altitude {h}, not {target:.1} m within {:.0} s",
                         t.takeoff_s
                     ),
                     p,
@@ -368,8 +462,7 @@ fn poll_step(
             if p.accepted {
                 return Poll::Busy;
             }
-            let above_home = (target - h0).max(1.0) as f32;
-            let params = [0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, above_home];
+            let params = [0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, target.max(1.0) as f32];
             let verdict =
                 command_step(MavCmd::MAV_CMD_NAV_TAKEOFF, params, p, v, now, t, true, out);
             if p.accepted {
@@ -386,12 +479,33 @@ fn poll_step(
             }
             verdict.unwrap_or(Poll::Busy)
         }
+        Step::Slow { speed } => {
+            let moving = v.local.map(|l| l.v.xy().norm());
+            if !v.armed || moving.is_some_and(|s| s < *speed) {
+                return Poll::Done;
+            }
+            if timed_out(p, now, t.mode_s) {
+                // Still drifting (waves, current): disarm all the same.
+                return Poll::Done;
+            }
+            Poll::Busy
+        }
+        Step::Disarmed => {
+            if !v.armed && fresh_heartbeat {
+                return Poll::Done;
+            }
+            if timed_out(p, now, t.land_s) {
+                return Poll::Failed(format!("still armed after {:.0} s", t.land_s));
+            }
+            Poll::Busy
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::firmware::ROVER_GUIDED;
     use crate::handle::VehicleKind;
     use crate::registry::Ack;
 
@@ -411,6 +525,7 @@ mod tests {
             arm_s: 20.0,
             param_s: 5.0,
             takeoff_s: 10.0,
+            land_s: 30.0,
         }
     }
 
@@ -420,14 +535,7 @@ mod tests {
         v.custom_mode = Some(0);
         let mut job = Job::new(
             3,
-            vec![
-                Step::Telemetry,
-                Step::Mode {
-                    mode: 15,
-                    name: "GUIDED",
-                },
-                Step::Arm,
-            ],
+            vec![Step::Telemetry, Step::Mode(ROVER_GUIDED), Step::Arm],
         );
         let mut out = Vec::new();
         assert_eq!(
@@ -466,13 +574,7 @@ mod tests {
     async fn unacknowledged_commands_are_retried_then_reported() {
         let mut v = vehicle();
         v.custom_mode = Some(0);
-        let mut job = Job::new(
-            3,
-            vec![Step::Mode {
-                mode: 15,
-                name: "GUIDED",
-            }],
-        );
+        let mut job = Job::new(3, vec![Step::Mode(ROVER_GUIDED)]);
         let mut out = Vec::new();
         let mut verdict = Poll::Busy;
         for _ in 0..100 {
@@ -543,6 +645,7 @@ mod tests {
                 Step::Param {
                     name: "GUID_OPTIONS",
                     bit: 8,
+                    on: true,
                 },
                 Step::Takeoff { altitude: 5.0 },
             ],
@@ -570,12 +673,165 @@ mod tests {
         v.params
             .insert("GUID_OPTIONS".into(), (Instant::now(), 9.0));
         out.clear();
+        v.armed = true;
         job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
         assert!(
             matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_NAV_TAKEOFF, params } if params[6] == 5.0)
         );
+        // A height from before the command, or before the ack, confirms nothing: an altitude
+        // read the moment the copter armed is not a climb.
+        assert_eq!(
+            job.poll(&v, Some(9.0), Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        tokio::time::advance(Duration::from_millis(50)).await;
+        accept(&mut v, MavCmd::MAV_CMD_NAV_TAKEOFF);
+        assert_eq!(
+            job.poll(&v, Some(9.0), Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        tokio::time::advance(Duration::from_millis(50)).await;
+        v.last_position = Some(Instant::now());
+        assert_eq!(
+            job.poll(&v, Some(3.0), Instant::now(), &t(), &mut out),
+            Poll::Busy,
+            "3 m is not 5 m"
+        );
         assert_eq!(
             job.poll(&v, Some(4.6), Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+    }
+
+    fn accept(v: &mut Vehicle, cmd: MavCmd) {
+        v.acks.insert(
+            cmd as u32,
+            Ack {
+                at: Instant::now(),
+                result: MavResult::MAV_RESULT_ACCEPTED,
+            },
+        );
+    }
+
+    /// One heartbeat from the vehicle, `dt_ms` from now.
+    async fn heartbeat(v: &mut Vehicle, mode: u32, armed: bool) {
+        tokio::time::advance(Duration::from_millis(100)).await;
+        v.custom_mode = Some(mode);
+        v.armed = armed;
+        v.last_heartbeat = Some(Instant::now());
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_mode_undone_by_the_start_up_mode_is_set_again() {
+        let mut v = vehicle();
+        v.custom_mode = Some(0);
+        let mut job = Job::new(3, vec![Step::Mode(ROVER_GUIDED), Step::Arm]);
+        let mut out = Vec::new();
+        job.poll(&v, None, Instant::now(), &t(), &mut out);
+        heartbeat(&mut v, 15, false).await;
+        out.clear();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert_eq!(job.current(), Some(&Step::Arm));
+        // The firmware applies its start-up mode (MANUAL) a moment later.
+        heartbeat(&mut v, 0, false).await;
+        out.clear();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert_eq!(job.current(), Some(&Step::Mode(ROVER_GUIDED)));
+        assert!(
+            matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_DO_SET_MODE, params } if params[1] == 15.0),
+            "{out:?}"
+        );
+        heartbeat(&mut v, 15, false).await;
+        job.poll(&v, None, Instant::now(), &t(), &mut out);
+        heartbeat(&mut v, 15, true).await;
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+        // A vehicle that keeps leaving its mode fails the job with what it did.
+        let mut job = Job::new(3, vec![Step::Mode(ROVER_GUIDED), Step::Arm]);
+        let mut verdict = Poll::Busy;
+        for _ in 0..30 {
+            heartbeat(&mut v, 15, false).await;
+            job.poll(&v, None, Instant::now(), &t(), &mut out);
+            heartbeat(&mut v, 0, false).await;
+            verdict = job.poll(&v, None, Instant::now(), &t(), &mut out);
+            if verdict != Poll::Busy {
+                break;
+            }
+        }
+        match verdict {
+            Poll::Failed(why) => assert!(why.contains("left GUIDED for MANUAL"), "{why}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_copter_that_disarms_itself_before_takeoff_is_armed_again() {
+        let mut v = vehicle();
+        let mut job = Job::new(5, vec![Step::Arm, Step::Takeoff { altitude: 5.0 }]);
+        let mut out = Vec::new();
+        job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
+        heartbeat(&mut v, 4, true).await;
+        out.clear();
+        job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
+        assert_eq!(job.current(), Some(&Step::Takeoff { altitude: 5.0 }));
+        // Refused takeoff, then ArduCopter disarms itself on the ground.
+        heartbeat(&mut v, 4, false).await;
+        out.clear();
+        job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
+        assert_eq!(job.current(), Some(&Step::Arm));
+        assert!(matches!(
+            out[0],
+            Out::Command { cmd: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, params } if params[0] == 1.0
+        ));
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn stopping_a_boat_holds_waits_until_slow_then_disarms() {
+        let mut v = vehicle();
+        v.custom_mode = Some(15);
+        v.armed = true;
+        v.local = Some(crate::registry::LocalSample {
+            at: Instant::now(),
+            p: nalgebra::Vector3::zeros(),
+            v: nalgebra::Vector3::new(1.0, 0.0, 0.0),
+        });
+        let mut job = Job::new(
+            3,
+            vec![
+                Step::Mode(crate::firmware::ROVER_HOLD),
+                Step::Slow { speed: 0.3 },
+                Step::Disarm,
+            ],
+        );
+        let mut out = Vec::new();
+        job.poll(&v, None, Instant::now(), &t(), &mut out);
+        heartbeat(&mut v, 4, true).await;
+        out.clear();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert_eq!(job.current(), Some(&Step::Slow { speed: 0.3 }));
+        assert!(out.is_empty(), "nothing sent while it slows: {out:?}");
+        if let Some(l) = v.local.as_mut() {
+            l.v.x = 0.1;
+        }
+        job.poll(&v, None, Instant::now(), &t(), &mut out);
+        assert!(matches!(
+            out[0],
+            Out::Command { cmd: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, params } if params[0] == 0.0
+        ));
+        heartbeat(&mut v, 4, false).await;
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
             Poll::Done
         );
     }

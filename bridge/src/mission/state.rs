@@ -1,12 +1,13 @@
 //! The mission state machine's transitions, pure: idle -> preparing -> running ->
-//! holding / stopped (issue 4). The service applies them, logs each one (tracing) and shows
+//! holding / stopped. The service applies them, logs each one (tracing) and shows
 //! the state and its reason in Status.
 //!
 //! ```text
 //! Idle, Stopped --Start--> Preparing --Prepared--> Running --Hold/Failsafe--> Holding
 //! Holding --Resume--> Preparing (re-entry: modes, arming checked again) --Prepared--> Running
 //! Preparing --PrepFailed--> Stopped;   Preparing --Failsafe--> Holding
-//! Preparing, Running, Holding --Stop--> Stopped
+//! every state --Stop--> Stopped (always accepted: it puts every vehicle in its safe state,
+//!                                 e.g. a copter still flying after an earlier stop)
 //! ```
 
 use crate::handle::MissionState;
@@ -45,8 +46,7 @@ pub fn next(state: MissionState, event: Event) -> Result<MissionState, &'static 
         (S::Running, E::Hold) => Ok(S::Holding),
         (S::Holding, E::Hold) => Ok(S::Holding),
         (S::Holding, E::Resume) => Ok(S::Preparing),
-        (S::Preparing | S::Running | S::Holding, E::Stop) => Ok(S::Stopped),
-        (S::Idle | S::Stopped, E::Stop) => Err("nothing to stop"),
+        (_, E::Stop) => Ok(S::Stopped),
         (_, E::Hold) => Err("only a running mission can be held"),
         (_, E::Resume) => Err("only a held mission can be resumed"),
         (_, E::Prepared | E::PrepFailed) => Err("not preparing"),
@@ -99,12 +99,13 @@ mod tests {
                 }
             }
         }
-        assert_eq!(allowed, 12);
+        assert_eq!(allowed, 14);
         // Refusals the API maps to 409.
         assert!(next(S::Idle, E::Resume).is_err());
         assert!(next(S::Running, E::Start).is_err());
         assert!(next(S::Idle, E::Hold).is_err());
-        assert!(next(S::Stopped, E::Stop).is_err());
+        assert_eq!(next(S::Stopped, E::Stop), Ok(S::Stopped));
+        assert_eq!(next(S::Idle, E::Stop), Ok(S::Stopped));
         assert!(next(S::Idle, E::Failsafe).is_err());
         assert_eq!(next(S::Preparing, E::Failsafe), Ok(S::Holding));
     }

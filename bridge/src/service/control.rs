@@ -16,27 +16,16 @@ use tokio::time::Instant;
 
 use crate::adapters;
 use crate::config::Config;
+use crate::config::{UavStop, UsvStop};
+use crate::firmware::{self, Mode};
 use crate::handle::{
     FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavActuation, UavFrame,
     UsvActuation, UsvFrame,
 };
 use crate::mission::prepare::{Job, Step};
+use crate::mission::watch::Expect;
 
 use super::core::{Core, JobPurpose};
-
-/// ArduPilot custom modes the bridge uses.
-pub mod modes {
-    pub const ROVER_MANUAL: u32 = 0;
-    pub const ROVER_HOLD: u32 = 4;
-    pub const ROVER_LOITER: u32 = 5;
-    pub const ROVER_GUIDED: u32 = 15;
-    pub const COPTER_GUIDED: u32 = 4;
-    pub const COPTER_LOITER: u32 = 5;
-    pub const COPTER_LAND: u32 = 9;
-}
-
-/// GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate.
-pub const GUID_OPTIONS_THRUST: u32 = 8;
 
 /// The controller for a mission and formation.
 pub fn build_formation(
@@ -84,6 +73,9 @@ pub fn build_formation(
     }
     if let Some(l) = c.lookahead {
         fc.lookahead = l;
+    }
+    if let Some(sl) = c.slew {
+        fc.slew = sl;
     }
     if let Some(g) = c.usv_gains {
         fc.usv_gains = g;
@@ -184,44 +176,48 @@ impl Core {
         matches!(self.mission.reference, ReferenceDef::External)
     }
 
-    /// The steps that put vehicle `sysid` under control.
-    fn prepare_steps(&self, sysid: u8, resume: bool) -> Vec<Step> {
-        let mut steps = vec![Step::Telemetry];
+    /// The mode vehicle `sysid` is flown in, or none for an external leader (driven by its
+    /// own autopilot or a person, only watched).
+    fn control_mode(&self, sysid: u8) -> Option<Mode> {
         if Some(sysid) == self.uav_id {
-            steps.push(Step::Mode {
-                mode: modes::COPTER_GUIDED,
-                name: "GUIDED",
+            return Some(firmware::COPTER_GUIDED);
+        }
+        if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
+            return None;
+        }
+        Some(match self.mission.usv_actuation {
+            UsvActuation::Velocity => firmware::ROVER_GUIDED,
+            UsvActuation::Force => firmware::ROVER_MANUAL,
+        })
+    }
+
+    /// The steps that put vehicle `sysid` under control.
+    fn prepare_steps(&self, sysid: u8) -> Vec<Step> {
+        let mut steps = vec![Step::Telemetry];
+        let Some(mode) = self.control_mode(sysid) else {
+            return steps;
+        };
+        steps.push(Step::Mode(mode));
+        if Some(sysid) == self.uav_id && self.mission.uav_actuation == UavActuation::Attitude {
+            steps.push(Step::Param {
+                name: "GUID_OPTIONS",
+                bit: firmware::GUID_OPTIONS_THRUST,
+                on: true,
             });
-            if self.mission.uav_actuation == UavActuation::Attitude {
-                steps.push(Step::Param {
-                    name: "GUID_OPTIONS",
-                    bit: GUID_OPTIONS_THRUST,
-                });
-            }
-            steps.push(Step::Arm);
-            // On a resume a copter already in the air is not asked to take off again
-            // (ArduCopter refuses a takeoff while flying); it climbs under the control law.
+        }
+        steps.push(Step::Arm);
+        if Some(sysid) == self.uav_id {
+            // A copter already flying (a resume, a start while an earlier stop still lands
+            // it) is not asked to take off (ArduCopter refuses): it climbs under the law.
             let flying = self
                 .registry
                 .get(sysid)
-                .and_then(|v| v.position_ned(self.registry.frame.as_ref()))
-                .is_some_and(|(p, _)| -p.z > 1.0);
-            if !(resume && flying) {
+                .is_some_and(|v| v.armed && v.height().is_some_and(|h| h > 1.0));
+            if !flying {
                 steps.push(Step::Takeoff {
                     altitude: self.formation_def.altitude,
                 });
             }
-        } else {
-            if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
-                // Driven by its own autopilot or a person: only watched.
-                return steps;
-            }
-            let (mode, name) = match self.mission.usv_actuation {
-                UsvActuation::Velocity => (modes::ROVER_GUIDED, "GUIDED"),
-                UsvActuation::Force => (modes::ROVER_MANUAL, "MANUAL"),
-            };
-            steps.push(Step::Mode { mode, name });
-            steps.push(Step::Arm);
         }
         steps
     }
@@ -231,36 +227,28 @@ impl Core {
         let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
         self.jobs = ids
             .into_iter()
-            .map(|id| Job::new(id, self.prepare_steps(id, resume)))
+            .map(|id| Job::new(id, self.prepare_steps(id)))
             .collect();
         self.purpose = JobPurpose::Prepare { resume };
+        if !resume {
+            self.vehicle_alarms.clear();
+        }
     }
 
     /// One mode change for `sysid`: `copter` for the UAV, `rover` for a boat; none for an
-    /// external leader (driven by its own autopilot or a person, only watched).
-    fn mode_job(
-        &self,
-        sysid: u8,
-        copter: (u32, &'static str),
-        rover: (u32, &'static str),
-    ) -> Option<Job> {
-        if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
-            return None;
-        }
-        let (mode, name) = if Some(sysid) == self.uav_id {
+    /// external leader.
+    fn mode_job(&self, sysid: u8, copter: Mode, rover: Mode) -> Option<Job> {
+        self.control_mode(sysid)?;
+        let mode = if Some(sysid) == self.uav_id {
             copter
         } else {
             rover
         };
-        Some(Job::new(sysid, vec![Step::Mode { mode, name }]))
+        Some(Job::new(sysid, vec![Step::Mode(mode)]))
     }
 
     fn hold_job(&self, sysid: u8) -> Option<Job> {
-        self.mode_job(
-            sysid,
-            (modes::COPTER_LOITER, "LOITER"),
-            (modes::ROVER_LOITER, "LOITER"),
-        )
+        self.mode_job(sysid, firmware::COPTER_LOITER, firmware::ROVER_LOITER)
     }
 
     /// Holding: boats LOITER (hold position), the copter LOITER (holds position and
@@ -284,24 +272,55 @@ impl Core {
         }
     }
 
-    /// Stopped by the operator: boats HOLD (motors stop), the copter LAND.
+    /// The steps that leave vehicle `sysid` safe when the mission stops (`[stop]`): boats
+    /// HOLD and, by default, are disarmed once slow; the copter lands (LAND, until it
+    /// disarms itself) or returns (RTL); GUID_OPTIONS is given back its thrust bit.
+    fn stop_steps(&self, sysid: u8) -> Vec<Step> {
+        if self.control_mode(sysid).is_none() {
+            return Vec::new();
+        }
+        let stop = &self.cfg.stop;
+        if Some(sysid) == self.uav_id {
+            let mut steps = match stop.uav {
+                UavStop::Land => vec![Step::Mode(firmware::COPTER_LAND), Step::Disarmed],
+                UavStop::Rtl => vec![Step::Mode(firmware::COPTER_RTL)],
+            };
+            if self.mission.uav_actuation == UavActuation::Attitude {
+                steps.push(Step::Param {
+                    name: "GUID_OPTIONS",
+                    bit: firmware::GUID_OPTIONS_THRUST,
+                    on: false,
+                });
+            }
+            return steps;
+        }
+        match stop.usv {
+            UsvStop::Hold => vec![Step::Mode(firmware::ROVER_HOLD)],
+            UsvStop::Disarm => vec![
+                Step::Mode(firmware::ROVER_HOLD),
+                Step::Slow {
+                    speed: stop.slow_m_s,
+                },
+                Step::Disarm,
+            ],
+            UsvStop::Rtl => vec![Step::Mode(firmware::ROVER_RTL)],
+        }
+    }
+
+    /// Stopped (by the operator or at shutdown): every vehicle that is armed to its safe
+    /// state. A disarmed one is left as it is.
     pub fn start_stop_jobs(&mut self) {
         self.jobs = self
             .registry
             .vehicles
             .iter()
-            .filter_map(|v| {
-                self.mode_job(
-                    v.sysid,
-                    (modes::COPTER_LAND, "LAND"),
-                    (modes::ROVER_HOLD, "HOLD"),
-                )
-            })
+            .filter(|v| v.armed)
+            .map(|v| Job::new(v.sysid, self.stop_steps(v.sysid)))
             .collect();
         self.purpose = JobPurpose::BestEffort;
     }
 
-    /// Every vehicle is prepared: the control loop takes over.
+    /// Every vehicle is prepared: the control loop takes over, and each vehicle is watched.
     pub fn enter_running(&mut self, resume: bool) {
         if resume {
             // Funnel and path restart from the current error at the next step; the mission
@@ -319,6 +338,18 @@ impl Core {
             .uav_id
             .and_then(|id| self.registry.get(id))
             .and_then(|v| v.yaw());
+        let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
+        self.watch = ids
+            .into_iter()
+            .filter_map(|sysid| {
+                Some(Expect {
+                    sysid,
+                    mode: self.control_mode(sysid)?,
+                    airborne: Some(sysid) == self.uav_id,
+                })
+            })
+            .collect();
+        self.watch_since = Instant::now();
         let why = if resume { "resumed" } else { "prepared" };
         self.transition(crate::mission::state::Event::Prepared, Some(why.into()));
     }
@@ -459,14 +490,32 @@ impl Core {
         true
     }
 
-    /// The first controlled vehicle whose position or attitude is older than
-    /// `failsafe.fresh_s` at `now`, and how old.
+    /// The first controlled vehicle whose position or attitude is older than its freshness
+    /// limit at `now`, and how old. The limit is `failsafe.fresh_s`, or three periods of the
+    /// rate the autopilot accepted for the stream when that is longer (a vehicle that only
+    /// streams at 5 Hz is not paused between its samples).
     fn stale_sample(&self, now: Instant) -> Option<String> {
-        let limit = self.cfg.failsafe.fresh_s;
         let ids = self.usv_ids.iter().chain(self.uav_id.iter());
         for &id in ids {
             let v = self.registry.get(id)?;
-            for (what, at) in [("position", v.last_position), ("attitude", v.attitude_at)] {
+            let streams = self.streams.get(&id);
+            for (what, mid, at) in [
+                (
+                    "position",
+                    crate::mavmsg::id::LOCAL_POSITION_NED,
+                    v.last_position,
+                ),
+                ("attitude", crate::mavmsg::id::ATTITUDE, v.attitude_at),
+            ] {
+                let period = streams
+                    .and_then(|s| s.accepted(mid))
+                    .map_or(0.0, |hz| 3.0 / hz);
+                let limit = self
+                    .cfg
+                    .failsafe
+                    .fresh_s
+                    .max(period)
+                    .min(self.cfg.failsafe.stale_s);
                 let age = at.map_or(f64::INFINITY, |t| now.duration_since(t).as_secs_f64());
                 if age > limit {
                     return Some(format!("vehicle {id}: {what} {age:.2} s old"));

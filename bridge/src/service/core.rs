@@ -26,8 +26,10 @@ use crate::link::{codec, Link, LinkEvent};
 use crate::mavmsg::{self, id};
 use crate::mission::prepare::{Job, Out, Poll};
 use crate::mission::state::{self, Event};
+use crate::mission::watch::{self as vehicle_watch, Expect};
 use crate::recorder::{Csv, Tlog};
 use crate::registry::{Registry, Vehicle};
+use crate::streams::Streams;
 
 use super::{StartError, Summary};
 
@@ -108,7 +110,17 @@ pub(super) struct Core {
     pub rate_window: (Instant, u64),
     pub control_rate: f64,
     pub next_telemetry: Instant,
-    pub stream_requested: HashMap<u8, Instant>,
+    /// Stream negotiation, per vehicle.
+    pub streams: HashMap<u8, Streams>,
+    /// GPS_GLOBAL_ORIGIN last asked for (it comes once, when the EKF sets its origin).
+    pub origin_requested: HashMap<u8, Instant>,
+    /// While running: what each vehicle must stay, and since when it is watched.
+    pub watch: Vec<Expect>,
+    pub watch_since: Instant,
+    /// Vehicles that left their prepared state: kept until the next start.
+    pub vehicle_alarms: Vec<Alarm>,
+    /// When each alarm now raised was first raised (service time, s).
+    pub alarm_since: HashMap<String, f64>,
     pub frames_sent: u64,
     // Outputs.
     pub status_tx: watch::Sender<Arc<Status>>,
@@ -184,6 +196,7 @@ impl Core {
             control_rate_hz: 0.0,
             paused: None,
             simulated: plant.is_some(),
+            pending: Vec::new(),
         });
         let (tlog, csv, csv_path) = match &cfg.recording.dir {
             Some(dir) => {
@@ -229,7 +242,12 @@ impl Core {
             rate_window: (now, 0),
             control_rate: 0.0,
             next_telemetry: now,
-            stream_requested: HashMap::new(),
+            streams: HashMap::new(),
+            origin_requested: HashMap::new(),
+            watch: Vec::new(),
+            watch_since: now,
+            vehicle_alarms: Vec::new(),
+            alarm_since: HashMap::new(),
             frames_sent: 0,
             status_tx: watch::channel(status).0,
             mission_tx: watch::channel(Arc::new(mission)).0,
@@ -378,7 +396,10 @@ impl Core {
                     .map(|v| v.sysid)
                     .collect();
                 for id in ids {
-                    self.stream_requested.remove(&id);
+                    if let Some(s) = self.streams.get_mut(&id) {
+                        s.reset();
+                    }
+                    self.origin_requested.remove(&id);
                 }
             }
             LinkEvent::Disconnected { link, reason } => {
@@ -443,56 +464,72 @@ impl Core {
         }
     }
 
-    /// Asks each heard vehicle for the streams it is not sending (every 2 s at most).
+    /// The streams every vehicle is asked for: (message id, Hz).
+    fn wanted_streams(&self) -> Vec<(u32, f64)> {
+        let s = &self.cfg.streams;
+        vec![
+            (id::LOCAL_POSITION_NED, s.position_hz),
+            (id::ATTITUDE, s.position_hz),
+            (id::GLOBAL_POSITION_INT, s.global_hz),
+            (id::SYS_STATUS, s.status_hz),
+            (id::GPS_RAW_INT, s.status_hz),
+            (id::EKF_STATUS_REPORT, s.status_hz),
+            (id::EXTENDED_SYS_STATE, s.status_hz),
+        ]
+    }
+
+    /// Negotiates each heard vehicle's streams (one request in flight per vehicle) and asks
+    /// for its EKF origin until it has one (every 5 s).
     fn request_streams(&mut self, now: Instant) {
-        let s = self.cfg.streams.clone();
-        let pos_age = Duration::from_secs_f64((5.0 / s.position_hz).max(0.5));
+        let wanted = self.wanted_streams();
         let mut todo = Vec::new();
         for v in &self.registry.vehicles {
             let Some(hb) = v.last_heartbeat else { continue };
             if now.duration_since(hb) > Duration::from_secs(3) {
                 continue;
             }
-            let stale = |t: Option<Instant>, limit: Duration| {
-                t.is_none_or(|t| now.duration_since(t) > limit)
-            };
-            let need_local = stale(v.local.map(|l| l.at), pos_age);
-            let need_att = stale(v.attitude_at, pos_age);
-            let need_global = stale(
-                v.global.map(|g| g.at),
-                Duration::from_secs_f64(5.0 / s.global_hz),
-            );
-            let need_origin = v.gps_origin.is_none();
-            if !(need_local || need_att || need_global || need_origin) {
-                continue;
+            let streams = self
+                .streams
+                .entry(v.sysid)
+                .or_insert_with(|| Streams::new(&wanted));
+            if let Some((mid, hz)) = streams.poll(v, now) {
+                todo.push(mavmsg::set_message_interval(v.sysid, mid, hz));
             }
-            if self
-                .stream_requested
-                .get(&v.sysid)
-                .is_some_and(|t| now.duration_since(*t) < Duration::from_secs(2))
+            let asked = self.origin_requested.get(&v.sysid);
+            if v.gps_origin.is_none()
+                && asked.is_none_or(|t| now.duration_since(*t) >= Duration::from_secs(5))
             {
-                continue;
+                self.origin_requested.insert(v.sysid, now);
+                todo.push(mavmsg::request_message(v.sysid, id::GPS_GLOBAL_ORIGIN));
             }
-            todo.push((v.sysid, need_local || need_att || need_global, need_origin));
         }
-        for (sysid, streams, origin) in todo {
-            self.stream_requested.insert(sysid, now);
-            if streams {
-                for (mid, hz) in [
-                    (id::LOCAL_POSITION_NED, s.position_hz),
-                    (id::ATTITUDE, s.position_hz),
-                    (id::GLOBAL_POSITION_INT, s.global_hz),
-                    (id::SYS_STATUS, s.status_hz),
-                ] {
-                    self.send_to(sysid, &mavmsg::set_message_interval(sysid, mid, hz));
-                }
+        for msg in todo {
+            if let Some(t) = msg.target_system_id() {
+                self.send_to(t, &msg);
             }
-            if origin {
-                self.send_to(
-                    sysid,
-                    &mavmsg::request_message(sysid, id::GPS_GLOBAL_ORIGIN),
-                );
-            }
+        }
+    }
+
+    /// While running: a vehicle that left its prepared state holds the mission, with an
+    /// alarm that stays until the next start.
+    fn watch_vehicles(&mut self, now: Instant) {
+        if self.state != MissionState::Running {
+            return;
+        }
+        let found = self.watch.iter().find_map(|e| {
+            let v = self.registry.get(e.sysid)?;
+            vehicle_watch::check(e, v, self.watch_since)
+        });
+        if let Some(w) = found {
+            tracing::warn!(alarm = %w.id, reason = %w.message, "vehicle left its prepared state");
+            let t = self.t_s(now);
+            self.vehicle_alarms.retain(|a| a.id != w.id);
+            self.vehicle_alarms.push(Alarm {
+                id: w.id,
+                message: w.message.clone(),
+                since_s: t,
+            });
+            self.transition(Event::Failsafe, Some(format!("failsafe: {}", w.message)));
         }
     }
 
@@ -522,6 +559,7 @@ impl Core {
                 }
             }
         }
+        self.watch_vehicles(now);
         self.poll_jobs(now);
         self.publish_status(now);
     }
@@ -535,28 +573,12 @@ impl Core {
         let mut failure = None;
         let mut all_done = true;
         let t = self.cfg.timeouts.clone();
-        let uav_alt = self
-            .uav_id
-            .and_then(|id| self.registry.snapshot_uav(id))
-            .map(|m| m.p.z)
-            .or_else(|| {
-                // Altitude before ATTITUDE arrives: from the position alone.
-                let id = self.uav_id?;
-                let v = self.registry.get(id)?;
-                v.position_ned(self.registry.frame.as_ref())
-                    .map(|(p, _)| -p.z)
-            });
         for job in &mut self.jobs {
             let Some(v) = self.registry.get(job.sysid) else {
                 continue;
             };
-            let alt = if Some(job.sysid) == self.uav_id {
-                uav_alt
-            } else {
-                None
-            };
             let mut out = Vec::new();
-            match job.poll(v, alt, now, &t, &mut out) {
+            match job.poll(v, v.height(), now, &t, &mut out) {
                 Poll::Done => {}
                 Poll::Busy => all_done = false,
                 Poll::Failed(why) => {
@@ -607,15 +629,13 @@ impl Core {
                 tracing::info!(from = ?self.state, to = ?next, ?event, reason = reason.as_deref().unwrap_or(""), "mission transition");
                 let entering_hold =
                     next == MissionState::Holding && self.state != MissionState::Holding;
-                let entering_stop =
-                    next == MissionState::Stopped && self.state != MissionState::Stopped;
                 self.state = next;
                 self.reason = reason;
                 self.since = Instant::now();
                 if entering_hold {
                     self.start_hold_jobs();
                 }
-                if entering_stop && event == Event::Stop {
+                if event == Event::Stop {
                     self.start_stop_jobs();
                 }
                 self.publish_status(Instant::now());
@@ -633,16 +653,9 @@ impl Core {
             .vehicles
             .iter()
             .map(|v| {
-                let kind = match v.kind {
-                    VehicleKind::Usv => sitl_plant::autopilot::VehicleKind::Rover,
-                    VehicleKind::Uav => sitl_plant::autopilot::VehicleKind::Copter,
-                };
                 let mode = v
                     .custom_mode
-                    .map(|m| {
-                        sitl_plant::autopilot::vehicle::mode_name(kind, m)
-                            .map_or_else(|| format!("MODE{m}"), str::to_string)
-                    })
+                    .map(|m| crate::firmware::mode_name(v.kind, m))
                     .unwrap_or_else(|| "UNKNOWN".into());
                 let pos = v.position_ned(self.registry.frame.as_ref());
                 let connected = self
@@ -689,13 +702,14 @@ impl Core {
                 .filter(|_| self.state == MissionState::Running)
                 .map(|(_, why)| why.clone()),
             simulated: self.plant.is_some(),
+            pending: self.jobs.iter().filter_map(Job::describe).collect(),
         };
         self.status_tx.send_replace(Arc::new(status));
-        self.faults_tx
-            .send_replace(Arc::new(self.fault_report(now)));
+        let report = self.fault_report(now);
+        self.faults_tx.send_replace(Arc::new(report));
     }
 
-    fn fault_report(&self, now: Instant) -> FaultReport {
+    fn fault_report(&mut self, now: Instant) -> FaultReport {
         let st = self.formation.status();
         let u = &st.uav;
         let v3 = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];
@@ -706,6 +720,7 @@ impl Core {
             c_plus_d_hat: v3(u.c_hat + u.d_hat),
             rho_threshold: 0.95,
             bias_threshold: 0.5,
+            identifiable: self.mission.uav_actuation == crate::handle::UavActuation::Attitude,
         };
         let usvs = st
             .usvs
@@ -721,7 +736,7 @@ impl Core {
             .collect();
         let mut alarms = Vec::new();
         let t = self.t_s(now);
-        if self.state == MissionState::Running && self.uav_id.is_some() {
+        if self.state == MissionState::Running && self.uav_id.is_some() && uav.identifiable {
             for (k, axis) in ["x", "y", "z"].iter().enumerate() {
                 if uav.rho_hat[k] < uav.rho_threshold && uav.rho_hat[k] > 0.0 {
                     alarms.push(Alarm {
@@ -765,6 +780,13 @@ impl Core {
                     since_s: t,
                 });
             }
+        }
+        alarms.extend(self.vehicle_alarms.iter().cloned());
+        // Each alarm's start is when it was first raised, not this report's time.
+        let since = &mut self.alarm_since;
+        since.retain(|id, _| alarms.iter().any(|a| &a.id == id));
+        for a in &mut alarms {
+            a.since_s = *since.entry(a.id.clone()).or_insert(a.since_s);
         }
         FaultReport { uav, usvs, alarms }
     }

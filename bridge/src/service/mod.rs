@@ -26,7 +26,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::task::JoinHandle;
 
 use crate::config::{Config, VehicleConfig};
-use crate::handle::{BridgeHandle, VehicleKind};
+use crate::handle::{BridgeHandle, MissionState, VehicleKind};
 use crate::link::Endpoint;
 use crate::recorder::Counts;
 
@@ -67,6 +67,49 @@ pub struct Running {
 }
 
 impl Running {
+    /// The safe stop of a shutdown: the mission's stop (every armed vehicle to its safe
+    /// state, `[stop]`), then waits until no step is pending, at most `wait`. Returns
+    /// whether every vehicle got there in time.
+    pub async fn stop_vehicles(&self, wait: std::time::Duration) -> bool {
+        let h = &self.handle;
+        let armed = |s: &crate::handle::Status| s.vehicles.iter().any(|v| v.armed);
+        let active = {
+            let s = h.status.borrow();
+            !matches!(s.state, MissionState::Idle | MissionState::Stopped) || armed(&s)
+        };
+        if !active {
+            return true;
+        }
+        tracing::info!("stopping the vehicles before exit");
+        if let Err(e) = h.request(crate::handle::Request::Stop).await {
+            tracing::warn!(error = %e, "stop refused");
+            return false;
+        }
+        let mut status = h.status.clone();
+        let done = tokio::time::timeout(wait, async {
+            loop {
+                {
+                    let s = status.borrow_and_update();
+                    if s.pending.is_empty() {
+                        return;
+                    }
+                }
+                if status.changed().await.is_err() {
+                    return;
+                }
+            }
+        })
+        .await
+        .is_ok();
+        let s = h.status.borrow();
+        if done {
+            tracing::info!("vehicles stopped");
+        } else {
+            tracing::warn!(pending = ?s.pending, "vehicles not stopped in time");
+        }
+        done
+    }
+
     /// Stops the mission task and the links, flushes the recorders.
     pub async fn shutdown(self) -> Summary {
         let _ = self.shutdown.send(true);
@@ -151,7 +194,7 @@ pub async fn start(
     })
 }
 
-/// Serves the HTTP API for `handle` (bridge::api, helper-5's); returns the bound address and
+/// Serves the HTTP API for `handle`; returns the bound address and
 /// the dashboard URL (with the token).
 pub async fn serve_api(
     handle: BridgeHandle,

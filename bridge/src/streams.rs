@@ -1,0 +1,277 @@
+//! Stream negotiation with one vehicle, sans-IO: which messages at which rate, what the
+//! autopilot accepted, what actually arrives.
+//!
+//! Each wanted message is asked for with MAV_CMD_SET_MESSAGE_INTERVAL, one request in flight
+//! per vehicle (COMMAND_ACK carries no message id; ArduPilot answers in order, so one at a
+//! time attributes each answer). A refusal (ArduPilot Rover: DENIED and "Requested rate for
+//! message ID 32 too fast. Increase SCHED_LOOP_RATE" above 0.8 x its 50 Hz loop) is answered
+//! by asking again at 0.8 x the refused rate, down to 1 Hz. An accepted stream is then
+//! measured: if less than half of the accepted rate arrives, it is asked for again with a
+//! back-off (2 s doubling to 30 s), so a vehicle that resets its streams gets them back
+//! without a request storm. [`Streams::rate`] is what the rest of the service plans with (the
+//! freshness limit of the control tick).
+
+use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
+use tokio::time::{Duration, Instant};
+
+use crate::registry::Vehicle;
+
+/// The lowest rate asked for after refusals (Hz).
+const MIN_HZ: f64 = 1.0;
+/// A refused rate is asked again at this fraction.
+const REFUSAL_STEP: f64 = 0.8;
+/// An answer is awaited this long before the request counts as lost.
+const ACK_WAIT: Duration = Duration::from_secs(1);
+/// After acceptance, the rate is measured after this long (the meter's window is 1 s).
+const SETTLE: Duration = Duration::from_secs(3);
+const BACKOFF_MIN: Duration = Duration::from_secs(2);
+const BACKOFF_MAX: Duration = Duration::from_secs(30);
+
+/// Where one stream stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StreamState {
+    /// Not asked yet, or to be asked again at `next`.
+    ToAsk,
+    /// Asked at `hz` at `sent`, no answer yet.
+    Asked { hz: f64, sent: Instant },
+    /// The autopilot accepted `hz`.
+    Accepted { hz: f64 },
+    /// Refused even at the lowest rate.
+    Refused,
+}
+
+/// One wanted message.
+#[derive(Debug, Clone)]
+pub struct Stream {
+    pub id: u32,
+    /// What the configuration wants (Hz).
+    pub want_hz: f64,
+    /// What to ask next (Hz): `want_hz`, lowered by refusals.
+    pub ask_hz: f64,
+    pub state: StreamState,
+    next: Option<Instant>,
+    backoff: Duration,
+    /// Requests sent, for the status and the tests (a storm shows here).
+    pub requests: u32,
+}
+
+/// The streams of one vehicle.
+#[derive(Debug, Clone)]
+pub struct Streams {
+    pub streams: Vec<Stream>,
+}
+
+impl Streams {
+    /// `wanted`: (message id, Hz) pairs.
+    pub fn new(wanted: &[(u32, f64)]) -> Self {
+        Self {
+            streams: wanted
+                .iter()
+                .filter(|(_, hz)| *hz > 0.0)
+                .map(|&(id, hz)| Stream {
+                    id,
+                    want_hz: hz,
+                    ask_hz: hz,
+                    state: StreamState::ToAsk,
+                    next: None,
+                    backoff: BACKOFF_MIN,
+                    requests: 0,
+                })
+                .collect(),
+        }
+    }
+
+    /// Starts over (the link came back: the autopilot may have rebooted).
+    pub fn reset(&mut self) {
+        for s in &mut self.streams {
+            s.ask_hz = s.want_hz;
+            s.state = StreamState::ToAsk;
+            s.next = None;
+            s.backoff = BACKOFF_MIN;
+        }
+    }
+
+    /// Reads the answers and the measured rates; returns the next request to send, if any:
+    /// (message id, Hz).
+    pub fn poll(&mut self, v: &Vehicle, now: Instant) -> Option<(u32, f64)> {
+        // The one request in flight, if any, is answered or given up first.
+        if let Some(s) = self
+            .streams
+            .iter_mut()
+            .find(|s| matches!(s.state, StreamState::Asked { .. }))
+        {
+            let StreamState::Asked { hz, sent } = s.state else {
+                return None;
+            };
+            match v.ack_since(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, sent) {
+                Some(MavResult::MAV_RESULT_ACCEPTED) => {
+                    s.state = StreamState::Accepted { hz };
+                    s.next = Some(now + SETTLE);
+                }
+                Some(result) => {
+                    let lower = hz * REFUSAL_STEP;
+                    tracing::warn!(
+                        sysid = v.sysid,
+                        message = s.id,
+                        hz,
+                        ?result,
+                        reason = v.text_since(sent).unwrap_or(""),
+                        "stream rate refused"
+                    );
+                    if lower < MIN_HZ {
+                        s.state = StreamState::Refused;
+                    } else {
+                        s.ask_hz = lower;
+                        s.state = StreamState::ToAsk;
+                        s.next = None;
+                    }
+                }
+                None if now.duration_since(sent) > ACK_WAIT => {
+                    s.state = StreamState::ToAsk;
+                    s.next = Some(now + s.backoff);
+                    s.backoff = (s.backoff * 2).min(BACKOFF_MAX);
+                }
+                None => return None,
+            }
+            return None;
+        }
+        for s in &mut self.streams {
+            if s.next.is_some_and(|t| now < t) {
+                continue;
+            }
+            match s.state {
+                StreamState::ToAsk => {
+                    s.state = StreamState::Asked {
+                        hz: s.ask_hz,
+                        sent: now,
+                    };
+                    s.requests += 1;
+                    return Some((s.id, s.ask_hz));
+                }
+                StreamState::Accepted { hz } => {
+                    let measured = v.rate_of(s.id, now);
+                    if measured < 0.5 * hz {
+                        tracing::info!(
+                            sysid = v.sysid,
+                            message = s.id,
+                            accepted_hz = hz,
+                            measured_hz = measured,
+                            "stream below its rate: asked again"
+                        );
+                        s.state = StreamState::ToAsk;
+                        s.next = Some(now + s.backoff);
+                        s.backoff = (s.backoff * 2).min(BACKOFF_MAX);
+                    } else {
+                        s.backoff = BACKOFF_MIN;
+                        s.next = Some(now + SETTLE);
+                    }
+                }
+                StreamState::Asked { .. } | StreamState::Refused => {}
+            }
+        }
+        None
+    }
+
+    /// The rate the autopilot accepted for `id`, if it did.
+    pub fn accepted(&self, id: u32) -> Option<f64> {
+        self.streams
+            .iter()
+            .find(|s| s.id == id)
+            .and_then(|s| match s.state {
+                StreamState::Accepted { hz } => Some(hz),
+                _ => None,
+            })
+    }
+
+    /// The requests sent so far, all streams.
+    pub fn requests(&self) -> u32 {
+        self.streams.iter().map(|s| s.requests).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::handle::VehicleKind;
+    use crate::registry::Ack;
+
+    const LOCAL: u32 = 32;
+
+    fn ack(v: &mut Vehicle, result: MavResult) {
+        v.acks.insert(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL as u32,
+            Ack {
+                at: Instant::now(),
+                result,
+            },
+        );
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_refused_rate_is_lowered_until_accepted() {
+        let mut v = Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into());
+        let mut s = Streams::new(&[(LOCAL, 50.0)]);
+        assert_eq!(s.poll(&v, Instant::now()), Some((LOCAL, 50.0)));
+        tokio::time::advance(Duration::from_millis(10)).await;
+        // Rover: above 40 Hz is DENIED.
+        ack(&mut v, MavResult::MAV_RESULT_DENIED);
+        assert_eq!(s.poll(&v, Instant::now()), None);
+        tokio::time::advance(Duration::from_millis(10)).await;
+        assert_eq!(s.poll(&v, Instant::now()), Some((LOCAL, 40.0)));
+        tokio::time::advance(Duration::from_millis(10)).await;
+        ack(&mut v, MavResult::MAV_RESULT_ACCEPTED);
+        s.poll(&v, Instant::now());
+        assert_eq!(s.accepted(LOCAL), Some(40.0));
+        assert_eq!(s.requests(), 2);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn an_accepted_stream_that_does_not_arrive_is_asked_again_with_back_off() {
+        let mut v = Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into());
+        let mut s = Streams::new(&[(LOCAL, 25.0)]);
+        s.poll(&v, Instant::now());
+        tokio::time::advance(Duration::from_millis(10)).await;
+        ack(&mut v, MavResult::MAV_RESULT_ACCEPTED);
+        s.poll(&v, Instant::now());
+        // Nothing arrives for 60 s: the requests back off (2, 4, 8, 16, 30 s), no storm.
+        let mut sent = Vec::new();
+        for k in 0..600 {
+            tokio::time::advance(Duration::from_millis(100)).await;
+            let now = Instant::now();
+            if s.poll(&v, now).is_some() {
+                sent.push(k);
+                ack(&mut v, MavResult::MAV_RESULT_ACCEPTED);
+            }
+        }
+        assert!(
+            (3..=7).contains(&sent.len()),
+            "requests at {sent:?} (x 0.1 s)"
+        );
+        // A stream that arrives at its rate is left alone.
+        let mut quiet = Streams::new(&[(LOCAL, 25.0)]);
+        quiet.poll(&v, Instant::now());
+        tokio::time::advance(Duration::from_millis(10)).await;
+        ack(&mut v, MavResult::MAV_RESULT_ACCEPTED);
+        quiet.poll(&v, Instant::now());
+        let before = quiet.requests();
+        for _ in 0..600 {
+            tokio::time::advance(Duration::from_millis(40)).await;
+            v.msg_rates.entry(LOCAL).or_default().tick(Instant::now());
+            assert_eq!(quiet.poll(&v, Instant::now()), None);
+        }
+        assert_eq!(quiet.requests(), before);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn an_unanswered_request_is_retried_later() {
+        let v = Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into());
+        let mut s = Streams::new(&[(LOCAL, 25.0), (30, 25.0)]);
+        assert_eq!(s.poll(&v, Instant::now()), Some((LOCAL, 25.0)));
+        // One in flight: nothing else is sent meanwhile.
+        assert_eq!(s.poll(&v, Instant::now()), None);
+        tokio::time::advance(Duration::from_millis(1100)).await;
+        // Given up; the next stream goes first, the lost one after its back-off.
+        assert_eq!(s.poll(&v, Instant::now()), None);
+        assert_eq!(s.poll(&v, Instant::now()), Some((30, 25.0)));
+    }
+}
