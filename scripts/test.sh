@@ -14,9 +14,16 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo build --workspace --bins --locked
 cargo test --workspace --locked -- --test-threads 2
 
-# Opt-in: the formation against real ArduPilot SITL binaries (tests/tests/ardupilot_sitl.rs).
+# The formation against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs), whenever the
+# binaries are there: ARDUPILOT_SITL_DIR, or the SITL directory beside the repository.
+if [ -z "${ARDUPILOT_SITL_DIR:-}" ] && [ -x ../shared/ardupilot-sitl/ardurover ]; then
+  ARDUPILOT_SITL_DIR=$(cd ../shared/ardupilot-sitl && pwd)
+  export ARDUPILOT_SITL_DIR
+fi
 if [ -n "${ARDUPILOT_SITL_DIR:-}" ]; then
   cargo test -p tests --test ardupilot_sitl --locked -- --ignored --nocapture
+else
+  echo "ArduPilot SITL not found (set ARDUPILOT_SITL_DIR): the real-firmware test is skipped"
 fi
 
 SITL_PLANT_BIN="$PWD/target/debug/sitl-plant" BRIDGE_BIN="$PWD/target/debug/bridge" \

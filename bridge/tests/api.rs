@@ -75,6 +75,7 @@ fn status(simulated: bool) -> Status {
         control_rate_hz: 50.0,
         paused: None,
         simulated,
+        pending: Vec::new(),
     }
 }
 
@@ -104,6 +105,7 @@ impl Harness {
                 c_plus_d_hat: [0.0, 0.0, -0.16],
                 rho_threshold: 0.95,
                 bias_threshold: 1.0,
+                identifiable: true,
             },
             usvs: vec![],
             alarms: vec![Alarm {

@@ -183,6 +183,19 @@ pub struct LookaheadParams {
     pub crab_max: f64,
     /// Below this measured |surge| (m/s) the crab angle is held, not measured.
     pub crab_min_speed: f64,
+    /// The position law's gains on the look-ahead point [k_1, k_2] (of sig^(1 + mu) and
+    /// sig^(1 - mu)), or none for the profile's k_p1, k_p2. Why other gains: the speed and
+    /// turn rate go through the autopilot's own loops, which answer with a lag tau (ArduPilot
+    /// Rover on the water: about 0.9 s, measured), and a delayed integrator only tolerates a
+    /// loop gain below about pi / (2 tau) = 1.7 1/s. The sig^(1 - mu) term's gain grows
+    /// without bound as the error shrinks, so it limit-cycles where its describing-function
+    /// gain 1.1 k_2 / sqrt(A) reaches that value: at A = 0.9 m with the paper's k_2 = 1.5
+    /// (measured: 0.6-0.7 m, reversing every 1.7 s), at 2.5 cm with k_2 = 0.25.
+    pub gains: Option<[f64; 2]>,
+    /// Whether the law may command a negative speed (reverse). A motorboat reverses through
+    /// zero throttle, slowly; forward-only keeps a boat that is ahead of its point slowing
+    /// down instead.
+    pub reverse: bool,
 }
 
 impl Default for LookaheadParams {
@@ -192,6 +205,8 @@ impl Default for LookaheadParams {
             crab_filter_s: 0.5,
             crab_max: 0.5,
             crab_min_speed: 0.1,
+            gains: None,
+            reverse: true,
         }
     }
 }

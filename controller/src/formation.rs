@@ -321,6 +321,13 @@ fn validate(c: &FormationConfig) -> Result<(), ConfigError> {
     if !(la.crab_max >= 0.0 && la.crab_max < std::f64::consts::FRAC_PI_2) {
         return bad("lookahead.crab_max: must be in [0, pi/2)");
     }
+    if la.gains.is_some_and(|k| !k.iter().all(|x| positive(*x))) {
+        return bad("lookahead.gains: both must be finite and > 0");
+    }
+    let s = c.slew;
+    if !positive(s.offset_m_s) || !positive(s.altitude_m_s) {
+        return bad("slew: offset_m_s and altitude_m_s must be finite and > 0");
+    }
     Ok(())
 }
 

@@ -2,8 +2,11 @@
 //!
 //! Shared helpers of the end-to-end tests (the suites are in `tests/tests/`): the plant and
 //! bridge configurations the suites use, waiting on the bridge's status with a time-out, a
-//! TCP proxy whose link can be cut and restored, and a fake autopilot that refuses to arm.
+//! TCP proxy whose link can be cut and restored, a fake autopilot that refuses to arm, and
+//! ([`referee`]) the formation's errors from real autopilots' own positions.
 //! Everything binds 127.0.0.1 on ephemeral ports; every wait is bounded.
+
+pub mod referee;
 
 use std::sync::Arc;
 use std::time::Duration;

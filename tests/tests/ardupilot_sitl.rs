@@ -1,187 +1,309 @@
-//! Opt-in: the bridge against real ArduPilot SITL, four Rover (motorboat) instances and one
-//! Copter (quad), flying the formation with the `velocity` profiles (stock firmware in
-//! GUIDED). Ignored by default; `scripts/test.sh` runs it (`--ignored`) when
-//! `ARDUPILOT_SITL_DIR` names a directory with the `ardurover` and `arducopter` binaries and their default parameter
-//! files (`motorboat.parm` or `rover.parm`, and `copter.parm` or `quad.parm`; or set
-//! `ARDUPILOT_ROVER_DEFAULTS` / `ARDUPILOT_COPTER_DEFAULTS` to the files).
+//! The bridge against real ArduPilot SITL: four Rover motorboats and one Copter quad, the
+//! firmware's default parameters, flown with `config/ardupilot-sitl.toml` as shipped (only
+//! the ports differ). Ignored by default (it needs the binaries and takes about four
+//! minutes); `scripts/test.sh` runs it with `--ignored` whenever the SITL directory exists
+//! (`ARDUPILOT_SITL_DIR`, which must hold `ardurover`, `arducopter`, `motorboat.parm` and
+//! `copter.parm`).
 //!
-//! Instance i listens on TCP 5760 + 10 i and waits for its first client before it simulates;
-//! instance i gets SYSID_THISMAV = i + 1 (`--sysid`). ArduPilot refuses to arm until its
-//! EKF uses GPS (about 45 s at speed-up 1), so this test takes a few minutes; it is bounded
-//! by the time-outs below and kills every SITL process when it ends (kill_on_drop).
+//! Instances 10-14 on TCP 15760 + 10 i: SITL's other UDP ports follow the instance number,
+//! so neither clashes with a rig on the default instances 0-4 (TCP 5760-5800). Each
+//! instance runs in its own temporary directory and is killed when the test ends.
 //!
-//! ```text
-//! ARDUPILOT_SITL_DIR=$HOME/ardupilot/build/sitl/bin cargo test -p tests --test ardupilot_sitl -- --ignored --nocapture
-//! ```
+//! Checked while it flies, not only at the end:
+//! * every vehicle prepared (GUIDED, armed, the copter at its altitude) and the mission
+//!   running, then every vehicle armed in GUIDED and no alarm at every status;
+//! * held (every follower within 1 m of its slot, the copter within 1 m of the centroid and
+//!   0.5 m of its altitude, for 10 s) within 90 s of Start, as the bridge sees it;
+//! * over the steady-state window (`ARDUPILOT_SITL_WINDOW_S`, default 60 s): followers'
+//!   RMS <= 0.3 m and max <= 0.6 m, the copter's horizontal RMS <= 0.05 m and altitude RMS
+//!   <= 0.1 m, both as the bridge sees it and as a referee sees it from each vehicle's
+//!   own GLOBAL_POSITION_INT on its second port;
+//! * the stop leaves every vehicle as `[stop]` says: boats in HOLD and disarmed, the copter
+//!   landed and disarmed.
+//!
+//! `ARDUPILOT_SITL_LATE_S` (default 0: none) adds a second window that starts that many
+//! seconds after the first ends (docs/results.md: 180 s, as the heading-course gap of the
+//! boats grows).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use bridge::config::{Config, VehicleConfig};
-use bridge::handle::{MissionState, Request, UavActuation, UsvActuation, VehicleKind};
+use bridge::config::Config;
+use bridge::handle::{MissionState, Request, VehicleKind};
 use bridge::link::Endpoint;
 use bridge::service;
+use tests::referee::Referee;
 use tests::{wait_state, wait_status};
 
 const HOME: &str = "-35.363261,149.165230,584,0";
+const BASE_PORT: u16 = 15760;
+const FIRST_INSTANCE: u16 = 10;
 
-fn defaults(dir: &Path, env: &str, names: &[&str]) -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os(env) {
-        return Some(PathBuf::from(p));
-    }
-    names.iter().map(|n| dir.join(n)).find(|p| p.exists())
-}
-
-fn spawn_sitl(
-    bin: &Path,
-    model: &str,
-    instance: u16,
-    sysid: u8,
-    parm: &Path,
-    cwd: &Path,
-) -> std::io::Result<tokio::process::Child> {
-    std::fs::create_dir_all(cwd)?;
-    tokio::process::Command::new(bin)
-        .arg("-S")
-        .args(["--model", model])
-        .args(["--speedup", "1"])
-        .args(["--instance", &instance.to_string()])
-        .args(["--sysid", &sysid.to_string()])
+fn spawn_sitl(dir: &Path, i: u16, work: &Path) -> std::io::Result<tokio::process::Child> {
+    let (bin, model, parm) = if i < 4 {
+        ("ardurover", "motorboat", "motorboat.parm")
+    } else {
+        ("arducopter", "quad", "copter.parm")
+    };
+    let cwd = work.join(format!("instance{i}"));
+    std::fs::create_dir_all(&cwd)?;
+    tokio::process::Command::new(dir.join(bin))
+        .args(["--model", model, "--speedup", "1"])
+        .args(["--base-port", &(BASE_PORT + 10 * i).to_string()])
+        .args(["--instance", &(FIRST_INSTANCE + i).to_string()])
+        .args(["--sysid", &(i + 1).to_string()])
         .args(["--home", HOME])
         .arg("--defaults")
-        .arg(parm)
-        .current_dir(cwd)
+        .arg(dir.join(parm))
+        .current_dir(&cwd)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .kill_on_drop(true)
         .spawn()
 }
 
+fn env_secs(name: &str, default: f64) -> f64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// RMS and max of a series.
+fn rms_max(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len().max(1) as f64;
+    let rms = (xs.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    (rms, xs.iter().copied().fold(0.0, f64::max))
+}
+
+/// One steady-state window's samples, from the bridge and from the referee.
+#[derive(Default)]
+struct Window {
+    followers: Vec<Vec<f64>>,
+    uav_h: Vec<f64>,
+    uav_z: Vec<f64>,
+    ref_followers: Vec<Vec<f64>>,
+    ref_uav_h: Vec<f64>,
+    ref_uav_z: Vec<f64>,
+}
+
+impl Window {
+    fn report_and_check(&self, name: &str) {
+        let show = |who: &str, f: &[Vec<f64>], h: &[f64], z: &[f64]| {
+            let fs: Vec<(f64, f64)> = f.iter().map(|e| rms_max(e)).collect();
+            let (h_rms, h_max) = rms_max(h);
+            let (z_rms, z_max) = rms_max(z);
+            println!(
+                "{name} ({who}, {} samples): followers RMS/max {:.3?} m; copter horizontal RMS {h_rms:.3} (max {h_max:.3}) m, altitude RMS {z_rms:.3} (max {z_max:.3}) m",
+                h.len(),
+                fs
+            );
+            for (k, (rms, max)) in fs.iter().enumerate() {
+                assert!(
+                    *rms <= 0.3 && *max <= 0.6,
+                    "{name} ({who}): follower {} RMS {rms:.3} m, max {max:.3} m",
+                    k + 2
+                );
+            }
+            assert!(h_rms <= 0.05, "{name} ({who}): copter horizontal RMS {h_rms:.3} m");
+            assert!(z_rms <= 0.1, "{name} ({who}): copter altitude RMS {z_rms:.3} m");
+        };
+        assert!(self.uav_h.len() > 100, "{name}: too few bridge samples");
+        assert!(self.ref_uav_h.len() > 100, "{name}: too few referee samples");
+        show("bridge", &self.followers, &self.uav_h, &self.uav_z);
+        show(
+            "referee",
+            &self.ref_followers,
+            &self.ref_uav_h,
+            &self.ref_uav_z,
+        );
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "opt-in: needs ArduPilot SITL; scripts/test.sh runs it when ARDUPILOT_SITL_DIR is set"]
-async fn ardupilot_sitl_flies_the_formation_with_velocity_profiles() {
+#[ignore = "needs ArduPilot SITL; scripts/test.sh runs it when the SITL directory exists"]
+async fn ardupilot_sitl_flies_and_holds_the_formation() {
     let dir = std::env::var_os("ARDUPILOT_SITL_DIR")
         .map(PathBuf::from)
-        .expect("set ARDUPILOT_SITL_DIR to a directory with ardurover and arducopter");
-    let rover = dir.join("ardurover");
-    let copter = dir.join("arducopter");
-    assert!(
-        rover.exists() && copter.exists(),
-        "no ardurover/arducopter in {}",
-        dir.display()
-    );
-    let rover_parm = defaults(
-        &dir,
-        "ARDUPILOT_ROVER_DEFAULTS",
-        &["motorboat.parm", "rover.parm"],
-    )
-    .expect("rover defaults (motorboat.parm / rover.parm or ARDUPILOT_ROVER_DEFAULTS)");
-    let copter_parm = defaults(
-        &dir,
-        "ARDUPILOT_COPTER_DEFAULTS",
-        &["copter.parm", "quad.parm"],
-    )
-    .expect("copter defaults (copter.parm / quad.parm or ARDUPILOT_COPTER_DEFAULTS)");
+        .expect("set ARDUPILOT_SITL_DIR to the directory of ardurover and arducopter");
     let work = tempfile::tempdir().expect("tempdir");
-    let mut children = Vec::new();
-    let mut vehicles = Vec::new();
-    for i in 0..5u16 {
-        let (bin, model, parm, kind) = if i < 4 {
-            (&rover, "motorboat", &rover_parm, VehicleKind::Usv)
-        } else {
-            (&copter, "quad", &copter_parm, VehicleKind::Uav)
+    let children: Vec<_> = (0..5u16)
+        .map(|i| spawn_sitl(&dir, i, work.path()).expect("spawn SITL"))
+        .collect();
+
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut cfg = Config::from_file(&repo.join("config/ardupilot-sitl.toml")).expect("config");
+    for (i, v) in cfg.vehicles.iter_mut().enumerate() {
+        v.endpoint = Endpoint::TcpOut {
+            host: "127.0.0.1".into(),
+            port: BASE_PORT + 10 * i as u16,
         };
-        let sysid = (i + 1) as u8;
-        let cwd = work.path().join(format!("instance{i}"));
-        children.push(spawn_sitl(bin, model, i, sysid, parm, &cwd).expect("spawn SITL"));
-        vehicles.push(VehicleConfig {
-            sysid,
-            kind,
-            endpoint: Endpoint::TcpOut {
-                host: "127.0.0.1".into(),
-                port: 5760 + 10 * i,
-            },
-        });
     }
-    let mut cfg = Config {
-        vehicles,
-        serve_api: false,
-        ..Config::default()
-    };
-    // Spread for real hulls, slow reference, generous funnel; the EKF needs its time.
-    cfg.formation.usv_offsets = vec![[0.0, 0.0], [3.0, 0.0], [-3.0, 0.0], [0.0, 3.0]];
-    cfg.formation.altitude = 10.0;
-    cfg.mission.reference = bridge::handle::ReferenceDef::Circle {
-        centre: [0.0, 0.0],
-        radius: 10.0,
-        omega: 0.05,
-        phase: 0.0,
-    };
-    cfg.mission.usv_actuation = UsvActuation::Velocity;
-    cfg.mission.uav_actuation = UavActuation::Velocity;
-    cfg.controller.usv_limits = Some(controller::config::UsvLimits {
-        speed_max: Some(1.5),
-        ..Default::default()
-    });
-    cfg.controller.funnel = Some(controller::config::FunnelParams {
-        p_inf: nalgebra::Vector3::repeat(0.5),
-        p0_min: 1.0,
-        t_f: 10.0,
-        t_c: 10.0,
-        ..Default::default()
-    });
-    cfg.timeouts.telemetry_s = 120.0;
-    cfg.timeouts.arm_s = 150.0;
-    cfg.timeouts.takeoff_s = 60.0;
+    cfg.serve_api = false;
+    cfg.recording.dir = None;
+    let offsets = cfg.formation.usv_offsets.clone();
+    let (uav_offset, altitude) = (cfg.formation.uav_offset, cfg.formation.altitude);
+    let sysids: Vec<u8> = cfg.vehicles.iter().map(|v| v.sysid).collect();
+    let uav_id = cfg
+        .vehicles
+        .iter()
+        .find(|v| v.kind == VehicleKind::Uav)
+        .map(|v| v.sysid);
+    let referee_ports: Vec<u16> = (0..5u16).map(|i| BASE_PORT + 10 * i + 2).collect();
+
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
-    wait_status(&h, Duration::from_secs(120), |s| {
+    let referee = Referee::start(&referee_ports, &sysids, Duration::from_secs(30));
+    let t_boot = tokio::time::Instant::now();
+    wait_status(&h, Duration::from_secs(150), |s| {
         s.vehicles
             .iter()
             .all(|v| v.position_ned.is_some() && v.yaw.is_some())
     })
     .await
-    .unwrap_or_else(|s| panic!("no telemetry from every SITL instance: {:#?}", s.vehicles));
-    h.request(Request::Start).await.expect("start");
-    let s = wait_state(&h, MissionState::Running, Duration::from_secs(240))
-        .await
-        .unwrap_or_else(|s| panic!("not running: {:?} {:?}", s.state, s.reason));
+    .unwrap_or_else(|s| panic!("no position from every SITL instance: {:#?}", s.vehicles));
     println!(
-        "running: {:?}",
+        "positions after {:.1} s",
+        t_boot.elapsed().as_secs_f64()
+    );
+    h.request(Request::Start).await.expect("start");
+    let t_start = tokio::time::Instant::now();
+    let s = wait_state(&h, MissionState::Running, Duration::from_secs(150))
+        .await
+        .unwrap_or_else(|s| panic!("not running: {:?} {:?} {:?}", s.state, s.reason, s.pending));
+    println!(
+        "running {:.1} s after start: {:?}",
+        t_start.elapsed().as_secs_f64(),
         s.vehicles
             .iter()
             .map(|v| (v.sysid, &v.mode, v.armed))
             .collect::<Vec<_>>()
     );
-    // Fly for a minute: the mission must stay running and the errors stay bounded.
+
+    let window_s = env_secs("ARDUPILOT_SITL_WINDOW_S", 60.0);
+    let late_s = env_secs("ARDUPILOT_SITL_LATE_S", 0.0);
     let mut rx = h.telemetry.subscribe();
-    let t0 = tokio::time::Instant::now();
-    let mut last = None;
-    while t0.elapsed() < Duration::from_secs(60) {
-        match tokio::time::timeout(Duration::from_secs(3), rx.recv()).await {
-            Ok(Ok(f)) => {
-                assert_eq!(
-                    f.state,
-                    MissionState::Running,
-                    "left running: {:?}",
-                    h.status.borrow().reason
-                );
-                last = Some(f);
-            }
+    let mut held_since: Option<tokio::time::Instant> = None;
+    let mut held_at: Option<tokio::time::Instant> = None;
+    let mut windows = vec![Window::default()];
+    if late_s > 0.0 {
+        windows.push(Window::default());
+    }
+    let fresh = Duration::from_millis(500);
+    loop {
+        let f = match tokio::time::timeout(Duration::from_secs(3), rx.recv()).await {
+            Ok(Ok(f)) => f,
             Ok(Err(_)) => continue,
             Err(_) => panic!("no telemetry for 3 s"),
+        };
+        // Watched at every frame: running, every vehicle armed in GUIDED, no alarm.
+        let st = h.status.borrow().clone();
+        assert_eq!(
+            st.state,
+            MissionState::Running,
+            "left running: {:?}",
+            st.reason
+        );
+        for v in &st.vehicles {
+            assert!(
+                v.armed && v.mode == "GUIDED",
+                "vehicle {} {} armed={}",
+                v.sysid,
+                v.mode,
+                v.armed
+            );
+        }
+        let alarms = h.faults.borrow().alarms.clone();
+        assert!(alarms.is_empty(), "alarms without a fault: {alarms:?}");
+        let Some(u) = &f.uav else {
+            panic!("no UAV frame")
+        };
+        let followers: Vec<f64> = f.usvs.iter().skip(1).map(|u| u.error_m).collect();
+        let uav_h = u.error[0].hypot(u.error[1]);
+        let uav_z = u.error[2];
+        let now = tokio::time::Instant::now();
+        let Some(at) = held_at else {
+            let inside = followers.iter().all(|e| *e < 1.0) && uav_h < 1.0 && uav_z.abs() < 0.5;
+            held_since = if inside { held_since.or(Some(now)) } else { None };
+            if let Some(t) = held_since {
+                if now.duration_since(t) >= Duration::from_secs(10) {
+                    held_at = Some(t);
+                    println!(
+                        "held from {:.1} s after start",
+                        t.duration_since(t_start).as_secs_f64()
+                    );
+                }
+            }
+            assert!(
+                now.duration_since(t_start) < Duration::from_secs(90 + 10),
+                "not held within 90 s of Start: followers {followers:.2?} m, copter {uav_h:.2} m / {uav_z:.2} m"
+            );
+            continue;
+        };
+        let since = now.duration_since(at).as_secs_f64();
+        let k = if since < window_s {
+            0
+        } else if late_s > 0.0 && since >= window_s + late_s && since < 2.0 * window_s + late_s {
+            1
+        } else if since < window_s + late_s {
+            continue;
+        } else {
+            break;
+        };
+        let w = &mut windows[k];
+        w.followers.resize(followers.len(), Vec::new());
+        for (s, e) in w.followers.iter_mut().zip(&followers) {
+            s.push(*e);
+        }
+        w.uav_h.push(uav_h);
+        w.uav_z.push(uav_z);
+        if let Some(r) = referee.errors(&offsets, uav_offset, altitude, fresh) {
+            w.ref_followers.resize(r.followers.len(), Vec::new());
+            for (s, e) in w.ref_followers.iter_mut().zip(&r.followers) {
+                s.push(*e);
+            }
+            w.ref_uav_h.push(r.uav_horizontal);
+            w.ref_uav_z.push(r.uav_altitude);
         }
     }
+    let st = h.status.borrow().clone();
+    println!(
+        "control rate {:.1} Hz, streams: {:?}",
+        st.control_rate_hz,
+        st.vehicles
+            .iter()
+            .map(|v| (v.sysid, v.link.message_rate_hz.round()))
+            .collect::<Vec<_>>()
+    );
+    windows[0].report_and_check(&format!("first {window_s:.0} s after held"));
+    if late_s > 0.0 {
+        windows[1].report_and_check(&format!(
+            "{window_s:.0} s from {late_s:.0} s after the first window"
+        ));
+    }
+
+    // The stop: boats HOLD and disarmed once slow, the copter lands and disarms itself.
+    h.request(Request::Stop).await.expect("stop");
+    let s = wait_status(&h, Duration::from_secs(90), |s| {
+        s.pending.is_empty() && s.vehicles.iter().all(|v| !v.armed)
+    })
+    .await
+    .unwrap_or_else(|s| {
+        panic!(
+            "not stopped: pending {:?}, {:?}",
+            s.pending,
+            s.vehicles
+                .iter()
+                .map(|v| (v.sysid, &v.mode, v.armed))
+                .collect::<Vec<_>>()
+        )
+    });
+    for v in &s.vehicles {
+        let want = if Some(v.sysid) == uav_id { "LAND" } else { "HOLD" };
+        assert_eq!(v.mode, want, "vehicle {} after the stop", v.sysid);
+        assert!(!v.armed, "vehicle {} still armed", v.sysid);
+    }
+    println!("stopped: every vehicle disarmed (boats HOLD, copter LAND)");
     running.shutdown().await;
     drop(children);
-    let f = last.expect("telemetry");
-    let errs: Vec<f64> = f.usvs.iter().map(|u| u.error_m).collect();
-    println!(
-        "after 60 s: USV errors {errs:.2?} m, UAV {:?}",
-        f.uav.as_ref().map(|u| u.error)
-    );
-    assert!(errs.iter().all(|e| *e < 5.0), "USV errors {errs:?}");
-    if let Some(u) = &f.uav {
-        assert!(u.error[2].abs() < 2.0, "UAV altitude error {}", u.error[2]);
-    }
 }

@@ -118,7 +118,8 @@ impl UsvController {
                 (position.d_hat, err)
             }
         };
-        let u_q = self.pow_v(&e_q, a1) * g.k_p1 + self.pow_v(&e_q, a2) * g.k_p2 + d_hat;
+        let [k1, k2] = la.gains.unwrap_or([g.k_p1, g.k_p2]);
+        let u_q = self.pow_v(&e_q, a1) * k1 + self.pow_v(&e_q, a2) * k2 + d_hat;
         // Eq 21 on q: [u_c, L r_c] = R1(psi)^T (dq_d/dt - u_q).
         let w = dq_d - u_q;
         let body = r1(psi).transpose() * w;
@@ -129,6 +130,12 @@ impl UsvController {
                 saturated |= speed.abs() > v_max;
                 speed = speed.clamp(-v_max, v_max);
             }
+        }
+        if !la.reverse && speed < 0.0 {
+            saturated = true;
+            speed = 0.0;
+        }
+        if let Some(limits) = self.limits {
             if let Some(r_max) = limits.yaw_rate_max {
                 saturated |= turn_rate.abs() > r_max;
                 turn_rate = turn_rate.clamp(-r_max, r_max);
