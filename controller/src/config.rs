@@ -255,8 +255,9 @@ impl Default for FunnelParams {
     }
 }
 
-/// UAV gains (eqs 41, 42, 45, 48-50).
+/// UAV gains (eqs 41, 42, 45, 48-50); in a configuration, missing fields keep the paper's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct UavGains {
     pub k1: Vector3<f64>,
     pub k2: Vector3<f64>,

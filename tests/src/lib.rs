@@ -88,9 +88,11 @@ pub async fn start_when_ready(
     running: Duration,
 ) -> Result<Arc<Status>, Arc<Status>> {
     wait_status(handle, telemetry, |s| {
-        s.vehicles
-            .iter()
-            .all(|v| v.position_ned.is_some() && v.yaw.is_some())
+        // The first status, before the service has published, lists no vehicle.
+        !s.vehicles.is_empty()
+            && s.vehicles
+                .iter()
+                .all(|v| v.position_ned.is_some() && v.yaw.is_some())
     })
     .await?;
     handle

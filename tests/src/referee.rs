@@ -118,7 +118,18 @@ impl Referee {
                             }
                         }
                         Ok(_) => {}
-                        Err(mavlink::error::MessageReadError::Io(_)) => return,
+                        // The connection's read time-out, not the end of the link.
+                        Err(mavlink::error::MessageReadError::Io(e))
+                            if matches!(
+                                e.kind(),
+                                std::io::ErrorKind::WouldBlock
+                                    | std::io::ErrorKind::TimedOut
+                                    | std::io::ErrorKind::Interrupted
+                            ) => {}
+                        Err(mavlink::error::MessageReadError::Io(e)) => {
+                            eprintln!("referee: vehicle {sysid}: {e}");
+                            return;
+                        }
                         Err(_) => {}
                     }
                 }
@@ -136,7 +147,13 @@ impl Referee {
         altitude: f64,
         fresh: Duration,
     ) -> Option<Errors> {
-        let fixes: Vec<Fix> = self.fixes.lock().ok()?.iter().copied().collect::<Option<_>>()?;
+        let fixes: Vec<Fix> = self
+            .fixes
+            .lock()
+            .ok()?
+            .iter()
+            .copied()
+            .collect::<Option<_>>()?;
         if fixes.iter().any(|f| f.at.elapsed() > fresh) || fixes.len() != offsets.len() + 1 {
             return None;
         }

@@ -105,11 +105,20 @@ impl Window {
                     k + 2
                 );
             }
-            assert!(h_rms <= 0.05, "{name} ({who}): copter horizontal RMS {h_rms:.3} m");
-            assert!(z_rms <= 0.1, "{name} ({who}): copter altitude RMS {z_rms:.3} m");
+            assert!(
+                h_rms <= 0.05,
+                "{name} ({who}): copter horizontal RMS {h_rms:.3} m"
+            );
+            assert!(
+                z_rms <= 0.1,
+                "{name} ({who}): copter altitude RMS {z_rms:.3} m"
+            );
         };
         assert!(self.uav_h.len() > 100, "{name}: too few bridge samples");
-        assert!(self.ref_uav_h.len() > 100, "{name}: too few referee samples");
+        assert!(
+            self.ref_uav_h.len() > 100,
+            "{name}: too few referee samples"
+        );
         show("bridge", &self.followers, &self.uav_h, &self.uav_z);
         show(
             "referee",
@@ -156,16 +165,14 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
     let referee = Referee::start(&referee_ports, &sysids, Duration::from_secs(30));
     let t_boot = tokio::time::Instant::now();
     wait_status(&h, Duration::from_secs(150), |s| {
-        s.vehicles
-            .iter()
-            .all(|v| v.position_ned.is_some() && v.yaw.is_some())
+        s.vehicles.len() == 5
+            && s.vehicles
+                .iter()
+                .all(|v| v.position_ned.is_some() && v.yaw.is_some())
     })
     .await
     .unwrap_or_else(|s| panic!("no position from every SITL instance: {:#?}", s.vehicles));
-    println!(
-        "positions after {:.1} s",
-        t_boot.elapsed().as_secs_f64()
-    );
+    println!("positions after {:.1} s", t_boot.elapsed().as_secs_f64());
     h.request(Request::Start).await.expect("start");
     let t_start = tokio::time::Instant::now();
     let s = wait_state(&h, MissionState::Running, Duration::from_secs(150))
@@ -224,7 +231,11 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
         let now = tokio::time::Instant::now();
         let Some(at) = held_at else {
             let inside = followers.iter().all(|e| *e < 1.0) && uav_h < 1.0 && uav_z.abs() < 0.5;
-            held_since = if inside { held_since.or(Some(now)) } else { None };
+            held_since = if inside {
+                held_since.or(Some(now))
+            } else {
+                None
+            };
             if let Some(t) = held_since {
                 if now.duration_since(t) >= Duration::from_secs(10) {
                     held_at = Some(t);
@@ -299,7 +310,11 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
         )
     });
     for v in &s.vehicles {
-        let want = if Some(v.sysid) == uav_id { "LAND" } else { "HOLD" };
+        let want = if Some(v.sysid) == uav_id {
+            "LAND"
+        } else {
+            "HOLD"
+        };
         assert_eq!(v.mode, want, "vehicle {} after the stop", v.sysid);
         assert!(!v.armed, "vehicle {} still armed", v.sysid);
     }
