@@ -42,6 +42,9 @@ pub struct Formation {
     /// The formation being approached (a change under way), if any.
     #[serde(default)]
     goal: Option<FormationGoal>,
+    /// The offsets' rates of the last step (a buffer: no allocation per step).
+    #[serde(default)]
+    offset_rates: Vec<Vector2<f64>>,
 }
 
 /// A formation change under way: where the offsets and the altitude are going.
@@ -78,6 +81,7 @@ impl Formation {
             },
             heading_hold: 0.0,
             goal: None,
+            offset_rates: vec![Vector2::zeros(); n],
             config,
             usvs,
             uav,
@@ -158,25 +162,31 @@ impl Formation {
     }
 
     /// One step of a formation change: moves the offsets and the altitude toward the goal
-    /// by at most their rate x dt; returns their rates (per USV, the UAV's offset, the
-    /// altitude) for the feed-forward.
-    fn slew(&mut self, dt: f64) -> (Vec<Vector2<f64>>, Vector2<f64>, f64) {
+    /// by at most their rate x dt; leaves the offsets' rates in `offset_rates` and returns
+    /// the UAV offset's and the altitude's, for the feed-forward.
+    fn slew(&mut self, dt: f64) -> (Vector2<f64>, f64) {
         let n = self.config.offsets.len();
+        self.offset_rates.resize(n, Vector2::zeros());
         let Some(goal) = &self.goal else {
-            return (vec![Vector2::zeros(); n], Vector2::zeros(), 0.0);
+            self.offset_rates
+                .iter_mut()
+                .for_each(|r| *r = Vector2::zeros());
+            return (Vector2::zeros(), 0.0);
         };
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
         let s = self.config.slew;
         let max_o = s.offset_m_s.max(0.0) * dt;
         let max_h = s.altitude_m_s.max(0.0) * dt;
         let rate = |step: Vector2<f64>| if dt > 0.0 { step / dt } else { step * 0.0 };
-        let usv_rates = self
+        for ((cur, g), r) in self
             .config
             .offsets
             .iter_mut()
             .zip(&goal.offsets)
-            .map(|(cur, g)| rate(approach(cur, g, max_o)))
-            .collect();
+            .zip(self.offset_rates.iter_mut())
+        {
+            *r = rate(approach(cur, g, max_o));
+        }
         let uav_rate = rate(approach(
             &mut self.config.uav_offset,
             &goal.uav_offset,
@@ -192,7 +202,7 @@ impl Formation {
             self.goal = None;
         }
         let alt_rate = if dt > 0.0 { dh / dt } else { 0.0 };
-        (usv_rates, uav_rate, alt_rate)
+        (uav_rate, alt_rate)
     }
 
     /// Replaces the leader's reference trajectory (the UAV's funnel restarts).
@@ -220,12 +230,12 @@ impl Formation {
         let r = self.config.reference.sample(m.t);
         let h = heading_of(&r, self.heading_hold);
         self.heading_hold = h.psi;
-        let (offset_rates, uav_offset_rate, altitude_rate) = self.slew(dt);
+        let (uav_offset_rate, altitude_rate) = self.slew(dt);
 
         let leader = m.usvs[0];
         for i in 0..n {
             let offset = self.config.offsets[i];
-            let offset_rate = offset_rates[i];
+            let offset_rate = self.offset_rates[i];
             let point = if i == 0 || self.config.follower_target == FollowerTarget::Virtual {
                 ReferenceSample {
                     p: r.p + offset,
