@@ -8,10 +8,10 @@ use std::time::Duration;
 
 use common::{advance_s, lockstep_plant, Client};
 use mavlink::dialects::ardupilotmega::{
-    MavCmd, MavMessage, MavModeFlag, MavResult, MavType, HEARTBEAT_DATA,
+    CopterMode, MavCmd, MavMessage, MavModeFlag, MavResult, MavType, RoverMode, HEARTBEAT_DATA,
 };
 use mavlink::MavlinkVersion;
-use sitl_plant::autopilot::{copter_mode, rover_mode, spawn_plant, PlantConfig};
+use sitl_plant::autopilot::{spawn_plant, PlantConfig};
 
 const T: Duration = Duration::from_secs(3);
 const SHORT: Duration = Duration::from_millis(300);
@@ -36,14 +36,14 @@ async fn several_clients_at_once_each_get_telemetry_and_only_their_own_acks() {
     for cl in [&mut a, &mut b, &mut c] {
         let hb = cl.wait_for(T, heartbeat).await.expect("heartbeat");
         assert_eq!(hb.mavtype, MavType::MAV_TYPE_SURFACE_BOAT);
-        assert_eq!(hb.custom_mode, rover_mode::MANUAL);
+        assert_eq!(hb.custom_mode, RoverMode::ROVER_MODE_MANUAL as u32);
     }
     let hb = copter
         .wait_for(T, heartbeat)
         .await
         .expect("copter heartbeat");
     assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
-    assert_eq!(hb.custom_mode, copter_mode::STABILIZE);
+    assert_eq!(hb.custom_mode, CopterMode::COPTER_MODE_STABILIZE as u32);
     // A's command is acknowledged to A only.
     b.drain(SHORT).await;
     c.drain(SHORT).await;
@@ -68,7 +68,7 @@ async fn several_clients_at_once_each_get_telemetry_and_only_their_own_acks() {
     for cl in [&mut a, &mut b, &mut c] {
         let hb = cl
             .wait_for(T, |m| {
-                heartbeat(m).filter(|h| h.custom_mode == rover_mode::GUIDED)
+                heartbeat(m).filter(|h| h.custom_mode == RoverMode::ROVER_MODE_GUIDED as u32)
             })
             .await;
         assert!(hb.is_some(), "GUIDED seen by every client");
@@ -246,14 +246,14 @@ async fn every_command_is_acknowledged_with_an_honest_result() {
     boat.drain(SHORT).await;
     advance_s(&plant, 1.1).await;
     let hb = boat.wait_for(T, heartbeat).await.expect("heartbeat");
-    assert_eq!(hb.custom_mode, rover_mode::GUIDED);
+    assert_eq!(hb.custom_mode, RoverMode::ROVER_MODE_GUIDED as u32);
     assert!(hb
         .base_mode
         .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
     // SET_MODE (the message) is acknowledged as DO_SET_MODE too.
     #[allow(deprecated)]
     let set_mode = MavMessage::SET_MODE(mavlink::dialects::ardupilotmega::SET_MODE_DATA {
-        custom_mode: rover_mode::HOLD,
+        custom_mode: RoverMode::ROVER_MODE_HOLD as u32,
         target_system: 1,
         base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     });

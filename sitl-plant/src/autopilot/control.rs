@@ -27,8 +27,8 @@ use crate::environment::EnvironmentConfig;
 use crate::uav::UavFaults;
 use crate::usv::UsvFaults;
 
+use super::client::{PlantClient, PlantError};
 use super::plant::VehicleStatus;
-use super::server::{PlantClient, PlantError};
 
 const MAX_LINE: usize = 64 * 1024;
 

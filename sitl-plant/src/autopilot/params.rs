@@ -12,7 +12,7 @@
 
 use mavlink::dialects::ardupilotmega::MavParamType;
 
-use super::vehicle::VehicleKind;
+use super::firmware::VehicleKind;
 
 /// GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not climb rate.
 pub const GUID_OPTIONS_THRUST_AS_THRUST: u32 = 1 << 3;

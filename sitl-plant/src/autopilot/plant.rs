@@ -16,10 +16,13 @@ use crate::uav::{UavInput, UavSim};
 use crate::world::World;
 
 use super::config::{ConfigError, PlantConfig};
+use super::firmware::VehicleKind;
 use super::frame::GeoFrame;
 use super::guidance::{CopterController, CopterLimits, RoverController, RoverLimits};
+use super::kinematics::Kinematics;
+use super::outbox::{Action, ClientId, Dest};
 use super::telemetry::{self, View};
-use super::vehicle::{Action, Autopilot, ClientId, Demand, Dest, Kinematics, VehicleKind};
+use super::vehicle::{Autopilot, Demand};
 
 /// A message for the clients of vehicle `vehicle`.
 #[derive(Debug, Clone, PartialEq)]

@@ -21,18 +21,17 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
 use tokio::io::AsyncWriteExt;
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
-use tokio::sync::{broadcast, mpsc, oneshot, watch};
+use tokio::sync::{broadcast, mpsc, watch};
 use tokio::task::JoinHandle;
 
-use crate::environment::{Environment, EnvironmentConfig};
-use crate::uav::UavFaults;
-use crate::usv::UsvFaults;
-
+use super::client::Control;
 use super::clock::{Clock, ClockMode};
-use super::config::{ConfigError, PlantConfig};
+use super::config::PlantConfig;
 use super::link::{decode_datagram, encode, FrameReader, PeerVersion};
-use super::plant::{Outgoing, Plant, VehicleStatus};
-use super::vehicle::{ClientId, Dest};
+use super::outbox::{ClientId, Dest};
+use super::plant::{Outgoing, Plant};
+
+pub use super::client::{PlantClient, PlantError};
 
 /// Capacity of each instance's broadcast channel (messages).
 const BROADCAST_CAPACITY: usize = 4096;
@@ -41,138 +40,11 @@ const INBOUND_CAPACITY: usize = 4096;
 /// A client whose socket does not take a frame within this time is dropped.
 const WRITE_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// Errors starting or driving the plant.
-#[derive(Debug, thiserror::Error)]
-pub enum PlantError {
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    #[error("cannot bind {addr}: {source}")]
-    Bind {
-        addr: SocketAddr,
-        source: std::io::Error,
-    },
-    #[error("the plant has stopped")]
-    Stopped,
-    #[error("advance is only available in lock-step mode")]
-    NotLockstep,
-    #[error("{0}")]
-    NoSuchVehicle(String),
-}
-
 struct Inbound {
     vehicle: usize,
     client: ClientId,
     header: MavHeader,
     msg: MavMessage,
-}
-
-type PlantFn = Box<dyn FnOnce(&mut Plant) + Send>;
-
-enum Control {
-    Advance {
-        steps: u64,
-        reply: oneshot::Sender<f64>,
-    },
-    With {
-        f: PlantFn,
-        reply: oneshot::Sender<()>,
-    },
-}
-
-/// A cloneable way to drive a running plant (advance, inspect, inject faults) from any task.
-#[derive(Clone)]
-pub struct PlantClient {
-    control: mpsc::Sender<Control>,
-    lockstep: bool,
-}
-
-impl PlantClient {
-    /// Whether the plant runs in lock-step.
-    pub fn lockstep(&self) -> bool {
-        self.lockstep
-    }
-
-    /// Lock-step only: runs `steps` physics steps now; returns the simulated time after.
-    pub async fn advance(&self, steps: u64) -> Result<f64, PlantError> {
-        if !self.lockstep {
-            return Err(PlantError::NotLockstep);
-        }
-        let (reply, rx) = oneshot::channel();
-        self.control
-            .send(Control::Advance { steps, reply })
-            .await
-            .map_err(|_| PlantError::Stopped)?;
-        rx.await.map_err(|_| PlantError::Stopped)
-    }
-
-    /// Runs `f` on the plant inside the simulation task (between steps) and returns its
-    /// result: inject faults, change disturbances, read state.
-    pub async fn with_plant<R: Send + 'static>(
-        &self,
-        f: impl FnOnce(&mut Plant) -> R + Send + 'static,
-    ) -> Result<R, PlantError> {
-        let (tx, rx) = oneshot::channel();
-        let (reply, done) = oneshot::channel();
-        let f: PlantFn = Box::new(move |plant: &mut Plant| {
-            let _ = tx.send(f(plant));
-        });
-        self.control
-            .send(Control::With { f, reply })
-            .await
-            .map_err(|_| PlantError::Stopped)?;
-        done.await.map_err(|_| PlantError::Stopped)?;
-        rx.await.map_err(|_| PlantError::Stopped)
-    }
-
-    /// Every instance's status.
-    pub async fn status(&self) -> Result<Vec<VehicleStatus>, PlantError> {
-        self.with_plant(|p| (0..p.vehicle_count()).filter_map(|v| p.status(v)).collect())
-            .await
-    }
-
-    /// Simulated time (s).
-    pub async fn time(&self) -> Result<f64, PlantError> {
-        self.with_plant(|p| p.time()).await
-    }
-
-    /// Replaces the copter's faults (onsets are in simulated time).
-    pub async fn set_uav_faults(&self, faults: UavFaults) -> Result<(), PlantError> {
-        self.with_plant(move |p| match p.world.uav.as_mut() {
-            Some(uav) => {
-                uav.faults = faults;
-                Ok(())
-            }
-            None => Err(PlantError::NoSuchVehicle("the plant has no UAV".into())),
-        })
-        .await?
-    }
-
-    /// Replaces boat `index`'s faults (onsets are in simulated time).
-    pub async fn set_usv_faults(&self, index: usize, faults: UsvFaults) -> Result<(), PlantError> {
-        self.with_plant(move |p| {
-            let count = p.world.usvs.len();
-            match p.world.usvs.get_mut(index) {
-                Some(usv) => {
-                    usv.faults = faults;
-                    Ok(())
-                }
-                None => Err(PlantError::NoSuchVehicle(format!(
-                    "no USV {index} (there are {count})"
-                ))),
-            }
-        })
-        .await?
-    }
-
-    /// Replaces the disturbances (current, USV force disturbance, waves, wind); missing wave
-    /// phases are drawn from the plant's seed, so the same call gives the same phases.
-    pub async fn set_environment(&self, env: EnvironmentConfig) -> Result<(), PlantError> {
-        self.with_plant(move |p| {
-            let seed = p.world.env.seed;
-            p.world.env = Environment::new(&env, seed);
-        })
-        .await
-    }
 }
 
 /// A running plant: its bound ports and the means to drive and stop it.
@@ -322,10 +194,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
         outbound,
         shutdown_rx.clone(),
     ));
-    let client = PlantClient {
-        control: control_tx,
-        lockstep: cfg.lockstep,
-    };
+    let client = PlantClient::new(control_tx, cfg.lockstep);
     let mut control_addr = None;
     if let Some(port) = cfg.control_port {
         let addr = SocketAddr::new(cfg.bind, port);

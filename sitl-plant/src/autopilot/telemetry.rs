@@ -26,8 +26,8 @@ use mavlink::dialects::ardupilotmega::{
 };
 use nalgebra::Vector3;
 
+use super::firmware::{base_mode, VehicleKind};
 use super::frame::{euler_to_quaternion, world_to_ned, wrap_2pi, GeoFrame};
-use super::vehicle::{base_mode, VehicleKind};
 
 /// Message ids the plant can produce.
 pub mod id {

@@ -1,242 +1,62 @@
-//! One vehicle's autopilot as ArduPilot Rover (boat frame) or Copter presents it on the wire:
-//! flight modes, arming and its readiness checks, command handling with a COMMAND_ACK for
-//! every command, guided targets and their time-outs, parameters and stream requests.
+//! # One vehicle's autopilot: the state machine of ArduPilot Rover (boat frame) or Copter
 //!
-//! This module decides *what* the vehicle does ([`Autopilot::demand`]); `guidance` decides how
-//! the actuators do it, `telemetry` builds what it reports.
+//! Flight modes, arming and its readiness checks, the execution of commands (decoded in
+//! `command`, each answered with a COMMAND_ACK), guided targets (decoded in `setpoint`) and
+//! their time-outs, parameters and stream requests. This module decides *what* the vehicle
+//! does ([`Autopilot::demand`]); `guidance` decides how the actuators do it, `telemetry`
+//! builds what it reports, `firmware` holds the facts about modes.
 //!
 //! Behaviour that mirrors ArduPilot (see `architecture.md`, "Observed on real ArduPilot SITL"):
 //!
-//! * Modes by SET_MODE or MAV_CMD_DO_SET_MODE (param1 with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-//!   param2 = custom mode); both are answered with COMMAND_ACK(DO_SET_MODE). Modes that need a
-//!   position (GUIDED, LOITER, RTL, BRAKE) are refused (FAILED + STATUSTEXT "Mode change
-//!   failed: GUIDED requires position") until the position estimate is ready.
+//! * Modes by SET_MODE or MAV_CMD_DO_SET_MODE; both are answered with
+//!   COMMAND_ACK(DO_SET_MODE). Modes that need a position (GUIDED, LOITER, RTL, BRAKE) are
+//!   refused (FAILED + STATUSTEXT "Mode change failed: GUIDED requires position") until the
+//!   position estimate is ready.
 //! * Arming (400) is refused with MAV_RESULT_FAILED and "PreArm: Need Position Estimate" until
 //!   ready (ArduPilot answers a failed arm with FAILED, not DENIED); force (param2 = 21196)
 //!   skips the check. A flying copter refuses to disarm unless forced.
 //! * Copter takeoff (22, param7 = altitude above home) needs GUIDED or LOITER, armed, landed.
 //!   Rover answers 22 with UNSUPPORTED.
-//! * SET_POSITION_TARGET_LOCAL_NED in GUIDED only, type_mask read like each firmware reads it
-//!   (Copter: any ignore bit of a group ignores the group, so 0x09E7 stops the copter; Rover:
-//!   speed = |(vx, vy)|, heading from `yaw` if given, the sign of vx picks reverse; a mask
-//!   that uses acceleration is rejected with a STATUSTEXT on every message).
-//! * SET_ATTITUDE_TARGET in GUIDED. Copter: roll/pitch/yaw from the quaternion (yaw rate when
-//!   bit 0x04 is clear); thrust is a climb-rate demand (0.5 = hold, 1 = WPNAV_SPEED_UP,
-//!   0 = -WPNAV_SPEED_DN) unless GUID_OPTIONS bit 3 is set, then thrust x thrust_max.
-//!   Rover: heading (or yaw rate) and speed = thrust x WP_SPEED.
+//! * Guided targets in GUIDED only; MANUAL_CONTROL (the `force` profile) in Rover MANUAL only.
 //! * Time-outs: velocity and acceleration targets after `velocity_timeout_s` (3 s; the
 //!   vehicle then stops and holds), attitude targets after `attitude_timeout_s` (1 s; the
 //!   copter levels and holds its altitude, a boat stops), MANUAL_CONTROL after
 //!   `manual_timeout_s` (3 s, RC_OVERRIDE_TIME; forces go to zero).
-//!
-//! The `force` profile (USV): MANUAL mode + MANUAL_CONTROL, like sticks on a real Rover in
-//! MANUAL. x = surge, y = sway (starboard positive), r = yaw (clockwise positive), each
-//! normalised to [-1000, 1000] against `PlantConfig::usv_tau_max` (default 100 N, 80 N,
-//! 30 N m): tau = [x / 1000 * tau_max_u, y / 1000 * tau_max_v, r / 1000 * tau_max_r], values
-//! outside [-1000, 1000] are clamped, INT16_MAX (MAVLink's "unused") reads as 0. z and the
-//! buttons are ignored.
 
-// SET_MODE, REQUEST_DATA_STREAM, BODY_NED frames and friends are deprecated in MAVLink but
-// ArduPilot and pymavlink still use them: the emulator must speak them.
+// SET_MODE and REQUEST_DATA_STREAM are deprecated in MAVLink but ArduPilot and pymavlink
+// still use them: the emulator must speak them.
 #![allow(deprecated)]
 
 use mavlink::dialects::ardupilotmega::{
-    AttitudeTargetTypemask, MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavSeverity,
-    PositionTargetTypemask, COMMAND_ACK_DATA, MESSAGE_INTERVAL_DATA, PARAM_VALUE_DATA,
-    SET_ATTITUDE_TARGET_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+    CopterMode, MavCmd, MavMessage, MavModeFlag, MavResult, MavSeverity, RoverMode,
+    MESSAGE_INTERVAL_DATA, PARAM_VALUE_DATA,
 };
 use mavlink::MavHeader;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 
+use super::command::{ack, Command, Request};
 use super::config::{LocalOrigin, PlantConfig};
-use super::frame::{body_to_ne, flip_vertical, ned_to_world, quaternion_to_euler};
+use super::firmware::{accepts_guided_targets, requires_position};
 use super::guidance::{CopterDemand, RoverDemand, Vertical, YawCmd};
+use super::kinematics::Kinematics;
+use super::outbox::{say, Action, ClientId, Dest};
 use super::params::Params;
+use super::setpoint::{self, Decoded, Expiry, Setpoint};
 use super::telemetry::{self, id, Streams};
 
-/// Identifies one connected client (a TCP connection or the UDP peer) of a vehicle.
-pub type ClientId = u64;
+pub use super::firmware::{base_mode, mode_name, VehicleKind, FORCE_ARM_MAGIC};
 
-/// The magic param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips the checks.
-pub const FORCE_ARM_MAGIC: f32 = 21196.0;
-
-/// Which firmware the vehicle pretends to be.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum VehicleKind {
-    /// ArduPilot Rover, boat frame (MAV_TYPE_SURFACE_BOAT).
-    Rover,
-    /// ArduPilot Copter, quad (MAV_TYPE_QUADROTOR).
-    Copter,
-}
-
-/// ArduPilot Rover custom modes.
-pub mod rover_mode {
-    pub const MANUAL: u32 = 0;
-    pub const HOLD: u32 = 4;
-    pub const LOITER: u32 = 5;
-    pub const RTL: u32 = 11;
-    pub const GUIDED: u32 = 15;
-}
-
-/// ArduPilot Copter custom modes.
-pub mod copter_mode {
-    pub const STABILIZE: u32 = 0;
-    pub const ALT_HOLD: u32 = 2;
-    pub const GUIDED: u32 = 4;
-    pub const LOITER: u32 = 5;
-    pub const RTL: u32 = 6;
-    pub const LAND: u32 = 9;
-    pub const BRAKE: u32 = 17;
-}
-
-/// The name ArduPilot gives mode `mode`, `None` for modes this plant does not implement.
-pub fn mode_name(kind: VehicleKind, mode: u32) -> Option<&'static str> {
-    match kind {
-        VehicleKind::Rover => match mode {
-            rover_mode::MANUAL => Some("MANUAL"),
-            rover_mode::HOLD => Some("HOLD"),
-            rover_mode::LOITER => Some("LOITER"),
-            rover_mode::RTL => Some("RTL"),
-            rover_mode::GUIDED => Some("GUIDED"),
-            _ => None,
-        },
-        VehicleKind::Copter => match mode {
-            copter_mode::STABILIZE => Some("STABILIZE"),
-            copter_mode::ALT_HOLD => Some("ALT_HOLD"),
-            copter_mode::GUIDED => Some("GUIDED"),
-            copter_mode::LOITER => Some("LOITER"),
-            copter_mode::RTL => Some("RTL"),
-            copter_mode::LAND => Some("LAND"),
-            copter_mode::BRAKE => Some("BRAKE"),
-            _ => None,
-        },
-    }
-}
-
-fn requires_position(kind: VehicleKind, mode: u32) -> bool {
-    match kind {
-        VehicleKind::Rover => matches!(
-            mode,
-            rover_mode::GUIDED | rover_mode::LOITER | rover_mode::RTL
-        ),
-        VehicleKind::Copter => matches!(
-            mode,
-            copter_mode::GUIDED | copter_mode::LOITER | copter_mode::RTL | copter_mode::BRAKE
-        ),
-    }
-}
-
-fn is_guided(kind: VehicleKind, mode: u32) -> bool {
-    match kind {
-        VehicleKind::Rover => mode == rover_mode::GUIDED,
-        VehicleKind::Copter => mode == copter_mode::GUIDED,
-    }
-}
-
-/// HEARTBEAT.base_mode as ArduPilot reports it.
-pub fn base_mode(kind: VehicleKind, mode: u32, armed: bool) -> MavModeFlag {
-    use MavModeFlag as F;
-    let mut f = F::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-    match kind {
-        VehicleKind::Copter => {
-            f |= F::MAV_MODE_FLAG_STABILIZE_ENABLED | F::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
-            if matches!(
-                mode,
-                copter_mode::GUIDED | copter_mode::LOITER | copter_mode::RTL | copter_mode::BRAKE
-            ) {
-                f |= F::MAV_MODE_FLAG_GUIDED_ENABLED;
-            }
-        }
-        VehicleKind::Rover => match mode {
-            rover_mode::MANUAL => f |= F::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
-            rover_mode::HOLD => f |= F::MAV_MODE_FLAG_STABILIZE_ENABLED,
-            _ => f |= F::MAV_MODE_FLAG_STABILIZE_ENABLED | F::MAV_MODE_FLAG_GUIDED_ENABLED,
-        },
-    }
-    if armed {
-        f |= F::MAV_MODE_FLAG_SAFETY_ARMED;
-    }
-    f
-}
-
-/// Where a reply goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Dest {
-    /// Every client of the vehicle (HEARTBEAT, STATUSTEXT, PARAM_VALUE, streams).
-    All,
-    /// Only the client that asked (COMMAND_ACK, requested messages).
-    Client(ClientId),
-}
-
-/// What the autopilot wants sent.
-// Actions live briefly in a reused buffer; boxing every message would cost an allocation each.
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, PartialEq)]
-pub enum Action {
-    Send {
-        dest: Dest,
-        msg: MavMessage,
-    },
-    /// A telemetry message built from the vehicle's current state.
-    Telemetry {
-        dest: Dest,
-        id: u32,
-    },
-}
-
-/// The vehicle's kinematic state the autopilot sees (world frame, altitude up).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Kinematics {
-    pub p: Vector3<f64>,
-    pub v: Vector3<f64>,
-    pub yaw: f64,
-    /// Resting on the ground (copter with ground contact at altitude 0).
-    pub on_ground: bool,
-}
-
-/// A guided (or manual) target, world frame, altitude up.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Setpoint {
-    None,
-    RoverSpeedHeading {
-        speed: f64,
-        heading: f64,
-    },
-    RoverSpeedTurnRate {
-        speed: f64,
-        rate: f64,
-    },
-    RoverPosition {
-        ne: Vector2<f64>,
-    },
-    RoverStop {
-        heading: f64,
-    },
-    UsvForce {
-        tau: Vector3<f64>,
-    },
-    CopterPosition {
-        p: Vector3<f64>,
-        v_ff: Vector3<f64>,
-        yaw: YawCmd,
-    },
-    CopterVelocity {
-        v: Vector3<f64>,
-        a_ff: Vector3<f64>,
-        yaw: YawCmd,
-    },
-    CopterAccel {
-        a: Vector3<f64>,
-        yaw: YawCmd,
-    },
-    CopterAttitude {
-        roll: f64,
-        pitch: f64,
-        yaw: YawCmd,
-        vertical: Vertical,
-    },
-}
+// Custom-mode numbers the state machine branches on (the dialect's values).
+const ROVER_MANUAL: u32 = RoverMode::ROVER_MODE_MANUAL as u32;
+const ROVER_LOITER: u32 = RoverMode::ROVER_MODE_LOITER as u32;
+const ROVER_RTL: u32 = RoverMode::ROVER_MODE_RTL as u32;
+const ROVER_GUIDED: u32 = RoverMode::ROVER_MODE_GUIDED as u32;
+const COPTER_STABILIZE: u32 = CopterMode::COPTER_MODE_STABILIZE as u32;
+const COPTER_GUIDED: u32 = CopterMode::COPTER_MODE_GUIDED as u32;
+const COPTER_LOITER: u32 = CopterMode::COPTER_MODE_LOITER as u32;
+const COPTER_RTL: u32 = CopterMode::COPTER_MODE_RTL as u32;
+const COPTER_LAND: u32 = CopterMode::COPTER_MODE_LAND as u32;
+const COPTER_BRAKE: u32 = CopterMode::COPTER_MODE_BRAKE as u32;
 
 /// What the guidance loops run this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -284,45 +104,6 @@ pub struct Autopilot {
     thrust_max: f64,
 }
 
-fn ack(header: &MavHeader, command: MavCmd, result: MavResult) -> MavMessage {
-    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-        command,
-        result,
-        progress: 0,
-        result_param2: 0,
-        target_system: header.system_id.min(255) as u8,
-        target_component: header.component_id,
-    })
-}
-
-/// A STATUSTEXT (text cut at 50 bytes).
-pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
-    let mut end = text.len().min(50);
-    while !text.is_char_boundary(end) {
-        end -= 1;
-    }
-    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
-        severity,
-        text: text[..end].into(),
-        id: 0,
-        chunk_seq: 0,
-    })
-}
-
-fn say(out: &mut Vec<Action>, severity: MavSeverity, text: &str) {
-    out.push(Action::Send {
-        dest: Dest::All,
-        msg: statustext(severity, text),
-    });
-}
-
-/// A command from COMMAND_LONG or COMMAND_INT.
-#[derive(Debug, Clone, Copy)]
-struct Command {
-    cmd: MavCmd,
-    p: [f32; 7],
-}
-
 impl Autopilot {
     /// Instance `index` of kind `kind`, booting at t = 0.
     pub fn new(kind: VehicleKind, index: usize, cfg: &PlantConfig) -> Self {
@@ -331,8 +112,8 @@ impl Autopilot {
             kind,
             sysid,
             mode: match kind {
-                VehicleKind::Rover => rover_mode::MANUAL,
-                VehicleKind::Copter => copter_mode::STABILIZE,
+                VehicleKind::Rover => ROVER_MANUAL,
+                VehicleKind::Copter => COPTER_STABILIZE,
             },
             armed: false,
             ready: false,
@@ -417,15 +198,14 @@ impl Autopilot {
                 self.takeoff_alt = None;
             }
         }
-        if self.mode == copter_mode::RTL && !self.rtl_landing {
+        if self.mode == COPTER_RTL && !self.rtl_landing {
             if let Some(home) = self.home {
                 if (home.xy() - kin.p.xy()).norm() < 1.0 && kin.v.xy().norm() < 0.5 {
                     self.rtl_landing = true;
                 }
             }
         }
-        let landing =
-            self.mode == copter_mode::LAND || (self.mode == copter_mode::RTL && self.rtl_landing);
+        let landing = self.mode == COPTER_LAND || (self.mode == COPTER_RTL && self.rtl_landing);
         if self.armed && landing && kin.on_ground {
             let since = *self.landed_since.get_or_insert(t);
             if t - since >= 1.0 {
@@ -469,13 +249,13 @@ impl Autopilot {
             radius,
         };
         match self.mode {
-            rover_mode::MANUAL => match self.setpoint {
+            ROVER_MANUAL => match self.setpoint {
                 Setpoint::UsvForce { tau } => RoverDemand::Tau(tau),
                 _ => RoverDemand::Off,
             },
-            rover_mode::LOITER => hold_at(self.anchor),
-            rover_mode::RTL => hold_at(self.home),
-            rover_mode::GUIDED => match self.setpoint {
+            ROVER_LOITER => hold_at(self.anchor),
+            ROVER_RTL => hold_at(self.home),
+            ROVER_GUIDED => match self.setpoint {
                 Setpoint::RoverSpeedHeading { speed, heading } => {
                     RoverDemand::SpeedHeading { speed, heading }
                 }
@@ -500,8 +280,8 @@ impl Autopilot {
         if !self.armed {
             return CopterDemand::Idle;
         }
-        let attitude_target = matches!(self.setpoint, Setpoint::CopterAttitude { .. })
-            && self.mode == copter_mode::GUIDED;
+        let attitude_target =
+            matches!(self.setpoint, Setpoint::CopterAttitude { .. }) && self.mode == COPTER_GUIDED;
         if kin.on_ground && self.takeoff_alt.is_none() && !attitude_target {
             // Landed: motors idle until a takeoff (or an attitude target) lifts it.
             return CopterDemand::Idle;
@@ -513,7 +293,7 @@ impl Autopilot {
         };
         let land_rate = self.params.get("LAND_SPEED", 50.0) / 100.0;
         match self.mode {
-            copter_mode::GUIDED => match self.setpoint {
+            COPTER_GUIDED => match self.setpoint {
                 Setpoint::CopterPosition { p, v_ff, yaw } => {
                     CopterDemand::Position { p, v_ff, yaw }
                 }
@@ -534,12 +314,12 @@ impl Autopilot {
                 },
                 _ => hold(self.anchor),
             },
-            copter_mode::LOITER | copter_mode::BRAKE => hold(self.anchor),
-            copter_mode::LAND => CopterDemand::Descend {
+            COPTER_LOITER | COPTER_BRAKE => hold(self.anchor),
+            COPTER_LAND => CopterDemand::Descend {
                 ne: self.anchor.unwrap_or(kin.p).xy(),
                 rate: land_rate,
             },
-            copter_mode::RTL => {
+            COPTER_RTL => {
                 let home = self.home.unwrap_or(kin.p);
                 if self.rtl_landing {
                     CopterDemand::Descend {
@@ -579,22 +359,10 @@ impl Autopilot {
         }
         match msg {
             MavMessage::COMMAND_LONG(c) => {
-                let cmd = Command {
-                    cmd: c.command,
-                    p: [
-                        c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
-                    ],
-                };
-                self.command(t, kin, client, header, cmd, out);
+                self.command(t, kin, client, header, Command::from_long(c), out);
             }
             MavMessage::COMMAND_INT(c) => {
-                let cmd = Command {
-                    cmd: c.command,
-                    p: [
-                        c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
-                    ],
-                };
-                self.command(t, kin, client, header, cmd, out);
+                self.command(t, kin, client, header, Command::from_int(c), out);
             }
             MavMessage::SET_MODE(m) => {
                 let result = if m
@@ -615,34 +383,38 @@ impl Autopilot {
                     msg: ack(header, MavCmd::MAV_CMD_DO_SET_MODE, result),
                 });
             }
-            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) if is_guided(self.kind, self.mode) => {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp)
+                if accepts_guided_targets(self.kind, self.mode) =>
+            {
+                let Some(origin) = self.origin else { return };
                 match self.kind {
-                    VehicleKind::Rover => self.rover_position_target(t, kin, sp, out),
-                    VehicleKind::Copter => self.copter_position_target(t, kin, sp),
+                    VehicleKind::Rover => {
+                        let speed_max = self.params.get("WP_SPEED", 3.0);
+                        match setpoint::rover_position_target(kin, &origin, sp, speed_max) {
+                            Ok(Some(d)) => self.apply(t, d),
+                            Ok(None) => {}
+                            Err(e) => say(out, MavSeverity::MAV_SEVERITY_WARNING, &e.to_string()),
+                        }
+                    }
+                    VehicleKind::Copter => {
+                        if let Some(d) = setpoint::copter_position_target(kin, &origin, sp) {
+                            self.apply(t, d);
+                        }
+                    }
                 }
             }
-            MavMessage::SET_ATTITUDE_TARGET(at) if is_guided(self.kind, self.mode) => {
-                self.attitude_target(t, at);
+            MavMessage::SET_ATTITUDE_TARGET(at) if accepts_guided_targets(self.kind, self.mode) => {
+                if let Some(d) = setpoint::attitude_target(self.kind, &self.params, at) {
+                    self.apply(t, d);
+                }
             }
             MavMessage::MANUAL_CONTROL(mc)
                 if mc.target == self.sysid
                     && self.kind == VehicleKind::Rover
-                    && self.mode == rover_mode::MANUAL =>
+                    && self.mode == ROVER_MANUAL =>
             {
-                let axis = |v: i16, max: f64| {
-                    if v == i16::MAX {
-                        0.0
-                    } else {
-                        f64::from(v).clamp(-1000.0, 1000.0) / 1000.0 * max
-                    }
-                };
-                let tau = Vector3::new(
-                    axis(mc.x, self.tau_max.x),
-                    axis(mc.y, self.tau_max.y),
-                    axis(mc.r, self.tau_max.z),
-                );
-                self.setpoint = Setpoint::UsvForce { tau };
-                self.expiry = Some(t + self.timeouts.manual_s);
+                let d = setpoint::manual_control(&self.tau_max, mc);
+                self.apply(t, d);
             }
             MavMessage::PARAM_SET(ps) => {
                 let name = ps.param_id.to_str().unwrap_or("").to_owned();
@@ -675,6 +447,17 @@ impl Autopilot {
             }
             _ => {}
         }
+    }
+
+    /// Takes a decoded target and starts its time-out.
+    fn apply(&mut self, t: f64, d: Decoded) {
+        self.setpoint = d.setpoint;
+        self.expiry = match d.expiry {
+            Expiry::Never => None,
+            Expiry::Velocity => Some(t + self.timeouts.velocity_s),
+            Expiry::Attitude => Some(t + self.timeouts.attitude_s),
+            Expiry::Manual => Some(t + self.timeouts.manual_s),
+        };
     }
 
     fn push_param(&self, index: usize, dest: Dest, out: &mut Vec<Action>) {
@@ -713,7 +496,7 @@ impl Autopilot {
         if self.mode != mode {
             self.mode = mode;
             self.setpoint = match self.kind {
-                VehicleKind::Rover if mode == rover_mode::GUIDED => {
+                VehicleKind::Rover if mode == ROVER_GUIDED => {
                     Setpoint::RoverStop { heading: kin.yaw }
                 }
                 _ => Setpoint::None,
@@ -721,7 +504,7 @@ impl Autopilot {
             self.expiry = None;
             self.anchor = Some(kin.p);
             self.rtl_landing = false;
-            if mode == copter_mode::LAND || mode == copter_mode::RTL {
+            if mode == COPTER_LAND || mode == COPTER_RTL {
                 self.takeoff_alt = None;
             }
         }
@@ -740,37 +523,32 @@ impl Autopilot {
         use MavResult::*;
         let reply_to = Dest::Client(client);
         let mut after: Vec<Action> = Vec::new();
-        let result = match c.cmd {
-            MavCmd::MAV_CMD_DO_SET_MODE => {
-                if (c.p[0] as u32)
-                    & u32::from(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits())
-                    != 0
-                {
-                    self.try_set_mode(c.p[1] as u32, kin, out)
-                } else {
-                    say(
-                        out,
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        "DO_SET_MODE needs param1 = 1 (custom mode)",
-                    );
-                    MAV_RESULT_FAILED
-                }
+        let result = match c.request() {
+            Request::SetMode(Some(mode)) => self.try_set_mode(mode, kin, out),
+            Request::SetMode(None) => {
+                say(
+                    out,
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "DO_SET_MODE needs param1 = 1 (custom mode)",
+                );
+                MAV_RESULT_FAILED
             }
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => self.arm_disarm(kin, c, out),
-            MavCmd::MAV_CMD_NAV_TAKEOFF => self.takeoff(kin, f64::from(c.p[6]), out),
-            MavCmd::MAV_CMD_NAV_LAND if self.kind == VehicleKind::Copter => {
-                self.try_set_mode(copter_mode::LAND, kin, out)
+            Request::Arm { force } => self.arm(kin, force, out),
+            Request::Disarm { force } => self.disarm_request(kin, force, out),
+            Request::ArmInvalid => {
+                say(
+                    out,
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "ARM_DISARM: param1 must be 0 or 1",
+                );
+                MAV_RESULT_FAILED
             }
-            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
-                let rtl = match self.kind {
-                    VehicleKind::Rover => rover_mode::RTL,
-                    VehicleKind::Copter => copter_mode::RTL,
-                };
-                self.try_set_mode(rtl, kin, out)
+            Request::Takeoff { alt } => self.takeoff(kin, alt, out),
+            Request::Land if self.kind == VehicleKind::Copter => {
+                self.try_set_mode(COPTER_LAND, kin, out)
             }
-            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
-                let id = c.p[0] as u32;
-                let interval_us = c.p[1];
+            Request::ReturnToLaunch => self.try_set_mode(self.kind.rtl_mode(), kin, out),
+            Request::SetMessageInterval { id, interval_us } => {
                 if !telemetry::producible(id) {
                     say(
                         out,
@@ -789,8 +567,7 @@ impl Autopilot {
                     MAV_RESULT_ACCEPTED
                 }
             }
-            MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL => {
-                let id = c.p[0] as u32;
+            Request::GetMessageInterval { id } => {
                 let interval_us = self
                     .streams
                     .interval(id)
@@ -808,22 +585,18 @@ impl Autopilot {
                 });
                 MAV_RESULT_ACCEPTED
             }
-            MavCmd::MAV_CMD_REQUEST_MESSAGE => {
-                let id = c.p[0] as u32;
-                self.request_message(id, reply_to, &mut after, out)
-            }
-            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+            Request::RequestMessage { id } => self.request_message(id, reply_to, &mut after, out),
+            Request::AutopilotCapabilities => {
                 after.push(Action::Telemetry {
                     dest: reply_to,
                     id: id::AUTOPILOT_VERSION,
                 });
                 MAV_RESULT_ACCEPTED
             }
-            MavCmd::MAV_CMD_GET_HOME_POSITION => {
+            Request::HomePosition => {
                 self.request_message(id::HOME_POSITION, reply_to, &mut after, out)
             }
-            MavCmd::MAV_CMD_DO_CHANGE_SPEED => {
-                let speed = c.p[1];
+            Request::ChangeSpeed { speed } => {
                 if speed > 0.0 {
                     match self.kind {
                         VehicleKind::Rover => self.params.set("WP_SPEED", speed),
@@ -839,11 +612,11 @@ impl Autopilot {
                     MAV_RESULT_FAILED
                 }
             }
-            other => {
+            Request::Land | Request::Unsupported(_) => {
                 say(
                     out,
                     MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("Unsupported command {}", other as u32),
+                    &format!("Unsupported command {}", c.cmd as u32),
                 );
                 MAV_RESULT_UNSUPPORTED
             }
@@ -881,56 +654,51 @@ impl Autopilot {
         }
     }
 
-    fn arm_disarm(&mut self, kin: &Kinematics, c: Command, out: &mut Vec<Action>) -> MavResult {
-        let force = c.p[1] == FORCE_ARM_MAGIC;
-        if c.p[0] == 1.0 {
-            if self.armed {
-                return MavResult::MAV_RESULT_ACCEPTED;
-            }
-            if !force && !self.ready {
-                say(
-                    out,
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    "PreArm: Need Position Estimate",
-                );
-                return MavResult::MAV_RESULT_FAILED;
-            }
-            if self.kind == VehicleKind::Copter
-                && matches!(self.mode, copter_mode::RTL | copter_mode::LAND)
-            {
-                say(
-                    out,
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    "Arm: Mode not armable",
-                );
-                return MavResult::MAV_RESULT_FAILED;
-            }
-            self.armed = true;
-            self.anchor = Some(kin.p);
-            if self.kind == VehicleKind::Copter && self.ready {
-                // ArduCopter resets home on arming.
-                self.home = Some(kin.p);
-            }
-            MavResult::MAV_RESULT_ACCEPTED
-        } else if c.p[0] == 0.0 {
-            if self.armed && self.airborne(kin) && !force {
-                say(
-                    out,
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    "Disarm refused: vehicle is flying",
-                );
-                return MavResult::MAV_RESULT_FAILED;
-            }
-            self.disarm();
-            MavResult::MAV_RESULT_ACCEPTED
-        } else {
+    fn arm(&mut self, kin: &Kinematics, force: bool, out: &mut Vec<Action>) -> MavResult {
+        if self.armed {
+            return MavResult::MAV_RESULT_ACCEPTED;
+        }
+        if !force && !self.ready {
             say(
                 out,
-                MavSeverity::MAV_SEVERITY_WARNING,
-                "ARM_DISARM: param1 must be 0 or 1",
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                "PreArm: Need Position Estimate",
             );
-            MavResult::MAV_RESULT_FAILED
+            return MavResult::MAV_RESULT_FAILED;
         }
+        if self.kind == VehicleKind::Copter && matches!(self.mode, COPTER_RTL | COPTER_LAND) {
+            say(
+                out,
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                "Arm: Mode not armable",
+            );
+            return MavResult::MAV_RESULT_FAILED;
+        }
+        self.armed = true;
+        self.anchor = Some(kin.p);
+        if self.kind == VehicleKind::Copter && self.ready {
+            // ArduCopter resets home on arming.
+            self.home = Some(kin.p);
+        }
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    fn disarm_request(
+        &mut self,
+        kin: &Kinematics,
+        force: bool,
+        out: &mut Vec<Action>,
+    ) -> MavResult {
+        if self.armed && self.airborne(kin) && !force {
+            say(
+                out,
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                "Disarm refused: vehicle is flying",
+            );
+            return MavResult::MAV_RESULT_FAILED;
+        }
+        self.disarm();
+        MavResult::MAV_RESULT_ACCEPTED
     }
 
     fn takeoff(&mut self, kin: &Kinematics, alt: f64, out: &mut Vec<Action>) -> MavResult {
@@ -953,7 +721,7 @@ impl Autopilot {
         if !self.armed {
             return refuse(out, "not armed");
         }
-        if !matches!(self.mode, copter_mode::GUIDED | copter_mode::LOITER) {
+        if !matches!(self.mode, COPTER_GUIDED | COPTER_LOITER) {
             return refuse(out, "mode does not support takeoff");
         }
         if !kin.on_ground {
@@ -966,7 +734,7 @@ impl Autopilot {
         let target = Vector3::new(kin.p.x, kin.p.y, home_alt + alt);
         self.takeoff_alt = Some(target.z);
         self.anchor = Some(target);
-        if self.mode == copter_mode::GUIDED {
+        if self.mode == COPTER_GUIDED {
             self.setpoint = Setpoint::CopterPosition {
                 p: target,
                 v_ff: Vector3::zeros(),
@@ -975,240 +743,6 @@ impl Autopilot {
             self.expiry = None;
         }
         MavResult::MAV_RESULT_ACCEPTED
-    }
-
-    /// Copter: any ignore bit of a group ignores the group (ArduCopter's reading).
-    fn copter_position_target(
-        &mut self,
-        t: f64,
-        kin: &Kinematics,
-        sp: &SET_POSITION_TARGET_LOCAL_NED_DATA,
-    ) {
-        let Some(origin) = self.origin else { return };
-        let m = sp.type_mask.bits();
-        let pos_ignore = m & 0x7 != 0;
-        let vel_ignore = m & 0x38 != 0;
-        let acc_ignore = m & 0x1C0 != 0;
-        let force_set = m & PositionTargetTypemask::POSITION_TARGET_TYPEMASK_FORCE_SET.bits() != 0;
-        let yaw_ignore =
-            m & PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE.bits() != 0;
-        let rate_ignore =
-            m & PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE.bits() != 0;
-        let (body, offset) = match sp.coordinate_frame {
-            MavFrame::MAV_FRAME_LOCAL_NED => (false, false),
-            MavFrame::MAV_FRAME_LOCAL_OFFSET_NED => (false, true),
-            MavFrame::MAV_FRAME_BODY_NED | MavFrame::MAV_FRAME_BODY_OFFSET_NED => (true, true),
-            _ => return,
-        };
-        let rotate = |v: Vector3<f64>| {
-            if body {
-                let ne = body_to_ne(kin.yaw, v.xy());
-                Vector3::new(ne.x, ne.y, v.z)
-            } else {
-                v
-            }
-        };
-        let ned = |x: f32, y: f32, z: f32| Vector3::new(f64::from(x), f64::from(y), f64::from(z));
-        let pos = {
-            let p = rotate(ned(sp.x, sp.y, sp.z));
-            if offset {
-                kin.p + flip_vertical(&p)
-            } else {
-                ned_to_world(&origin, &p)
-            }
-        };
-        let vel = flip_vertical(&rotate(ned(sp.vx, sp.vy, sp.vz)));
-        let acc = flip_vertical(&rotate(ned(sp.afx, sp.afy, sp.afz)));
-        let yaw = if !yaw_ignore {
-            let y = f64::from(sp.yaw);
-            YawCmd::Angle(if body { y + kin.yaw } else { y })
-        } else if !rate_ignore {
-            YawCmd::Rate(f64::from(sp.yaw_rate))
-        } else {
-            YawCmd::Hold
-        };
-        let zero = Vector3::zeros();
-        let (setpoint, expires) = if force_set {
-            (None, false)
-        } else if !pos_ignore && vel_ignore && acc_ignore {
-            (
-                Some(Setpoint::CopterPosition {
-                    p: pos,
-                    v_ff: zero,
-                    yaw,
-                }),
-                false,
-            )
-        } else if !pos_ignore && !vel_ignore {
-            (
-                Some(Setpoint::CopterPosition {
-                    p: pos,
-                    v_ff: vel,
-                    yaw,
-                }),
-                false,
-            )
-        } else if pos_ignore && !vel_ignore {
-            let a_ff = if acc_ignore { zero } else { acc };
-            (Some(Setpoint::CopterVelocity { v: vel, a_ff, yaw }), true)
-        } else if pos_ignore && vel_ignore && !acc_ignore {
-            (Some(Setpoint::CopterAccel { a: acc, yaw }), true)
-        } else {
-            (None, false)
-        };
-        match setpoint {
-            Some(s) => {
-                self.setpoint = s;
-                self.expiry = expires.then_some(t + self.timeouts.velocity_s);
-            }
-            None => {
-                // Invalid input: ArduCopter stops and holds where it is.
-                self.setpoint = Setpoint::CopterPosition {
-                    p: kin.p,
-                    v_ff: zero,
-                    yaw: YawCmd::Hold,
-                };
-                self.expiry = None;
-            }
-        }
-    }
-
-    /// Rover: speed and heading from the velocity, heading or yaw rate (ArduPilot Rover's
-    /// reading, as observed).
-    fn rover_position_target(
-        &mut self,
-        t: f64,
-        kin: &Kinematics,
-        sp: &SET_POSITION_TARGET_LOCAL_NED_DATA,
-        out: &mut Vec<Action>,
-    ) {
-        let Some(origin) = self.origin else { return };
-        let m = sp.type_mask.bits();
-        let pos_ignore = m & 0x3 == 0x3;
-        let vel_ignore = m & 0x18 == 0x18;
-        let acc_ignore = m & 0x1C0 == 0x1C0;
-        let yaw_ignore =
-            m & PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE.bits() != 0;
-        let rate_ignore =
-            m & PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE.bits() != 0;
-        if !acc_ignore {
-            say(
-                out,
-                MavSeverity::MAV_SEVERITY_WARNING,
-                "Guided: acceleration targets not supported",
-            );
-            return;
-        }
-        let body = matches!(
-            sp.coordinate_frame,
-            MavFrame::MAV_FRAME_BODY_NED | MavFrame::MAV_FRAME_BODY_OFFSET_NED
-        );
-        let offset = match sp.coordinate_frame {
-            MavFrame::MAV_FRAME_LOCAL_NED => false,
-            MavFrame::MAV_FRAME_LOCAL_OFFSET_NED
-            | MavFrame::MAV_FRAME_BODY_NED
-            | MavFrame::MAV_FRAME_BODY_OFFSET_NED => true,
-            _ => return,
-        };
-        let speed_max = self.params.get("WP_SPEED", 3.0);
-        let vx = f64::from(sp.vx);
-        let vy = f64::from(sp.vy);
-        let mut speed = vx.hypot(vy).min(speed_max);
-        let mut heading = vy.atan2(vx) + if body { kin.yaw } else { 0.0 };
-        if !yaw_ignore {
-            heading = f64::from(sp.yaw) + if body { kin.yaw } else { 0.0 };
-        }
-        if !vel_ignore && (!yaw_ignore || !rate_ignore) && vx < 0.0 {
-            speed = -speed;
-        }
-        let setpoint = if !pos_ignore {
-            let xy = Vector2::new(f64::from(sp.x), f64::from(sp.y));
-            let ne = if offset {
-                let d = if body { body_to_ne(kin.yaw, xy) } else { xy };
-                kin.p.xy() + d
-            } else {
-                origin.xy() + xy
-            };
-            self.setpoint = Setpoint::RoverPosition { ne };
-            self.expiry = None;
-            return;
-        } else if !vel_ignore && rate_ignore {
-            Setpoint::RoverSpeedHeading { speed, heading }
-        } else if !vel_ignore {
-            Setpoint::RoverSpeedTurnRate {
-                speed,
-                rate: f64::from(sp.yaw_rate),
-            }
-        } else if !rate_ignore {
-            Setpoint::RoverSpeedTurnRate {
-                speed: 0.0,
-                rate: f64::from(sp.yaw_rate),
-            }
-        } else if !yaw_ignore {
-            Setpoint::RoverSpeedHeading {
-                speed: 0.0,
-                heading,
-            }
-        } else {
-            return;
-        };
-        self.setpoint = setpoint;
-        self.expiry = Some(t + self.timeouts.velocity_s);
-    }
-
-    fn attitude_target(&mut self, t: f64, at: &SET_ATTITUDE_TARGET_DATA) {
-        let m = at.type_mask;
-        if m.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)
-            || m.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
-        {
-            return;
-        }
-        let (roll, pitch, yaw) = quaternion_to_euler(at.q.map(f64::from));
-        let use_rate =
-            !m.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE);
-        let thrust = f64::from(at.thrust);
-        match self.kind {
-            VehicleKind::Copter => {
-                let yaw = if use_rate {
-                    YawCmd::Rate(f64::from(at.body_yaw_rate))
-                } else {
-                    YawCmd::Angle(yaw)
-                };
-                let vertical = if self.params.thrust_as_thrust() {
-                    Vertical::Thrust(thrust.clamp(0.0, 1.0))
-                } else {
-                    let up = self.params.get("WPNAV_SPEED_UP", 250.0) / 100.0;
-                    let down = self.params.get("WPNAV_SPEED_DN", 150.0) / 100.0;
-                    let th = thrust.clamp(0.0, 1.0);
-                    Vertical::ClimbRate(if th >= 0.5 {
-                        (th - 0.5) * 2.0 * up
-                    } else {
-                        (th - 0.5) * 2.0 * down
-                    })
-                };
-                self.setpoint = Setpoint::CopterAttitude {
-                    roll,
-                    pitch,
-                    yaw,
-                    vertical,
-                };
-            }
-            VehicleKind::Rover => {
-                let speed = thrust.clamp(-1.0, 1.0) * self.params.get("WP_SPEED", 3.0);
-                self.setpoint = if use_rate {
-                    Setpoint::RoverSpeedTurnRate {
-                        speed,
-                        rate: f64::from(at.body_yaw_rate),
-                    }
-                } else {
-                    Setpoint::RoverSpeedHeading {
-                        speed,
-                        heading: yaw,
-                    }
-                };
-            }
-        }
-        self.expiry = Some(t + self.timeouts.attitude_s);
     }
 
     /// Full thrust of the copter (N).
@@ -1227,7 +761,9 @@ impl Autopilot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA;
+    use mavlink::dialects::ardupilotmega::{
+        MavFrame, PositionTargetTypemask, COMMAND_LONG_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    };
 
     fn gcs() -> MavHeader {
         MavHeader {
@@ -1275,12 +811,9 @@ mod tests {
             .expect("an ACK to the asking client")
     }
 
-    fn target(mask: u16, vx: f32, vy: f32, vz: f32, afx: f32) -> MavMessage {
+    fn target(mask: u16, vx: f32) -> MavMessage {
         MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
             vx,
-            vy,
-            vz,
-            afx,
             type_mask: PositionTargetTypemask::from_bits_retain(mask),
             target_system: 1,
             coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
@@ -1289,71 +822,16 @@ mod tests {
     }
 
     #[test]
-    fn copter_base_mode_like_arducopter() {
-        assert_eq!(
-            base_mode(VehicleKind::Copter, copter_mode::GUIDED, true).bits(),
-            217
-        );
-        assert_eq!(
-            base_mode(VehicleKind::Copter, copter_mode::GUIDED, false).bits(),
-            89
-        );
-        assert_eq!(
-            base_mode(VehicleKind::Copter, copter_mode::STABILIZE, false).bits(),
-            81
-        );
-    }
-
-    #[test]
-    fn copter_type_masks() {
+    fn copter_velocity_target_times_out_into_hold() {
         let (mut ap, kin) = ready(VehicleKind::Copter);
         assert_eq!(
             cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 4.0),
             MavResult::MAV_RESULT_ACCEPTED
         );
         let mut out = Vec::new();
-        ap.handle(
-            1.0,
-            &kin,
-            7,
-            &gcs(),
-            &target(0x0DC7, 1.0, 2.0, -0.5, 0.0),
-            &mut out,
-        );
-        assert!(
-            matches!(ap.setpoint, Setpoint::CopterVelocity { v, .. } if v == Vector3::new(1.0, 2.0, 0.5))
-        );
+        ap.handle(1.0, &kin, 7, &gcs(), &target(0x0DC7, 1.0), &mut out);
+        assert!(matches!(ap.setpoint, Setpoint::CopterVelocity { .. }));
         assert_eq!(ap.expiry, Some(4.0));
-        ap.handle(
-            1.0,
-            &kin,
-            7,
-            &gcs(),
-            &target(0x0C3F, 0.0, 0.0, 0.0, 1.0),
-            &mut out,
-        );
-        assert!(
-            matches!(ap.setpoint, Setpoint::CopterAccel { a, .. } if a == Vector3::new(1.0, 0.0, 0.0))
-        );
-        // 0x09E7 ignores vz, hence the whole velocity: stop and hold here.
-        ap.handle(
-            1.0,
-            &kin,
-            7,
-            &gcs(),
-            &target(0x09E7, 1.0, 0.0, 0.0, 0.0),
-            &mut out,
-        );
-        assert!(matches!(ap.setpoint, Setpoint::CopterPosition { p, .. } if p == kin.p));
-        // Velocity times out 3 s after the last target: hold.
-        ap.handle(
-            1.0,
-            &kin,
-            7,
-            &gcs(),
-            &target(0x0DC7, 1.0, 0.0, 0.0, 0.0),
-            &mut out,
-        );
         ap.tick(3.9, &kin, &mut out);
         assert!(matches!(ap.setpoint, Setpoint::CopterVelocity { .. }));
         ap.tick(4.1, &kin, &mut out);
@@ -1361,52 +839,23 @@ mod tests {
     }
 
     #[test]
-    fn rover_type_masks() {
+    fn rover_rejects_acceleration_with_a_statustext_every_time() {
         let (mut ap, kin) = ready(VehicleKind::Rover);
         assert_eq!(
             cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 15.0),
             MavResult::MAV_RESULT_ACCEPTED
         );
-        let mut out = Vec::new();
-        ap.handle(
-            0.0,
-            &kin,
-            7,
-            &gcs(),
-            &target(0x0DC7, 0.0, 1.0, 0.0, 0.0),
-            &mut out,
-        );
-        assert!(
-            matches!(ap.setpoint, Setpoint::RoverSpeedHeading { speed, heading }
-            if (speed - 1.0).abs() < 1e-9 && (heading - std::f64::consts::FRAC_PI_2).abs() < 1e-9)
-        );
-        // Acceleration used: rejected, with a STATUSTEXT every time.
-        out.clear();
-        ap.handle(
-            0.0,
-            &kin,
-            7,
-            &gcs(),
-            &target(0x0007, 1.0, 0.0, 0.0, 0.0),
-            &mut out,
-        );
-        assert!(out.iter().any(|a| matches!(
-            a,
-            Action::Send {
-                msg: MavMessage::STATUSTEXT(_),
-                ..
-            }
-        )));
-        // Speed is capped at WP_SPEED.
-        ap.handle(
-            0.0,
-            &kin,
-            7,
-            &gcs(),
-            &target(0x0DC7, 30.0, 0.0, 0.0, 0.0),
-            &mut out,
-        );
-        assert!(matches!(ap.setpoint, Setpoint::RoverSpeedHeading { speed, .. } if speed == 3.0));
+        for _ in 0..2 {
+            let mut out = Vec::new();
+            ap.handle(0.0, &kin, 7, &gcs(), &target(0x0007, 1.0), &mut out);
+            assert!(out.iter().any(|a| matches!(
+                a,
+                Action::Send {
+                    msg: MavMessage::STATUSTEXT(_),
+                    ..
+                }
+            )));
+        }
     }
 
     #[test]
