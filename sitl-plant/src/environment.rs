@@ -5,6 +5,10 @@
 //! * USV body force disturbance delta(t) (N, N, N m) of the USV dynamics (eq 6), plus waves as a
 //!   sum of sinusoids added to it. Wave phases not given are drawn once from the seed.
 //! * UAV wind force d_w(t) (N, north/east/up) of the UAV dynamics (eq 10).
+//! * Sea state of a real rig (off in the paper scenario): the boats roll and pitch on the
+//!   waves ([`WaveMotion`], reported in ATTITUDE; the dynamics stay 3-DOF), and a mean wave
+//!   drift force (world frame) pushes them, which with little sideways drag opens a growing
+//!   gap between heading and course.
 //! * Faults with onset times: before the onset the healthy value applies.
 //!
 //! Everything is a plain `pub` field so it can be changed at run time; every type is serde.
@@ -13,6 +17,7 @@ use nalgebra::{SVector, Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
 
 /// One sinusoidal term `amplitude[k] sin(omega t + phase[k])` per axis k.
 ///
@@ -130,9 +135,59 @@ pub struct EnvironmentConfig {
     /// UAV wind force d_w (north, east, up), N.
     #[serde(default)]
     pub wind: Signal3,
+    /// Roll and pitch of the boats on the waves (none: level).
+    #[serde(default)]
+    pub wave_motion: Option<WaveMotion>,
+    /// Mean wave drift force on every boat, world frame (north, east), N.
+    #[serde(default)]
+    pub wave_drift_n: Vector2<f64>,
+}
+
+/// The boats' rolling and pitching on the waves: roll = roll_rad sin(omega t + phi_k),
+/// pitch = pitch_rad cos(omega t + phi_k), phi_k per boat from the seed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WaveMotion {
+    /// Roll amplitude (rad).
+    pub roll_rad: f64,
+    /// Pitch amplitude (rad).
+    pub pitch_rad: f64,
+    /// Angular frequency (rad/s).
+    pub omega_rad_s: f64,
+}
+
+impl WaveMotion {
+    /// Roll, pitch and their rates of boat `k` at `t` (rad, rad/s), `seed` the environment's.
+    pub fn attitude(&self, t: f64, k: usize, seed: u64) -> (Vector2<f64>, Vector2<f64>) {
+        // Per-boat phase: the golden angle apart, offset by the seed (deterministic).
+        let phi = (k as f64) * 2.399_963_229_728_653 + (seed % 1000) as f64 * 0.001 * TAU;
+        let a = self.omega_rad_s * t + phi;
+        let (s, c) = a.sin_cos();
+        let w = self.omega_rad_s;
+        (
+            Vector2::new(self.roll_rad * s, self.pitch_rad * c),
+            Vector2::new(self.roll_rad * w * c, -self.pitch_rad * w * s),
+        )
+    }
 }
 
 impl EnvironmentConfig {
+    /// The sea of a real ArduPilot SITL rig (the motorboat with SIM_WAVE_ENABLE): boats roll
+    /// and pitch by about 0.05 deg over tens of seconds (ArduPilot's motorboat at rest reads
+    /// roll 0.01..0.11 deg, pitch 0.00..0.10 deg), and a 0.05 N mean drift force (east)
+    /// that, with the rig hull's sway damping, opens the heading-course gap the rig shows
+    /// (about 2.6 deg after 30 s and 12 deg after 300 s at 2 m/s).
+    pub fn rig() -> Self {
+        Self {
+            wave_motion: Some(WaveMotion {
+                roll_rad: 0.05_f64.to_radians(),
+                pitch_rad: 0.05_f64.to_radians(),
+                omega_rad_s: TAU / 40.0,
+            }),
+            wave_drift_n: Vector2::new(0.0, 0.05),
+            ..Self::default()
+        }
+    }
+
     /// The paper scenario's environment (spec, "The paper's experiment"): V_c = [0.1, -0.05],
     /// delta(t) = [0.6 + 0.1 sin 0.3t, -0.4 + 0.1 cos 0.3t, 0.1 sin 0.2t], d_w = [0.05, -0.05,
     /// -0.05], no waves. The current and delta are "not given" by the paper (spec values).
@@ -142,6 +197,8 @@ impl EnvironmentConfig {
             usv_disturbance: paper_usv_disturbance(),
             waves: Vec::new(),
             wind: Signal3::constant(Vector3::new(0.05, -0.05, -0.05)),
+            wave_motion: None,
+            wave_drift_n: Vector2::zeros(),
         }
     }
 }
@@ -175,6 +232,12 @@ pub struct Environment {
     pub waves: Vec<Sinusoid<3>>,
     /// UAV wind force d_w (north, east, up), N.
     pub wind: Signal3,
+    /// Roll and pitch of the boats on the waves.
+    #[serde(default)]
+    pub wave_motion: Option<WaveMotion>,
+    /// Mean wave drift force on every boat, world frame (north, east), N.
+    #[serde(default)]
+    pub wave_drift_n: Vector2<f64>,
 }
 
 impl Environment {
@@ -191,6 +254,8 @@ impl Environment {
             usv_disturbance: config.usv_disturbance.clone(),
             waves: Vec::new(),
             wind: config.wind.clone(),
+            wave_motion: config.wave_motion,
+            wave_drift_n: config.wave_drift_n,
         };
         env.set_waves(&config.waves);
         env
@@ -239,6 +304,7 @@ impl Environment {
         EnvSample {
             current: self.current_at(t),
             usv_force: self.usv_force_at(t),
+            usv_drift: self.wave_drift_n,
             wind: self.wind_at(t),
         }
     }
@@ -264,6 +330,8 @@ pub struct EnvSample {
     pub current: Vector2<f64>,
     /// delta + waves, body frame (N, N, N m).
     pub usv_force: Vector3<f64>,
+    /// Mean wave drift force, world frame (north, east), N.
+    pub usv_drift: Vector2<f64>,
     /// d_w (north, east, up), N.
     pub wind: Vector3<f64>,
 }

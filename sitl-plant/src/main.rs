@@ -5,7 +5,9 @@
 //! cargo run --release -p sitl-plant -- [--config FILE] [--usvs N] [--uav|--no-uav]
 //!     [--speedup X] [--seed S] [--base-port P] [--bind ADDR] [--udp-out HOST:PORT]
 //!     [--ready-after S] [--physics-hz HZ] [--local-origin ekf|world]
-//!     [--lockstep] [--control-port P] [--wait-for-client]
+//!     [--lockstep] [--control-port P] [--wait-for-client] [--gps-fix-after S]
+//!     [--startup-mode-after S] [--rover-sched-loop-rate HZ] [--copter-disarm-delay S]
+//!     [--environment calm|rig]
 //! ```
 //!
 //! Command-line options override the configuration file. Prints one line
@@ -69,6 +71,37 @@ struct Args {
     /// ArduPilot) or `world` (the shared home point).
     #[arg(long, value_parser = parse_origin)]
     local_origin: Option<LocalOrigin>,
+    /// Simulated seconds before the first GPS fix (positions are zeros until then).
+    #[arg(long)]
+    gps_fix_after: Option<f64>,
+    /// Simulated seconds before the start-up mode is applied (undoing earlier mode changes).
+    #[arg(long)]
+    startup_mode_after: Option<f64>,
+    /// The boats' SCHED_LOOP_RATE (Hz; the firmware's is 50, the default here 200).
+    #[arg(long)]
+    rover_sched_loop_rate: Option<u16>,
+    /// The copter's DISARM_DELAY (s; 0 never).
+    #[arg(long)]
+    copter_disarm_delay: Option<f64>,
+    /// The sea: `calm` (the configured environment) or `rig` (waves that roll and pitch the
+    /// boats, wave drift, hulls with little sideways drag, like a real ArduPilot SITL rig).
+    #[arg(long, value_parser = parse_sea)]
+    environment: Option<Sea>,
+}
+
+/// The `--environment` choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Sea {
+    Calm,
+    Rig,
+}
+
+fn parse_sea(s: &str) -> Result<Sea, String> {
+    match s {
+        "calm" => Ok(Sea::Calm),
+        "rig" => Ok(Sea::Rig),
+        other => Err(format!("expected calm or rig, got {other}")),
+    }
 }
 
 fn parse_origin(s: &str) -> Result<LocalOrigin, String> {
@@ -124,6 +157,21 @@ fn config(args: &Args) -> Result<PlantConfig, Box<dyn std::error::Error>> {
     }
     if let Some(o) = args.local_origin {
         cfg.local_origin = o;
+    }
+    if let Some(s) = args.gps_fix_after {
+        cfg.gps_fix_after_s = s;
+    }
+    if let Some(s) = args.startup_mode_after {
+        cfg.startup_mode_after_s = s;
+    }
+    if let Some(r) = args.rover_sched_loop_rate {
+        cfg.rover_sched_loop_rate = r;
+    }
+    if let Some(d) = args.copter_disarm_delay {
+        cfg.copter_disarm_delay_s = d;
+    }
+    if args.environment == Some(Sea::Rig) {
+        cfg = cfg.with_rig_sea();
     }
     cfg.validate()?;
     Ok(cfg)

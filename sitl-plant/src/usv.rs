@@ -5,7 +5,8 @@
 //!
 //! * Kinematics (the paper's eq 4 plus the current): d[x, y]/dt = R1(psi) [u, v] + V_c(t),
 //!   dpsi/dt = r.
-//! * Dynamics (eq 6): M dnu/dt = eff ⊙ tau + delta(t) - C(nu) nu - D nu.
+//! * Dynamics (eq 6): M dnu/dt = eff ⊙ tau + delta(t) - C(nu) nu - D nu, delta including the
+//!   wave drift force rotated into the body frame (zero in the paper scenario).
 //!
 //! The input tau is held over a step (zero-order hold); delta and V_c are evaluated at the RK4
 //! stage times.
@@ -155,9 +156,11 @@ impl UsvSim {
         let psi = state.eta.z;
         let uv = Vector2::new(state.nu.x, state.nu.y);
         let p_dot = r1(psi) * uv + env.current;
+        let drift = r1(psi).transpose() * env.usv_drift;
+        let delta = env.usv_force + Vector3::new(drift.x, drift.y, 0.0);
         let nu_dot = self
             .params
-            .nu_dot(&state.nu, &self.applied_force(t), &env.usv_force);
+            .nu_dot(&state.nu, &self.applied_force(t), &delta);
         UsvState {
             eta: Vector3::new(p_dot.x, p_dot.y, state.nu.z),
             nu: nu_dot,

@@ -176,7 +176,8 @@ async fn every_command_is_acknowledged_with_an_honest_result() {
     let mut copter = Client::connect(ports[1], 2).await;
     use MavCmd::*;
     use MavResult::*;
-    // Not ready yet: arming and GUIDED refused, with reasons.
+    // Not ready yet: arming refused with ArduPilot's reason; GUIDED taken while disarmed
+    // (ArduPilot checks a mode's needs only when armed).
     let (ack, texts) = boat
         .command_with_text(
             MAV_CMD_COMPONENT_ARM_DISARM,
@@ -184,15 +185,14 @@ async fn every_command_is_acknowledged_with_an_honest_result() {
         )
         .await;
     assert_eq!(ack.expect("ack").result, MAV_RESULT_FAILED);
-    assert!(texts.iter().any(|t| t.contains("PreArm")), "{texts:?}");
-    let (ack, texts) = copter
-        .command_with_text(MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-        .await;
-    assert_eq!(ack.expect("ack").result, MAV_RESULT_FAILED);
     assert!(
-        texts.iter().any(|t| t.contains("requires position")),
+        texts.iter().any(|t| t.starts_with("Arm: AHRS")),
         "{texts:?}"
     );
+    let ack = copter
+        .command(MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .await;
+    assert_eq!(ack.expect("ack").result, MAV_RESULT_ACCEPTED);
     // Unsupported commands say so.
     let (ack, texts) = boat
         .command_with_text(MAV_CMD_DO_SET_SERVO, [1.0, 1500.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -222,7 +222,7 @@ async fn every_command_is_acknowledged_with_an_honest_result() {
         )
         .await
         .expect("ack");
-    assert_eq!(ack.result, MAV_RESULT_FAILED, "a message it cannot stream");
+    assert_eq!(ack.result, MAV_RESULT_DENIED, "a message it cannot stream");
     let ack = boat
         .command(MAV_CMD_DO_SET_MODE, [1.0, 99.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         .await

@@ -66,9 +66,36 @@ pub struct PlantConfig {
     pub seed: u64,
     /// MAVLink system id of instance 0; instance i has `sysid_base + i`.
     pub sysid_base: u8,
-    /// Simulated seconds after start before a vehicle has a position estimate (arming and
-    /// GUIDED are refused until then, like ArduPilot waiting for its EKF).
+    /// Simulated seconds after start before a vehicle has a position estimate: the moment
+    /// ArduPilot says "EKF3 IMU0 is using GPS" (40-45 s on the real firmware). Arming is
+    /// refused until then; GPS_GLOBAL_ORIGIN and LOCAL_POSITION_NED appear then.
     pub ready_after_s: f64,
+    /// Simulated seconds after start of the first GPS fix (capped at `ready_after_s`). Before
+    /// it GLOBAL_POSITION_INT is sent with lat = lon = alt = relative_alt = 0 and GPS_RAW_INT
+    /// has no fix, like ArduPilot (whose GPS fixes about 10 s after start, 30 s before its EKF
+    /// uses it; 2 s here against the 8 s `ready_after_s`).
+    pub gps_fix_after_s: f64,
+    /// Simulated seconds after start when the firmware finishes booting and applies its
+    /// start-up mode (Rover: INITIAL_MODE; Copter: STABILIZE), undoing any mode set before.
+    /// ArduPilot SITL does this about 1.3 s after its first client connects ("ArduPilot
+    /// Ready"). Until then Rover reports mode INITIALISING (16).
+    pub startup_mode_after_s: f64,
+    /// Rover's SCHED_LOOP_RATE (Hz). SET_MESSAGE_INTERVAL faster than 0.8 x this is refused
+    /// (DENIED + "Requested rate for message ID <id> too fast. Increase SCHED_LOOP_RATE").
+    /// The firmware default is 50 (streams up to 40 Hz); the embedded plant runs the boats at
+    /// 200 so that the bridge's 100 Hz streams are granted.
+    pub rover_sched_loop_rate: u16,
+    /// Copter's SCHED_LOOP_RATE (Hz); the firmware default 400 grants up to 333 Hz.
+    pub copter_sched_loop_rate: u16,
+    /// Copter's DISARM_DELAY (s): an armed copter that has not taken off disarms itself after
+    /// this long ("Disarming motors"); 0 never. ArduCopter's default is 10.
+    pub copter_disarm_delay_s: f64,
+    /// Like ArduPilot Rover, a boat takes home at its GPS fix, while its altitude still reads
+    /// relative to where it started (about 0); once the EKF uses GPS its altitude reads above
+    /// sea level, so GLOBAL_POSITION_INT.relative_alt reads the home's altitude above sea level
+    /// (about +584 m at the default home) and HOME_POSITION.altitude about 0. `false`: home at
+    /// the position fix, relative_alt the height above it.
+    pub rover_home_alt_quirk: bool,
     /// The geodetic point of the world frame's origin.
     pub home: GeoPoint,
     pub local_origin: LocalOrigin,
@@ -112,6 +139,12 @@ impl Default for PlantConfig {
             seed: 0,
             sysid_base: 1,
             ready_after_s: 8.0,
+            gps_fix_after_s: 2.0,
+            startup_mode_after_s: 1.0,
+            rover_sched_loop_rate: 200,
+            copter_sched_loop_rate: 400,
+            copter_disarm_delay_s: 10.0,
+            rover_home_alt_quirk: true,
             home: GeoPoint::default(),
             local_origin: LocalOrigin::Ekf,
             usv_tau_max: Vector3::new(100.0, 80.0, 30.0),
@@ -137,7 +170,7 @@ pub enum ConfigError {
     NoVehicles,
     #[error("too many vehicles ({0}): system ids must stay below 255")]
     TooManyVehicles(usize),
-    #[error("{field} must be a positive finite number, got {value}")]
+    #[error("{field} must be a positive (or, for times, non-negative) finite number, got {value}")]
     NotPositive { field: &'static str, value: f64 },
     #[error("base_port {base} + 10 x {count} instances exceeds 65535")]
     PortRange { base: u16, count: usize },
@@ -147,7 +180,20 @@ pub enum ConfigError {
     File { path: String, message: String },
 }
 
+/// Sway damping of a rig boat's hull (N s/m): ArduPilot's motorboat model has almost no
+/// sideways drag (the paper's hull has 1.5).
+pub const RIG_SWAY_DAMPING: f64 = 0.1;
+
 impl PlantConfig {
+    /// This configuration on the sea of a real ArduPilot SITL rig: waves that roll and pitch
+    /// the boats, a mean wave drift force, and hulls with little sideways drag
+    /// ([`EnvironmentConfig::rig`], [`RIG_SWAY_DAMPING`]).
+    pub fn with_rig_sea(mut self) -> Self {
+        self.environment = EnvironmentConfig::rig();
+        self.usv_params.damping.y = RIG_SWAY_DAMPING;
+        self
+    }
+
     /// Parses a TOML configuration (missing fields take their defaults).
     pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
         toml::from_str(text)
@@ -196,11 +242,26 @@ impl PlantConfig {
                 return Err(ConfigError::NotPositive { field, value });
             }
         }
-        if !(self.ready_after_s.is_finite() && self.ready_after_s >= 0.0) {
-            return Err(ConfigError::NotPositive {
-                field: "ready_after_s",
-                value: self.ready_after_s,
-            });
+        for (field, value) in [
+            ("ready_after_s", self.ready_after_s),
+            ("gps_fix_after_s", self.gps_fix_after_s),
+            ("startup_mode_after_s", self.startup_mode_after_s),
+            ("copter_disarm_delay_s", self.copter_disarm_delay_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::NotPositive { field, value });
+            }
+        }
+        for (field, value) in [
+            ("rover_sched_loop_rate", self.rover_sched_loop_rate),
+            ("copter_sched_loop_rate", self.copter_sched_loop_rate),
+        ] {
+            if value == 0 {
+                return Err(ConfigError::NotPositive {
+                    field,
+                    value: f64::from(value),
+                });
+            }
         }
         if self
             .usv_tau_max

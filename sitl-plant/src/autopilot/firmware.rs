@@ -147,11 +147,16 @@ pub fn base_mode(kind: VehicleKind, mode: u32, armed: bool) -> MavModeFlag {
                 f |= F::MAV_MODE_FLAG_GUIDED_ENABLED;
             }
         }
-        VehicleKind::Rover => match rover_mode(mode) {
-            Some(RoverMode::ROVER_MODE_MANUAL) => f |= F::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
-            Some(RoverMode::ROVER_MODE_HOLD) => f |= F::MAV_MODE_FLAG_STABILIZE_ENABLED,
-            _ => f |= F::MAV_MODE_FLAG_STABILIZE_ENABLED | F::MAV_MODE_FLAG_GUIDED_ENABLED,
-        },
+        // As measured on ArduPilot Rover: MANUAL (and booting) 65, HOLD 1, GUIDED 9.
+        VehicleKind::Rover => {
+            if mode == RoverMode::ROVER_MODE_MANUAL as u32
+                || mode == RoverMode::ROVER_MODE_INITIALIZING as u32
+            {
+                f |= F::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
+            } else if requires_position(kind, mode) {
+                f |= F::MAV_MODE_FLAG_GUIDED_ENABLED;
+            }
+        }
     }
     if armed {
         f |= F::MAV_MODE_FLAG_SAFETY_ARMED;
@@ -170,6 +175,15 @@ mod tests {
         assert_eq!(base_mode(VehicleKind::Copter, guided, true).bits(), 217);
         assert_eq!(base_mode(VehicleKind::Copter, guided, false).bits(), 89);
         assert_eq!(base_mode(VehicleKind::Copter, stabilize, false).bits(), 81);
+    }
+
+    #[test]
+    fn rover_base_mode_like_ardurover() {
+        assert_eq!(base_mode(VehicleKind::Rover, 0, false).bits(), 65);
+        assert_eq!(base_mode(VehicleKind::Rover, 15, false).bits(), 9);
+        assert_eq!(base_mode(VehicleKind::Rover, 15, true).bits(), 137);
+        assert_eq!(base_mode(VehicleKind::Rover, 4, true).bits(), 129);
+        assert_eq!(base_mode(VehicleKind::Rover, 16, false).bits(), 65);
     }
 
     #[test]

@@ -8,6 +8,11 @@
 //! * Rover `WP_SPEED` (m/s): the speed limit and SET_ATTITUDE_TARGET's thrust scaling;
 //!   `WP_RADIUS` (m); `ATC_STR_RAT_MAX` (deg/s).
 //!
+//! * `MAV_SYSID` (formerly SYSID_THISMAV): the instance's system id, like `--sysid`.
+//! * `SCHED_LOOP_RATE` (Hz): streams faster than 0.8 x this are refused.
+//! * Rover `INITIAL_MODE`: the mode applied when booting completes.
+//! * Copter `DISARM_DELAY` (s): auto-disarm of an armed copter that has not taken off.
+//!
 //! Unknown names are ignored without an answer, as ArduPilot does.
 
 use mavlink::dialects::ardupilotmega::MavParamType;
@@ -38,20 +43,27 @@ fn p(name: &'static str, value: f32, kind: MavParamType) -> Param {
 impl Params {
     /// ArduPilot's defaults for the kind (WP_SPEED raised to the boats' 3 m/s).
     pub fn defaults(kind: VehicleKind, sysid: u8) -> Self {
-        use MavParamType::{MAV_PARAM_TYPE_INT32 as I, MAV_PARAM_TYPE_REAL32 as R};
+        use MavParamType::{
+            MAV_PARAM_TYPE_INT16 as I16, MAV_PARAM_TYPE_INT32 as I, MAV_PARAM_TYPE_INT8 as I8,
+            MAV_PARAM_TYPE_REAL32 as R,
+        };
         let mut table = vec![
-            p("SYSID_THISMAV", f32::from(sysid), I),
-            p("SYSID_MYGCS", 255.0, I),
+            p("MAV_SYSID", f32::from(sysid), I16),
+            p("MAV_GCS_SYSID", 255.0, I16),
             p("ARMING_CHECK", 1.0, I),
         ];
         match kind {
             VehicleKind::Rover => table.extend([
+                p("SCHED_LOOP_RATE", 50.0, I16),
+                p("INITIAL_MODE", 0.0, I8),
                 p("FRAME_CLASS", 2.0, I),
                 p("WP_SPEED", 3.0, R),
                 p("WP_RADIUS", 2.0, R),
                 p("ATC_STR_RAT_MAX", 60.0, R),
             ]),
             VehicleKind::Copter => table.extend([
+                p("SCHED_LOOP_RATE", 400.0, I16),
+                p("DISARM_DELAY", 10.0, I8),
                 p("GUID_OPTIONS", 0.0, I),
                 p("WPNAV_SPEED", 500.0, R),
                 p("WPNAV_SPEED_UP", 250.0, R),
@@ -91,11 +103,13 @@ impl Params {
     pub fn set(&mut self, name: &str, value: f32) -> Option<usize> {
         let (i, _) = self.find(name)?;
         let entry = &mut self.table[i];
-        entry.value = if entry.kind == MavParamType::MAV_PARAM_TYPE_INT32 {
-            value.round()
-        } else {
-            value
-        };
+        let integer = matches!(
+            entry.kind,
+            MavParamType::MAV_PARAM_TYPE_INT8
+                | MavParamType::MAV_PARAM_TYPE_INT16
+                | MavParamType::MAV_PARAM_TYPE_INT32
+        );
+        entry.value = if integer { value.round() } else { value };
         Some(i)
     }
 
@@ -116,7 +130,7 @@ mod tests {
         assert!(p.set("GUID_OPTIONS", 8.0).is_some());
         assert!(p.thrust_as_thrust());
         assert!(p.set("NO_SUCH", 1.0).is_none());
-        assert_eq!(p.get("SYSID_THISMAV", 0.0), 5.0);
+        assert_eq!(p.get("MAV_SYSID", 0.0), 5.0);
         let r = Params::defaults(VehicleKind::Rover, 1);
         assert!(r.find("GUID_OPTIONS").is_none());
         assert_eq!(r.get("WP_SPEED", 0.0), 3.0);

@@ -60,6 +60,8 @@ pub struct Plant {
     geo: GeoFrame,
     dt: f64,
     usv_count: usize,
+    /// Boats' altitudes read relative to their start until the EKF uses GPS.
+    rover_home_alt_quirk: bool,
     steps: u64,
     actions: Vec<Action>,
     due: Vec<u32>,
@@ -87,6 +89,7 @@ impl Plant {
             geo: GeoFrame::new(cfg.home),
             dt: cfg.dt(),
             usv_count: cfg.usvs,
+            rover_home_alt_quirk: cfg.rover_home_alt_quirk,
             steps: 0,
             actions: Vec::new(),
             due: Vec::new(),
@@ -180,9 +183,13 @@ impl Plant {
         let (attitude, rates, throttle) = if v < self.usv_count {
             let u = &self.world.usvs[v];
             let tau_max = ap.tau_max().x.max(1e-9);
+            let env = &self.world.env;
+            let (tilt, tilt_rate) = env.wave_motion.map_or(Default::default(), |w| {
+                w.attitude(self.world.t, v, env.seed)
+            });
             (
-                Vector3::new(0.0, 0.0, u.state.eta.z),
-                Vector3::new(0.0, 0.0, u.state.nu.z),
+                Vector3::new(tilt.x, tilt.y, u.state.eta.z),
+                Vector3::new(tilt_rate.x, tilt_rate.y, u.state.nu.z),
                 (u.tau.x.abs() / tau_max).min(1.0),
             )
         } else if let Some(uav) = &self.world.uav {
@@ -200,6 +207,12 @@ impl Plant {
             mode: ap.mode,
             armed: ap.armed,
             ready: ap.ready,
+            booted: ap.booted,
+            gps_fix: ap.gps_fix,
+            alt_msl: ap.ready || ap.kind == VehicleKind::Copter || !self.rover_home_alt_quirk,
+            home_alt_msl: ap.home_alt_msl,
+            on_ground: k.on_ground,
+            taking_off: ap.takeoff_in_progress(),
             p: k.p,
             v: k.v,
             attitude,

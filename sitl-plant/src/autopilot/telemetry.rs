@@ -10,17 +10,32 @@
 //! clients (ArduPilot keeps them per link). HOME_POSITION and GPS_GLOBAL_ORIGIN are sent once
 //! when the position estimate becomes ready, and on request (MAV_CMD_REQUEST_MESSAGE).
 //!
-//! Positions: LOCAL_POSITION_NED is relative to the vehicle's EKF origin and is not sent
-//! before there is one; GLOBAL_POSITION_INT is the world position around the geodetic
-//! reference, `relative_alt` above home.
+//! Positions, as ArduPilot reports them while it starts:
+//!
+//! * Before the GPS fix: GLOBAL_POSITION_INT is sent with lat = lon = alt = relative_alt = 0
+//!   (not a position), GPS_RAW_INT has no GPS (fix_type 0, eph/epv 65535).
+//! * From the fix: GPS_RAW_INT fix_type 6 (what SITL's GPS reports), GLOBAL_POSITION_INT the
+//!   world position; a boat's altitude reads relative to where it started until its EKF uses
+//!   GPS (see `PlantConfig::rover_home_alt_quirk`), then above sea level, `relative_alt` =
+//!   altitude - home's reported altitude.
+//! * EKF_STATUS_REPORT: attitude, velocities, vertical position and constant-position mode
+//!   (flags 167) before the position estimate, 831 after.
+//! * LOCAL_POSITION_NED is relative to the vehicle's EKF origin and is not sent before there
+//!   is one.
+//!
+//! HEARTBEAT.system_status: Rover CALIBRATING while booting, STANDBY in HOLD, ACTIVE
+//! otherwise (armed or not); Copter BOOT while booting, ACTIVE when armed and in the air,
+//! STANDBY otherwise. EXTENDED_SYS_STATE (on request): Rover landed_state UNDEFINED; Copter
+//! vtol_state MC with ON_GROUND / TAKEOFF / IN_AIR / LANDING.
 
 // SET_MODE, REQUEST_DATA_STREAM, BODY_NED frames and friends are deprecated in MAVLink but
 // ArduPilot and pymavlink still use them: the emulator must speak them.
 #![allow(deprecated)]
 
 use mavlink::dialects::ardupilotmega::{
-    EkfStatusFlags, GpsFixType, MavAutopilot, MavMessage, MavProtocolCapability, MavState,
-    MavSysStatusSensor, MavType, ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, EKF_STATUS_REPORT_DATA,
+    CopterMode, EkfStatusFlags, GpsFixType, MavAutopilot, MavLandedState, MavMessage,
+    MavProtocolCapability, MavState, MavSysStatusSensor, MavVtolState, RoverMode, ATTITUDE_DATA,
+    AUTOPILOT_VERSION_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA,
     GLOBAL_POSITION_INT_DATA, GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA,
     HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
 };
@@ -43,10 +58,11 @@ pub mod id {
     pub const AUTOPILOT_VERSION: u32 = 148;
     pub const EKF_STATUS_REPORT: u32 = 193;
     pub const HOME_POSITION: u32 = 242;
+    pub const EXTENDED_SYS_STATE: u32 = 245;
 }
 
 /// Every message id [`build`] knows.
-pub const PRODUCIBLE: [u32; 12] = [
+pub const PRODUCIBLE: [u32; 13] = [
     id::HEARTBEAT,
     id::SYS_STATUS,
     id::SYSTEM_TIME,
@@ -59,6 +75,7 @@ pub const PRODUCIBLE: [u32; 12] = [
     id::AUTOPILOT_VERSION,
     id::EKF_STATUS_REPORT,
     id::HOME_POSITION,
+    id::EXTENDED_SYS_STATE,
 ];
 
 /// Whether [`build`] can produce message `id`.
@@ -184,6 +201,19 @@ pub struct View<'a> {
     pub armed: bool,
     /// Position estimate ready (EKF using GPS).
     pub ready: bool,
+    /// Booting is over (the start-up mode applied).
+    pub booted: bool,
+    /// The GPS has a fix.
+    pub gps_fix: bool,
+    /// Altitudes read above sea level; `false`: relative to the start (a boat before its EKF
+    /// uses GPS, with the home-altitude quirk).
+    pub alt_msl: bool,
+    /// The altitude the firmware reports for home (m above sea level), if it has one.
+    pub home_alt_msl: Option<f64>,
+    /// Resting on the ground (copter).
+    pub on_ground: bool,
+    /// A copter takeoff is under way.
+    pub taking_off: bool,
     /// World position [north, east, up] (m).
     pub p: Vector3<f64>,
     /// World velocity [north, east, up] (m/s).
@@ -244,6 +274,48 @@ pub fn sensor_health(kind: VehicleKind, ready: bool, actuator_fault: bool) -> Ma
     h
 }
 
+/// HEARTBEAT.system_status as each firmware reports it.
+fn system_status(view: &View<'_>) -> MavState {
+    match view.kind {
+        VehicleKind::Rover if !view.booted => MavState::MAV_STATE_CALIBRATING,
+        VehicleKind::Rover if view.mode == RoverMode::ROVER_MODE_HOLD as u32 => {
+            MavState::MAV_STATE_STANDBY
+        }
+        VehicleKind::Rover => MavState::MAV_STATE_ACTIVE,
+        VehicleKind::Copter if !view.booted => MavState::MAV_STATE_BOOT,
+        VehicleKind::Copter if view.armed && !view.on_ground => MavState::MAV_STATE_ACTIVE,
+        VehicleKind::Copter => MavState::MAV_STATE_STANDBY,
+    }
+}
+
+/// EXTENDED_SYS_STATE.landed_state: Rover has none; Copter by ground contact and mode.
+fn landed_state(view: &View<'_>) -> MavLandedState {
+    let landing = view.mode == CopterMode::COPTER_MODE_LAND as u32;
+    match view.kind {
+        VehicleKind::Rover => MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+        VehicleKind::Copter if view.taking_off => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+        VehicleKind::Copter if view.on_ground || !view.armed => {
+            MavLandedState::MAV_LANDED_STATE_ON_GROUND
+        }
+        VehicleKind::Copter if landing => MavLandedState::MAV_LANDED_STATE_LANDING,
+        VehicleKind::Copter => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+    }
+}
+
+/// The altitude the firmware reports now (m): above sea level, or relative to the start.
+fn reported_alt(view: &View<'_>) -> f64 {
+    if view.alt_msl {
+        view.geo.reference().alt_m + view.p.z
+    } else {
+        view.p.z
+    }
+}
+
+/// GLOBAL_POSITION_INT.hdg (cdeg, 0..35999).
+fn heading_cdeg(view: &View<'_>) -> u16 {
+    (wrap_2pi(view.attitude.z).to_degrees() * 100.0).round() as u16 % 36000
+}
+
 /// Builds message `id` for `view`; `None` when it cannot be produced now (a position
 /// message before the position estimate, an unknown id).
 pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
@@ -252,17 +324,10 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
     let msg = match id {
         id::HEARTBEAT => MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: view.mode,
-            mavtype: match view.kind {
-                VehicleKind::Rover => MavType::MAV_TYPE_SURFACE_BOAT,
-                VehicleKind::Copter => MavType::MAV_TYPE_QUADROTOR,
-            },
+            mavtype: view.kind.mav_type(),
             autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
             base_mode: base_mode(view.kind, view.mode, view.armed),
-            system_status: if view.armed {
-                MavState::MAV_STATE_ACTIVE
-            } else {
-                MavState::MAV_STATE_STANDBY
-            },
+            system_status: system_status(view),
             mavlink_version: 3,
         }),
         id::SYS_STATUS => {
@@ -288,6 +353,12 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 .map_or(0, |d| d.as_micros() as u64),
             time_boot_ms: ms,
         }),
+        id::GPS_RAW_INT if !view.gps_fix => MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+            fix_type: GpsFixType::GPS_FIX_TYPE_NO_GPS,
+            eph: u16::MAX,
+            epv: u16::MAX,
+            ..Default::default()
+        }),
         id::GPS_RAW_INT => {
             let speed = view.v.xy().norm();
             MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
@@ -303,12 +374,8 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 } else {
                     0
                 },
-                fix_type: if view.ready {
-                    GpsFixType::GPS_FIX_TYPE_3D_FIX
-                } else {
-                    GpsFixType::GPS_FIX_TYPE_NO_FIX
-                },
-                satellites_visible: if view.ready { 10 } else { 0 },
+                fix_type: GpsFixType::GPS_FIX_TYPE_RTK_FIXED,
+                satellites_visible: 10,
                 ..Default::default()
             })
         }
@@ -334,21 +401,27 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 vz: -view.v.z as f32,
             })
         }
+        id::GLOBAL_POSITION_INT if !view.gps_fix => {
+            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms,
+                hdg: heading_cdeg(view),
+                ..Default::default()
+            })
+        }
         id::GLOBAL_POSITION_INT => {
-            if !view.ready {
-                return None;
-            }
-            let home_alt = view.home.map_or(0.0, |h| h.z);
+            let alt = reported_alt(view);
+            // Without a home the firmware measures from where it stands.
+            let home_alt = view.home_alt_msl.unwrap_or(alt - view.p.z);
             MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
                 time_boot_ms: ms,
                 lat: global.lat,
                 lon: global.lon,
-                alt: global.alt_mm,
-                relative_alt: ((view.p.z - home_alt) * 1000.0).round() as i32,
+                alt: (alt * 1000.0).round() as i32,
+                relative_alt: ((alt - home_alt) * 1000.0).round() as i32,
                 vx: (view.v.x * 100.0).round() as i16,
                 vy: (view.v.y * 100.0).round() as i16,
                 vz: (-view.v.z * 100.0).round() as i16,
-                hdg: (wrap_2pi(view.attitude.z).to_degrees() * 100.0).round() as u16 % 36000,
+                hdg: heading_cdeg(view),
             })
         }
         id::GPS_GLOBAL_ORIGIN => {
@@ -362,7 +435,10 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
         }
         id::HOME_POSITION => {
             let home = view.home?;
-            let g = view.geo.to_global(&home);
+            let mut g = view.geo.to_global(&home);
+            if let Some(alt) = view.home_alt_msl {
+                g.alt_mm = (alt * 1000.0).round() as i32;
+            }
             let ned = view
                 .origin
                 .map_or(Vector3::zeros(), |o| world_to_ned(&o, &home));
@@ -398,7 +474,11 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                     | EkfStatusFlags::EKF_PRED_POS_HORIZ_REL
                     | EkfStatusFlags::EKF_PRED_POS_HORIZ_ABS
             } else {
-                EkfStatusFlags::EKF_ATTITUDE | EkfStatusFlags::EKF_CONST_POS_MODE
+                EkfStatusFlags::EKF_ATTITUDE
+                    | EkfStatusFlags::EKF_VELOCITY_HORIZ
+                    | EkfStatusFlags::EKF_VELOCITY_VERT
+                    | EkfStatusFlags::EKF_POS_VERT_ABS
+                    | EkfStatusFlags::EKF_CONST_POS_MODE
             };
             MavMessage::EKF_STATUS_REPORT(EKF_STATUS_REPORT_DATA {
                 velocity_variance: 0.02,
@@ -410,6 +490,13 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 airspeed_variance: 0.0,
             })
         }
+        id::EXTENDED_SYS_STATE => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: match view.kind {
+                VehicleKind::Rover => MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                VehicleKind::Copter => MavVtolState::MAV_VTOL_STATE_MC,
+            },
+            landed_state: landed_state(view),
+        }),
         id::AUTOPILOT_VERSION => MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
             capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT

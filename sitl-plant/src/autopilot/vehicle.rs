@@ -8,13 +8,25 @@
 //!
 //! Behaviour that mirrors ArduPilot (see `architecture.md`, "Observed on real ArduPilot SITL"):
 //!
+//! * Booting: until `startup_mode_after_s` Rover reports INITIALISING (16); then the start-up
+//!   mode (Rover INITIAL_MODE, Copter STABILIZE) replaces any mode set before ("ArduPilot
+//!   Ready"). The GPS fixes at `gps_fix_after_s` (a boat takes home then, see
+//!   `PlantConfig::rover_home_alt_quirk`); the EKF uses GPS at `ready_after_s`.
 //! * Modes by SET_MODE or MAV_CMD_DO_SET_MODE; both are answered with
-//!   COMMAND_ACK(DO_SET_MODE). Modes that need a position (GUIDED, LOITER, RTL, BRAKE) are
-//!   refused (FAILED + STATUSTEXT "Mode change failed: GUIDED requires position") until the
+//!   COMMAND_ACK(DO_SET_MODE). Disarmed, any implemented mode is taken (ArduPilot checks a
+//!   mode's needs only when armed); armed, modes that need a position (GUIDED, LOITER, RTL,
+//!   BRAKE) are refused (FAILED + "Mode change failed: GUIDED requires position") until the
 //!   position estimate is ready.
-//! * Arming (400) is refused with MAV_RESULT_FAILED and "PreArm: Need Position Estimate" until
-//!   ready (ArduPilot answers a failed arm with FAILED, not DENIED); force (param2 = 21196)
-//!   skips the check. A flying copter refuses to disarm unless forced.
+//! * Arming (400) is refused with MAV_RESULT_FAILED until ready, with ArduPilot's reason
+//!   ("Arm: AHRS: waiting for home" before the GPS fix; then Rover "Arm: AHRS: not using
+//!   configured AHRS type", Copter "Arm: Need Position Estimate"); force (param2 = 21196)
+//!   skips the check. Arming and disarming are announced ("Throttle armed" / "Arming motors",
+//!   "Throttle disarmed" / "Disarming motors"). A flying copter refuses to disarm unless
+//!   forced; an armed copter that has not taken off disarms itself after DISARM_DELAY.
+//! * SET_MESSAGE_INTERVAL faster than 0.8 x SCHED_LOOP_RATE is DENIED with "Requested rate
+//!   for message ID <id> too fast. Increase SCHED_LOOP_RATE" (two STATUSTEXT chunks) and the
+//!   stream keeps its interval; a message the plant cannot produce is DENIED with "No
+//!   ap_message for mavlink id (<id>)".
 //! * Copter takeoff (22, param7 = altitude above home) needs GUIDED or LOITER, armed, landed.
 //!   Rover answers 22 with UNSUPPORTED.
 //! * Guided targets in GUIDED only; MANUAL_CONTROL (the `force` profile) in Rover MANUAL only.
@@ -39,7 +51,7 @@ use super::config::{LocalOrigin, PlantConfig};
 use super::firmware::{accepts_guided_targets, requires_position};
 use super::guidance::{CopterDemand, RoverDemand, Vertical, YawCmd};
 use super::kinematics::Kinematics;
-use super::outbox::{say, Action, ClientId, Dest};
+use super::outbox::{say, say_chunked, Action, ClientId, Dest};
 use super::params::Params;
 use super::setpoint::{self, Decoded, Expiry, Setpoint};
 use super::telemetry::{self, id, Streams};
@@ -48,6 +60,7 @@ pub use super::firmware::{base_mode, mode_name, VehicleKind, FORCE_ARM_MAGIC};
 
 // Custom-mode numbers the state machine branches on (the dialect's values).
 const ROVER_MANUAL: u32 = RoverMode::ROVER_MODE_MANUAL as u32;
+const ROVER_INITIALISING: u32 = RoverMode::ROVER_MODE_INITIALIZING as u32;
 const ROVER_LOITER: u32 = RoverMode::ROVER_MODE_LOITER as u32;
 const ROVER_RTL: u32 = RoverMode::ROVER_MODE_RTL as u32;
 const ROVER_GUIDED: u32 = RoverMode::ROVER_MODE_GUIDED as u32;
@@ -57,6 +70,16 @@ const COPTER_LOITER: u32 = CopterMode::COPTER_MODE_LOITER as u32;
 const COPTER_RTL: u32 = CopterMode::COPTER_MODE_RTL as u32;
 const COPTER_LAND: u32 = CopterMode::COPTER_MODE_LAND as u32;
 const COPTER_BRAKE: u32 = CopterMode::COPTER_MODE_BRAKE as u32;
+
+/// Rover's start-up mode: INITIAL_MODE if the plant implements it, else MANUAL.
+fn initial_rover_mode(params: &Params) -> u32 {
+    let initial = params.get("INITIAL_MODE", 0.0) as u32;
+    if mode_name(VehicleKind::Rover, initial).is_some() {
+        initial
+    } else {
+        ROVER_MANUAL
+    }
+}
 
 /// What the guidance loops run this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -95,9 +118,24 @@ pub struct Autopilot {
     takeoff_alt: Option<f64>,
     rtl_landing: bool,
     landed_since: Option<f64>,
+    /// Armed on the ground without a takeoff since (copter auto-disarm).
+    idle_since: Option<f64>,
+    /// Booting is over and the start-up mode applied.
+    pub booted: bool,
+    /// The GPS has a fix (positions are reported from then on).
+    pub gps_fix: bool,
+    /// The altitude (m above sea level) the firmware reports for home.
+    pub home_alt_msl: Option<f64>,
+    /// Id of the next chunked STATUSTEXT.
+    text_id: u16,
     pub params: Params,
     pub streams: Streams,
     ready_after_s: f64,
+    gps_fix_after_s: f64,
+    startup_mode_after_s: f64,
+    rover_home_alt_quirk: bool,
+    /// Altitude of the world origin above sea level (m).
+    geo_alt_m: f64,
     local_origin: LocalOrigin,
     timeouts: Timeouts,
     tau_max: Vector3<f64>,
@@ -108,13 +146,27 @@ impl Autopilot {
     /// Instance `index` of kind `kind`, booting at t = 0.
     pub fn new(kind: VehicleKind, index: usize, cfg: &PlantConfig) -> Self {
         let sysid = cfg.sysid_base.saturating_add(index.min(254) as u8);
+        let mut params = Params::defaults(kind, sysid);
+        match kind {
+            VehicleKind::Rover => {
+                params.set("SCHED_LOOP_RATE", f32::from(cfg.rover_sched_loop_rate));
+            }
+            VehicleKind::Copter => {
+                params.set("SCHED_LOOP_RATE", f32::from(cfg.copter_sched_loop_rate));
+                params.set("DISARM_DELAY", cfg.copter_disarm_delay_s as f32);
+            }
+        }
+        // Booting takes no time when the start-up mode applies at 0.
+        let booted = cfg.startup_mode_after_s <= 0.0;
+        let mode = match kind {
+            VehicleKind::Rover if booted => initial_rover_mode(&params),
+            VehicleKind::Rover => ROVER_INITIALISING,
+            VehicleKind::Copter => COPTER_STABILIZE,
+        };
         Self {
             kind,
             sysid,
-            mode: match kind {
-                VehicleKind::Rover => ROVER_MANUAL,
-                VehicleKind::Copter => COPTER_STABILIZE,
-            },
+            mode,
             armed: false,
             ready: false,
             origin: None,
@@ -125,9 +177,18 @@ impl Autopilot {
             takeoff_alt: None,
             rtl_landing: false,
             landed_since: None,
-            params: Params::defaults(kind, sysid),
+            idle_since: None,
+            booted,
+            gps_fix: false,
+            home_alt_msl: None,
+            text_id: 1,
+            params,
             streams: Streams::defaults(kind),
             ready_after_s: cfg.ready_after_s,
+            gps_fix_after_s: cfg.gps_fix_after_s.min(cfg.ready_after_s),
+            startup_mode_after_s: cfg.startup_mode_after_s,
+            rover_home_alt_quirk: cfg.rover_home_alt_quirk,
+            geo_alt_m: cfg.home.alt_m,
             local_origin: cfg.local_origin,
             timeouts: Timeouts {
                 velocity_s: cfg.velocity_timeout_s,
@@ -147,6 +208,20 @@ impl Autopilot {
     /// Per-step housekeeping at simulated time `t`: readiness, target time-outs, takeoff and
     /// landing progress.
     pub fn tick(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
+        if !self.booted && t >= self.startup_mode_after_s {
+            self.boot(kin, out);
+        }
+        if !self.gps_fix && t >= self.gps_fix_after_s {
+            self.gps_fix = true;
+            if self.kind == VehicleKind::Rover && self.rover_home_alt_quirk {
+                // Rover takes home at the fix; its altitude still reads relative to the start.
+                self.set_home(kin, Some(kin.p.z));
+                out.push(Action::Telemetry {
+                    dest: Dest::All,
+                    id: id::HOME_POSITION,
+                });
+            }
+        }
         if !self.ready && t >= self.ready_after_s {
             self.ready = true;
             let origin = match self.local_origin {
@@ -154,7 +229,9 @@ impl Autopilot {
                 LocalOrigin::World => Vector3::zeros(),
             };
             self.origin = Some(origin);
-            self.home = Some(kin.p);
+            if self.home.is_none() {
+                self.set_home(kin, None);
+            }
             say(
                 out,
                 MavSeverity::MAV_SEVERITY_INFO,
@@ -198,6 +275,7 @@ impl Autopilot {
                 self.takeoff_alt = None;
             }
         }
+        self.auto_disarm(t, kin, out);
         if self.mode == COPTER_RTL && !self.rtl_landing {
             if let Some(home) = self.home {
                 if (home.xy() - kin.p.xy()).norm() < 1.0 && kin.v.xy().norm() < 0.5 {
@@ -221,8 +299,52 @@ impl Autopilot {
         }
     }
 
+    /// Booting is over: the start-up mode replaces whatever mode was set before.
+    fn boot(&mut self, kin: &Kinematics, out: &mut Vec<Action>) {
+        self.booted = true;
+        let mode = match self.kind {
+            VehicleKind::Rover => initial_rover_mode(&self.params),
+            VehicleKind::Copter => COPTER_STABILIZE,
+        };
+        self.mode = mode;
+        self.setpoint = Setpoint::None;
+        self.expiry = None;
+        self.anchor = Some(kin.p);
+        say(out, MavSeverity::MAV_SEVERITY_INFO, "ArduPilot Ready");
+    }
+
+    /// Home at the vehicle's position; `reported_alt` is the altitude the firmware reads for
+    /// it (m above sea level), by default the true one.
+    fn set_home(&mut self, kin: &Kinematics, reported_alt: Option<f64>) {
+        self.home = Some(kin.p);
+        self.home_alt_msl = Some(reported_alt.unwrap_or(self.geo_alt_m + kin.p.z));
+    }
+
+    /// Copter: armed on the ground without a takeoff for DISARM_DELAY seconds disarms.
+    fn auto_disarm(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
+        let lifting = self.takeoff_alt.is_some()
+            || (self.mode == COPTER_GUIDED
+                && matches!(self.setpoint, Setpoint::CopterAttitude { .. }));
+        if !(self.armed && kin.on_ground && !lifting) {
+            self.idle_since = None;
+            return;
+        }
+        let since = *self.idle_since.get_or_insert(t);
+        let delay = self.params.get("DISARM_DELAY", 10.0);
+        if delay > 0.0 && t - since >= delay {
+            self.disarm();
+            say(out, MavSeverity::MAV_SEVERITY_INFO, "Disarming motors");
+        }
+    }
+
+    /// A takeoff is under way (EXTENDED_SYS_STATE reports TAKEOFF).
+    pub fn takeoff_in_progress(&self) -> bool {
+        self.takeoff_alt.is_some()
+    }
+
     fn disarm(&mut self) {
         self.armed = false;
+        self.idle_since = None;
         self.takeoff_alt = None;
         self.landed_since = None;
         self.setpoint = Setpoint::None;
@@ -449,6 +571,16 @@ impl Autopilot {
         }
     }
 
+    /// Whether an interval of `interval_us` is faster than the main loop serves: ArduPilot
+    /// grants whole milliseconds down to 1000 / (0.8 x SCHED_LOOP_RATE), truncated (Rover at
+    /// 50 Hz: 25 ms, so 40 Hz; Copter at 400 Hz: 3 ms, so 333 Hz).
+    fn too_fast(&self, interval_us: f32) -> bool {
+        let loop_hz = self.params.get("SCHED_LOOP_RATE", 50.0).max(1.0);
+        let interval_ms = (f64::from(interval_us) / 1000.0).floor();
+        let min_ms = (1000.0 / (0.8 * loop_hz)).floor();
+        interval_ms < min_ms
+    }
+
     /// Takes a decoded target and starts its time-out.
     fn apply(&mut self, t: f64, d: Decoded) {
         self.setpoint = d.setpoint;
@@ -485,7 +617,8 @@ impl Autopilot {
             );
             return MavResult::MAV_RESULT_FAILED;
         };
-        if requires_position(self.kind, mode) && !self.ready {
+        // ArduPilot checks a mode's needs only while armed: disarmed, any mode is taken.
+        if requires_position(self.kind, mode) && !self.ready && self.armed {
             say(
                 out,
                 MavSeverity::MAV_SEVERITY_WARNING,
@@ -552,10 +685,18 @@ impl Autopilot {
                 if !telemetry::producible(id) {
                     say(
                         out,
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        &format!("SET_MESSAGE_INTERVAL: cannot stream message {id}"),
+                        MavSeverity::MAV_SEVERITY_INFO,
+                        &format!("No ap_message for mavlink id ({id})"),
                     );
-                    MAV_RESULT_FAILED
+                    MAV_RESULT_DENIED
+                } else if interval_us > 0.0 && self.too_fast(interval_us) {
+                    // The stream keeps its interval.
+                    let text = format!(
+                        "Requested rate for message ID {id} too fast. Increase SCHED_LOOP_RATE"
+                    );
+                    say_chunked(out, MavSeverity::MAV_SEVERITY_INFO, &text, self.text_id);
+                    self.text_id = self.text_id.wrapping_add(1).max(1);
+                    MAV_RESULT_DENIED
                 } else {
                     if interval_us < 0.0 {
                         self.streams.set(id, None, t);
@@ -638,7 +779,6 @@ impl Autopilot {
         let available = match id {
             id::HOME_POSITION => self.home.is_some(),
             id::GPS_GLOBAL_ORIGIN | id::LOCAL_POSITION_NED => self.origin.is_some(),
-            id::GLOBAL_POSITION_INT => self.ready,
             other => telemetry::producible(other),
         };
         if available {
@@ -659,11 +799,7 @@ impl Autopilot {
             return MavResult::MAV_RESULT_ACCEPTED;
         }
         if !force && !self.ready {
-            say(
-                out,
-                MavSeverity::MAV_SEVERITY_CRITICAL,
-                "PreArm: Need Position Estimate",
-            );
+            say(out, MavSeverity::MAV_SEVERITY_CRITICAL, self.arm_refusal());
             return MavResult::MAV_RESULT_FAILED;
         }
         if self.kind == VehicleKind::Copter && matches!(self.mode, COPTER_RTL | COPTER_LAND) {
@@ -676,11 +812,32 @@ impl Autopilot {
         }
         self.armed = true;
         self.anchor = Some(kin.p);
-        if self.kind == VehicleKind::Copter && self.ready {
-            // ArduCopter resets home on arming.
-            self.home = Some(kin.p);
+        match self.kind {
+            VehicleKind::Rover => say(out, MavSeverity::MAV_SEVERITY_INFO, "Throttle armed"),
+            VehicleKind::Copter => {
+                if self.ready {
+                    // ArduCopter resets home on arming and tells it, with the EKF origin.
+                    self.set_home(kin, None);
+                    for id in [id::GPS_GLOBAL_ORIGIN, id::HOME_POSITION] {
+                        out.push(Action::Telemetry {
+                            dest: Dest::All,
+                            id,
+                        });
+                    }
+                }
+                say(out, MavSeverity::MAV_SEVERITY_INFO, "Arming motors");
+            }
         }
         MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// The reason ArduPilot gives for refusing to arm before its EKF uses GPS.
+    fn arm_refusal(&self) -> &'static str {
+        match (self.kind, self.gps_fix) {
+            (_, false) => "Arm: AHRS: waiting for home",
+            (VehicleKind::Rover, true) => "Arm: AHRS: not using configured AHRS type",
+            (VehicleKind::Copter, true) => "Arm: Need Position Estimate",
+        }
     }
 
     fn disarm_request(
@@ -696,6 +853,13 @@ impl Autopilot {
                 "Disarm refused: vehicle is flying",
             );
             return MavResult::MAV_RESULT_FAILED;
+        }
+        if self.armed {
+            let text = match self.kind {
+                VehicleKind::Rover => "Throttle disarmed",
+                VehicleKind::Copter => "Disarming motors",
+            };
+            say(out, MavSeverity::MAV_SEVERITY_INFO, text);
         }
         self.disarm();
         MavResult::MAV_RESULT_ACCEPTED
@@ -776,6 +940,7 @@ mod tests {
     fn ready(kind: VehicleKind) -> (Autopilot, Kinematics) {
         let cfg = PlantConfig {
             ready_after_s: 0.0,
+            startup_mode_after_s: 0.0,
             ..PlantConfig::default()
         };
         let mut ap = Autopilot::new(kind, 0, &cfg);

@@ -18,17 +18,25 @@ use tokio::net::TcpStream;
 pub const GCS_SYSID: u8 = 255;
 pub const GCS_COMPID: u8 = 190;
 
-/// A lock-step plant on ephemeral ports, ready after `ready_after_s`.
+/// A lock-step plant on ephemeral ports, booted at once (start-up mode applied at t = 0),
+/// ready after `ready_after_s`.
 pub async fn lockstep_plant(usvs: usize, uav: bool, ready_after_s: f64) -> PlantHandle {
-    let cfg = PlantConfig {
+    spawn_plant(lockstep_config(usvs, uav, ready_after_s))
+        .await
+        .expect("plant starts")
+}
+
+/// The configuration of [`lockstep_plant`].
+pub fn lockstep_config(usvs: usize, uav: bool, ready_after_s: f64) -> PlantConfig {
+    PlantConfig {
         usvs,
         uav,
         base_port: 0,
         lockstep: true,
         ready_after_s,
+        startup_mode_after_s: 0.0,
         ..PlantConfig::default()
-    };
-    spawn_plant(cfg).await.expect("plant starts")
+    }
 }
 
 pub struct Client {
