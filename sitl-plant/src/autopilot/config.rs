@@ -96,6 +96,10 @@ pub struct PlantConfig {
     /// (about +584 m at the default home) and HOME_POSITION.altitude about 0. `false`: home at
     /// the position fix, relative_alt the height above it.
     pub rover_home_alt_quirk: bool,
+    /// The boats have a sideways thruster that the autopilot's sway loop uses (the paper's
+    /// fully actuated hull, `force` profile included). `false`: like ArduPilot's motorboat,
+    /// guided modes drive surge and yaw only, so nothing holds the sway speed at zero.
+    pub usv_sway_thrust: bool,
     /// The geodetic point of the world frame's origin.
     pub home: GeoPoint,
     pub local_origin: LocalOrigin,
@@ -145,6 +149,7 @@ impl Default for PlantConfig {
             copter_sched_loop_rate: 400,
             copter_disarm_delay_s: 10.0,
             rover_home_alt_quirk: true,
+            usv_sway_thrust: true,
             home: GeoPoint::default(),
             local_origin: LocalOrigin::Ekf,
             usv_tau_max: Vector3::new(100.0, 80.0, 30.0),
@@ -187,10 +192,12 @@ pub const RIG_SWAY_DAMPING: f64 = 0.1;
 impl PlantConfig {
     /// This configuration on the sea of a real ArduPilot SITL rig: waves that roll and pitch
     /// the boats, a mean wave drift force, and hulls with little sideways drag
-    /// ([`EnvironmentConfig::rig`], [`RIG_SWAY_DAMPING`]).
+    /// and no sideways thruster ([`EnvironmentConfig::rig`], [`RIG_SWAY_DAMPING`],
+    /// `usv_sway_thrust` false).
     pub fn with_rig_sea(mut self) -> Self {
         self.environment = EnvironmentConfig::rig();
         self.usv_params.damping.y = RIG_SWAY_DAMPING;
+        self.usv_sway_thrust = false;
         self
     }
 

@@ -49,6 +49,9 @@ pub struct RoverLimits {
     pub tau_max: Vector3<f64>,
     /// Largest yaw-rate demand (rad/s).
     pub yaw_rate_max: f64,
+    /// The hull has a sideways thruster and the sway loop uses it (the paper's fully actuated
+    /// boat); without one (ArduPilot's motorboat) tau_v is 0.
+    pub sway_thrust: bool,
 }
 
 /// The boat's loop states (integrators, the held heading).
@@ -133,7 +136,11 @@ impl RoverController {
         if raw_r.abs() < lim.tau_max.z {
             self.i_rate = (self.i_rate + KI_RATE * e_r * dt).clamp(-2.0, 2.0);
         }
-        let tau_v = -mass.y * K_SWAY * m.nu.y;
+        let tau_v = if lim.sway_thrust {
+            -mass.y * K_SWAY * m.nu.y
+        } else {
+            0.0
+        };
         clamp3(Vector3::new(raw_u, tau_v, raw_r), &lim.tau_max)
     }
 }
@@ -465,6 +472,7 @@ mod tests {
         let lim = RoverLimits {
             tau_max: Vector3::new(100.0, 80.0, 30.0),
             yaw_rate_max: 1.0,
+            sway_thrust: true,
         };
         let tau = c.step(
             &m,

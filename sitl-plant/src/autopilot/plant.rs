@@ -62,6 +62,8 @@ pub struct Plant {
     usv_count: usize,
     /// Boats' altitudes read relative to their start until the EKF uses GPS.
     rover_home_alt_quirk: bool,
+    /// The boats' sway loop may use a sideways thruster.
+    usv_sway_thrust: bool,
     steps: u64,
     actions: Vec<Action>,
     due: Vec<u32>,
@@ -90,6 +92,7 @@ impl Plant {
             dt: cfg.dt(),
             usv_count: cfg.usvs,
             rover_home_alt_quirk: cfg.rover_home_alt_quirk,
+            usv_sway_thrust: cfg.usv_sway_thrust,
             steps: 0,
             actions: Vec::new(),
             due: Vec::new(),
@@ -301,6 +304,7 @@ impl Plant {
                             .params
                             .get("ATC_STR_RAT_MAX", 60.0)
                             .to_radians(),
+                        sway_thrust: self.usv_sway_thrust,
                     };
                     let tau = ctrl.step(&m, &usv.params, d, &lim, dt);
                     // Index checked by construction (v < usv_count).
