@@ -477,11 +477,16 @@ async fn rover_hold_stays_armed_with_motors_off_and_drifts_with_the_current() {
     plant.shutdown().await;
 }
 
-/// GLOBAL_POSITION_INT.relative_alt and HOME_POSITION.altitude of instance `port` once ready.
-async fn altitudes(cfg: PlantConfig, v: usize) -> (i32, i32, i32) {
+/// GLOBAL_POSITION_INT alt and relative_alt and HOME_POSITION.altitude of instance `v` at
+/// `at_s`, armed at 1.5 s if `arm` (ready at 1 s).
+async fn altitudes(cfg: PlantConfig, v: usize, arm: bool, at_s: f64) -> (i32, i32, i32) {
     let plant = start(cfg).await;
     let mut c = Client::connect(plant.tcp_ports()[v], v as u8 + 1).await;
-    advance_s(&plant, 2.0).await;
+    advance_s(&plant, 1.5).await;
+    if arm {
+        ok(&mut c, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM).await;
+    }
+    advance_s(&plant, at_s - 2.0).await;
     assert_eq!(
         interval(&mut c, id::GLOBAL_POSITION_INT, 10.0).await.0,
         MavResult::MAV_RESULT_ACCEPTED
@@ -515,15 +520,23 @@ async fn altitudes(cfg: PlantConfig, v: usize) -> (i32, i32, i32) {
 
 #[tokio::test]
 async fn boats_relative_alt_reads_the_home_altitude_like_ardupilot_rover() {
-    let (alt, rel, home) = altitudes(lockstep_config(1, true, 1.0), 0).await;
+    // Armed soon after the EKF uses GPS: home keeps the altitude read before, about 0.
+    let (alt, rel, home) = altitudes(lockstep_config(1, true, 1.0), 0, true, 12.0).await;
     assert!((alt - 584_000).abs() < 100, "alt above sea level: {alt}");
     assert!(
         (rel - 584_000).abs() < 100,
         "relative_alt about +584 m: {rel}"
     );
     assert!(home.abs() < 100, "home altitude about 0: {home}");
+    // Disarmed, the boat moves its home every 5 s: within 5 s of the EKF the quirk shows,
+    // then home reads above sea level too.
+    let (_, rel, _) = altitudes(lockstep_config(1, true, 1.0), 0, false, 2.5).await;
+    assert!((rel - 584_000).abs() < 100, "{rel}");
+    let (_, rel, home) = altitudes(lockstep_config(1, true, 1.0), 0, false, 7.0).await;
+    assert!(rel.abs() < 100, "{rel}");
+    assert!((home - 584_000).abs() < 100, "{home}");
     // The copter: height above its home.
-    let (_, rel, home) = altitudes(lockstep_config(1, true, 1.0), 1).await;
+    let (_, rel, home) = altitudes(lockstep_config(1, true, 1.0), 1, false, 2.5).await;
     assert!(rel.abs() < 100, "copter relative_alt about 0: {rel}");
     assert!((home - 584_000).abs() < 100, "copter home altitude: {home}");
     // Without the quirk, a boat's relative_alt is its height above home.
@@ -531,7 +544,7 @@ async fn boats_relative_alt_reads_the_home_altitude_like_ardupilot_rover() {
         rover_home_alt_quirk: false,
         ..lockstep_config(1, true, 1.0)
     };
-    let (_, rel, _) = altitudes(cfg, 0).await;
+    let (_, rel, _) = altitudes(cfg, 0, true, 12.0).await;
     assert!(rel.abs() < 100, "{rel}");
 }
 

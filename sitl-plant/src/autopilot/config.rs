@@ -90,11 +90,13 @@ pub struct PlantConfig {
     /// Copter's DISARM_DELAY (s): an armed copter that has not taken off disarms itself after
     /// this long ("Disarming motors"); 0 never. ArduCopter's default is 10.
     pub copter_disarm_delay_s: f64,
-    /// Like ArduPilot Rover, a boat takes home at its GPS fix, while its altitude still reads
-    /// relative to where it started (about 0); once the EKF uses GPS its altitude reads above
-    /// sea level, so GLOBAL_POSITION_INT.relative_alt reads the home's altitude above sea level
-    /// (about +584 m at the default home) and HOME_POSITION.altitude about 0. `false`: home at
-    /// the position fix, relative_alt the height above it.
+    /// Like ArduPilot Rover, a boat takes home at its GPS fix and moves it to where it is
+    /// every 5 s while disarmed, with the altitude it reads then: relative to where it started
+    /// (about 0) until the EKF uses GPS, above sea level after. A boat armed within 5 s of
+    /// the EKF using GPS (as a ground station arming as soon as it can does) keeps a home at
+    /// about 0 m, so its GLOBAL_POSITION_INT.relative_alt reads the home's height above sea
+    /// level (about +584 m at the default home). `false`: home at the position fix,
+    /// relative_alt the height above it.
     pub rover_home_alt_quirk: bool,
     /// The boats have a sideways thruster that the autopilot's sway loop uses (the paper's
     /// fully actuated hull, `force` profile included). `false`: like ArduPilot's motorboat,

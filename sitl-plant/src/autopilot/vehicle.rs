@@ -71,6 +71,10 @@ const COPTER_RTL: u32 = CopterMode::COPTER_MODE_RTL as u32;
 const COPTER_LAND: u32 = CopterMode::COPTER_MODE_LAND as u32;
 const COPTER_BRAKE: u32 = CopterMode::COPTER_MODE_BRAKE as u32;
 
+/// How often a disarmed ArduPilot Rover moves its home to where it is (s, as measured: its
+/// HOME_POSITION comes every 3-5 s while disarmed).
+const ROVER_HOME_UPDATE_S: f64 = 5.0;
+
 /// Rover's start-up mode: INITIAL_MODE if the plant implements it, else MANUAL.
 fn initial_rover_mode(params: &Params) -> u32 {
     let initial = params.get("INITIAL_MODE", 0.0) as u32;
@@ -126,6 +130,8 @@ pub struct Autopilot {
     pub gps_fix: bool,
     /// The altitude (m above sea level) the firmware reports for home.
     pub home_alt_msl: Option<f64>,
+    /// When a disarmed boat last moved its home (simulated s).
+    home_updated_at: Option<f64>,
     /// Id of the next chunked STATUSTEXT.
     text_id: u16,
     pub params: Params,
@@ -181,6 +187,7 @@ impl Autopilot {
             booted,
             gps_fix: false,
             home_alt_msl: None,
+            home_updated_at: None,
             text_id: 1,
             params,
             streams: Streams::defaults(kind),
@@ -213,14 +220,28 @@ impl Autopilot {
         }
         if !self.gps_fix && t >= self.gps_fix_after_s {
             self.gps_fix = true;
-            if self.kind == VehicleKind::Rover && self.rover_home_alt_quirk {
-                // Rover takes home at the fix; its altitude still reads relative to the start.
-                self.set_home(kin, Some(kin.p.z));
-                out.push(Action::Telemetry {
-                    dest: Dest::All,
-                    id: id::HOME_POSITION,
-                });
-            }
+        }
+        let rover_home = self.kind == VehicleKind::Rover && self.rover_home_alt_quirk;
+        if rover_home
+            && self.gps_fix
+            && !self.armed
+            && self
+                .home_updated_at
+                .is_none_or(|u| t - u >= ROVER_HOME_UPDATE_S)
+        {
+            // Rover takes home from the fix on and moves it while disarmed, with the altitude
+            // it reads then: relative to the start until the EKF uses GPS.
+            let alt = if self.ready {
+                self.geo_alt_m + kin.p.z
+            } else {
+                kin.p.z
+            };
+            self.set_home(kin, Some(alt));
+            self.home_updated_at = Some(t);
+            out.push(Action::Telemetry {
+                dest: Dest::All,
+                id: id::HOME_POSITION,
+            });
         }
         if !self.ready && t >= self.ready_after_s {
             self.ready = true;
