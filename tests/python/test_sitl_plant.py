@@ -4,7 +4,9 @@ Starts the plant binary (``SITL_PLANT_BIN``, default ``target/debug/sitl-plant``
 first with ``cargo build -p sitl-plant``) on a free base port, connects to one boat and to the
 copter on their TCP ports, waits for the heartbeat, requests LOCAL_POSITION_NED with
 MAV_CMD_SET_MESSAGE_INTERVAL, sets GUIDED and arms (retrying while refused: the plant, like
-ArduPilot, refuses until its position estimate is ready), takes off (copter), streams velocity
+ArduPilot, refuses until its position estimate is ready) and confirms the mode from the
+heartbeat (a mode set in the first second is undone by the start-up mode, as on ArduPilot),
+takes off (copter), streams velocity
 setpoints at 10 Hz and checks that the position moves the commanded way. The plant is killed
 at the end whatever happens.
 """
@@ -114,6 +116,18 @@ def retry(conn, what, cmd, *params, timeout=30.0):
     pytest.fail(f"{what} still refused after {timeout} s")
 
 
+def confirm_mode(conn, mode, timeout=10.0):
+    """Sets `mode` until a HEARTBEAT shows it: like ArduPilot, the plant applies its start-up
+    mode about a second after start, undoing a mode set before."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        command(conn, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, mode)
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
+        if hb is not None and hb.custom_mode == mode:
+            return
+    pytest.fail(f"mode {mode} not confirmed by a HEARTBEAT in {timeout} s")
+
+
 def request_local_position(conn, hz=10):
     result = command(conn, mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 1e6 / hz)
     assert result == mavutil.mavlink.MAV_RESULT_ACCEPTED
@@ -151,8 +165,7 @@ def test_boat_guided_velocity_moves_it_the_commanded_way(plant):
         request_local_position(conn)
         retry(conn, "GUIDED", mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED_ROVER)
         retry(conn, "arming", mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
-        assert hb is not None and hb.custom_mode == GUIDED_ROVER
+        confirm_mode(conn, GUIDED_ROVER)
         start = local_position(conn)
         stream_velocity(conn, 0.0, 1.0, 0.0, seconds=8)  # 1 m/s east
         end = local_position(conn)
