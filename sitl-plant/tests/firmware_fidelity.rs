@@ -338,8 +338,8 @@ async fn a_mode_set_while_booting_is_undone_by_the_startup_mode() {
     plant.shutdown().await;
 }
 
-#[tokio::test]
-async fn copter_disarms_itself_after_disarm_delay_unless_it_takes_off() {
+/// A lock-step plant of one copter, booted, in GUIDED (disarmed).
+async fn guided_copter() -> (PlantHandle, Client) {
     let plant = start(lockstep_config(0, true, 0.5)).await;
     let mut copter = Client::connect(plant.tcp_ports()[0], 1).await;
     advance_s(&plant, 1.0).await;
@@ -349,6 +349,12 @@ async fn copter_disarms_itself_after_disarm_delay_unless_it_takes_off() {
         mode(COPTER_GUIDED),
     )
     .await;
+    (plant, copter)
+}
+
+#[tokio::test]
+async fn copter_disarms_itself_after_disarm_delay_unless_it_takes_off() {
+    let (plant, mut copter) = guided_copter().await;
     let (ack, texts) = copter
         .command_with_text(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM)
         .await;
@@ -389,15 +395,7 @@ async fn copter_disarms_itself_after_disarm_delay_unless_it_takes_off() {
 
 #[tokio::test]
 async fn copter_reports_landed_state_and_system_status_through_a_takeoff() {
-    let plant = start(lockstep_config(0, true, 0.5)).await;
-    let mut copter = Client::connect(plant.tcp_ports()[0], 1).await;
-    advance_s(&plant, 1.0).await;
-    ok(
-        &mut copter,
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        mode(COPTER_GUIDED),
-    )
-    .await;
+    let (plant, mut copter) = guided_copter().await;
     ok(&mut copter, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM).await;
     assert_eq!(
         landed_state(&mut copter).await,

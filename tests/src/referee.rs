@@ -2,18 +2,17 @@
 //! vehicles' own positions, on a MAVLink connection of its own (ArduPilot SITL's second TCP
 //! port of each instance), independent of the bridge's links, registry and frames.
 //!
-//! Each vehicle gets a thread with a blocking `mavlink` connection: it sends a GCS heartbeat
-//! and asks for GLOBAL_POSITION_INT at 10 Hz on its own channel (ArduPilot's stream rates
+//! Each vehicle gets a thread with a blocking `mavlink` connection (the bridge's message
+//! builders, none of its links or state): it sends a GCS heartbeat and asks for
+//! GLOBAL_POSITION_INT at 10 Hz on its own channel (ArduPilot's stream rates
 //! are per channel, so the bridge's streams are not touched), and keeps the latest fix. The
 //! threads end when the autopilot's socket closes (the test kills the SITL processes).
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA,
-    HEARTBEAT_DATA,
-};
+use bridge::mavmsg::{gcs_heartbeat, id, set_message_interval};
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavConnection, MavHeader};
 
 /// Metres per 1e-7 degree of latitude.
@@ -45,28 +44,6 @@ pub struct Referee {
     fixes: Arc<Mutex<Vec<Option<Fix>>>>,
 }
 
-fn heartbeat() -> MavMessage {
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_GCS,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    })
-}
-
-fn ask_global(target: u8) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: 33.0,
-        param2: 100_000.0,
-        command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-        target_system: target,
-        target_component: 1,
-        ..Default::default()
-    })
-}
-
 impl Referee {
     /// Connects to vehicle i (system id `sysids[i]`) on `127.0.0.1:ports[i]`, retrying for
     /// at most `connect_for`.
@@ -95,10 +72,11 @@ impl Referee {
                 let got = fixes.clone();
                 std::thread::spawn(move || loop {
                     let have = got.lock().map(|f| f[i].is_some()).unwrap_or(true);
-                    if tx.send(&header, &heartbeat()).is_err() {
+                    if tx.send(&header, &gcs_heartbeat()).is_err() {
                         return;
                     }
-                    if !have && tx.send(&header, &ask_global(sysid)).is_err() {
+                    let ask = set_message_interval(sysid, id::GLOBAL_POSITION_INT, 10.0);
+                    if !have && tx.send(&header, &ask).is_err() {
                         return;
                     }
                     std::thread::sleep(Duration::from_secs(1));

@@ -129,17 +129,30 @@ impl Window {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "needs ArduPilot SITL; scripts/test.sh runs it when the SITL directory exists"]
-async fn ardupilot_sitl_flies_and_holds_the_formation() {
-    let dir = std::env::var_os("ARDUPILOT_SITL_DIR")
-        .map(PathBuf::from)
-        .expect("set ARDUPILOT_SITL_DIR to the directory of ardurover and arducopter");
-    let work = tempfile::tempdir().expect("tempdir");
-    let children: Vec<_> = (0..5u16)
-        .map(|i| spawn_sitl(&dir, i, work.path()).expect("spawn SITL"))
-        .collect();
+/// Four boats and a copter, each SITL in its own directory (killed when dropped).
+struct Rig {
+    children: Vec<tokio::process::Child>,
+    _work: tempfile::TempDir,
+}
 
+impl Rig {
+    fn start() -> Self {
+        let dir = std::env::var_os("ARDUPILOT_SITL_DIR")
+            .map(PathBuf::from)
+            .expect("set ARDUPILOT_SITL_DIR to the directory of ardurover and arducopter");
+        let work = tempfile::tempdir().expect("tempdir");
+        let children = (0..5u16)
+            .map(|i| spawn_sitl(&dir, i, work.path()).expect("spawn SITL"))
+            .collect();
+        Self {
+            children,
+            _work: work,
+        }
+    }
+}
+
+/// `config/ardupilot-sitl.toml` as shipped, on the rig's ports, no API, no recording.
+fn shipped_config() -> Config {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut cfg = Config::from_file(&repo.join("config/ardupilot-sitl.toml")).expect("config");
     for (i, v) in cfg.vehicles.iter_mut().enumerate() {
@@ -150,6 +163,99 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
     }
     cfg.serve_api = false;
     cfg.recording.dir = None;
+    cfg
+}
+
+/// Starts the mission once every vehicle has a position; returns when it runs.
+async fn start_when_positioned(h: &bridge::handle::BridgeHandle) -> tokio::time::Instant {
+    let t_boot = tokio::time::Instant::now();
+    wait_status(h, Duration::from_secs(150), |s| {
+        s.vehicles.len() == 5
+            && s.vehicles
+                .iter()
+                .all(|v| v.position_ned.is_some() && v.yaw.is_some())
+    })
+    .await
+    .unwrap_or_else(|s| panic!("no position from every SITL instance: {:#?}", s.vehicles));
+    println!("positions after {:.1} s", t_boot.elapsed().as_secs_f64());
+    h.request(Request::Start).await.expect("start");
+    let t_start = tokio::time::Instant::now();
+    let s = wait_state(h, MissionState::Running, Duration::from_secs(150))
+        .await
+        .unwrap_or_else(|s| panic!("not running: {:?} {:?} {:?}", s.state, s.reason, s.pending));
+    println!(
+        "running {:.1} s after start: {:?}",
+        t_start.elapsed().as_secs_f64(),
+        s.vehicles
+            .iter()
+            .map(|v| (v.sysid, &v.mode, v.armed))
+            .collect::<Vec<_>>()
+    );
+    t_start
+}
+
+/// The next telemetry frame (at most 3 s away) and the status with it; the mission must
+/// still be running.
+async fn next_running_frame(
+    h: &bridge::handle::BridgeHandle,
+    rx: &mut tokio::sync::broadcast::Receiver<std::sync::Arc<bridge::handle::TelemetryFrame>>,
+) -> (
+    std::sync::Arc<bridge::handle::TelemetryFrame>,
+    std::sync::Arc<bridge::handle::Status>,
+) {
+    let f = loop {
+        match tokio::time::timeout(Duration::from_secs(3), rx.recv()).await {
+            Ok(Ok(f)) => break f,
+            Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
+            Ok(Err(e)) => panic!("telemetry: {e}"),
+            Err(_) => panic!("no telemetry for 3 s"),
+        }
+    };
+    let st = h.status.borrow().clone();
+    assert_eq!(
+        st.state,
+        MissionState::Running,
+        "left running: {:?}",
+        st.reason
+    );
+    (f, st)
+}
+
+/// Stops the mission; checks that every vehicle ends disarmed, boats in HOLD, the copter
+/// in LAND.
+async fn stop_and_check(h: &bridge::handle::BridgeHandle, uav_id: Option<u8>) {
+    h.request(Request::Stop).await.expect("stop");
+    let s = wait_status(h, Duration::from_secs(90), |s| {
+        s.pending.is_empty() && s.vehicles.iter().all(|v| !v.armed)
+    })
+    .await
+    .unwrap_or_else(|s| {
+        panic!(
+            "not stopped: pending {:?}, {:?}",
+            s.pending,
+            s.vehicles
+                .iter()
+                .map(|v| (v.sysid, &v.mode, v.armed))
+                .collect::<Vec<_>>()
+        )
+    });
+    for v in &s.vehicles {
+        let want = if Some(v.sysid) == uav_id {
+            "LAND"
+        } else {
+            "HOLD"
+        };
+        assert_eq!(v.mode, want, "vehicle {} after the stop", v.sysid);
+        assert!(!v.armed, "vehicle {} still armed", v.sysid);
+    }
+    println!("stopped: every vehicle disarmed (boats HOLD, copter LAND)");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs ArduPilot SITL; scripts/test.sh runs it when the SITL directory exists"]
+async fn ardupilot_sitl_flies_and_holds_the_formation() {
+    let rig = Rig::start();
+    let cfg = shipped_config();
     let offsets = cfg.formation.usv_offsets.clone();
     let (uav_offset, altitude) = (cfg.formation.uav_offset, cfg.formation.altitude);
     let sysids: Vec<u8> = cfg.vehicles.iter().map(|v| v.sysid).collect();
@@ -163,29 +269,7 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
     let referee = Referee::start(&referee_ports, &sysids, Duration::from_secs(30));
-    let t_boot = tokio::time::Instant::now();
-    wait_status(&h, Duration::from_secs(150), |s| {
-        s.vehicles.len() == 5
-            && s.vehicles
-                .iter()
-                .all(|v| v.position_ned.is_some() && v.yaw.is_some())
-    })
-    .await
-    .unwrap_or_else(|s| panic!("no position from every SITL instance: {:#?}", s.vehicles));
-    println!("positions after {:.1} s", t_boot.elapsed().as_secs_f64());
-    h.request(Request::Start).await.expect("start");
-    let t_start = tokio::time::Instant::now();
-    let s = wait_state(&h, MissionState::Running, Duration::from_secs(150))
-        .await
-        .unwrap_or_else(|s| panic!("not running: {:?} {:?} {:?}", s.state, s.reason, s.pending));
-    println!(
-        "running {:.1} s after start: {:?}",
-        t_start.elapsed().as_secs_f64(),
-        s.vehicles
-            .iter()
-            .map(|v| (v.sysid, &v.mode, v.armed))
-            .collect::<Vec<_>>()
-    );
+    let t_start = start_when_positioned(&h).await;
 
     let window_s = env_secs("ARDUPILOT_SITL_WINDOW_S", 60.0);
     let late_s = env_secs("ARDUPILOT_SITL_LATE_S", 0.0);
@@ -198,19 +282,8 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
     }
     let fresh = Duration::from_millis(500);
     loop {
-        let f = match tokio::time::timeout(Duration::from_secs(3), rx.recv()).await {
-            Ok(Ok(f)) => f,
-            Ok(Err(_)) => continue,
-            Err(_) => panic!("no telemetry for 3 s"),
-        };
+        let (f, st) = next_running_frame(&h, &mut rx).await;
         // Watched at every frame: running, every vehicle armed in GUIDED, no alarm.
-        let st = h.status.borrow().clone();
-        assert_eq!(
-            st.state,
-            MissionState::Running,
-            "left running: {:?}",
-            st.reason
-        );
         for v in &st.vehicles {
             assert!(
                 v.armed && v.mode == "GUIDED",
@@ -294,31 +367,132 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
     }
 
     // The stop: boats HOLD and disarmed once slow, the copter lands and disarms itself.
-    h.request(Request::Stop).await.expect("stop");
-    let s = wait_status(&h, Duration::from_secs(90), |s| {
-        s.pending.is_empty() && s.vehicles.iter().all(|v| !v.armed)
-    })
-    .await
-    .unwrap_or_else(|s| {
-        panic!(
-            "not stopped: pending {:?}, {:?}",
-            s.pending,
-            s.vehicles
-                .iter()
-                .map(|v| (v.sysid, &v.mode, v.armed))
-                .collect::<Vec<_>>()
-        )
-    });
-    for v in &s.vehicles {
-        let want = if Some(v.sysid) == uav_id {
-            "LAND"
-        } else {
-            "HOLD"
-        };
-        assert_eq!(v.mode, want, "vehicle {} after the stop", v.sysid);
-        assert!(!v.armed, "vehicle {} still armed", v.sysid);
-    }
-    println!("stopped: every vehicle disarmed (boats HOLD, copter LAND)");
+    stop_and_check(&h, uav_id).await;
     running.shutdown().await;
-    drop(children);
+    drop(rig.children);
+}
+
+/// Sets parameter `name` of vehicle `sysid` on its own connection (the third port of the
+/// SITL instance), confirmed by PARAM_VALUE; returns the value read back.
+fn set_param(port: u16, sysid: u8, name: &str, value: f32) -> Option<f32> {
+    use mavlink::dialects::ardupilotmega::{MavMessage, MavParamType, PARAM_SET_DATA};
+    use mavlink::{MavConnection, MavHeader};
+    let conn = mavlink::connect::<MavMessage>(&format!("tcpout:127.0.0.1:{port}")).ok()?;
+    let header = MavHeader {
+        system_id: 253,
+        component_id: 190,
+        sequence: 0,
+    };
+    let msg = MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: value,
+        target_system: sysid,
+        target_component: 1,
+        param_id: name.into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    });
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    while std::time::Instant::now() < deadline {
+        conn.send(&header, &msg).ok()?;
+        let until = std::time::Instant::now() + Duration::from_secs(1);
+        while std::time::Instant::now() < until {
+            if let Ok((_, MavMessage::PARAM_VALUE(p))) = conn.recv() {
+                if p.param_id.to_str().ok()?.trim_end_matches('\0') == name {
+                    return Some(p.param_value);
+                }
+            }
+        }
+    }
+    None
+}
+
+/// The paper's UAV law on the real copter: the `attitude` profile (PPC with adaptive
+/// compensation; SET_ATTITUDE_TARGET with GUID_OPTIONS bit 3, thrust as thrust), then one
+/// motor at `ARDUPILOT_SITL_MOTOR_MUL` (default 0.7) of its thrust (SITL's SIM_ENGINE_FAIL /
+/// SIM_ENGINE_MUL). Reports the funnel (clips, re-anchors), the efficiency estimate before and
+/// after the fault, and when its alarm came; asserts that the mission keeps running, that no
+/// alarm is raised before the fault and that the efficiency alarm on z comes after it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs ArduPilot SITL; run by hand (docs/results.md), about 4 minutes"]
+async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
+    let rig = Rig::start();
+    let mut cfg = shipped_config();
+    cfg.mission.uav_actuation = bridge::handle::UavActuation::Attitude;
+    cfg.scaling.uav_thrust_max_n =
+        env_secs("ARDUPILOT_SITL_THRUST_MAX_N", cfg.scaling.uav_thrust_max_n);
+    let mul = env_secs("ARDUPILOT_SITL_MOTOR_MUL", 0.7) as f32;
+    let phase_s = env_secs("ARDUPILOT_SITL_PHASE_S", 45.0);
+    let uav_port = BASE_PORT + 10 * 4 + 3;
+    let running = service::start(cfg, None).await.expect("service");
+    let h = running.handle.clone();
+    let t_start = start_when_positioned(&h).await;
+    let mut rx = h.telemetry.subscribe();
+    let mut fault_at: Option<tokio::time::Instant> = None;
+    let mut alarm_after: Option<f64> = None;
+    // (phase, rho_hat_z, |e| / funnel max, clips, re-anchors) per frame.
+    let mut rows: Vec<(usize, f64, f64, u64, u64)> = Vec::new();
+    let t_run = tokio::time::Instant::now();
+    while t_run.elapsed() < Duration::from_secs_f64(2.0 * phase_s) {
+        let (f, _) = next_running_frame(&h, &mut rx).await;
+        let u = f.uav.as_ref().expect("UAV frame");
+        let alarms: Vec<String> = h
+            .faults
+            .borrow()
+            .alarms
+            .iter()
+            .map(|a| a.id.clone())
+            .collect();
+        let phase = usize::from(fault_at.is_some());
+        if phase == 0 {
+            assert!(alarms.is_empty(), "alarm without a fault: {alarms:?}");
+        } else if alarm_after.is_none() && alarms.iter().any(|a| a == "uav.efficiency.z") {
+            alarm_after = fault_at.map(|t| t.elapsed().as_secs_f64());
+        }
+        let ratio = (0..3)
+            .map(|k| u.error[k].abs() / u.funnel[k].max(1e-9))
+            .fold(0.0, f64::max);
+        rows.push((phase, u.rho_hat[2], ratio, u.clips, u.reanchors));
+        if fault_at.is_none() && t_run.elapsed() >= Duration::from_secs_f64(phase_s) {
+            let fail =
+                tokio::task::spawn_blocking(move || set_param(uav_port, 5, "SIM_ENGINE_FAIL", 1.0));
+            let engine = fail.await.ok().flatten();
+            let set =
+                tokio::task::spawn_blocking(move || set_param(uav_port, 5, "SIM_ENGINE_MUL", mul));
+            let m = set.await.ok().flatten();
+            println!("motor fault set: SIM_ENGINE_FAIL = {engine:?}, SIM_ENGINE_MUL = {m:?}");
+            assert!(
+                engine.is_some() && m.is_some(),
+                "SITL did not take the fault"
+            );
+            fault_at = Some(tokio::time::Instant::now());
+        }
+    }
+    for phase in 0..2 {
+        let r: Vec<_> = rows.iter().filter(|r| r.0 == phase).collect();
+        let tail = &r[r.len() / 2..];
+        let rho: Vec<f64> = tail.iter().map(|r| r.1).collect();
+        let mean = rho.iter().sum::<f64>() / rho.len().max(1) as f64;
+        let worst = r.iter().map(|r| r.2).fold(0.0, f64::max);
+        let (c0, a0) = (r.first().map_or(0, |r| r.3), r.first().map_or(0, |r| r.4));
+        let (c1, a1) = (r.last().map_or(0, |r| r.3), r.last().map_or(0, |r| r.4));
+        println!(
+            "{}: rho_hat_z over the second half {mean:.3} (min {:.3}, max {:.3}); worst |e|/funnel {worst:.2}; clips {}, re-anchors {}",
+            if phase == 0 { "before the fault" } else { "after the fault" },
+            rho.iter().copied().fold(f64::INFINITY, f64::min),
+            rho.iter().copied().fold(0.0, f64::max),
+            c1 - c0,
+            a1 - a0
+        );
+    }
+    println!(
+        "running {:.1} s after start; efficiency alarm on z {:?} s after the fault",
+        t_start.elapsed().as_secs_f64(),
+        alarm_after
+    );
+    assert!(
+        alarm_after.is_some(),
+        "no efficiency alarm after the motor fault"
+    );
+    stop_and_check(&h, Some(5)).await;
+    running.shutdown().await;
+    drop(rig.children);
 }
