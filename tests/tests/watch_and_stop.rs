@@ -1,0 +1,156 @@
+//! A vehicle that leaves its prepared state holds the mission, and the stop leaves every
+//! vehicle safe: against the plant (ArduPilot's double) over real sockets.
+//!
+//! * A second ground station on boat 3's port switches it to HOLD mid-mission: the bridge
+//!   holds with the reason and the alarm `vehicle.3.mode`, which stays until the next start.
+//! * The same with the copter disarmed by force: `vehicle.5.disarmed` (or `landed`, whichever
+//!   it reports first).
+//! * Stop: boats HOLD and are disarmed once slow, the copter lands and disarms itself; a
+//!   second stop (from stopped) is accepted and changes nothing.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use bridge::handle::{MissionState, Request};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, COMMAND_LONG_DATA};
+use mavlink::{MavConnection, MavHeader};
+use sitl_plant::autopilot::spawn_plant;
+use tests::{bridge_config, plant_config, start_mission, wait_state, wait_status};
+
+/// A COMMAND_LONG from another ground station (sysid 200) on `port`, sent three times.
+fn send_command(port: u16, target: u8, command: MavCmd, p: [f32; 7]) {
+    let conn =
+        mavlink::connect::<MavMessage>(&format!("tcpout:127.0.0.1:{port}")).expect("second client");
+    let header = MavHeader {
+        system_id: 200,
+        component_id: 190,
+        sequence: 0,
+    };
+    let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command,
+        target_system: target,
+        target_component: 1,
+        confirmation: 0,
+    });
+    for _ in 0..3 {
+        conn.send(&header, &msg).expect("send");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Waits for the hold; its reason must be one of `reasons` and its alarm the matching one
+/// of `alarms`.
+async fn holds_with_alarm(h: &bridge::handle::BridgeHandle, alarms: &[&str], reasons: &[&str]) {
+    let s = wait_state(h, MissionState::Holding, Duration::from_secs(5))
+        .await
+        .unwrap_or_else(|s| panic!("not holding: {:?} {:?}", s.state, s.reason));
+    let why = s.reason.clone().unwrap_or_default();
+    let k = reasons
+        .iter()
+        .position(|r| why.contains(r))
+        .unwrap_or_else(|| panic!("reason: {why}"));
+    let raised: Vec<String> = h
+        .faults
+        .borrow()
+        .alarms
+        .iter()
+        .map(|a| a.id.clone())
+        .collect();
+    assert!(raised.iter().any(|a| a == alarms[k]), "alarms {raised:?}");
+    println!("held: {why}; alarms {raised:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn leaving_guided_or_disarming_holds_and_the_stop_leaves_every_vehicle_safe() {
+    let pc = plant_config();
+    let plant = Arc::new(spawn_plant(pc.clone()).await.expect("plant"));
+    let ports = plant.tcp_ports().to_vec();
+    let mut cfg = bridge_config(&pc, None);
+    cfg.vehicles = bridge::service::plant_vehicles(&pc, &ports);
+    let running = start_mission(cfg, Some(plant)).await;
+    let h = running.handle.clone();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+
+    // Boat 3 to HOLD (Rover mode 4) from another ground station.
+    let port = ports[2];
+    tokio::task::spawn_blocking(move || {
+        send_command(
+            port,
+            3,
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    })
+    .await
+    .expect("send");
+    holds_with_alarm(
+        &h,
+        &["vehicle.3.mode"],
+        &["vehicle 3: left GUIDED for HOLD"],
+    )
+    .await;
+
+    // Resume: prepared again, the alarm stays until the next start.
+    h.request(Request::Resume).await.expect("resume");
+    wait_state(&h, MissionState::Running, Duration::from_secs(20))
+        .await
+        .unwrap_or_else(|s| panic!("not running: {:?} {:?}", s.state, s.reason));
+    tokio::time::sleep(Duration::from_secs(1)).await;
+
+    // The copter disarmed by force (21196) in flight.
+    let port = ports[4];
+    tokio::task::spawn_blocking(move || {
+        send_command(
+            port,
+            5,
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [0.0, 21196.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    })
+    .await
+    .expect("send");
+    // Whichever the copter reports first: its disarmed HEARTBEAT or EXTENDED_SYS_STATE on
+    // the ground.
+    holds_with_alarm(
+        &h,
+        &["vehicle.5.disarmed", "vehicle.5.landed"],
+        &["vehicle 5: disarmed", "vehicle 5: landed"],
+    )
+    .await;
+
+    // Stop: every armed vehicle to its safe state.
+    h.request(Request::Stop).await.expect("stop");
+    let s = wait_status(&h, Duration::from_secs(60), |s| {
+        s.state == MissionState::Stopped
+            && s.pending.is_empty()
+            && s.vehicles.iter().all(|v| !v.armed)
+    })
+    .await
+    .unwrap_or_else(|s| {
+        panic!(
+            "not stopped: {:?}, pending {:?}, {:?}",
+            s.state,
+            s.pending,
+            s.vehicles
+                .iter()
+                .map(|v| (v.sysid, &v.mode, v.armed))
+                .collect::<Vec<_>>()
+        )
+    });
+    for v in s.vehicles.iter().filter(|v| v.sysid <= 4) {
+        assert_eq!(v.mode, "HOLD", "boat {}", v.sysid);
+    }
+    // Stop again, from stopped: accepted, nothing pending, nothing changes.
+    h.request(Request::Stop).await.expect("a second stop");
+    let again = h.status.borrow().clone();
+    assert_eq!(again.state, MissionState::Stopped);
+    assert!(again.pending.is_empty(), "{:?}", again.pending);
+    running.shutdown().await;
+}
