@@ -1,4 +1,4 @@
-//! Actuation adapters (`architecture.md`, "Actuation profiles"): one vehicle's controller
+//! Actuation adapters (docs/design.md, "Actuation profiles"): one vehicle's controller
 //! command into the MAVLink message of its profile.
 //!
 //! * USV `velocity` (Rover GUIDED): SET_POSITION_TARGET_LOCAL_NED. Default

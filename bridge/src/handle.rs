@@ -55,7 +55,7 @@ pub enum ReferenceDef {
     External,
 }
 
-/// How a USV is actuated (architecture.md, "Actuation profiles").
+/// How a USV is actuated (docs/design.md, "Actuation profiles").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum UsvActuation {

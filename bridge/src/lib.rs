@@ -2,7 +2,7 @@
 //!
 //! A library (so the end-to-end tests can run the service in-process) and a thin binary.
 //!
-//! Layout, one concept per module (data flow as in `architecture.md`):
+//! Layout, one concept per module (data flow as in docs/design.md):
 //!
 //! * [`link`]: our MAVLink link type over tokio sockets (tcpout/tcpin/udpin/udpout/serial
 //!   URLs), frame codec (v1 + v2, malformed input skipped and counted).

@@ -154,7 +154,7 @@ impl Default for UsvLimits {
     }
 }
 
-/// What the USV law commands (`architecture.md`, "Actuation profiles").
+/// What the USV law commands (docs/design.md, "Actuation profiles").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum UsvOutput {

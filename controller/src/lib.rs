@@ -1,8 +1,9 @@
 //! # controller: the formation's control laws
 //!
-//! The laws of the paper (fixed-time prescribed-performance formation control of one UAV and a
-//! USV formation under actuator faults) as specified by `shared/docs/control-spec.md`, which
-//! wins where it and the paper disagree. Pure and deterministic: no I/O, no clock, no async.
+//! The laws of *Fixed-time prescribed performance formation control of heterogeneous UAV-USV
+//! systems under actuator faults* (Liang, Zhou, Wang, Yang), with the repairs of its errors and
+//! the improvements that docs/results.md lists ("Known defects of the paper", "Choices the
+//! spec left open"). Pure and deterministic: no I/O, no clock, no async.
 //! Every law is a struct with an explicit `step`; every state is serialisable for replay.
 //!
 //! Layout, one concept per file:

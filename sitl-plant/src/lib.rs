@@ -1,6 +1,6 @@
 //! # sitl-plant: simulated USVs and UAV
 //!
-//! The vehicle dynamics of the formation (spec `control-spec.md`, "USV i" and "UAV", Plant),
+//! The vehicle dynamics of the formation (the paper's USV and UAV models, with the current and disturbances of docs/results.md),
 //! their disturbances and injectable faults, integrated by RK4; deterministic given a seed.
 //!
 //! Layout, one concept per file:

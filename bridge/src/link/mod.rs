@@ -1,6 +1,6 @@
 //! Our own MAVLink link type over tokio sockets (not the `mavlink` crate's connections: they
 //! drop v1 unless told, `tcpin` takes one client, `tcpout` does not reconnect and `udpin`
-//! answers only the last peer; see `architecture.md`).
+//! answers only the last peer; docs/design.md).
 //!
 //! A [`Link`] is a task per endpoint ([`endpoint`] parses the URL). It decodes every frame it
 //! receives ([`codec`]) and hands it, raw bytes included, to the service as a

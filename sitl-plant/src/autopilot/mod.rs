@@ -2,8 +2,8 @@
 //!
 //! Each vehicle is its own MAVLink system, like one ArduPilot SITL instance: instance i
 //! (boats first, the copter last) has system id `sysid_base + i` and a TCP server on
-//! `base_port + 10 i`, serving several clients at once. See `architecture.md`, "The built-in
-//! plant as an autopilot double".
+//! `base_port + 10 i`, serving several clients at once. How closely it follows the firmware:
+//! docs/plant-fidelity.md.
 //!
 //! In-process use (the bridge embeds it, tests drive it):
 //!

@@ -6,7 +6,7 @@
 //! does ([`Autopilot::demand`]); `guidance` decides how the actuators do it, `telemetry`
 //! builds what it reports, `firmware` holds the facts about modes.
 //!
-//! Behaviour that mirrors ArduPilot (see `architecture.md`, "Observed on real ArduPilot SITL"):
+//! Behaviour that mirrors ArduPilot (docs/plant-fidelity.md: each behaviour as measured on ArduPilot SITL):
 //!
 //! * Booting: until `startup_mode_after_s` Rover reports INITIALISING (16); then the start-up
 //!   mode (Rover INITIAL_MODE, Copter STABILIZE) replaces any mode set before ("ArduPilot
