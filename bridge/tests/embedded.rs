@@ -32,15 +32,23 @@ async fn post(addr: SocketAddr, path: &str, token: Option<&str>) -> (u16, String
     common::http_text(addr, "POST", path, token, None).await
 }
 
-#[tokio::test]
-async fn the_readme_mission_starts_runs_and_stops() {
-    let dir = tempfile::tempdir().expect("tempdir");
+/// The binary on `config/paper.toml` in `dir`, its stdout lines, the API address and token
+/// it printed, and what it printed up to "ready".
+fn start_service(
+    dir: &std::path::Path,
+) -> (
+    Service,
+    mpsc::Receiver<String>,
+    SocketAddr,
+    String,
+    Vec<String>,
+) {
     let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/paper.toml");
     let child = Command::new(env!("CARGO_BIN_EXE_bridge"))
         .args(["serve", "--config"])
         .arg(&config)
         .args(["--bind", "127.0.0.1:0"])
-        .current_dir(dir.path())
+        .current_dir(dir)
         .env_remove("BRIDGE_API_TOKEN")
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -87,6 +95,40 @@ async fn the_readme_mission_starts_runs_and_stops() {
         .nth(1)
         .expect("the token in the dashboard URL")
         .to_string();
+    (service, rx, addr, token, lines)
+}
+
+/// Waits for every vehicle's position (the plant's estimates settle after 2 s), starts the
+/// mission with the token and waits until it runs; the running status.
+async fn start_mission(addr: SocketAddr, token: &str) -> serde_json::Value {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let s = status(addr).await;
+        let vehicles = s["vehicles"].as_array().cloned().unwrap_or_default();
+        if vehicles.len() == 5 && vehicles.iter().all(|v| !v["position_ned"].is_null()) {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no positions within 30 s: {s}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    let (code, body) = post(addr, "/api/v1/mission/start", Some(token)).await;
+    assert!(code == 200 || code == 202, "start: {code} {body}");
+    let deadline = Instant::now() + Duration::from_secs(40);
+    loop {
+        let s = status(addr).await;
+        if s["state"] == "running" {
+            return s;
+        }
+        assert!(s["state"] != "stopped", "the mission failed: {s}");
+        assert!(Instant::now() < deadline, "not running within 40 s: {s}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+#[tokio::test]
+async fn the_readme_mission_starts_runs_and_stops() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (_service, _rx, addr, token, lines) = start_service(dir.path());
     assert!(
         lines.iter().filter(|l| l.starts_with("vehicle ")).count() == 5,
         "five vehicles announced: {lines:#?}"
@@ -105,30 +147,7 @@ async fn the_readme_mission_starts_runs_and_stops() {
     assert_eq!(code, 401);
     assert_eq!(status(addr).await["state"], "idle");
 
-    // Wait for every vehicle's position (the plant's estimates settle after 2 s), then start.
-    let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        let s = status(addr).await;
-        let vehicles = s["vehicles"].as_array().cloned().unwrap_or_default();
-        if vehicles.len() == 5 && vehicles.iter().all(|v| !v["position_ned"].is_null()) {
-            break;
-        }
-        assert!(Instant::now() < deadline, "no positions within 30 s: {s}");
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    }
-    let (code, body) = post(addr, "/api/v1/mission/start", Some(&token)).await;
-    assert!(code == 200 || code == 202, "start: {code} {body}");
-
-    let deadline = Instant::now() + Duration::from_secs(40);
-    let running = loop {
-        let s = status(addr).await;
-        if s["state"] == "running" {
-            break s;
-        }
-        assert!(s["state"] != "stopped", "the mission failed: {s}");
-        assert!(Instant::now() < deadline, "not running within 40 s: {s}");
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    };
+    let running = start_mission(addr, &token).await;
     let vehicles = running["vehicles"].as_array().cloned().unwrap_or_default();
     assert_eq!(vehicles.len(), 5);
     assert!(
@@ -143,4 +162,53 @@ async fn the_readme_mission_starts_runs_and_stops() {
         assert!(Instant::now() < deadline, "not stopped within 20 s");
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
+}
+
+/// SIGTERM during a running mission: the service stops the mission first (boats HOLD and
+/// disarmed, the copter lands and disarms itself), then exits 0 with its summary.
+#[tokio::test]
+async fn sigterm_stops_the_vehicles_then_exits_zero() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (mut service, rx, addr, token, _) = start_service(dir.path());
+    start_mission(addr, &token).await;
+    let pid = service.0.id().to_string();
+    let killed = Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let t0 = Instant::now();
+    let mut lines = Vec::new();
+    let code = loop {
+        while let Ok(l) = rx.try_recv() {
+            lines.push(l);
+        }
+        if let Some(code) = service.0.try_wait().expect("wait") {
+            break code;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(90),
+            "still running 90 s after SIGTERM: {lines:#?}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    while let Ok(l) = rx.recv_timeout(Duration::from_millis(500)) {
+        lines.push(l);
+    }
+    println!(
+        "exited {code} {:.1} s after SIGTERM: {lines:#?}",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(code.success(), "exit {code}: {lines:#?}");
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.starts_with("SIGTERM: stopping the vehicles")),
+        "{lines:#?}"
+    );
+    assert!(
+        !lines.iter().any(|l| l.contains("did not all reach")),
+        "the vehicles were not stopped: {lines:#?}"
+    );
+    assert!(lines.iter().any(|l| l.starts_with("tlog ")), "{lines:#?}");
 }

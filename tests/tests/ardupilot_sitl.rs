@@ -5,8 +5,9 @@
 //! (`ARDUPILOT_SITL_DIR`, which must hold `ardurover`, `arducopter`, `motorboat.parm` and
 //! `copter.parm`).
 //!
-//! Instances 10-14 on TCP 15760 + 10 i: SITL's other UDP ports follow the instance number,
-//! so neither clashes with a rig on the default instances 0-4 (TCP 5760-5800). Each
+//! Instances 10-14 on TCP 15760 + 10 i (the attitude test: 15-19 on 15860 + 10 i): SITL's
+//! other UDP ports follow the instance number, so none clashes with a rig on the default
+//! instances 0-4 (TCP 5760-5800) or with the other test. Each
 //! instance runs in its own temporary directory and is killed when the test ends.
 //!
 //! Checked while it flies, not only at the end:
@@ -36,10 +37,29 @@ use tests::referee::Referee;
 use tests::{wait_state, wait_status};
 
 const HOME: &str = "-35.363261,149.165230,584,0";
-const BASE_PORT: u16 = 15760;
-const FIRST_INSTANCE: u16 = 10;
+/// Where a rig listens: TCP `base_port + 10 i`, SITL instances `first_instance + i`.
+#[derive(Clone, Copy)]
+struct Ports {
+    base_port: u16,
+    first_instance: u16,
+}
 
-fn spawn_sitl(dir: &Path, i: u16, work: &Path) -> std::io::Result<tokio::process::Child> {
+/// The formation test's rig, and the attitude test's beside it (the two may run at once).
+const FORMATION: Ports = Ports {
+    base_port: 15760,
+    first_instance: 10,
+};
+const ATTITUDE: Ports = Ports {
+    base_port: 15860,
+    first_instance: 15,
+};
+
+fn spawn_sitl(
+    dir: &Path,
+    ports: Ports,
+    i: u16,
+    work: &Path,
+) -> std::io::Result<tokio::process::Child> {
     let (bin, model, parm) = if i < 4 {
         ("ardurover", "motorboat", "motorboat.parm")
     } else {
@@ -49,8 +69,8 @@ fn spawn_sitl(dir: &Path, i: u16, work: &Path) -> std::io::Result<tokio::process
     std::fs::create_dir_all(&cwd)?;
     tokio::process::Command::new(dir.join(bin))
         .args(["--model", model, "--speedup", "1"])
-        .args(["--base-port", &(BASE_PORT + 10 * i).to_string()])
-        .args(["--instance", &(FIRST_INSTANCE + i).to_string()])
+        .args(["--base-port", &(ports.base_port + 10 * i).to_string()])
+        .args(["--instance", &(ports.first_instance + i).to_string()])
         .args(["--sysid", &(i + 1).to_string()])
         .args(["--home", HOME])
         .arg("--defaults")
@@ -136,13 +156,13 @@ struct Rig {
 }
 
 impl Rig {
-    fn start() -> Self {
+    fn start(ports: Ports) -> Self {
         let dir = std::env::var_os("ARDUPILOT_SITL_DIR")
             .map(PathBuf::from)
             .expect("set ARDUPILOT_SITL_DIR to the directory of ardurover and arducopter");
         let work = tempfile::tempdir().expect("tempdir");
         let children = (0..5u16)
-            .map(|i| spawn_sitl(&dir, i, work.path()).expect("spawn SITL"))
+            .map(|i| spawn_sitl(&dir, ports, i, work.path()).expect("spawn SITL"))
             .collect();
         Self {
             children,
@@ -152,13 +172,13 @@ impl Rig {
 }
 
 /// `config/ardupilot-sitl.toml` as shipped, on the rig's ports, no API, no recording.
-fn shipped_config() -> Config {
+fn shipped_config(ports: Ports) -> Config {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut cfg = Config::from_file(&repo.join("config/ardupilot-sitl.toml")).expect("config");
     for (i, v) in cfg.vehicles.iter_mut().enumerate() {
         v.endpoint = Endpoint::TcpOut {
             host: "127.0.0.1".into(),
-            port: BASE_PORT + 10 * i as u16,
+            port: ports.base_port + 10 * i as u16,
         };
     }
     cfg.serve_api = false;
@@ -254,8 +274,8 @@ async fn stop_and_check(h: &bridge::handle::BridgeHandle, uav_id: Option<u8>) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "needs ArduPilot SITL; scripts/test.sh runs it when the SITL directory exists"]
 async fn ardupilot_sitl_flies_and_holds_the_formation() {
-    let rig = Rig::start();
-    let cfg = shipped_config();
+    let rig = Rig::start(FORMATION);
+    let cfg = shipped_config(FORMATION);
     let offsets = cfg.formation.usv_offsets.clone();
     let (uav_offset, altitude) = (cfg.formation.uav_offset, cfg.formation.altitude);
     let sysids: Vec<u8> = cfg.vehicles.iter().map(|v| v.sysid).collect();
@@ -264,7 +284,9 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
         .iter()
         .find(|v| v.kind == VehicleKind::Uav)
         .map(|v| v.sysid);
-    let referee_ports: Vec<u16> = (0..5u16).map(|i| BASE_PORT + 10 * i + 2).collect();
+    let referee_ports: Vec<u16> = (0..5u16)
+        .map(|i| FORMATION.base_port + 10 * i + 2)
+        .collect();
 
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
@@ -415,14 +437,14 @@ fn set_param(port: u16, sysid: u8, name: &str, value: f32) -> Option<f32> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "needs ArduPilot SITL; run by hand (docs/results.md), about 4 minutes"]
 async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
-    let rig = Rig::start();
-    let mut cfg = shipped_config();
+    let rig = Rig::start(ATTITUDE);
+    let mut cfg = shipped_config(ATTITUDE);
     cfg.mission.uav_actuation = bridge::handle::UavActuation::Attitude;
     cfg.scaling.uav_thrust_max_n =
         env_secs("ARDUPILOT_SITL_THRUST_MAX_N", cfg.scaling.uav_thrust_max_n);
     let mul = env_secs("ARDUPILOT_SITL_MOTOR_MUL", 0.7) as f32;
     let phase_s = env_secs("ARDUPILOT_SITL_PHASE_S", 45.0);
-    let uav_port = BASE_PORT + 10 * 4 + 3;
+    let uav_port = ATTITUDE.base_port + 10 * 4 + 3;
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
     let t_start = start_when_positioned(&h).await;
