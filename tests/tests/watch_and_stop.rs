@@ -1,6 +1,11 @@
 //! A vehicle that leaves its prepared state holds the mission, and the stop leaves every
 //! vehicle safe: against the plant (ArduPilot's double) over real sockets.
 //!
+//! The plant runs as ArduPilot does on the wire: zero positions before its fix, the start-up
+//! mode undoing an early GUIDED, Rover's 50 Hz loop refusing streams above 40 Hz; no
+//! configured origin (the bridge takes the first EKF origin). The mission must still run
+//! with the copter really at its altitude, at the control rate, without a pause.
+//!
 //! * A second ground station on boat 3's port switches it to HOLD mid-mission: the bridge
 //!   holds with the reason and the alarm `vehicle.3.mode`, which stays until the next start.
 //! * The same with the copter disarmed by force: `vehicle.5.disarmed` (or `landed`, whichever
@@ -69,14 +74,48 @@ async fn holds_with_alarm(h: &bridge::handle::BridgeHandle, alarms: &[&str], rea
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn leaving_guided_or_disarming_holds_and_the_stop_leaves_every_vehicle_safe() {
-    let pc = plant_config();
+    let pc = sitl_plant::autopilot::PlantConfig {
+        rover_sched_loop_rate: 50,
+        ..plant_config()
+    };
     let plant = Arc::new(spawn_plant(pc.clone()).await.expect("plant"));
     let ports = plant.tcp_ports().to_vec();
     let mut cfg = bridge_config(&pc, None);
+    cfg.origin = None;
+    cfg.streams.position_hz = 50.0;
     cfg.vehicles = bridge::service::plant_vehicles(&pc, &ports);
+    let altitude = cfg.formation.altitude;
     let running = start_mission(cfg, Some(plant)).await;
     let h = running.handle.clone();
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    // Running means climbed: the copter is at its altitude (its own height), not where a
+    // wrong origin would put it.
+    let s = h.status.borrow().clone();
+    let copter = s.vehicles.iter().find(|v| v.sysid == 5).expect("copter");
+    let up = -copter.position_ned.expect("copter position")[2];
+    assert!(
+        (up - altitude).abs() < 0.6,
+        "copter at {up:.2} m when running, formation altitude {altitude} m"
+    );
+    for v in &s.vehicles {
+        let p = v.position_ned.expect("position");
+        assert!(
+            p[0].hypot(p[1]) < 20.0,
+            "vehicle {} at {p:?}: not near the first EKF origin",
+            v.sysid
+        );
+    }
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let s = h.status.borrow().clone();
+    assert!(s.paused.is_none(), "paused: {:?}", s.paused);
+    assert!(
+        s.control_rate_hz > 45.0,
+        "control at {:.1} Hz with the boats' streams negotiated down to 40 Hz",
+        s.control_rate_hz
+    );
+    println!(
+        "running: copter at {up:.2} m, control {:.1} Hz",
+        s.control_rate_hz
+    );
 
     // Boat 3 to HOLD (Rover mode 4) from another ground station.
     let port = ports[2];
