@@ -650,6 +650,39 @@ async fn rig_sea_rolls_and_pitches_the_boats() {
     plant.shutdown().await;
 }
 
+/// Boat 0 of a synchronous plant to GUIDED and armed, by `gcs`.
+fn guided_and_armed(
+    plant: &mut Plant,
+    gcs: &MavHeader,
+    out: &mut Vec<sitl_plant::autopilot::plant::Outgoing>,
+) {
+    let command = |cmd: MavCmd, p: [f32; 7]| {
+        MavMessage::COMMAND_LONG(mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA {
+            command: cmd,
+            param1: p[0],
+            param2: p[1],
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        })
+    };
+    plant.step(out, &|_| false);
+    plant.handle(
+        0,
+        1,
+        gcs,
+        &command(MavCmd::MAV_CMD_DO_SET_MODE, mode(ROVER_GUIDED)),
+        out,
+    );
+    plant.handle(
+        0,
+        1,
+        gcs,
+        &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM),
+        out,
+    );
+}
+
 #[test]
 fn rig_sea_opens_the_heading_course_gap_like_the_rig() {
     // Synchronous plant (no sockets): 300 s of simulated time in well under a second.
@@ -668,31 +701,7 @@ fn rig_sea_opens_the_heading_course_gap_like_the_rig() {
         sequence: 0,
     };
     let mut out = Vec::new();
-    let command = |cmd: MavCmd, p: [f32; 7]| {
-        MavMessage::COMMAND_LONG(mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA {
-            command: cmd,
-            param1: p[0],
-            param2: p[1],
-            target_system: 1,
-            target_component: 1,
-            ..Default::default()
-        })
-    };
-    plant.step(&mut out, &|_| false);
-    plant.handle(
-        0,
-        1,
-        &gcs,
-        &command(MavCmd::MAV_CMD_DO_SET_MODE, mode(ROVER_GUIDED)),
-        &mut out,
-    );
-    plant.handle(
-        0,
-        1,
-        &gcs,
-        &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM),
-        &mut out,
-    );
+    guided_and_armed(&mut plant, &gcs, &mut out);
     let gap_deg = |plant: &Plant| {
         let s = plant.status(0).expect("status");
         (s.velocity.y.atan2(s.velocity.x) - s.yaw)
@@ -726,21 +735,7 @@ fn rig_sea_opens_the_heading_course_gap_like_the_rig() {
         ..PlantConfig::default()
     };
     let mut plant = Plant::new(&calm).expect("plant");
-    plant.step(&mut out, &|_| false);
-    plant.handle(
-        0,
-        1,
-        &gcs,
-        &command(MavCmd::MAV_CMD_DO_SET_MODE, mode(ROVER_GUIDED)),
-        &mut out,
-    );
-    plant.handle(
-        0,
-        1,
-        &gcs,
-        &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM),
-        &mut out,
-    );
+    guided_and_armed(&mut plant, &gcs, &mut out);
     for _ in 0..30 {
         plant.handle(0, 1, &gcs, &north(2.0), &mut out);
         for _ in 0..steps_per_s {

@@ -70,6 +70,17 @@ pub async fn wait_status(
     }
 }
 
+/// The ids of the alarms raised now.
+pub fn alarm_ids(handle: &BridgeHandle) -> Vec<String> {
+    handle
+        .faults
+        .borrow()
+        .alarms
+        .iter()
+        .map(|a| a.id.clone())
+        .collect()
+}
+
 /// Waits for mission state `state`.
 pub async fn wait_state(
     handle: &BridgeHandle,

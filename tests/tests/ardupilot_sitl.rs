@@ -459,13 +459,7 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
     while t_run.elapsed() < Duration::from_secs_f64(2.0 * phase_s) {
         let (f, _) = next_running_frame(&h, &mut rx).await;
         let u = f.uav.as_ref().expect("UAV frame");
-        let alarms: Vec<String> = h
-            .faults
-            .borrow()
-            .alarms
-            .iter()
-            .map(|a| a.id.clone())
-            .collect();
+        let alarms = tests::alarm_ids(&h);
         let phase = usize::from(fault_at.is_some());
         if phase == 0 {
             before.extend(alarms.iter().cloned());

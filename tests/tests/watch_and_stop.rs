@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use bridge::handle::{MissionState, Request};
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, COMMAND_LONG_DATA};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
 use mavlink::{MavConnection, MavHeader};
 use sitl_plant::autopilot::spawn_plant;
 use tests::{bridge_config, plant_config, start_mission, wait_state, wait_status};
@@ -31,19 +31,7 @@ fn send_command(port: u16, target: u8, command: MavCmd, p: [f32; 7]) {
         component_id: 190,
         sequence: 0,
     };
-    let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system: target,
-        target_component: 1,
-        confirmation: 0,
-    });
+    let msg = bridge::mavmsg::command_long(target, command, p);
     for _ in 0..3 {
         conn.send(&header, &msg).expect("send");
         std::thread::sleep(Duration::from_millis(100));
@@ -61,13 +49,7 @@ async fn holds_with_alarm(h: &bridge::handle::BridgeHandle, alarms: &[&str], rea
         .iter()
         .position(|r| why.contains(r))
         .unwrap_or_else(|| panic!("reason: {why}"));
-    let raised: Vec<String> = h
-        .faults
-        .borrow()
-        .alarms
-        .iter()
-        .map(|a| a.id.clone())
-        .collect();
+    let raised = tests::alarm_ids(h);
     assert!(raised.iter().any(|a| a == alarms[k]), "alarms {raised:?}");
     println!("held: {why}; alarms {raised:?}");
 }

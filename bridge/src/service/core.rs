@@ -704,9 +704,10 @@ impl Core {
             simulated: self.plant.is_some(),
             pending: self.jobs.iter().filter_map(Job::describe).collect(),
         };
-        self.status_tx.send_replace(Arc::new(status));
+        // Faults first: a client woken by the new state finds its alarm already there.
         let report = self.fault_report(now);
         self.faults_tx.send_replace(Arc::new(report));
+        self.status_tx.send_replace(Arc::new(status));
     }
 
     fn fault_report(&mut self, now: Instant) -> FaultReport {
