@@ -78,6 +78,9 @@ async fn serve(config: Config) -> Result<(), String> {
     if let Some(t) = &running.tlog {
         println!("recording to {}", t.display());
     }
+    if let Some(c) = &running.csv {
+        println!("controller CSV: {}", c.display());
+    }
     let api = if serve_api {
         let (addr, url, task) = service::serve_api(running.handle.clone(), api_cfg)
             .await

@@ -62,6 +62,8 @@ pub struct Running {
     /// The vehicles as configured (filled in from the plant in the embedded default).
     pub vehicles: Vec<VehicleConfig>,
     pub tlog: Option<PathBuf>,
+    /// The controller's CSV, when recording.
+    pub csv: Option<PathBuf>,
     shutdown: watch::Sender<bool>,
     task: JoinHandle<Summary>,
 }
@@ -183,12 +185,14 @@ pub async fn start(
         telemetry: telemetry_tx,
     };
     let tlog = core.tlog_path();
+    let csv = core.csv_path.clone();
     let task = tokio::spawn(core.run(req_rx));
     Ok(Running {
         handle,
         plant,
         vehicles: config.vehicles,
         tlog,
+        csv,
         shutdown: shutdown_tx,
         task,
     })
