@@ -279,16 +279,22 @@ async fn the_default_plant_grants_the_bridges_100_hz_streams_and_measures_25_hz(
     plant.shutdown().await;
 }
 
+/// A plant of one boat and the copter, a client on each.
+async fn boat_and_copter(cfg: PlantConfig) -> (PlantHandle, Client, Client) {
+    let plant = start(cfg).await;
+    let ports = plant.tcp_ports().to_vec();
+    let boat = Client::connect(ports[0], 1).await;
+    let copter = Client::connect(ports[1], 2).await;
+    (plant, boat, copter)
+}
+
 #[tokio::test]
 async fn a_mode_set_while_booting_is_undone_by_the_startup_mode() {
     let cfg = PlantConfig {
         startup_mode_after_s: 1.0,
         ..lockstep_config(1, true, 0.5)
     };
-    let plant = start(cfg).await;
-    let ports = plant.tcp_ports().to_vec();
-    let mut boat = Client::connect(ports[0], 1).await;
-    let mut copter = Client::connect(ports[1], 2).await;
+    let (plant, mut boat, mut copter) = boat_and_copter(cfg).await;
     let hb = fresh_heartbeat(&plant, &mut boat).await;
     assert_eq!(hb.custom_mode, RoverMode::ROVER_MODE_INITIALIZING as u32);
     assert_eq!(hb.system_status, MavState::MAV_STATE_CALIBRATING);
@@ -301,10 +307,7 @@ async fn a_mode_set_while_booting_is_undone_by_the_startup_mode() {
         startup_mode_after_s: 1.0,
         ..lockstep_config(1, true, 0.5)
     };
-    let plant = start(cfg).await;
-    let ports = plant.tcp_ports().to_vec();
-    let mut boat = Client::connect(ports[0], 1).await;
-    let mut copter = Client::connect(ports[1], 2).await;
+    let (plant, mut boat, mut copter) = boat_and_copter(cfg).await;
     advance_s(&plant, 0.5).await;
     ok(&mut boat, MavCmd::MAV_CMD_DO_SET_MODE, mode(ROVER_GUIDED)).await;
     ok(
@@ -587,10 +590,7 @@ async fn arming_refusals_name_ardupilots_reasons() {
         gps_fix_after_s: 1.0,
         ..lockstep_config(1, true, 2.0)
     };
-    let plant = start(cfg).await;
-    let ports = plant.tcp_ports().to_vec();
-    let mut boat = Client::connect(ports[0], 1).await;
-    let mut copter = Client::connect(ports[1], 2).await;
+    let (plant, mut boat, mut copter) = boat_and_copter(cfg).await;
     for c in [&mut boat, &mut copter] {
         let texts = arm_refusal(c).await;
         assert!(

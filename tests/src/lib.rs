@@ -70,6 +70,32 @@ pub async fn wait_status(
     }
 }
 
+/// Stops the mission and waits (at most `timeout`) until it is stopped, no step is pending
+/// and every vehicle is disarmed; panics with what is left otherwise. The status then.
+pub async fn stop_until_disarmed(handle: &BridgeHandle, timeout: Duration) -> Arc<Status> {
+    handle
+        .request(bridge::handle::Request::Stop)
+        .await
+        .expect("stop");
+    wait_status(handle, timeout, |s| {
+        s.state == MissionState::Stopped
+            && s.pending.is_empty()
+            && s.vehicles.iter().all(|v| !v.armed)
+    })
+    .await
+    .unwrap_or_else(|s| {
+        panic!(
+            "not stopped: {:?}, pending {:?}, {:?}",
+            s.state,
+            s.pending,
+            s.vehicles
+                .iter()
+                .map(|v| (v.sysid, &v.mode, v.armed))
+                .collect::<Vec<_>>()
+        )
+    })
+}
+
 /// The ids of the alarms raised now.
 pub fn alarm_ids(handle: &BridgeHandle) -> Vec<String> {
     handle

@@ -244,21 +244,7 @@ async fn next_running_frame(
 /// Stops the mission; checks that every vehicle ends disarmed, boats in HOLD, the copter
 /// in LAND.
 async fn stop_and_check(h: &bridge::handle::BridgeHandle, uav_id: Option<u8>) {
-    h.request(Request::Stop).await.expect("stop");
-    let s = wait_status(h, Duration::from_secs(90), |s| {
-        s.pending.is_empty() && s.vehicles.iter().all(|v| !v.armed)
-    })
-    .await
-    .unwrap_or_else(|s| {
-        panic!(
-            "not stopped: pending {:?}, {:?}",
-            s.pending,
-            s.vehicles
-                .iter()
-                .map(|v| (v.sysid, &v.mode, v.armed))
-                .collect::<Vec<_>>()
-        )
-    });
+    let s = tests::stop_until_disarmed(h, Duration::from_secs(90)).await;
     for v in &s.vehicles {
         let want = if Some(v.sysid) == uav_id {
             "LAND"

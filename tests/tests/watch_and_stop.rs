@@ -20,7 +20,7 @@ use bridge::handle::{MissionState, Request};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
 use mavlink::{MavConnection, MavHeader};
 use sitl_plant::autopilot::spawn_plant;
-use tests::{bridge_config, plant_config, start_mission, wait_state, wait_status};
+use tests::{bridge_config, plant_config, start_mission, wait_state};
 
 /// A COMMAND_LONG from another ground station (sysid 200) on `port`, sent three times.
 fn send_command(port: u16, target: u8, command: MavCmd, p: [f32; 7]) {
@@ -147,24 +147,7 @@ async fn leaving_guided_or_disarming_holds_and_the_stop_leaves_every_vehicle_saf
     .await;
 
     // Stop: every armed vehicle to its safe state.
-    h.request(Request::Stop).await.expect("stop");
-    let s = wait_status(&h, Duration::from_secs(60), |s| {
-        s.state == MissionState::Stopped
-            && s.pending.is_empty()
-            && s.vehicles.iter().all(|v| !v.armed)
-    })
-    .await
-    .unwrap_or_else(|s| {
-        panic!(
-            "not stopped: {:?}, pending {:?}, {:?}",
-            s.state,
-            s.pending,
-            s.vehicles
-                .iter()
-                .map(|v| (v.sysid, &v.mode, v.armed))
-                .collect::<Vec<_>>()
-        )
-    });
+    let s = tests::stop_until_disarmed(&h, Duration::from_secs(60)).await;
     for v in s.vehicles.iter().filter(|v| v.sysid <= 4) {
         assert_eq!(v.mode, "HOLD", "boat {}", v.sysid);
     }
