@@ -27,6 +27,15 @@ use crate::mission::watch::Expect;
 
 use super::core::{Core, JobPurpose};
 
+/// The `attitude` profile's GUID_OPTIONS bit 3 set (preparing) or cleared (stopping).
+fn thrust_as_thrust(on: bool) -> Step {
+    Step::Param {
+        name: "GUID_OPTIONS",
+        bit: firmware::GUID_OPTIONS_THRUST,
+        on,
+    }
+}
+
 /// The controller for a mission and formation.
 pub fn build_formation(
     cfg: &Config,
@@ -199,11 +208,7 @@ impl Core {
         };
         steps.push(Step::Mode(mode));
         if Some(sysid) == self.uav_id && self.mission.uav_actuation == UavActuation::Attitude {
-            steps.push(Step::Param {
-                name: "GUID_OPTIONS",
-                bit: firmware::GUID_OPTIONS_THRUST,
-                on: true,
-            });
+            steps.push(thrust_as_thrust(true));
         }
         steps.push(Step::Arm);
         if Some(sysid) == self.uav_id {
@@ -235,20 +240,15 @@ impl Core {
         }
     }
 
-    /// One mode change for `sysid`: `copter` for the UAV, `rover` for a boat; none for an
-    /// external leader.
-    fn mode_job(&self, sysid: u8, copter: Mode, rover: Mode) -> Option<Job> {
+    /// LOITER for `sysid` (copter or boat); none for an external leader.
+    fn hold_job(&self, sysid: u8) -> Option<Job> {
         self.control_mode(sysid)?;
         let mode = if Some(sysid) == self.uav_id {
-            copter
+            firmware::COPTER_LOITER
         } else {
-            rover
+            firmware::ROVER_LOITER
         };
         Some(Job::new(sysid, vec![Step::Mode(mode)]))
-    }
-
-    fn hold_job(&self, sysid: u8) -> Option<Job> {
-        self.mode_job(sysid, firmware::COPTER_LOITER, firmware::ROVER_LOITER)
     }
 
     /// Holding: boats LOITER (hold position), the copter LOITER (holds position and
@@ -286,11 +286,7 @@ impl Core {
                 UavStop::Rtl => vec![Step::Mode(firmware::COPTER_RTL)],
             };
             if self.mission.uav_actuation == UavActuation::Attitude {
-                steps.push(Step::Param {
-                    name: "GUID_OPTIONS",
-                    bit: firmware::GUID_OPTIONS_THRUST,
-                    on: false,
-                });
+                steps.push(thrust_as_thrust(false));
             }
             return steps;
         }
