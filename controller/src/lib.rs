@@ -20,11 +20,14 @@
 //! * [`formation`]: one controller for the whole formation (N USVs + the UAV).
 //! * [`experiment`]: the offline closed loop against a plant trait.
 //! * [`metrics`]: the experiment's figures of merit, accumulated online.
+//! * [`record`]: one row of the per-step state (columns, CSV line) for the experiment's and the
+//!   service's tables.
 
 pub mod config;
 pub mod experiment;
 pub mod formation;
 pub mod metrics;
+pub mod record;
 pub mod reference;
 pub mod sig;
 pub mod status;
