@@ -21,9 +21,10 @@
 //! * [`service`]: the mission task that ties it together and yields the [`handle`].
 //! * [`handle`]: the service's face to its clients (the HTTP API, tests).
 //! * [`api`]: the HTTP/WebSocket API and the dashboard.
-//! * [`simulate`]: the offline experiment (the paper's scenario against the plant library).
-//!   `examples/rover_velocity_modes.rs`: the boats' `velocity` modes through the plant's
-//!   autopilot double, without sockets.
+//!
+//! The offline experiment (`bridge simulate`) is the `experiment` crate, embedded by the
+//! binary with the `plant` feature (default). `examples/rover_velocity_modes.rs`: the boats'
+//! `velocity` modes through the plant's autopilot double, without sockets.
 
 pub mod adapters;
 pub mod api;
@@ -39,6 +40,5 @@ pub mod recorder;
 pub mod registry;
 pub mod service;
 pub mod sim;
-pub mod simulate;
 pub mod streams;
 pub mod validate;

@@ -5,7 +5,8 @@
 //!                                # real MAVLink over TCP on 127.0.0.1), the paper's formation,
 //!                                # the dashboard on http://127.0.0.1:8080
 //! bridge serve --config FILE     # the service with a TOML configuration (config/*.toml)
-//! bridge simulate [...]          # the offline experiment (see `bridge simulate --help`)
+//! bridge simulate [...]          # the offline experiment (see `bridge simulate --help`;
+//!                                # the `experiment` crate, with the `plant` feature)
 //! ```
 //!
 //! Logs go to stderr through `tracing`; set `RUST_LOG` (e.g. `RUST_LOG=bridge=debug`) to
@@ -20,7 +21,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use bridge::config::Config;
-use bridge::{service, simulate};
+use bridge::service;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -39,7 +40,8 @@ enum Command {
     /// Run the service with a TOML configuration.
     Serve(ServeArgs),
     /// Run the offline experiment: the formation controller against the simulated plant.
-    Simulate(simulate::SimulateArgs),
+    #[cfg(feature = "plant")]
+    Simulate(experiment::SimulateArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -181,7 +183,8 @@ fn run_service(config: Config) -> ExitCode {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Some(Command::Simulate(args)) => match simulate::main(&args) {
+        #[cfg(feature = "plant")]
+        Some(Command::Simulate(args)) => match experiment::simulate(&args) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e:#}");

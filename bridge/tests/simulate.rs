@@ -1,17 +1,8 @@
-//! `bridge simulate` end to end: the built binary, its files and its argument errors.
+//! `bridge simulate`: the binary still embeds the offline experiment (the `experiment` crate,
+//! whose own tests check the outputs and the argument errors).
+#![cfg(feature = "plant")]
 
-use std::path::Path;
 use std::process::{Command, Output};
-
-const SVGS: [&str; 7] = [
-    "uav_error.svg",
-    "usv_error.svg",
-    "usv_error_log.svg",
-    "estimates.svg",
-    "trajectory_2d.svg",
-    "trajectory_3d.svg",
-    "uav_force.svg",
-];
 
 fn bridge(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_bridge"))
@@ -20,106 +11,8 @@ fn bridge(args: &[&str]) -> Output {
         .expect("run the bridge binary")
 }
 
-/// The CSV header the experiment promises (USVs numbered from 1, the leader first).
-fn expected_columns(n_usv: usize) -> Vec<String> {
-    let usv = [
-        "x", "y", "psi", "u", "v", "r", "p_d_x", "p_d_y", "e_p_x", "e_p_y", "e_p_norm", "e_psi",
-        "dhat_p_x", "dhat_p_y", "dhat_v_u", "dhat_v_v", "dhat_v_r", "tau_u", "tau_v", "tau_r",
-    ];
-    let uav = [
-        "p", "v", "target", "e", "path", "eps", "funnel", "z", "s", "rho_hat", "c_hat", "d_hat",
-        "force", "true_rho", "true_c",
-    ];
-    let mut cols = vec!["t".to_string()];
-    for i in 1..=n_usv {
-        cols.extend(usv.iter().map(|c| format!("usv{i}_{c}")));
-    }
-    for v in uav {
-        cols.extend(["x", "y", "z"].iter().map(|a| format!("uav_{v}_{a}")));
-    }
-    cols
-}
-
-fn check_metrics(v: &serde_json::Value) {
-    for k in [
-        "scenario",
-        "case",
-        "profile",
-        "dt",
-        "duration",
-        "initial_error_m",
-        "nonfinite",
-    ] {
-        assert!(v.get(k).is_some(), "metrics.json misses {k}");
-    }
-    assert!(v["nonfinite"].is_boolean());
-    let usv = &v["usv"];
-    for k in ["0.05", "0.01", "0.001"] {
-        let s = &usv["settle_time_s"][k];
-        assert!(s.is_null() || s.is_number(), "usv.settle_time_s.{k} = {s}");
-    }
-    for k in [
-        "steady_state_mean_m",
-        "steady_state_max_m",
-        "rebound_m",
-        "peak_force_n",
-    ] {
-        assert!(usv.get(k).is_some(), "metrics.json misses usv.{k}");
-    }
-    let uav = &v["uav"];
-    for k in [
-        "max_ratio_e",
-        "max_ratio_eps",
-        "settle_time_s",
-        "steady_state_max_m",
-        "force_total_variation_n",
-    ] {
-        assert_eq!(
-            uav[k].as_array().map(Vec::len),
-            Some(3),
-            "uav.{k} is not a 3-array"
-        );
-    }
-    for k in ["funnel_violations", "samples_e_outside"] {
-        assert!(uav[k].is_u64(), "uav.{k} is not a count");
-    }
-    assert!(uav.get("min_altitude_m").is_some());
-    for k in ["rho_hat", "c_hat", "d_hat"] {
-        assert_eq!(
-            uav["final"][k].as_array().map(Vec::len),
-            Some(3),
-            "uav.final.{k}"
-        );
-    }
-}
-
-fn check_run_dir(dir: &Path, steps: usize) {
-    let text = std::fs::read_to_string(dir.join("metrics.json")).expect("metrics.json");
-    let v: serde_json::Value = serde_json::from_str(&text).expect("metrics.json parses");
-    check_metrics(&v);
-
-    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).expect("timeseries.csv");
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
-    assert_eq!(header, expected_columns(4));
-    let rows: Vec<&str> = lines.collect();
-    assert_eq!(rows.len(), steps, "one row per step");
-    for row in [rows[0], rows[rows.len() - 1]] {
-        let fields: Vec<&str> = row.split(',').collect();
-        assert_eq!(fields.len(), header.len());
-        assert!(fields.iter().all(|f| f.parse::<f64>().is_ok()), "{row}");
-    }
-
-    for svg in SVGS {
-        let text = std::fs::read_to_string(dir.join(svg)).unwrap_or_else(|_| panic!("{svg}"));
-        assert!(text.len() > 1000, "{svg} is nearly empty");
-        assert!(text.starts_with("<svg"), "{svg} does not start with <svg");
-        assert!(text.trim_end().ends_with("</svg>"), "{svg} is cut");
-    }
-}
-
 #[test]
-fn simulate_case1_writes_every_output() {
+fn simulate_runs_a_short_case() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let out = tmp.path().join("run");
     let o = bridge(&[
@@ -129,49 +22,7 @@ fn simulate_case1_writes_every_output() {
         "--profile",
         "improved",
         "--duration",
-        "2",
-        "--out",
-        out.to_str().expect("utf-8 path"),
-    ]);
-    assert!(
-        o.status.success(),
-        "simulate failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    // 2 s at the default dt of 0.005 s.
-    check_run_dir(&out, 400);
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!(v["case"], 1);
-    assert_eq!(v["profile"], "improved");
-    assert_eq!(v["scenario"], "paper");
-    assert_eq!(v["dt"], 0.005);
-    assert_eq!(v["duration"], 2.0);
-    assert!(v["initial_error_m"].is_null());
-}
-
-#[test]
-fn simulate_with_initial_error_and_options() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let out = tmp.path().join("e5");
-    let o = bridge(&[
-        "simulate",
-        "--scenario",
-        "paper",
-        "--case",
-        "3",
-        "--profile",
-        "paper",
-        "--initial-error",
-        "5",
-        "--saturation",
-        "on",
-        "--dt",
-        "0.01",
-        "--duration",
         "0.5",
-        "--seed",
-        "7",
         "--out",
         out.to_str().expect("utf-8 path"),
     ]);
@@ -180,79 +31,41 @@ fn simulate_with_initial_error_and_options() {
         "simulate failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    check_run_dir(&out, 50);
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!(v["case"], 3);
-    assert_eq!(v["profile"], "paper");
-    assert_eq!(v["initial_error_m"], 5.0);
-    assert_eq!(v["saturation"], true);
-    assert_eq!(v["seed"], 7);
-    // Every USV starts 5 m from its desired point.
-    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let first: Vec<f64> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(|f| f.parse().unwrap())
-        .collect();
-    for i in 1..=4 {
-        let col = header
-            .iter()
-            .position(|h| *h == format!("usv{i}_e_p_norm"))
-            .unwrap();
-        assert!(
-            (first[col] - 5.0).abs() < 1e-9,
-            "usv{i} starts {} m off",
-            first[col]
-        );
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).expect("timeseries.csv");
+    // A header and 0.5 s at the default dt of 0.005 s.
+    assert_eq!(csv.lines().count(), 1 + 100);
+    assert!(
+        csv.starts_with("t,usv1_x,"),
+        "{}",
+        &csv[..40.min(csv.len())]
+    );
+    for f in ["metrics.json", "usv_error.svg", "trajectory_2d.svg"] {
+        assert!(out.join(f).is_file(), "{f} missing");
     }
 }
 
-fn assert_rejected(args: &[&str], expect_in_message: &str) {
+#[test]
+fn simulate_argument_errors_exit_without_panic() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let out = tmp.path().join("x");
-    let mut all = vec!["simulate"];
-    all.extend_from_slice(args);
-    all.extend_from_slice(&["--out", out.to_str().expect("utf-8 path")]);
-    let o = bridge(&all);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "{args:?} was accepted");
-    assert_ne!(o.status.code(), Some(101), "{args:?} panicked: {stderr}");
-    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-    assert!(
-        stderr.contains(expect_in_message),
-        "{args:?}: message does not mention {expect_in_message:?}: {stderr}"
-    );
-    assert!(!out.exists(), "{args:?} still wrote output");
-}
-
-#[test]
-fn argument_errors_are_reported_without_panic() {
-    let run = ["--case", "1", "--profile", "improved"];
-    assert_rejected(&["--case", "7", "--profile", "improved"], "--case");
-    assert_rejected(&[&run[..], &["--dt", "-1"]].concat(), "--dt");
-    assert_rejected(&[&run[..], &["--dt", "nan"]].concat(), "--dt");
-    assert_rejected(&[&run[..], &["--dt", "0"]].concat(), "--dt");
-    assert_rejected(&[&run[..], &["--duration", "0"]].concat(), "--duration");
-    assert_rejected(&[&run[..], &["--duration", "inf"]].concat(), "--duration");
-    assert_rejected(
-        &[&run[..], &["--dt", "1", "--duration", "0.1"]].concat(),
+    let o = bridge(&[
+        "simulate",
+        "--case",
+        "1",
+        "--profile",
+        "improved",
+        "--dt",
+        "1",
         "--duration",
-    );
-    assert_rejected(
-        &[&run[..], &["--initial-error", "-3"]].concat(),
-        "--initial-error",
-    );
-    assert_rejected(
-        &[&run[..], &["--saturation", "maybe"]].concat(),
-        "--saturation",
-    );
-    assert_rejected(&["--profile", "improved"], "--case");
-    assert_rejected(&["--case", "1", "--profile", "best"], "--profile");
-    assert_rejected(&["--all", "--case", "1"], "--case");
+        "0.1",
+        "--out",
+        out.to_str().expect("utf-8 path"),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_ne!(o.status.code(), Some(101), "panicked: {stderr}");
+    assert!(stderr.contains("--duration"), "{stderr}");
+    assert!(!out.exists());
 }
 
 #[test]
