@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reruns every experiment behind docs/results.md and refreshes the figures in docs/figures/.
-#   scripts/reproduce-results.sh [OUT_DIR]   (default: out/all; about 420 MB of CSV)
+#   scripts/reproduce-results.sh [OUT_DIR]   (default: out/all; about 460 MB of CSV)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-out/all}"
