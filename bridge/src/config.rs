@@ -261,7 +261,8 @@ pub struct Config {
     /// it (for a plant running faster than real time; 1 for real vehicles).
     pub time_scale: f64,
     /// The built-in plant: when present the service starts it in-process and, if
-    /// `vehicles` is empty, connects to every instance.
+    /// `vehicles` is empty, connects to every instance (feature `plant`).
+    #[cfg(feature = "plant")]
     pub plant: Option<sitl_plant::autopilot::PlantConfig>,
 }
 
@@ -313,6 +314,7 @@ impl Default for Config {
             api: ApiConfig::default(),
             serve_api: true,
             time_scale: 1.0,
+            #[cfg(feature = "plant")]
             plant: None,
         }
     }
@@ -337,8 +339,21 @@ fn invalid(field: &str, message: impl Into<String>) -> ConfigError {
 }
 
 impl Config {
+    /// Whether the configuration starts the built-in plant.
+    #[cfg(feature = "plant")]
+    pub fn has_plant(&self) -> bool {
+        self.plant.is_some()
+    }
+
+    /// Whether the configuration starts the built-in plant (never, built without it).
+    #[cfg(not(feature = "plant"))]
+    pub fn has_plant(&self) -> bool {
+        false
+    }
+
     /// The embedded default: the built-in plant (paper's 4 boats + copter, positions ready
     /// after 2 s) on ephemeral ports, mission origin at the plant's geodetic reference.
+    #[cfg(feature = "plant")]
     pub fn embedded() -> Self {
         let plant = sitl_plant::autopilot::PlantConfig {
             base_port: 0,
@@ -396,7 +411,7 @@ impl Config {
 
     /// Checks what the service needs before it starts.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.vehicles.is_empty() && self.plant.is_none() {
+        if self.vehicles.is_empty() && !self.has_plant() {
             return Err(invalid("vehicles", "no vehicles and no built-in plant"));
         }
         let mut ids = std::collections::HashSet::new();
@@ -510,6 +525,7 @@ impl Config {
 mod tests {
     use super::*;
 
+    #[cfg(feature = "plant")]
     #[test]
     fn embedded_default_validates() {
         Config::embedded().validate().unwrap();

@@ -1,12 +1,51 @@
-//! The link-loss failsafe: a vehicle that was heard and whose heartbeat or position is now
-//! older than the configured stale time is marked lost (the service then holds the mission
-//! and reports the cause); when both are fresh again it is marked back (the operator
-//! resumes). Checked by the service at 10 Hz on the service clock (`tokio::time`), so tests
-//! run it with paused time.
+//! The failsafes on the vehicles' data, on the service's clock (tests run them with paused
+//! time):
+//!
+//! * link loss ([`check`]): a vehicle that was heard and whose heartbeat or position is now
+//!   older than the configured stale time is marked lost (the service then holds the mission
+//!   and reports the cause); when both are fresh again it is marked back (the operator
+//!   resumes). Checked at 10 Hz.
+//! * stale samples ([`stale_sample`]): a control tick whose position or attitude of a
+//!   controlled vehicle is older than its freshness limit is not stepped; the control loop
+//!   sends neutral commands instead (the pause).
 
 use tokio::time::{Duration, Instant};
 
+use crate::config::FailsafeConfig;
 use crate::registry::Registry;
+use crate::streams::Negotiation;
+
+/// The first of `ids` whose position or attitude is older than its freshness limit at
+/// `now`, and how old. The limit is `fresh_s`, or three periods of the rate the autopilot
+/// accepted for the stream when that is longer (a vehicle that only streams at 5 Hz is not
+/// paused between its samples), at most `stale_s`.
+pub fn stale_sample(
+    reg: &Registry,
+    ids: impl IntoIterator<Item = u8>,
+    streams: &Negotiation,
+    f: &FailsafeConfig,
+    now: Instant,
+) -> Option<String> {
+    use mavlink::dialects::ardupilotmega::{ATTITUDE_DATA, LOCAL_POSITION_NED_DATA};
+    use mavlink::MessageData;
+    for id in ids {
+        let Some(v) = reg.get(id) else {
+            return Some(format!("vehicle {id}: unknown"));
+        };
+        for (what, mid, at) in [
+            ("position", LOCAL_POSITION_NED_DATA::ID, v.last_position),
+            ("attitude", ATTITUDE_DATA::ID, v.attitude_at),
+        ] {
+            let period = streams.accepted(id, mid).map_or(0.0, |hz| 3.0 / hz);
+            let limit = f.fresh_s.max(period).min(f.stale_s);
+            let age = at.map_or(f64::INFINITY, |t| now.duration_since(t).as_secs_f64());
+            if age > limit {
+                return Some(format!("vehicle {id}: {what} {age:.2} s old"));
+            }
+        }
+    }
+    None
+}
 
 /// A change of a vehicle's link state.
 #[derive(Debug, Clone, PartialEq, Eq)]

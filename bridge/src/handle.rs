@@ -226,10 +226,28 @@ pub struct UsvFrame {
     pub yaw: f64,
     pub desired_ned: [f64; 2],
     pub error_m: f64,
-    /// The command: `force` profile tau [N, N, N m]; `velocity` profile [speed (m/s), turn
-    /// rate (rad/s), heading reference psi_r (rad)] (`turn_rate`) or eq 21's body velocity
-    /// [u, v] (m/s) and psi_d (rad) (`course`, `velocity`).
-    pub command: [f64; 3],
+    /// The command of the boat's actuation profile.
+    pub command: UsvCommandFrame,
+}
+
+/// A boat's command in a telemetry frame, named by what it is (`kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum UsvCommandFrame {
+    /// `velocity` profile, `turn_rate` form: forward speed (m/s, negative = reverse), turn
+    /// rate (rad/s), the look-ahead loop's heading reference psi_r (rad).
+    SpeedTurnRate {
+        speed: f64,
+        turn_rate: f64,
+        psi_r: f64,
+    },
+    /// `velocity` profile, `course` and `velocity` forms: eq 21's body velocity u, v (m/s)
+    /// and its heading psi_d (rad).
+    Velocity { u: f64, v: f64, psi_d: f64 },
+    /// `force` profile: eq 25's tau_u, tau_v (N), tau_r (N m).
+    Force { tau_u: f64, tau_v: f64, tau_r: f64 },
+    /// Outside Running: no command.
+    None,
 }
 
 /// The UAV in a telemetry frame (altitude up, as the controller sees it).

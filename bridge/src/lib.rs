@@ -21,6 +21,7 @@
 //! * [`service`]: the mission task that ties it together and yields the [`handle`].
 //! * [`handle`]: the service's face to its clients (the HTTP API, tests).
 //! * [`api`]: the HTTP/WebSocket API and the dashboard.
+//! * [`replay`]: a recorded mission through the control loop again (`bridge replay`).
 //!
 //! The offline experiment (`bridge simulate`) is the `experiment` crate, embedded by the
 //! binary with the `plant` feature (default). `examples/rover_velocity_modes.rs`: the boats'
@@ -36,9 +37,13 @@ pub mod handle;
 pub mod link;
 pub mod mavmsg;
 pub mod mission;
+pub mod profile;
 pub mod recorder;
 pub mod registry;
+#[cfg(feature = "plant")]
+pub mod replay;
 pub mod service;
+#[cfg(feature = "plant")]
 pub mod sim;
 pub mod streams;
 pub mod validate;

@@ -7,6 +7,8 @@
 //! bridge serve --config FILE     # the service with a TOML configuration (config/*.toml)
 //! bridge simulate [...]          # the offline experiment (see `bridge simulate --help`;
 //!                                # the `experiment` crate, with the `plant` feature)
+//! bridge replay FILE.tlog --out DIR [--profile P]
+//!                                # a recorded mission through the control loop again
 //! ```
 //!
 //! Logs go to stderr through `tracing`; set `RUST_LOG` (e.g. `RUST_LOG=bridge=debug`) to
@@ -42,6 +44,10 @@ enum Command {
     /// Run the offline experiment: the formation controller against the simulated plant.
     #[cfg(feature = "plant")]
     Simulate(experiment::SimulateArgs),
+    /// Replay a recorded mission (its .tlog and .control.jsonl) through the control loop:
+    /// the recorded commands again, or with --profile what the other law would have sent.
+    #[cfg(feature = "plant")]
+    Replay(bridge::replay::ReplayArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -69,7 +75,7 @@ fn init_logs() {
 async fn serve(config: Config) -> Result<(), String> {
     let serve_api = config.serve_api;
     let api_cfg = config.api.clone();
-    let simulated = config.plant.is_some();
+    let simulated = config.has_plant();
     let stop_wait_s = config.stop.shutdown_wait_s;
     let running = service::start(config, None)
         .await
@@ -191,6 +197,25 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        #[cfg(feature = "plant")]
+        Some(Command::Replay(args)) => match bridge::replay::main(&args) {
+            Ok(r) => {
+                println!(
+                    "{} ticks ({} steps, {} paused): {} of {} commands identical to the recording -> {}",
+                    r.ticks,
+                    r.steps,
+                    r.paused,
+                    r.commands_identical,
+                    r.commands_compared,
+                    args.out.display()
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
         Some(Command::Serve(args)) => {
             let mut config = match Config::from_file(&args.config) {
                 Ok(c) => c,
@@ -207,6 +232,15 @@ fn main() -> ExitCode {
             }
             run_service(config)
         }
+        #[cfg(feature = "plant")]
         None => run_service(Config::embedded()),
+        #[cfg(not(feature = "plant"))]
+        None => {
+            eprintln!(
+                "error: built without the built-in plant (feature `plant`): \
+                 run `bridge serve --config FILE` with your vehicles"
+            );
+            ExitCode::from(2)
+        }
     }
 }

@@ -8,13 +8,16 @@
 //! by asking again at 0.8 x the refused rate, down to 1 Hz. An accepted stream is then
 //! measured: if less than half of the accepted rate arrives, it is asked for again with a
 //! back-off (2 s doubling to 30 s), so a vehicle that resets its streams gets them back
-//! without a request storm. [`Streams::rate`] is what the rest of the service plans with (the
-//! freshness limit of the control tick).
+//! without a request storm. [`Streams::accepted`] is what the rest of the service plans with
+//! (the freshness limit of the control tick). [`Negotiation`] does it for every vehicle, and
+//! asks for each one's EKF origin until it has it.
+
+use std::collections::HashMap;
 
 use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
 use tokio::time::{Duration, Instant};
 
-use crate::registry::Vehicle;
+use crate::registry::{Registry, Vehicle};
 
 /// The lowest rate asked for after refusals (Hz).
 const MIN_HZ: f64 = 1.0;
@@ -186,6 +189,90 @@ impl Streams {
     /// The requests sent so far, all streams.
     pub fn requests(&self) -> u32 {
         self.streams.iter().map(|s| s.requests).sum()
+    }
+}
+
+/// The negotiation with every vehicle: its streams, and its EKF origin asked for until it
+/// has one (GPS_GLOBAL_ORIGIN comes once, when the EKF sets its origin).
+#[derive(Debug, Clone)]
+pub struct Negotiation {
+    wanted: Vec<(u32, f64)>,
+    per_vehicle: HashMap<u8, Streams>,
+    origin_asked: HashMap<u8, Instant>,
+}
+
+/// A heartbeat older than this: the vehicle is not asked for anything.
+const HEARD_WITHIN: Duration = Duration::from_secs(3);
+/// The EKF origin is asked for again this often until it comes.
+const ORIGIN_EVERY: Duration = Duration::from_secs(5);
+
+/// A request for one vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Ask {
+    /// MAV_CMD_SET_MESSAGE_INTERVAL: (message id, Hz).
+    Interval { sysid: u8, id: u32, hz: f64 },
+    /// MAV_CMD_REQUEST_MESSAGE GPS_GLOBAL_ORIGIN.
+    Origin { sysid: u8 },
+}
+
+impl Negotiation {
+    /// `wanted`: (message id, Hz) pairs, the same for every vehicle.
+    pub fn new(wanted: Vec<(u32, f64)>) -> Self {
+        Self {
+            wanted,
+            per_vehicle: HashMap::new(),
+            origin_asked: HashMap::new(),
+        }
+    }
+
+    /// The requests due at `now` for every recently heard vehicle of `reg`.
+    pub fn poll(&mut self, reg: &Registry, now: Instant) -> Vec<Ask> {
+        let mut todo = Vec::new();
+        for v in &reg.vehicles {
+            let Some(hb) = v.last_heartbeat else { continue };
+            if now.duration_since(hb) > HEARD_WITHIN {
+                continue;
+            }
+            let wanted = &self.wanted;
+            let streams = self
+                .per_vehicle
+                .entry(v.sysid)
+                .or_insert_with(|| Streams::new(wanted));
+            if let Some((id, hz)) = streams.poll(v, now) {
+                todo.push(Ask::Interval {
+                    sysid: v.sysid,
+                    id,
+                    hz,
+                });
+            }
+            let asked = self.origin_asked.get(&v.sysid);
+            if v.gps_origin.is_none()
+                && asked.is_none_or(|t| now.duration_since(*t) >= ORIGIN_EVERY)
+            {
+                self.origin_asked.insert(v.sysid, now);
+                todo.push(Ask::Origin { sysid: v.sysid });
+            }
+        }
+        todo
+    }
+
+    /// Starts over with vehicle `sysid` (its link came back: the autopilot may have
+    /// rebooted).
+    pub fn reset(&mut self, sysid: u8) {
+        if let Some(s) = self.per_vehicle.get_mut(&sysid) {
+            s.reset();
+        }
+        self.origin_asked.remove(&sysid);
+    }
+
+    /// The rate vehicle `sysid` accepted for message `id`, if it did.
+    pub fn accepted(&self, sysid: u8, id: u32) -> Option<f64> {
+        self.per_vehicle.get(&sysid).and_then(|s| s.accepted(id))
+    }
+
+    /// One vehicle's streams.
+    pub fn of(&self, sysid: u8) -> Option<&Streams> {
+        self.per_vehicle.get(&sysid)
     }
 }
 

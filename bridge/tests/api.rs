@@ -1088,7 +1088,11 @@ fn frame(t_s: f64) -> Arc<TelemetryFrame> {
             yaw: 0.0,
             desired_ned: [t_s, 0.1],
             error_m: 0.1,
-            command: [1.0, 0.0, 0.0],
+            command: bridge::handle::UsvCommandFrame::SpeedTurnRate {
+                speed: 1.0,
+                turn_rate: 0.0,
+                psi_r: 0.0,
+            },
         }],
         uav: None,
     })

@@ -66,7 +66,7 @@ async fn the_tlog_holds_every_frame_and_reads_back_with_pymavlink() {
     let text = std::fs::read_to_string(&csv).expect("csv");
     let mut lines = text.lines();
     let header = lines.next().expect("header");
-    assert!(header.starts_with("t_s,mission_t_s,usv0_x"));
+    assert!(header.starts_with("t,usv1_x,usv1_y"), "{header}");
     let rows = lines.count();
     assert!(rows > 50, "{rows} rows");
 

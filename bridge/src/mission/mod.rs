@@ -1,7 +1,11 @@
-//! The mission: its state machine ([`state`], pure transitions) and the preparation of each
-//! vehicle ([`prepare`]: GUIDED, arming, takeoff, each confirmed, timed out and explained;
-//! the stop's steps too), and what a vehicle must stay while the mission runs ([`watch`]).
+//! The mission, sans-IO: its state machine ([`state`], pure transitions), who does what
+//! ([`plan`]: the vehicles' roles and, from their profiles, the steps that prepare, hold and
+//! stop each one), the preparation steps themselves ([`prepare`]: each confirmed, timed out
+//! and explained), what a vehicle must stay while the mission runs ([`watch`]) and the run
+//! that ties them together ([`run`]).
 
+pub mod plan;
 pub mod prepare;
+pub mod run;
 pub mod state;
 pub mod watch;

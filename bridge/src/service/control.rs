@@ -1,38 +1,54 @@
-//! The fixed-rate control step: one consistent snapshot of the registry, one
-//! `controller::Formation::step`, each vehicle's command through its actuation adapter,
-//! the CSV row and the telemetry frame; a tick whose samples are older than
-//! `failsafe.fresh_s` sends neutral commands instead (the pause). Also the controller's
-//! construction from the mission definition, and the step lists of preparing, holding and
-//! stopping.
-
-use std::sync::Arc;
+//! The control loop, sans-IO: one consistent snapshot of the registry, one
+//! `controller::Formation::step`, each vehicle's command through its actuation profile, and
+//! the telemetry frame of the step. A tick whose samples the failsafe found stale sends the
+//! neutral commands instead (the pause). Also the controller's construction from the mission
+//! definition and the waypoint reference.
+//!
+//! [`ControlLoop::tick`] takes the time and the registry and returns the commands; it reads
+//! no clock and does no I/O, so the live service and a replay of a recorded mission
+//! (`crate::replay`) run the same code.
 
 use controller::config::FormationConfig;
 use controller::reference::Reference;
-use controller::types::{FormationMeasurement, UavMeasurement};
+use controller::status::FormationStatus;
+use controller::types::{FormationCommand, FormationMeasurement, UavMeasurement};
 use controller::Formation;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use nalgebra::Vector2;
 use tokio::time::Instant;
 
-use crate::adapters;
 use crate::config::Config;
-use crate::config::{UavStop, UsvStop};
-use crate::firmware::{self, Mode};
 use crate::handle::{
-    FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavActuation, UavFrame,
-    UsvActuation, UsvFrame,
+    FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavFrame, UsvFrame,
 };
-use crate::mission::prepare::{Job, Step};
-use crate::mission::watch::Expect;
+use crate::mission::plan::Roles;
+use crate::profile::{UavProfile, UsvProfile};
+use crate::registry::Registry;
 
-use super::core::{Core, JobPurpose};
+/// The leader's acceleration estimate: a low-pass filtered finite difference of its
+/// measured velocity, updated when a new LOCAL_POSITION_NED sample arrives.
+#[derive(Debug, Clone, Default)]
+struct AccFilter {
+    last: Option<(Instant, Vector2<f64>)>,
+    acc: Vector2<f64>,
+}
 
-/// The `attitude` profile's GUID_OPTIONS bit 3 set (preparing) or cleared (stopping).
-fn thrust_as_thrust(on: bool) -> Step {
-    Step::Param {
-        name: "GUID_OPTIONS",
-        bit: firmware::GUID_OPTIONS_THRUST,
-        on,
+impl AccFilter {
+    fn update(&mut self, at: Instant, v: Vector2<f64>, tau_s: f64, time_scale: f64) {
+        if tau_s <= 0.0 {
+            self.acc = Vector2::zeros();
+            return;
+        }
+        if let Some((t0, v0)) = self.last {
+            let dt = at.duration_since(t0).as_secs_f64() * time_scale;
+            if dt <= 0.0 {
+                return;
+            }
+            let raw = (v - v0) / dt;
+            let a = dt / (tau_s + dt);
+            self.acc += (raw - self.acc) * a;
+        }
+        self.last = Some((at, v));
     }
 }
 
@@ -42,6 +58,13 @@ pub fn build_formation(
     m: &MissionDef,
     f: &FormationDef,
 ) -> Result<Formation, String> {
+    Formation::new(formation_config(cfg, m, f)).map_err(|e| e.to_string())
+}
+
+/// The controller's configuration for a mission and formation: the paper's for the
+/// mission's profile and case, with the mission's reference, the formation and what
+/// `[controller]` overrides.
+pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> FormationConfig {
     let c = &cfg.controller;
     let mut fc = FormationConfig::paper(m.profile, c.case.unwrap_or_default());
     fc.reference = match &m.reference {
@@ -75,11 +98,7 @@ pub fn build_formation(
     fc.uav_offset = Vector2::from(f.uav_offset);
     fc.altitude = f.altitude;
     fc.saturation = m.saturation;
-    if m.usv_actuation == UsvActuation::Velocity
-        && cfg.scaling.rover_velocity == crate::adapters::RoverVelocityMode::TurnRate
-    {
-        fc.usv_output = controller::config::UsvOutput::SpeedTurnRate;
-    }
+    fc.usv_output = UsvProfile::from_config(m, &cfg.scaling).controller_output();
     if let Some(l) = c.lookahead {
         fc.lookahead = l;
     }
@@ -104,7 +123,7 @@ pub fn build_formation(
     if let Some(t) = c.follower_target {
         fc.follower_target = t;
     }
-    Formation::new(fc).map_err(|e| e.to_string())
+    fc
 }
 
 /// The waypoint list as a piecewise reference: segment k (from point k to k + 1, entered at
@@ -152,260 +171,177 @@ pub fn waypoint_reference(points: &[[f64; 2]], speed: f64, t: f64) -> (usize, Re
     )
 }
 
-/// The controller CSV's columns.
-pub fn csv_header(usvs: usize, uav: bool) -> Vec<String> {
-    let mut h = vec!["t_s".to_string(), "mission_t_s".to_string()];
-    for i in 0..usvs {
-        for c in [
-            "x", "y", "psi", "xd", "yd", "err", "cmd0", "cmd1", "cmd2", "dhat_p_x", "dhat_p_y",
-        ] {
-            h.push(format!("usv{i}_{c}"));
-        }
-    }
-    if uav {
-        for c in [
-            "p", "target", "e", "eps", "funnel", "rho_hat", "cd_hat", "force", "alpha_f",
-        ] {
-            for a in ["x", "y", "z"] {
-                h.push(format!("uav_{c}_{a}"));
-            }
-        }
-        h.push("uav_clips".into());
-        h.push("uav_reanchors".into());
-    }
-    h
+/// What a tick did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Tick {
+    /// No consistent snapshot yet (a vehicle without a position or attitude): nothing sent.
+    Skipped(String),
+    /// A stale sample: the neutral commands were sent.
+    Paused,
+    /// A controller step: its commands were sent.
+    Stepped,
 }
 
-fn v3(v: nalgebra::Vector3<f64>) -> [f64; 3] {
-    [v.x, v.y, v.z]
+/// The formation controller behind the service's fixed-rate tick.
+pub struct ControlLoop {
+    roles: Roles,
+    usv: UsvProfile,
+    uav: UavProfile,
+    nominal_dt: f64,
+    time_scale: f64,
+    acc_tau_s: f64,
+    waypoints: Option<(Vec<[f64; 2]>, f64)>,
+    formation: Formation,
+    cmd: FormationCommand,
+    /// The last snapshot (mission time included).
+    m: FormationMeasurement,
+    mission_t: f64,
+    last_tick: Option<Instant>,
+    acc: Vec<AccFilter>,
+    /// The copter's yaw, held from the start of the run.
+    yaw_hold: Option<f64>,
+    /// The waypoint segment the controller's reference is on.
+    waypoint: Option<usize>,
+    /// The control pause of a stale sample: since when, and why.
+    paused: Option<(Instant, String)>,
+    ticks: u64,
 }
 
-impl Core {
-    fn external_leader(&self) -> bool {
-        matches!(self.mission.reference, ReferenceDef::External)
-    }
-
-    /// The mode vehicle `sysid` is flown in, or none for an external leader (driven by its
-    /// own autopilot or a person, only watched).
-    fn control_mode(&self, sysid: u8) -> Option<Mode> {
-        if Some(sysid) == self.uav_id {
-            return Some(firmware::COPTER_GUIDED);
-        }
-        if self.external_leader() && self.usv_ids.first() == Some(&sysid) {
-            return None;
-        }
-        Some(match self.mission.usv_actuation {
-            UsvActuation::Velocity => firmware::ROVER_GUIDED,
-            UsvActuation::Force => firmware::ROVER_MANUAL,
+impl ControlLoop {
+    /// The loop of `mission` flying `formation`, for the vehicles of `roles`.
+    pub fn new(
+        cfg: &Config,
+        mission: &MissionDef,
+        formation: &FormationDef,
+        roles: Roles,
+    ) -> Result<Self, String> {
+        let n = roles.usvs.len();
+        let waypoints = match &mission.reference {
+            ReferenceDef::Waypoints { points, speed } => Some((points.clone(), *speed)),
+            _ => None,
+        };
+        Ok(Self {
+            usv: UsvProfile::from_config(mission, &cfg.scaling),
+            uav: UavProfile::from_config(mission, &cfg.scaling),
+            nominal_dt: 1.0 / mission.control_rate_hz,
+            time_scale: cfg.time_scale,
+            acc_tau_s: cfg.controller.acc_filter_s,
+            waypoints,
+            formation: build_formation(cfg, mission, formation)?,
+            cmd: FormationCommand {
+                usvs: vec![Default::default(); n],
+                uav: Default::default(),
+            },
+            m: FormationMeasurement {
+                t: 0.0,
+                usvs: vec![Default::default(); n],
+                uav: UavMeasurement::default(),
+            },
+            mission_t: 0.0,
+            last_tick: None,
+            acc: vec![AccFilter::default(); n],
+            yaw_hold: None,
+            waypoint: None,
+            paused: None,
+            ticks: 0,
+            roles,
         })
     }
 
-    /// The steps that put vehicle `sysid` under control.
-    fn prepare_steps(&self, sysid: u8) -> Vec<Step> {
-        let mut steps = vec![Step::Telemetry];
-        let Some(mode) = self.control_mode(sysid) else {
-            return steps;
-        };
-        steps.push(Step::Mode(mode));
-        if Some(sysid) == self.uav_id && self.mission.uav_actuation == UavActuation::Attitude {
-            steps.push(thrust_as_thrust(true));
-        }
-        steps.push(Step::Arm);
-        if Some(sysid) == self.uav_id {
-            // A copter already flying (a resume, a start while an earlier stop still lands
-            // it) is not asked to take off (ArduCopter refuses): it climbs under the law.
-            let flying = self
-                .registry
-                .get(sysid)
-                .is_some_and(|v| v.armed && v.height().is_some_and(|h| h > 1.0));
-            if !flying {
-                steps.push(Step::Takeoff {
-                    altitude: self.formation_def.altitude,
-                });
-            }
-        }
-        steps
+    pub fn usv_profile(&self) -> &UsvProfile {
+        &self.usv
     }
 
-    /// Starts preparing every vehicle (a start, or a resume after a hold).
-    pub fn start_prepare_jobs(&mut self, resume: bool) {
-        let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
-        self.jobs = ids
-            .into_iter()
-            .map(|id| Job::new(id, self.prepare_steps(id)))
-            .collect();
-        self.purpose = JobPurpose::Prepare { resume };
-        if !resume {
-            self.vehicle_alarms.clear();
-        }
+    pub fn uav_profile(&self) -> &UavProfile {
+        &self.uav
     }
 
-    /// LOITER for `sysid` (copter or boat); none for an external leader.
-    fn hold_job(&self, sysid: u8) -> Option<Job> {
-        self.control_mode(sysid)?;
-        let mode = if Some(sysid) == self.uav_id {
-            firmware::COPTER_LOITER
-        } else {
-            firmware::ROVER_LOITER
-        };
-        Some(Job::new(sysid, vec![Step::Mode(mode)]))
+    /// The controller's status (errors, funnel, estimates) after the last step.
+    pub fn status(&self) -> &FormationStatus {
+        self.formation.status()
     }
 
-    /// Holding: boats LOITER (hold position), the copter LOITER (holds position and
-    /// altitude). Lost vehicles are left alone until they are back.
-    pub fn start_hold_jobs(&mut self) {
-        self.jobs = self
-            .registry
-            .vehicles
-            .iter()
-            .filter(|v| !v.lost)
-            .filter_map(|v| self.hold_job(v.sysid))
-            .collect();
-        self.purpose = JobPurpose::BestEffort;
+    /// Control steps taken.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
     }
 
-    /// A vehicle back while holding joins the hold.
-    pub fn hold_job_for(&mut self, sysid: u8) {
-        if let Some(j) = self.hold_job(sysid) {
-            self.jobs.retain(|j| j.sysid != sysid);
-            self.jobs.push(j);
-        }
+    /// The pause of a stale sample, if any: since when and why.
+    pub fn paused(&self) -> Option<&(Instant, String)> {
+        self.paused.as_ref()
     }
 
-    /// The steps that leave vehicle `sysid` safe when the mission stops (`[stop]`): boats
-    /// HOLD and, by default, are disarmed once slow; the copter lands (LAND, until it
-    /// disarms itself) or returns (RTL); GUID_OPTIONS is given back its thrust bit.
-    fn stop_steps(&self, sysid: u8) -> Vec<Step> {
-        if self.control_mode(sysid).is_none() {
-            return Vec::new();
-        }
-        let stop = &self.cfg.stop;
-        if Some(sysid) == self.uav_id {
-            let mut steps = match stop.uav {
-                UavStop::Land => vec![Step::Mode(firmware::COPTER_LAND), Step::Disarmed],
-                UavStop::Rtl => vec![Step::Mode(firmware::COPTER_RTL)],
-            };
-            if self.mission.uav_actuation == UavActuation::Attitude {
-                steps.push(thrust_as_thrust(false));
-            }
-            return steps;
-        }
-        match stop.usv {
-            UsvStop::Hold => vec![Step::Mode(firmware::ROVER_HOLD)],
-            UsvStop::Disarm => vec![
-                Step::Mode(firmware::ROVER_HOLD),
-                Step::Slow {
-                    speed: stop.slow_m_s,
-                },
-                Step::Disarm,
-            ],
-            UsvStop::Rtl => vec![Step::Mode(firmware::ROVER_RTL)],
-        }
-    }
-
-    /// Stopped (by the operator or at shutdown): every vehicle that is armed to its safe
-    /// state. A disarmed one is left as it is.
-    pub fn start_stop_jobs(&mut self) {
-        self.jobs = self
-            .registry
-            .vehicles
-            .iter()
-            .filter(|v| v.armed)
-            .map(|v| Job::new(v.sysid, self.stop_steps(v.sysid)))
-            .collect();
-        self.purpose = JobPurpose::BestEffort;
-    }
-
-    /// Every vehicle is prepared: the control loop takes over, and each vehicle is watched.
-    pub fn enter_running(&mut self, resume: bool) {
+    /// The run starts (or resumes after a hold): a resume restarts the funnel and path from
+    /// the current error and keeps the mission time (and so the reference); a start begins
+    /// at mission time 0. The copter's yaw is held from here.
+    pub fn enter_running(&mut self, resume: bool, reg: &Registry) {
         if resume {
-            // Funnel and path restart from the current error at the next step; the mission
-            // time (and so the reference) continues from where it was held.
             self.formation.restart_uav();
         } else {
             self.mission_t = 0.0;
         }
         for a in &mut self.acc {
-            a.reset();
+            *a = AccFilter::default();
         }
         self.last_tick = None;
         self.paused = None;
-        self.uav_yaw_hold = self
-            .uav_id
-            .and_then(|id| self.registry.get(id))
+        self.yaw_hold = self
+            .roles
+            .uav
+            .and_then(|id| reg.get(id))
             .and_then(|v| v.yaw());
-        let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
-        self.watch = ids
-            .into_iter()
-            .filter_map(|sysid| {
-                Some(Expect {
-                    sysid,
-                    mode: self.control_mode(sysid)?,
-                    airborne: Some(sysid) == self.uav_id,
-                })
-            })
-            .collect();
-        self.watch_since = Instant::now();
-        let why = if resume { "resumed" } else { "prepared" };
-        self.transition(crate::mission::state::Event::Prepared, Some(why.into()));
     }
 
-    /// One consistent snapshot of the formation, or why there is none.
-    fn snapshot(&mut self) -> Result<FormationMeasurement, String> {
-        let mut usvs = Vec::with_capacity(self.usv_ids.len());
-        let tau = self.cfg.controller.acc_filter_s;
-        let scale = self.cfg.time_scale;
-        for (i, &id) in self.usv_ids.iter().enumerate() {
-            let mut m = self
-                .registry
+    /// A live formation change: the controller keeps its states; the UAV's funnel restarts
+    /// from the new error (`Formation::set_formation`), with the formation's slew.
+    pub fn set_formation(&mut self, def: &FormationDef) -> Result<(), String> {
+        self.formation
+            .set_formation(
+                def.usv_offsets.iter().map(|o| Vector2::from(*o)).collect(),
+                Vector2::from(def.uav_offset),
+                def.altitude,
+            )
+            .map_err(|e| e.to_string())
+    }
+
+    /// One consistent snapshot of the formation into `self.m`, or why there is none.
+    fn snapshot(&mut self, reg: &Registry) -> Result<(), String> {
+        for (i, &id) in self.roles.usvs.iter().enumerate() {
+            let mut m = reg
                 .snapshot_usv(id)
                 .ok_or_else(|| format!("no measurement of USV {id}"))?;
-            if let Some(l) = self.registry.get(id).and_then(|v| v.local) {
+            if let Some(l) = reg.get(id).and_then(|v| v.local) {
                 let f = &mut self.acc[i];
-                f.update(l.at, m.vel_ne, tau, scale);
+                f.update(l.at, m.vel_ne, self.acc_tau_s, self.time_scale);
                 m.acc_ne = f.acc;
             }
-            usvs.push(m);
+            self.m.usvs[i] = m;
         }
-        let uav = match self.uav_id {
-            Some(id) => self
-                .registry
+        if let Some(id) = self.roles.uav {
+            self.m.uav = reg
                 .snapshot_uav(id)
-                .ok_or_else(|| format!("no measurement of UAV {id}"))?,
-            None => UavMeasurement::default(),
-        };
-        Ok(FormationMeasurement {
-            t: self.mission_t,
-            usvs,
-            uav,
-        })
+                .ok_or_else(|| format!("no measurement of UAV {id}"))?;
+        }
+        Ok(())
     }
 
-    /// The control tick.
-    pub fn on_tick(&mut self) {
-        let now = Instant::now();
-        if self.state != MissionState::Running {
-            self.idle_telemetry(now);
-            return;
+    /// The control tick at `now`: the commands (vehicle, message) go to `out`. `stale` is
+    /// the failsafe's verdict on the samples (the first too old, and how old): the tick then
+    /// sends neutral commands instead of a step.
+    pub fn tick(
+        &mut self,
+        now: Instant,
+        boot_ms: u32,
+        reg: &Registry,
+        stale: Option<String>,
+        out: &mut Vec<(u8, MavMessage)>,
+    ) -> Tick {
+        if let Err(why) = self.snapshot(reg) {
+            return Tick::Skipped(why);
         }
-        let nominal = 1.0 / self.mission.control_rate_hz;
-        let dt_wall = match self.last_tick {
-            Some(t) => now
-                .duration_since(t)
-                .as_secs_f64()
-                .clamp(0.2 * nominal, 5.0 * nominal),
-            None => nominal,
-        };
-        let m = match self.snapshot() {
-            Ok(m) => m,
-            Err(why) => {
-                tracing::debug!(%why, "tick skipped");
-                return;
-            }
-        };
-        if let Some(why) = self.stale_sample(now) {
-            self.pause(now, why, &m);
-            return;
+        if let Some(why) = stale {
+            self.pause(now, why, boot_ms, out);
+            return Tick::Paused;
         }
         if let Some((since, why)) = self.paused.take() {
             let s = now.duration_since(since).as_secs_f64();
@@ -413,10 +349,17 @@ impl Core {
             // The vehicles stood still meanwhile: the UAV's funnel restarts from its error.
             self.formation.restart_uav();
         }
+        let dt_wall = match self.last_tick {
+            Some(t) => now
+                .duration_since(t)
+                .as_secs_f64()
+                .clamp(0.2 * self.nominal_dt, 5.0 * self.nominal_dt),
+            None => self.nominal_dt,
+        };
         self.last_tick = Some(now);
-        let dt = dt_wall * self.cfg.time_scale;
+        let dt = dt_wall * self.time_scale;
         self.mission_t += dt;
-        if let ReferenceDef::Waypoints { points, speed } = &self.mission.reference {
+        if let Some((points, speed)) = &self.waypoints {
             let (k, r) = waypoint_reference(points, *speed, self.mission_t);
             if Some(k) != self.waypoint {
                 tracing::info!(segment = k, "waypoint segment");
@@ -424,106 +367,24 @@ impl Core {
                 self.waypoint = Some(k);
             }
         }
-        let m = FormationMeasurement {
-            t: self.mission_t,
-            ..m
-        };
-        let mut cmd = std::mem::take(&mut self.cmd);
-        self.formation.step(dt, &m, &mut cmd);
+        self.m.t = self.mission_t;
+        self.formation.step(dt, &self.m, &mut self.cmd);
         self.ticks += 1;
-        let boot = self.boot_ms();
-        let external = self.external_leader();
-        let tau_max = self.cfg.scaling.usv_tau_max;
-        let ids = self.usv_ids.clone();
-        for (i, &id) in ids.iter().enumerate() {
-            if external && i == 0 {
-                continue;
-            }
-            let c = &cmd.usvs[i];
-            let msg = match self.mission.usv_actuation {
-                UsvActuation::Velocity => adapters::usv_velocity_command(
-                    self.cfg.scaling.rover_velocity,
-                    id,
-                    boot,
-                    c,
-                    m.usvs[i].eta.z,
-                ),
-                UsvActuation::Force => adapters::usv_force(id, &c.tau, &tau_max),
-            };
-            self.send_to(id, &msg);
-        }
-        if let Some(id) = self.uav_id {
-            let yaw = self.uav_yaw_hold.unwrap_or(m.uav.yaw);
-            let msg = match self.mission.uav_actuation {
-                UavActuation::Attitude => adapters::uav_attitude(
-                    id,
-                    boot,
-                    &cmd.uav.force,
-                    yaw,
-                    self.cfg.scaling.uav_thrust_max_n,
-                ),
-                UavActuation::Velocity => adapters::uav_velocity(id, boot, &cmd.uav.velocity),
-            };
-            self.send_to(id, &msg);
-        }
-        self.cmd = cmd;
-        let frame = self.telemetry_frame(now, &m);
-        self.record_row(now, &m, &frame);
-        self.last_frame = Some(frame.clone());
-        if self.telemetry_due(now) {
-            let _ = self.telemetry_tx.send(Arc::new(frame));
-        }
-    }
-
-    /// Whether a telemetry frame is due at `now` (at `telemetry_rate_hz`); if so, the next
-    /// one is scheduled.
-    fn telemetry_due(&mut self, now: Instant) -> bool {
-        if now < self.next_telemetry {
-            return false;
-        }
-        self.next_telemetry =
-            now + std::time::Duration::from_secs_f64(1.0 / self.mission.telemetry_rate_hz);
-        true
-    }
-
-    /// The first controlled vehicle whose position or attitude is older than its freshness
-    /// limit at `now`, and how old. The limit is `failsafe.fresh_s`, or three periods of the
-    /// rate the autopilot accepted for the stream when that is longer (a vehicle that only
-    /// streams at 5 Hz is not paused between its samples).
-    fn stale_sample(&self, now: Instant) -> Option<String> {
-        let ids = self.usv_ids.iter().chain(self.uav_id.iter());
-        for &id in ids {
-            let v = self.registry.get(id)?;
-            let streams = self.streams.get(&id);
-            for (what, mid, at) in [
-                (
-                    "position",
-                    crate::mavmsg::id::LOCAL_POSITION_NED,
-                    v.last_position,
-                ),
-                ("attitude", crate::mavmsg::id::ATTITUDE, v.attitude_at),
-            ] {
-                let period = streams
-                    .and_then(|s| s.accepted(mid))
-                    .map_or(0.0, |hz| 3.0 / hz);
-                let limit = self
-                    .cfg
-                    .failsafe
-                    .fresh_s
-                    .max(period)
-                    .min(self.cfg.failsafe.stale_s);
-                let age = at.map_or(f64::INFINITY, |t| now.duration_since(t).as_secs_f64());
-                if age > limit {
-                    return Some(format!("vehicle {id}: {what} {age:.2} s old"));
-                }
+        for (i, &id) in self.roles.usvs.iter().enumerate() {
+            if self.roles.commands(id) {
+                let psi = self.m.usvs[i].eta.z;
+                out.push((id, self.usv.command(id, boot_ms, &self.cmd.usvs[i], psi)));
             }
         }
-        None
+        if let Some(id) = self.roles.uav {
+            let yaw = self.yaw_hold.unwrap_or(self.m.uav.yaw);
+            out.push((id, self.uav.command(id, boot_ms, &self.cmd.uav, yaw)));
+        }
+        Tick::Stepped
     }
 
-    /// A tick without the controller: every vehicle's neutral command, the telemetry of
-    /// the last step's errors at the current positions.
-    fn pause(&mut self, now: Instant, why: String, m: &FormationMeasurement) {
+    /// A tick without the controller: every vehicle's neutral command.
+    fn pause(&mut self, now: Instant, why: String, boot_ms: u32, out: &mut Vec<(u8, MavMessage)>) {
         match &mut self.paused {
             Some((_, w)) => *w = why,
             None => {
@@ -533,71 +394,42 @@ impl Core {
         }
         // The next step after the pause takes the nominal period, not the gap.
         self.last_tick = None;
-        let boot = self.boot_ms();
-        let external = self.external_leader();
-        let ids = self.usv_ids.clone();
-        for (i, &id) in ids.iter().enumerate() {
-            if external && i == 0 {
-                continue;
+        for &id in &self.roles.usvs {
+            if self.roles.commands(id) {
+                out.push((id, self.usv.neutral(id, boot_ms)));
             }
-            let msg = match self.mission.usv_actuation {
-                UsvActuation::Velocity => adapters::usv_speed_turn_rate(id, boot, 0.0, 0.0),
-                UsvActuation::Force => adapters::usv_force(
-                    id,
-                    &nalgebra::Vector3::zeros(),
-                    &self.cfg.scaling.usv_tau_max,
-                ),
-            };
-            self.send_to(id, &msg);
         }
-        if let Some(id) = self.uav_id {
-            let msg = match self.mission.uav_actuation {
-                UavActuation::Velocity => {
-                    adapters::uav_velocity(id, boot, &nalgebra::Vector3::zeros())
-                }
-                UavActuation::Attitude => adapters::uav_attitude(
-                    id,
-                    boot,
-                    &self.formation.uav_hold_force(),
-                    self.uav_yaw_hold.unwrap_or(m.uav.yaw),
-                    self.cfg.scaling.uav_thrust_max_n,
-                ),
-            };
-            self.send_to(id, &msg);
-        }
-        if self.telemetry_due(now) {
-            let frame = self.telemetry_frame(now, m);
-            let _ = self.telemetry_tx.send(Arc::new(frame));
+        if let Some(id) = self.roles.uav {
+            let yaw = self.yaw_hold.unwrap_or(self.m.uav.yaw);
+            let hold = self.formation.uav_hold_force();
+            out.push((id, self.uav.neutral(id, boot_ms, &hold, yaw)));
         }
     }
 
-    fn telemetry_frame(&self, now: Instant, m: &FormationMeasurement) -> TelemetryFrame {
+    /// The telemetry frame of the last tick (service time `t_s`): positions of the last
+    /// snapshot, errors and estimates of the last step.
+    pub fn frame(&self, t_s: f64) -> TelemetryFrame {
         let st = self.formation.status();
+        let m = &self.m;
         let usvs = self
-            .usv_ids
+            .roles
+            .usvs
             .iter()
             .enumerate()
             .map(|(i, &sysid)| {
                 let s = st.usvs.get(i).copied().unwrap_or_default();
                 let c = self.cmd.usvs.get(i).copied().unwrap_or_default();
-                let command = match self.mission.usv_actuation {
-                    UsvActuation::Velocity => match self.cfg.scaling.rover_velocity {
-                        adapters::RoverVelocityMode::TurnRate => [c.speed, c.turn_rate, c.psi_d],
-                        _ => [c.v_body.x, c.v_body.y, c.psi_d],
-                    },
-                    UsvActuation::Force => v3(c.tau),
-                };
                 UsvFrame {
                     sysid,
                     position_ned: [m.usvs[i].eta.x, m.usvs[i].eta.y],
                     yaw: m.usvs[i].eta.z,
                     desired_ned: [s.p_d.x, s.p_d.y],
                     error_m: s.e_p.norm(),
-                    command,
+                    command: self.usv.telemetry(&c),
                 }
             })
             .collect();
-        let uav = self.uav_id.map(|sysid| {
+        let uav = self.roles.uav.map(|sysid| {
             let u = &st.uav;
             UavFrame {
                 sysid,
@@ -615,102 +447,26 @@ impl Core {
             }
         });
         TelemetryFrame {
-            t_s: self.t_s(now),
-            state: self.state,
+            t_s,
+            state: MissionState::Running,
             usvs,
             uav,
         }
     }
 
-    /// Telemetry outside Running: positions only (desired = actual, no command).
-    fn idle_telemetry(&mut self, now: Instant) {
-        if !self.telemetry_due(now) {
-            return;
+    /// The last step as the experiment's observers see it (measurement, command, status).
+    pub fn sample(&self) -> controller::experiment::Sample<'_> {
+        controller::experiment::Sample {
+            measurement: &self.m,
+            command: &self.cmd,
+            status: self.formation.status(),
+            truth: Default::default(),
         }
-        let frame_ref = self.registry.frame;
-        let usvs = self
-            .usv_ids
-            .iter()
-            .filter_map(|&sysid| {
-                let v = self.registry.get(sysid)?;
-                let (p, _) = v.position_ned(frame_ref.as_ref())?;
-                Some(UsvFrame {
-                    sysid,
-                    position_ned: [p.x, p.y],
-                    yaw: v.yaw().unwrap_or(0.0),
-                    desired_ned: [p.x, p.y],
-                    error_m: 0.0,
-                    command: [0.0; 3],
-                })
-            })
-            .collect();
-        let uav = self.uav_id.and_then(|sysid| {
-            let v = self.registry.get(sysid)?;
-            let (p, _) = v.position_ned(frame_ref.as_ref())?;
-            let p = [p.x, p.y, -p.z];
-            Some(UavFrame {
-                sysid,
-                position: p,
-                target: p,
-                error: [0.0; 3],
-                eps: [0.0; 3],
-                path: [0.0; 3],
-                funnel: [0.0; 3],
-                rho_hat: [1.0; 3],
-                c_plus_d_hat: [0.0; 3],
-                force: [0.0; 3],
-                clips: 0,
-                reanchors: 0,
-            })
-        });
-        let frame = TelemetryFrame {
-            t_s: self.t_s(now),
-            state: self.state,
-            usvs,
-            uav,
-        };
-        let _ = self.telemetry_tx.send(Arc::new(frame));
     }
+}
 
-    fn record_row(&mut self, now: Instant, m: &FormationMeasurement, f: &TelemetryFrame) {
-        let Some(csv) = self.csv.as_mut() else { return };
-        let st = self.formation.status();
-        let mut row = vec![now.duration_since(self.started).as_secs_f64(), m.t];
-        for (i, u) in f.usvs.iter().enumerate() {
-            let s = st.usvs.get(i).copied().unwrap_or_default();
-            row.extend([
-                u.position_ned[0],
-                u.position_ned[1],
-                u.yaw,
-                u.desired_ned[0],
-                u.desired_ned[1],
-                u.error_m,
-                u.command[0],
-                u.command[1],
-                u.command[2],
-                s.d_hat_p.x,
-                s.d_hat_p.y,
-            ]);
-        }
-        if let Some(u) = &f.uav {
-            for v in [
-                u.position,
-                u.target,
-                u.error,
-                u.eps,
-                u.funnel,
-                u.rho_hat,
-                u.c_plus_d_hat,
-                u.force,
-            ] {
-                row.extend(v);
-            }
-            row.extend(v3(self.cmd.uav.velocity));
-            row.push(st.uav.clips as f64);
-            row.push(st.uav.reanchors as f64);
-        }
-        csv.row(&row);
-    }
+fn v3(v: nalgebra::Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
 }
 
 #[cfg(test)]

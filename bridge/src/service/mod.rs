@@ -1,40 +1,78 @@
 //! The service: starts the links (and the built-in plant when configured), runs the mission
 //! task and returns the [`BridgeHandle`] clients use.
 //!
-//! One task (the mission task, [`core`]) owns the registry, the mission state machine, the
-//! controller and the recorders, and `select!`s over link events, client requests, the
-//! control tick, the GCS heartbeat and a 10 Hz housekeeping tick (failsafe, preparation
-//! steps, stream requests, status). Nothing is shared by locks; a tick always sees one
-//! consistent registry. Every time is `tokio::time`.
+//! The mission task ([`task`]) owns the parts below and routes between them; each part does
+//! one job and knows nothing of the task:
 //!
-//! * [`core`]: the task's state, link events, pass-through, stream requests, status.
-//! * [`control`]: the fixed-rate control step and the actuation adapters' dispatch.
-//! * [`requests`]: the client requests and the mission transitions.
+//! * [`clock`]: the one clock (whole microseconds on tokio's clock).
+//! * [`links`]: the links with their per-link state (sequence, MAVLink version heard).
+//! * [`control`]: the control loop, sans-IO (`tick(now, registry) -> commands`).
+//! * [`publish`]: status, fault report and telemetry to the clients.
+//! * the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
+//!   the failsafes (`crate::failsafe`) and the recorder task (`crate::recorder`).
 
-mod control;
-mod core;
-mod requests;
+pub mod clock;
+pub mod control;
+pub mod links;
+pub mod publish;
+mod task;
 
-pub use control::build_formation;
+pub use control::{build_formation, formation_config, ControlLoop, Tick};
+pub use task::{fleet, roles_of};
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
+#[cfg(feature = "plant")]
 use std::sync::Arc;
 
-use sitl_plant::autopilot::{spawn_plant, PlantHandle};
 use tokio::sync::{broadcast, mpsc, watch};
 use tokio::task::JoinHandle;
 
-use crate::config::{Config, VehicleConfig};
-use crate::handle::{BridgeHandle, MissionState, VehicleKind};
-use crate::link::Endpoint;
+use crate::config::Config;
+use crate::handle::{BridgeHandle, MissionState};
 use crate::recorder::Counts;
+
+/// The built-in plant, when the bridge is built with it (feature `plant`).
+#[cfg(feature = "plant")]
+pub type Plant = Arc<sitl_plant::autopilot::PlantHandle>;
+/// Without the feature there is no plant: `Option<Plant>` is always `None`.
+#[cfg(not(feature = "plant"))]
+pub type Plant = std::convert::Infallible;
+
+/// A request to the plant: checked by `f` here, applied in a task of its own (the mission
+/// task never waits for the plant), answered on `reply`.
+#[cfg(feature = "plant")]
+fn sim_request<F, Fut>(
+    plant: Option<&Plant>,
+    reply: tokio::sync::oneshot::Sender<Result<(), crate::handle::RequestError>>,
+    f: F,
+) where
+    F: FnOnce(Plant) -> Result<Fut, crate::handle::RequestError>,
+    Fut: std::future::Future<Output = Result<(), crate::handle::RequestError>> + Send + 'static,
+{
+    use crate::handle::RequestError;
+    let Some(plant) = plant.cloned() else {
+        let _ = reply.send(Err(RequestError::NotSimulated));
+        return;
+    };
+    match f(plant) {
+        Err(e) => {
+            let _ = reply.send(Err(e));
+        }
+        Ok(fut) => {
+            tokio::spawn(async move {
+                let _ = reply.send(fut.await);
+            });
+        }
+    }
+}
 
 /// Why the service could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
     #[error("configuration: {0}")]
     Config(#[from] crate::config::ConfigError),
+    #[cfg(feature = "plant")]
     #[error("built-in plant: {0}")]
     Plant(#[from] sitl_plant::autopilot::PlantError),
     #[error("controller: {0}")]
@@ -58,9 +96,9 @@ pub struct Summary {
 pub struct Running {
     pub handle: BridgeHandle,
     /// The built-in plant, when the service started it (or was given it).
-    pub plant: Option<Arc<PlantHandle>>,
+    pub plant: Option<Plant>,
     /// The vehicles as configured (filled in from the plant in the embedded default).
-    pub vehicles: Vec<VehicleConfig>,
+    pub vehicles: Vec<crate::config::VehicleConfig>,
     pub tlog: Option<PathBuf>,
     /// The controller's CSV, when recording.
     pub csv: Option<PathBuf>,
@@ -116,6 +154,7 @@ impl Running {
     pub async fn shutdown(self) -> Summary {
         let _ = self.shutdown.send(true);
         let summary = self.task.await.unwrap_or_default();
+        #[cfg(feature = "plant")]
         if let Some(plant) = self.plant {
             if let Ok(p) = Arc::try_unwrap(plant) {
                 p.shutdown().await;
@@ -126,21 +165,23 @@ impl Running {
 }
 
 /// The vehicles of a plant: boats `sysid_base + i` on the instance ports, the copter last.
+#[cfg(feature = "plant")]
 pub fn plant_vehicles(
     cfg: &sitl_plant::autopilot::PlantConfig,
     ports: &[u16],
-) -> Vec<VehicleConfig> {
+) -> Vec<crate::config::VehicleConfig> {
+    use crate::handle::VehicleKind;
     ports
         .iter()
         .enumerate()
-        .map(|(i, port)| VehicleConfig {
+        .map(|(i, port)| crate::config::VehicleConfig {
             sysid: cfg.sysid_base.saturating_add(i as u8),
             kind: if i < cfg.usvs {
                 VehicleKind::Usv
             } else {
                 VehicleKind::Uav
             },
-            endpoint: Endpoint::TcpOut {
+            endpoint: crate::link::Endpoint::TcpOut {
                 host: "127.0.0.1".into(),
                 port: *port,
             },
@@ -151,14 +192,13 @@ pub fn plant_vehicles(
 /// Starts the service; with `config.plant` set (and no `plant` given) the built-in plant is
 /// spawned in-process first and, if no vehicles are configured, the service connects to
 /// every instance over TCP on 127.0.0.1.
-pub async fn start(
-    mut config: Config,
-    plant: Option<Arc<PlantHandle>>,
-) -> Result<Running, StartError> {
+#[cfg_attr(not(feature = "plant"), allow(unused_mut, clippy::clone_on_copy))]
+pub async fn start(mut config: Config, plant: Option<Plant>) -> Result<Running, StartError> {
+    #[cfg(feature = "plant")]
     let plant = match (plant, config.plant.clone()) {
         (Some(p), _) => Some(p),
         (None, Some(pc)) => {
-            let handle = spawn_plant(pc.clone()).await?;
+            let handle = sitl_plant::autopilot::spawn_plant(pc.clone()).await?;
             if config.vehicles.is_empty() {
                 config.vehicles = plant_vehicles(&pc, handle.tcp_ports());
             }
@@ -169,24 +209,29 @@ pub async fn start(
     config.validate()?;
     let (shutdown_tx, shutdown_rx) = watch::channel(false);
     let (req_tx, req_rx) = mpsc::channel(64);
+    let (ev_tx, ev_rx) = mpsc::channel(4096);
     let (telemetry_tx, _) = broadcast::channel(256);
-    let core = core::Core::new(
+    let service = task::Service::new(
         config.clone(),
         plant.clone(),
-        shutdown_rx,
+        &ev_tx,
+        &shutdown_rx,
         telemetry_tx.clone(),
-    )?;
+    )
+    .await?;
+    let p = service.publisher();
     let handle = BridgeHandle {
         requests: req_tx,
-        status: core.status_rx(),
-        mission: core.mission_rx(),
-        formation: core.formation_rx(),
-        faults: core.faults_rx(),
+        status: p.status.subscribe(),
+        mission: p.mission.subscribe(),
+        formation: p.formation.subscribe(),
+        faults: p.faults.subscribe(),
         telemetry: telemetry_tx,
     };
-    let tlog = core.tlog_path();
-    let csv = core.csv_path.clone();
-    let task = tokio::spawn(core.run(req_rx));
+    let tlog = service.recording().map(|r| r.tlog.clone());
+    let csv = service.recording().map(|r| r.csv.clone());
+    drop(ev_tx);
+    let task = tokio::spawn(service.run(ev_rx, req_rx, shutdown_rx));
     Ok(Running {
         handle,
         plant,

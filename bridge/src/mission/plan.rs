@@ -1,0 +1,201 @@
+//! Who does what in a mission: the vehicles' roles (boats in formation order, the copter, an
+//! external leader only watched) and, from their actuation profiles and `[stop]`, the steps
+//! that prepare, hold and stop each one, and what each must stay while running.
+
+use crate::config::{StopConfig, UavStop, UsvStop};
+use crate::firmware::{self, Mode};
+use crate::mission::prepare::{Job, Step};
+use crate::mission::watch::Expect;
+use crate::profile::{UavProfile, UsvProfile};
+use crate::registry::Registry;
+
+/// The vehicles' roles in the formation.
+#[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Roles {
+    /// Boats' system ids in formation order, leader first.
+    pub usvs: Vec<u8>,
+    pub uav: Option<u8>,
+    /// The leader is driven by its own autopilot or a person: watched, not commanded.
+    pub external_leader: bool,
+}
+
+impl Roles {
+    /// Whether the bridge commands vehicle `sysid` (every one but an external leader).
+    pub fn commands(&self, sysid: u8) -> bool {
+        !(self.external_leader && self.usvs.first() == Some(&sysid))
+    }
+
+    pub fn is_uav(&self, sysid: u8) -> bool {
+        self.uav == Some(sysid)
+    }
+}
+
+/// The `attitude` profile's GUID_OPTIONS bit 3 set (preparing) or cleared (stopping).
+fn thrust_as_thrust(on: bool) -> Step {
+    Step::Param {
+        name: "GUID_OPTIONS",
+        bit: firmware::GUID_OPTIONS_THRUST,
+        on,
+    }
+}
+
+/// The plan of one mission.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    pub roles: Roles,
+    pub usv: UsvProfile,
+    pub uav: UavProfile,
+    pub stop: StopConfig,
+    /// The copter's takeoff altitude (m).
+    pub altitude: f64,
+}
+
+impl Plan {
+    /// The mode vehicle `sysid` is flown in, or none for an external leader.
+    pub fn control_mode(&self, sysid: u8) -> Option<Mode> {
+        if self.roles.is_uav(sysid) {
+            return Some(self.uav.guided_mode());
+        }
+        self.roles.commands(sysid).then(|| self.usv.guided_mode())
+    }
+
+    /// The steps that put vehicle `sysid` under control.
+    pub fn prepare_steps(&self, sysid: u8, reg: &Registry) -> Vec<Step> {
+        let mut steps = vec![Step::Telemetry];
+        let Some(mode) = self.control_mode(sysid) else {
+            return steps;
+        };
+        steps.push(Step::Mode(mode));
+        let uav = self.roles.is_uav(sysid);
+        if uav && self.uav.thrust_is_thrust() {
+            steps.push(thrust_as_thrust(true));
+        }
+        steps.push(Step::Arm);
+        if uav {
+            // A copter already flying (a resume, a start while an earlier stop still lands
+            // it) is not asked to take off (ArduCopter refuses): it climbs under the law.
+            let flying = reg
+                .get(sysid)
+                .is_some_and(|v| v.armed && v.height().is_some_and(|h| h > 1.0));
+            if !flying {
+                steps.push(Step::Takeoff {
+                    altitude: self.altitude,
+                });
+            }
+        }
+        steps
+    }
+
+    /// LOITER for `sysid` (copter or boat); none for an external leader.
+    pub fn hold_job(&self, sysid: u8) -> Option<Job> {
+        self.control_mode(sysid)?;
+        let mode = if self.roles.is_uav(sysid) {
+            firmware::COPTER_LOITER
+        } else {
+            firmware::ROVER_LOITER
+        };
+        Some(Job::new(sysid, vec![Step::Mode(mode)]))
+    }
+
+    /// The steps that leave vehicle `sysid` safe when the mission stops (`[stop]`): boats
+    /// HOLD and, by default, are disarmed once slow; the copter lands (LAND, until it
+    /// disarms itself) or returns (RTL); GUID_OPTIONS is given back its thrust bit.
+    pub fn stop_steps(&self, sysid: u8) -> Vec<Step> {
+        if self.control_mode(sysid).is_none() {
+            return Vec::new();
+        }
+        let stop = &self.stop;
+        if self.roles.is_uav(sysid) {
+            let mut steps = match stop.uav {
+                UavStop::Land => vec![Step::Mode(firmware::COPTER_LAND), Step::Disarmed],
+                UavStop::Rtl => vec![Step::Mode(firmware::COPTER_RTL)],
+            };
+            if self.uav.thrust_is_thrust() {
+                steps.push(thrust_as_thrust(false));
+            }
+            return steps;
+        }
+        match stop.usv {
+            UsvStop::Hold => vec![Step::Mode(firmware::ROVER_HOLD)],
+            UsvStop::Disarm => vec![
+                Step::Mode(firmware::ROVER_HOLD),
+                Step::Slow {
+                    speed: stop.slow_m_s,
+                },
+                Step::Disarm,
+            ],
+            UsvStop::Rtl => vec![Step::Mode(firmware::ROVER_RTL)],
+        }
+    }
+
+    /// What every controlled vehicle of `reg` must stay while running.
+    pub fn expectations(&self, reg: &Registry) -> Vec<Expect> {
+        reg.vehicles
+            .iter()
+            .filter_map(|v| {
+                Some(Expect {
+                    sysid: v.sysid,
+                    mode: self.control_mode(v.sysid)?,
+                    airborne: self.roles.is_uav(v.sysid),
+                })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::adapters::RoverVelocityMode;
+    use crate::handle::VehicleKind;
+    use crate::registry::Vehicle;
+
+    fn plan(external_leader: bool) -> Plan {
+        Plan {
+            roles: Roles {
+                usvs: vec![1, 2],
+                uav: Some(5),
+                external_leader,
+            },
+            usv: UsvProfile::Velocity {
+                mode: RoverVelocityMode::TurnRate,
+            },
+            uav: UavProfile::Attitude { thrust_max_n: 20.0 },
+            stop: StopConfig::default(),
+            altitude: 5.0,
+        }
+    }
+
+    fn registry() -> Registry {
+        let mut reg = Registry::new(None);
+        reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "a".into()));
+        reg.add(Vehicle::new(2, VehicleKind::Usv, Some(1), 0, "a".into()));
+        reg.add(Vehicle::new(5, VehicleKind::Uav, None, 0, "a".into()));
+        reg
+    }
+
+    #[test]
+    fn the_copter_sets_its_thrust_bit_arms_and_takes_off() {
+        let p = plan(false);
+        let steps = p.prepare_steps(5, &registry());
+        assert_eq!(steps.first(), Some(&Step::Telemetry));
+        assert_eq!(steps.get(1), Some(&Step::Mode(firmware::COPTER_GUIDED)));
+        assert!(steps.contains(&thrust_as_thrust(true)));
+        assert!(matches!(steps.last(), Some(Step::Takeoff { altitude }) if *altitude == 5.0));
+        assert!(p.stop_steps(5).contains(&thrust_as_thrust(false)));
+    }
+
+    #[test]
+    fn an_external_leader_is_only_watched_for_telemetry() {
+        let p = plan(true);
+        assert_eq!(p.prepare_steps(1, &registry()), vec![Step::Telemetry]);
+        assert!(p.hold_job(1).is_none() && p.stop_steps(1).is_empty());
+        let watched: Vec<u8> = p
+            .expectations(&registry())
+            .iter()
+            .map(|e| e.sysid)
+            .collect();
+        assert_eq!(watched, vec![2, 5]);
+        assert_eq!(p.control_mode(2), Some(firmware::ROVER_GUIDED));
+    }
+}

@@ -1,0 +1,401 @@
+//! `bridge replay FILE.tlog`: a recorded mission's telemetry through the control loop again.
+//!
+//! The recording (`crate::recorder`) is the tlog (every frame in and out, stamped with the
+//! service clock) and its control log (what the control loop was told: the mission, the
+//! start of the run, formation changes, every tick with the failsafe's verdict, each with
+//! the number of inbound frames ingested by then). The replay rebuilds the service's
+//! registry from the inbound frames and drives the same [`ControlLoop`] as the live service
+//! at the recorded tick times, so with the recorded profile it computes the recorded
+//! commands bit for bit; with `--profile` it answers what the other law would have commanded
+//! from the same telemetry (open loop: the vehicles did what the recorded commands made
+//! them do).
+//!
+//! Outputs in `--out`: `replay.json` (the comparison, [`Report`]), `metrics.json` and the
+//! plots of `bridge simulate` (`experiment`), and `commands.csv` (per command: time,
+//! vehicle, the recorded and the replayed values).
+//!
+//! Limits: a frame is taken as the bridge's own when it carries the bridge's system and
+//! component id (`[gcs]`), so a pass-through GCS using the same ids would be misread; a
+//! command the link dropped was never recorded and is not compared (counted as
+//! `commands_unrecorded`).
+
+use std::collections::HashMap;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use controller::metrics::{MetricsAccumulator, RunInfo};
+use controller::Profile;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MavlinkVersion, Message};
+use serde::{Deserialize, Serialize};
+
+use crate::config::Config;
+use crate::link::{Decoder, Frame};
+use crate::recorder::{ControlEvent, Paths, Stamped};
+use crate::service::clock::Clock;
+use crate::service::{fleet, formation_config, roles_of, ControlLoop, Tick};
+
+/// `bridge replay` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording's .tlog (its .control.jsonl must be beside it).
+    pub tlog: PathBuf,
+    /// Replay with this controller profile instead of the recorded one.
+    #[arg(long, value_parser = parse_profile)]
+    pub profile: Option<Profile>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn parse_profile(s: &str) -> Result<Profile, String> {
+    serde_json::from_value(serde_json::Value::String(s.into()))
+        .map_err(|_| format!("unknown profile {s:?} (paper, improved)"))
+}
+
+/// What a replay found (`replay.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// The profile the mission was recorded with, and the one replayed.
+    pub recorded_profile: Profile,
+    pub replayed_profile: Profile,
+    /// Ticks replayed, of which controller steps and pauses.
+    pub ticks: u64,
+    pub steps: u64,
+    pub paused: u64,
+    /// Commands computed by the replay and found in the recording, and of those the ones
+    /// identical to the byte.
+    pub commands_compared: u64,
+    pub commands_identical: u64,
+    /// Commands computed but absent from the recording (dropped by the link live).
+    pub commands_unrecorded: u64,
+    /// Inbound frames ingested.
+    pub frames_in: u64,
+}
+
+/// One frame of a tlog.
+struct Entry {
+    unix_us: u64,
+    frame: Frame,
+}
+
+/// The frames of a tlog, in order (an unreadable tail is an error).
+fn read_tlog(path: &Path) -> Result<Vec<Entry>> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut out = Vec::new();
+    let mut i = 0usize;
+    while i < bytes.len() {
+        let Some(stamp) = bytes.get(i..i + 8) else {
+            bail!("{}: truncated stamp at byte {i}", path.display());
+        };
+        let mut b = [0u8; 8];
+        b.copy_from_slice(stamp);
+        let unix_us = u64::from_be_bytes(b);
+        let rest = &bytes[i + 8..];
+        let len = match rest.first() {
+            Some(0xFE) => 8 + usize::from(*rest.get(1).unwrap_or(&0)),
+            Some(0xFD) => {
+                let signed = rest.get(2).is_some_and(|f| f & 1 != 0);
+                12 + usize::from(*rest.get(1).unwrap_or(&0)) + if signed { 13 } else { 0 }
+            }
+            _ => bail!("{}: no frame at byte {}", path.display(), i + 8),
+        };
+        let Some(raw) = rest.get(..len) else {
+            bail!("{}: truncated frame at byte {}", path.display(), i + 8);
+        };
+        let mut d = Decoder::new();
+        d.push(raw);
+        if let Some(frame) = d.next_frame() {
+            out.push(Entry { unix_us, frame });
+        }
+        i += 8 + len;
+    }
+    Ok(out)
+}
+
+fn read_control_log(path: &Path) -> Result<Vec<Stamped>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(n, l)| {
+            serde_json::from_str(l).with_context(|| format!("{}:{}", path.display(), n + 1))
+        })
+        .collect()
+}
+
+fn is_setpoint(m: &MavMessage) -> bool {
+    matches!(
+        m,
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
+            | MavMessage::SET_ATTITUDE_TARGET(_)
+            | MavMessage::MANUAL_CONTROL(_)
+    )
+}
+
+fn payload(m: &MavMessage) -> Vec<u8> {
+    let mut buf = [0u8; 255];
+    let n = m.ser(MavlinkVersion::V2, &mut buf);
+    buf[..n].to_vec()
+}
+
+/// Three numbers of a setpoint, for `commands.csv`.
+fn values(m: &MavMessage) -> [f64; 3] {
+    match m {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) => {
+            let yaw_or_rate = if s.yaw_rate != 0.0 { s.yaw_rate } else { s.yaw };
+            [f64::from(s.vx), f64::from(s.vy), f64::from(yaw_or_rate)]
+        }
+        MavMessage::SET_ATTITUDE_TARGET(a) => {
+            let (q0, q1, q2, q3) = (a.q[0], a.q[1], a.q[2], a.q[3]);
+            let roll = (2.0 * (q0 * q1 + q2 * q3)).atan2(1.0 - 2.0 * (q1 * q1 + q2 * q2));
+            let pitch = (2.0 * (q0 * q2 - q3 * q1)).clamp(-1.0, 1.0).asin();
+            [f64::from(roll), f64::from(pitch), f64::from(a.thrust)]
+        }
+        MavMessage::MANUAL_CONTROL(c) => [f64::from(c.x), f64::from(c.y), f64::from(c.r)],
+        _ => [0.0; 3],
+    }
+}
+
+/// Replays the recording of `tlog`; `observe` sees every controller step. Writes
+/// `commands.csv` into `out` when given.
+pub fn replay(
+    tlog: &Path,
+    profile: Option<Profile>,
+    commands_csv: Option<&Path>,
+    mut observe: impl FnMut(&controller::experiment::Sample<'_>),
+) -> Result<Report> {
+    let paths = Paths::of_tlog(tlog);
+    let events = read_control_log(&paths.control)?;
+    let Some(Stamped {
+        event:
+            ControlEvent::Header {
+                unix_start_us,
+                config,
+                ..
+            },
+        ..
+    }) = events.first()
+    else {
+        bail!("{}: no header line", paths.control.display());
+    };
+    let cfg: Config = (**config).clone();
+    let clock = Clock::replaying(*unix_start_us);
+    let ours = (u32::from(cfg.gcs.sysid), cfg.gcs.component);
+    let entries = read_tlog(tlog)?;
+    let mut inbound = Vec::new();
+    let mut recorded: HashMap<(u64, u8), MavMessage> = HashMap::new();
+    for e in entries {
+        let from_us = (e.frame.header.system_id, e.frame.header.component_id) == ours;
+        if !from_us {
+            inbound.push(e);
+            continue;
+        }
+        if let Some(m) = e.frame.message.filter(is_setpoint) {
+            if let Some(t) = m.target_system_id() {
+                recorded.insert((e.unix_us, t), m);
+            }
+        }
+    }
+    let mission0 = cfg.mission.clone();
+    let (mut registry, _) = fleet(&cfg, &mission0, &[]);
+    let mut control: Option<ControlLoop> = None;
+    let mut recorded_profile = mission0.profile;
+    let mut next_in = 0usize;
+    let mut out = Vec::new();
+    let mut csv = match commands_csv {
+        Some(p) => {
+            let mut w = std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+            );
+            writeln!(
+                w,
+                "t_s,sysid,message,rec_0,rec_1,rec_2,replay_0,replay_1,replay_2"
+            )?;
+            Some(w)
+        }
+        None => None,
+    };
+    let mut report = Report {
+        recorded_profile,
+        replayed_profile: profile.unwrap_or(recorded_profile),
+        ticks: 0,
+        steps: 0,
+        paused: 0,
+        commands_compared: 0,
+        commands_identical: 0,
+        commands_unrecorded: 0,
+        frames_in: 0,
+    };
+    for ev in &events[1..] {
+        // The frames the service had ingested before this event, at their own times.
+        while (next_in as u64) < ev.frames_in {
+            let Some(e) = inbound.get(next_in) else {
+                bail!(
+                    "the control log expects {} inbound frames, the tlog has {}",
+                    ev.frames_in,
+                    inbound.len()
+                );
+            };
+            if let Some(at) = clock.from_unix_us(e.unix_us) {
+                registry.ingest(&e.frame, at);
+            }
+            next_in += 1;
+        }
+        let now = clock.at_us(ev.t_us);
+        match &ev.event {
+            ControlEvent::Header { .. } => bail!("a second header line"),
+            ControlEvent::Mission { mission, formation } => {
+                recorded_profile = mission.profile;
+                let mut m = (**mission).clone();
+                if let Some(p) = profile {
+                    m.profile = p;
+                }
+                let roles = roles_of(&cfg, &m);
+                control = Some(
+                    ControlLoop::new(&cfg, &m, formation, roles)
+                        .map_err(anyhow::Error::msg)
+                        .context("the recorded mission")?,
+                );
+            }
+            ControlEvent::Running { resume } => {
+                if let Some(c) = control.as_mut() {
+                    c.enter_running(*resume, &registry);
+                }
+            }
+            ControlEvent::Formation { formation } => {
+                if let Some(c) = control.as_mut() {
+                    c.set_formation(formation).map_err(anyhow::Error::msg)?;
+                }
+            }
+            ControlEvent::Tick { stale } => {
+                let Some(c) = control.as_mut() else {
+                    bail!("a tick before any mission");
+                };
+                report.ticks += 1;
+                out.clear();
+                let tick = c.tick(now, clock.boot_ms(now), &registry, stale.clone(), &mut out);
+                match tick {
+                    Tick::Stepped => {
+                        report.steps += 1;
+                        observe(&c.sample());
+                    }
+                    Tick::Paused => report.paused += 1,
+                    Tick::Skipped(_) => {}
+                }
+                let stamp = clock.unix_us(now);
+                for (id, msg) in &out {
+                    let Some(rec) = recorded.get(&(stamp, *id)) else {
+                        report.commands_unrecorded += 1;
+                        continue;
+                    };
+                    report.commands_compared += 1;
+                    if payload(rec) == payload(msg) {
+                        report.commands_identical += 1;
+                    }
+                    if let Some(w) = csv.as_mut() {
+                        let (r, p) = (values(rec), values(msg));
+                        writeln!(
+                            w,
+                            "{},{id},{},{},{},{},{},{},{}",
+                            clock.t_s(now),
+                            msg.message_name(),
+                            r[0],
+                            r[1],
+                            r[2],
+                            p[0],
+                            p[1],
+                            p[2]
+                        )?;
+                    }
+                }
+            }
+        }
+    }
+    if let Some(mut w) = csv {
+        w.flush()?;
+    }
+    report.recorded_profile = recorded_profile;
+    report.replayed_profile = profile.unwrap_or(recorded_profile);
+    report.frames_in = next_in as u64;
+    Ok(report)
+}
+
+/// The number of controller ticks in a recording (for the plots' buffers).
+fn tick_count(tlog: &Path) -> Result<usize> {
+    let events = read_control_log(&Paths::of_tlog(tlog).control)?;
+    Ok(events
+        .iter()
+        .filter(|e| matches!(e.event, ControlEvent::Tick { .. }))
+        .count())
+}
+
+/// The mission and formation of the recording's last mission line, and its configuration.
+fn last_mission(
+    tlog: &Path,
+) -> Result<(
+    Config,
+    crate::handle::MissionDef,
+    crate::handle::FormationDef,
+)> {
+    let events = read_control_log(&Paths::of_tlog(tlog).control)?;
+    let mut cfg = None;
+    let mut mission = None;
+    for e in events {
+        match e.event {
+            ControlEvent::Header { config, .. } => cfg = Some(*config),
+            ControlEvent::Mission {
+                mission: m,
+                formation,
+            } => mission = Some((*m, formation)),
+            _ => {}
+        }
+    }
+    match (cfg, mission) {
+        (Some(c), Some((m, f))) => Ok((c, m, f)),
+        _ => bail!("the control log has no header or no mission"),
+    }
+}
+
+/// Entry point of `bridge replay`.
+pub fn main(args: &ReplayArgs) -> Result<Report> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let (cfg, mut mission, formation) = last_mission(&args.tlog)?;
+    if let Some(p) = args.profile {
+        mission.profile = p;
+    }
+    let fc = formation_config(&cfg, &mission, &formation);
+    let dt = 1.0 / mission.control_rate_hz;
+    let steps = tick_count(&args.tlog)?;
+    let info = RunInfo::new("replay", &fc, dt, steps as f64 * dt, None);
+    let mut acc = MetricsAccumulator::new(info);
+    let mut plots = experiment::plots::PlotRecorder::new(fc.offsets.len(), steps.max(1));
+    let report = replay(
+        &args.tlog,
+        args.profile,
+        Some(&args.out.join("commands.csv")),
+        |s| {
+            acc.push(s);
+            plots.push(s);
+        },
+    )?;
+    let metrics = acc.finish();
+    std::fs::write(
+        args.out.join("metrics.json"),
+        serde_json::to_string_pretty(&metrics)?,
+    )?;
+    std::fs::write(
+        args.out.join("replay.json"),
+        serde_json::to_string_pretty(&report)?,
+    )?;
+    let title = format!(
+        "replay of {} ({:?} law)",
+        args.tlog.display(),
+        report.replayed_profile
+    );
+    plots.render(&args.out, &title, &fc.reference)?;
+    Ok(report)
+}

@@ -1,0 +1,665 @@
+//! The mission task: owns the parts and routes between them, as in the data-flow diagram of
+//! docs/architecture.md:
+//!
+//! ```text
+//! links --frames--> registry --snapshot--> control loop --commands--> links
+//!   |                  |  \--------------> mission run (jobs, watch) --commands--> links
+//!   |                  \--> failsafe (lost, stale) --events--> mission run, control loop
+//!   \--every frame in and out, control events--> recorder task
+//! registry, run, control loop --> publisher --> status, faults, telemetry (clients)
+//! clients --requests--> mission run, control loop
+//! ```
+//!
+//! One task, so a tick always sees one consistent registry and nothing is shared by locks.
+//! Every time comes from the one [`Clock`]. Nothing here waits on I/O: the links and the
+//! recorder are their own tasks, and a request to the built-in plant is answered from a task
+//! of its own.
+
+use std::sync::Arc;
+
+use controller::record::{Columns, StepRow};
+use mavlink::dialects::ardupilotmega::{MavMessage, GPS_GLOBAL_ORIGIN_DATA};
+use mavlink::{Message, MessageData};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+use tokio::time::{Duration, Instant, MissedTickBehavior};
+
+use crate::config::Config;
+use crate::failsafe::{self, Change};
+use crate::frames::MissionFrame;
+use crate::handle::{
+    Envelope, FormationDef, MissionDef, MissionState, ReferenceDef, Request, RequestError,
+    TelemetryFrame, VehicleKind,
+};
+use crate::link::{Frame, LinkEvent};
+use crate::mavmsg;
+use crate::mission::plan::{Plan, Roles};
+use crate::mission::prepare::Out;
+use crate::mission::run::{MissionRun, Outcome};
+use crate::mission::state::Event;
+use crate::profile::{UavProfile, UsvProfile};
+use crate::recorder::{ControlEvent, Recorder, Stamped};
+use crate::registry::{Registry, Vehicle};
+use crate::streams::{Ask, Negotiation};
+use crate::validate;
+
+use super::clock::Clock;
+use super::control::{ControlLoop, Tick};
+use super::links::Links;
+use super::publish::{self, Publisher, View};
+use super::{Plant, StartError, Summary};
+
+/// The registry of the configured vehicles (on links `link_of[i]`) and their roles in
+/// `mission`.
+pub fn fleet(cfg: &Config, mission: &MissionDef, link_of: &[usize]) -> (Registry, Roles) {
+    let mut registry = Registry::new(cfg.origin.map(MissionFrame::new));
+    let mut roles = Roles {
+        external_leader: matches!(mission.reference, ReferenceDef::External),
+        ..Roles::default()
+    };
+    for (i, v) in cfg.vehicles.iter().enumerate() {
+        let index = match v.kind {
+            VehicleKind::Usv => {
+                roles.usvs.push(v.sysid);
+                Some(roles.usvs.len() - 1)
+            }
+            VehicleKind::Uav => {
+                roles.uav = Some(v.sysid);
+                None
+            }
+        };
+        let link = link_of.get(i).copied().unwrap_or(0);
+        let mut vehicle = Vehicle::new(v.sysid, v.kind, index, link, v.endpoint.to_string());
+        vehicle.our_sysid = cfg.gcs.sysid;
+        registry.add(vehicle);
+    }
+    (registry, roles)
+}
+
+/// The roles of `mission` for the vehicles of `cfg`.
+pub fn roles_of(cfg: &Config, mission: &MissionDef) -> Roles {
+    fleet(cfg, mission, &[]).1
+}
+
+fn plan_of(cfg: &Config, mission: &MissionDef, formation: &FormationDef, roles: Roles) -> Plan {
+    Plan {
+        roles,
+        usv: UsvProfile::from_config(mission, &cfg.scaling),
+        uav: UavProfile::from_config(mission, &cfg.scaling),
+        stop: cfg.stop.clone(),
+        altitude: formation.altitude,
+    }
+}
+
+/// The streams every vehicle is asked for: (message id, Hz).
+fn wanted_streams(cfg: &Config) -> Vec<(u32, f64)> {
+    use mavlink::dialects::ardupilotmega::{
+        ATTITUDE_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
+        GPS_RAW_INT_DATA, LOCAL_POSITION_NED_DATA, SYS_STATUS_DATA,
+    };
+    let s = &cfg.streams;
+    vec![
+        (LOCAL_POSITION_NED_DATA::ID, s.position_hz),
+        (ATTITUDE_DATA::ID, s.position_hz),
+        (GLOBAL_POSITION_INT_DATA::ID, s.global_hz),
+        (SYS_STATUS_DATA::ID, s.status_hz),
+        (GPS_RAW_INT_DATA::ID, s.status_hz),
+        (EKF_STATUS_REPORT_DATA::ID, s.status_hz),
+        (EXTENDED_SYS_STATE_DATA::ID, s.status_hz),
+    ]
+}
+
+fn conflict(state: MissionState, message: impl Into<String>) -> RequestError {
+    RequestError::Conflict {
+        state,
+        message: message.into(),
+    }
+}
+
+fn invalid_mission(message: String) -> RequestError {
+    RequestError::Invalid {
+        field: "mission".into(),
+        message,
+    }
+}
+
+pub(super) struct Service {
+    cfg: Config,
+    clock: Clock,
+    links: Links,
+    registry: Registry,
+    streams: Negotiation,
+    plan: Plan,
+    run: MissionRun,
+    mission: MissionDef,
+    formation: FormationDef,
+    control: ControlLoop,
+    publisher: Publisher,
+    recorder: Option<Recorder>,
+    /// Inbound frames recorded so far (the control log's position in the tlog).
+    frames_in: u64,
+    plant: Option<Plant>,
+    /// The commands of one tick (kept to reuse its storage).
+    commands: Vec<(u8, MavMessage)>,
+    /// The CSV row of a step (kept to reuse its storage).
+    row: StepRow,
+}
+
+/// A CSV line of the paper's formation is about 2.5 KiB.
+const CSV_LINE_BYTES: usize = 4096;
+
+/// The controller CSV's columns for the vehicles of `roles` (no plant truth live).
+fn csv_columns(roles: &Roles) -> Columns {
+    Columns {
+        usvs: roles.usvs.len(),
+        uav: roles.uav.is_some(),
+        truth: false,
+    }
+}
+
+impl Service {
+    pub async fn new(
+        cfg: Config,
+        plant: Option<Plant>,
+        events: &mpsc::Sender<LinkEvent>,
+        shutdown: &watch::Receiver<bool>,
+        telemetry: broadcast::Sender<Arc<TelemetryFrame>>,
+    ) -> Result<Self, StartError> {
+        let clock = Clock::start();
+        let now = clock.now();
+        let (links, link_of) = Links::spawn(&cfg, events, shutdown);
+        let mission = cfg.mission.clone();
+        let formation = cfg.formation.clone();
+        let (registry, roles) = fleet(&cfg, &mission, &link_of);
+        let control = ControlLoop::new(&cfg, &mission, &formation, roles.clone())
+            .map_err(StartError::Controller)?;
+        let recorder = match &cfg.recording.dir {
+            Some(dir) => {
+                let stamp = clock.unix_start_us() / 1_000_000;
+                let mut header = Vec::new();
+                csv_columns(&roles).write_header(&mut header)?;
+                let r = Recorder::create(&dir.join(format!("bridge-{stamp}")), &header).await?;
+                tracing::info!(tlog = %r.paths().tlog.display(), "recording");
+                Some(r)
+            }
+            None => None,
+        };
+        let publisher = Publisher::new(
+            mission.clone(),
+            formation.clone(),
+            telemetry,
+            plant.is_some(),
+            now,
+        );
+        let mut s = Self {
+            streams: Negotiation::new(wanted_streams(&cfg)),
+            plan: plan_of(&cfg, &mission, &formation, roles.clone()),
+            run: MissionRun::new(now),
+            clock,
+            links,
+            registry,
+            mission,
+            formation,
+            control,
+            publisher,
+            recorder,
+            frames_in: 0,
+            plant,
+            commands: Vec::new(),
+            row: StepRow::new(csv_columns(&roles)),
+            cfg,
+        };
+        let header = ControlEvent::Header {
+            unix_start_us: s.clock.unix_start_us(),
+            config: Box::new(s.cfg.clone()),
+            roles,
+        };
+        s.record_event(now, header);
+        s.record_mission(now);
+        Ok(s)
+    }
+
+    pub fn publisher(&self) -> &Publisher {
+        &self.publisher
+    }
+
+    pub fn recording(&self) -> Option<&crate::recorder::Paths> {
+        self.recorder.as_ref().map(Recorder::paths)
+    }
+
+    fn control_interval(&self) -> tokio::time::Interval {
+        let hz = self.mission.control_rate_hz.clamp(1.0, 200.0);
+        let mut i = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
+        i.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        i
+    }
+
+    /// The task: until `shutdown`, routes link events, client requests and the timers.
+    pub async fn run(
+        mut self,
+        mut events: mpsc::Receiver<LinkEvent>,
+        mut requests: mpsc::Receiver<Envelope>,
+        mut shutdown: watch::Receiver<bool>,
+    ) -> Summary {
+        let mut control = self.control_interval();
+        let mut control_hz = self.mission.control_rate_hz;
+        let mut heartbeat = tokio::time::interval(Duration::from_secs(1));
+        heartbeat.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut house = tokio::time::interval(Duration::from_millis(100));
+        house.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        loop {
+            tokio::select! {
+                biased;
+                _ = shutdown.changed() => break,
+                Some(ev) = events.recv() => {
+                    self.on_link_event(ev);
+                    // Drain what else is queued, bounded, so a tick sees fresh telemetry.
+                    for _ in 0..256 {
+                        match events.try_recv() {
+                            Ok(ev) => self.on_link_event(ev),
+                            Err(_) => break,
+                        }
+                    }
+                }
+                Some((req, reply)) = requests.recv() => {
+                    self.on_request(req, reply);
+                    if self.mission.control_rate_hz != control_hz {
+                        control_hz = self.mission.control_rate_hz;
+                        control = self.control_interval();
+                    }
+                }
+                _ = control.tick() => self.on_tick(),
+                _ = heartbeat.tick() => self.send_heartbeats(),
+                _ = house.tick() => self.housekeeping(),
+            }
+        }
+        let mut summary = Summary {
+            tlog: self.recording().map(|p| p.tlog.clone()),
+            csv: self.recording().map(|p| p.csv.clone()),
+            frames_sent: self.links.frames_sent(),
+            ..Summary::default()
+        };
+        if let Some(r) = self.recorder.take() {
+            summary.recorded = r.close().await;
+        }
+        summary
+    }
+
+    fn record_event(&mut self, now: Instant, event: ControlEvent) {
+        let t_us = self.clock.us(now);
+        let frames_in = self.frames_in;
+        if let Some(r) = self.recorder.as_mut() {
+            r.event(Stamped {
+                t_us,
+                frames_in,
+                event,
+            });
+        }
+    }
+
+    fn record_mission(&mut self, now: Instant) {
+        let e = ControlEvent::Mission {
+            mission: Box::new(self.mission.clone()),
+            formation: self.formation.clone(),
+        };
+        self.record_event(now, e);
+    }
+
+    fn on_link_event(&mut self, ev: LinkEvent) {
+        match ev {
+            LinkEvent::Frame { link, frame } => self.on_frame(link, *frame),
+            LinkEvent::Connected { link } => {
+                if let Some(e) = self.links.endpoint(link) {
+                    tracing::info!(link, endpoint = %e, "link up");
+                }
+                // Streams are asked for again on this link.
+                let ids: Vec<u8> = self
+                    .registry
+                    .vehicles
+                    .iter()
+                    .filter(|v| v.link == link)
+                    .map(|v| v.sysid)
+                    .collect();
+                for id in ids {
+                    self.streams.reset(id);
+                }
+            }
+            LinkEvent::Disconnected { link, reason } => {
+                if let Some(e) = self.links.endpoint(link) {
+                    tracing::warn!(link, endpoint = %e, %reason, "link down");
+                }
+            }
+        }
+    }
+
+    fn on_frame(&mut self, link: usize, mut frame: Frame) {
+        let now = self.clock.now();
+        self.links.heard(link, frame.version);
+        let gcs = self.links.is_gcs(link);
+        if !gcs {
+            self.registry.ingest(&frame, now);
+        }
+        let raw = Arc::new(std::mem::take(&mut frame.raw));
+        if let Some(r) = self.recorder.as_mut() {
+            r.frame(self.clock.unix_us(now), raw.clone(), true);
+            self.frames_in += 1;
+        }
+        if !gcs {
+            // Pass-through: every vehicle frame to every GCS.
+            if self.links.has_gcs() {
+                self.links.forward_to_gcs(&raw);
+            }
+            return;
+        }
+        // A GCS's frame goes to the vehicle it targets (all vehicle links when broadcast).
+        let target = frame.message.as_ref().and_then(|m| m.target_system_id());
+        match target {
+            Some(t) if t != 0 => {
+                if let Some(v) = self.registry.get(t) {
+                    self.links.forward(v.link, raw);
+                }
+            }
+            _ => {
+                for l in self.links.vehicle_links() {
+                    self.links.forward(l, raw.clone());
+                }
+            }
+        }
+    }
+
+    /// Encodes `msg` from us and sends it on `link` (recorded at `now`).
+    fn send_on(&mut self, link: usize, msg: &MavMessage, now: Instant) {
+        if let Some(raw) = self.links.send(link, msg) {
+            if let Some(r) = self.recorder.as_mut() {
+                r.frame(self.clock.unix_us(now), raw, false);
+            }
+        }
+    }
+
+    /// Sends `msg` to vehicle `sysid`.
+    fn send_to(&mut self, sysid: u8, msg: &MavMessage, now: Instant) {
+        if let Some(link) = self.registry.get(sysid).map(|v| v.link) {
+            self.send_on(link, msg, now);
+        }
+    }
+
+    fn send_heartbeats(&mut self) {
+        let now = self.clock.now();
+        let hb = mavmsg::gcs_heartbeat();
+        for link in self.links.vehicle_links() {
+            self.send_on(link, &hb, now);
+        }
+    }
+
+    /// The control tick.
+    fn on_tick(&mut self) {
+        let now = self.clock.now();
+        let t_s = self.clock.t_s(now);
+        let state = self.run.state();
+        if state != MissionState::Running {
+            if self
+                .publisher
+                .telemetry_due(now, self.mission.telemetry_rate_hz)
+            {
+                let frame = publish::idle_frame(&self.registry, &self.plan.roles, state, t_s);
+                self.publisher.send_telemetry(frame);
+            }
+            return;
+        }
+        let roles = &self.plan.roles;
+        let ids = roles.usvs.iter().chain(roles.uav.iter()).copied();
+        let stale =
+            failsafe::stale_sample(&self.registry, ids, &self.streams, &self.cfg.failsafe, now);
+        self.record_event(
+            now,
+            ControlEvent::Tick {
+                stale: stale.clone(),
+            },
+        );
+        let mut out = std::mem::take(&mut self.commands);
+        let tick = self.control.tick(
+            now,
+            self.clock.boot_ms(now),
+            &self.registry,
+            stale,
+            &mut out,
+        );
+        for (id, msg) in out.drain(..) {
+            self.send_to(id, &msg, now);
+        }
+        self.commands = out;
+        match tick {
+            Tick::Skipped(why) => tracing::debug!(%why, "tick skipped"),
+            Tick::Stepped | Tick::Paused => {
+                if tick == Tick::Stepped {
+                    if let Some(r) = self.recorder.as_mut() {
+                        self.row.fill_from_sample(&self.control.sample());
+                        let mut line = Vec::with_capacity(CSV_LINE_BYTES);
+                        if self.row.write_csv(&mut line).is_ok() {
+                            r.row(line);
+                        }
+                    }
+                }
+                if self
+                    .publisher
+                    .telemetry_due(now, self.mission.telemetry_rate_hz)
+                {
+                    self.publisher.send_telemetry(self.control.frame(t_s));
+                }
+            }
+        }
+    }
+
+    fn housekeeping(&mut self) {
+        let now = self.clock.now();
+        for ask in self.streams.poll(&self.registry, now) {
+            let (sysid, msg) = match ask {
+                Ask::Interval { sysid, id, hz } => {
+                    (sysid, mavmsg::set_message_interval(sysid, id, hz))
+                }
+                Ask::Origin { sysid } => (
+                    sysid,
+                    mavmsg::request_message(sysid, GPS_GLOBAL_ORIGIN_DATA::ID),
+                ),
+            };
+            self.send_to(sysid, &msg, now);
+        }
+        let stale = Duration::from_secs_f64(self.cfg.failsafe.stale_s);
+        for change in failsafe::check(&mut self.registry, now, stale) {
+            match change {
+                Change::Lost { sysid, reason } => {
+                    tracing::warn!(sysid, %reason, "vehicle lost");
+                    self.run.on_lost(sysid);
+                    if matches!(
+                        self.run.state(),
+                        MissionState::Running | MissionState::Preparing
+                    ) {
+                        let why = format!("failsafe: vehicle {sysid} lost ({reason})");
+                        self.transition(Event::Failsafe, Some(why), now);
+                    }
+                }
+                Change::Back { sysid } => {
+                    tracing::info!(sysid, "vehicle back; resume to continue");
+                    self.run.on_back(sysid, &self.plan);
+                }
+            }
+        }
+        if let Some(why) = self.run.watch(&self.registry, self.clock.t_s(now)) {
+            self.transition(Event::Failsafe, Some(why), now);
+        }
+        let mut outs = Vec::new();
+        let outcome = self.run.poll_jobs(
+            &self.registry,
+            now,
+            &self.cfg.timeouts,
+            &self.plan,
+            &mut outs,
+        );
+        for (sysid, o) in outs {
+            let msg = match o {
+                Out::Command { cmd, params } => mavmsg::command_long(sysid, cmd, params),
+                Out::ParamRead { name } => mavmsg::param_request_read(sysid, name),
+                Out::ParamSet { name, value } => mavmsg::param_set(sysid, name, value),
+            };
+            self.send_to(sysid, &msg, now);
+        }
+        if let Outcome::Prepared { resume } = outcome {
+            self.enter_running(resume, now);
+        }
+        self.publish(now);
+    }
+
+    /// Every vehicle is prepared: the control loop takes over, and each vehicle is watched.
+    fn enter_running(&mut self, resume: bool, now: Instant) {
+        self.record_event(now, ControlEvent::Running { resume });
+        self.control.enter_running(resume, &self.registry);
+        self.run
+            .enter_running(&self.plan, &self.registry, resume, now);
+        self.publish(now);
+    }
+
+    /// Applies a mission event and publishes the new state.
+    fn transition(&mut self, event: Event, reason: Option<String>, now: Instant) -> bool {
+        let ok = self
+            .run
+            .transition(event, reason, now, &self.plan, &self.registry);
+        if ok {
+            self.publish(now);
+        }
+        ok
+    }
+
+    fn publish(&mut self, now: Instant) {
+        let view = View {
+            now,
+            t_s: self.clock.t_s(now),
+            state: self.run.state(),
+            reason: self.run.reason(),
+            since_s: self.clock.t_s(self.run.since()),
+            registry: &self.registry,
+            links: &self.links,
+            control: &self.control,
+            roles: &self.plan.roles,
+            pending: self.run.pending(),
+            vehicle_alarms: self.run.vehicle_alarms(),
+            simulated: self.plant.is_some(),
+            stale_s: self.cfg.failsafe.stale_s,
+        };
+        self.publisher.publish(&view);
+    }
+
+    fn allowed(&self, event: Event) -> Result<(), RequestError> {
+        self.run
+            .allowed(event)
+            .map_err(|why| conflict(self.run.state(), why))
+    }
+
+    /// A client request: checked (bad values -> `Invalid` naming the field, nothing changes;
+    /// wrong state -> `Conflict`; `/sim` without the built-in plant -> `NotSimulated`), then
+    /// applied. A request to the plant is answered from a task of its own.
+    fn on_request(&mut self, req: Request, reply: oneshot::Sender<Result<(), RequestError>>) {
+        tracing::info!(request = ?req, state = ?self.run.state(), "request");
+        let now = self.clock.now();
+        let verdict = match req {
+            #[cfg(feature = "plant")]
+            Request::SimFaults(f) => {
+                let usvs = self.plan.roles.usvs.len();
+                let uav = self.plan.roles.uav.is_some();
+                super::sim_request(self.plant.as_ref(), reply, move |plant| {
+                    crate::sim::check_faults(&f, usvs, uav)?;
+                    Ok(async move { crate::sim::apply_faults(&plant, f).await })
+                });
+                return;
+            }
+            #[cfg(feature = "plant")]
+            Request::SimDisturbances(d) => {
+                super::sim_request(self.plant.as_ref(), reply, move |plant| {
+                    crate::sim::check_disturbances(&d)?;
+                    Ok(async move { crate::sim::apply_disturbances(&plant, d).await })
+                });
+                return;
+            }
+            other => self.apply(other, now),
+        };
+        let _ = reply.send(verdict);
+    }
+
+    fn apply(&mut self, req: Request, now: Instant) -> Result<(), RequestError> {
+        match req {
+            Request::Start => {
+                self.allowed(Event::Start)?;
+                let roles = roles_of(&self.cfg, &self.mission);
+                self.control = ControlLoop::new(&self.cfg, &self.mission, &self.formation, roles)
+                    .map_err(invalid_mission)?;
+                self.record_mission(now);
+                self.transition(Event::Start, Some("operator start".into()), now);
+                self.run.start_preparing(&self.plan, &self.registry, false);
+                Ok(())
+            }
+            Request::Hold => {
+                self.allowed(Event::Hold)?;
+                if self.run.state() != MissionState::Holding {
+                    self.transition(Event::Hold, Some("operator hold".into()), now);
+                }
+                Ok(())
+            }
+            Request::Resume => {
+                self.allowed(Event::Resume)?;
+                if let Some(v) = self.registry.vehicles.iter().find(|v| v.lost) {
+                    return Err(conflict(
+                        self.run.state(),
+                        format!("vehicle {} is still lost", v.sysid),
+                    ));
+                }
+                self.transition(Event::Resume, Some("operator resume".into()), now);
+                self.run.start_preparing(&self.plan, &self.registry, true);
+                Ok(())
+            }
+            Request::Stop => {
+                self.allowed(Event::Stop)?;
+                self.transition(Event::Stop, Some("operator stop".into()), now);
+                Ok(())
+            }
+            Request::SetMission(def) => {
+                validate::mission(&def)
+                    .map_err(|(field, message)| RequestError::Invalid { field, message })?;
+                if !matches!(self.run.state(), MissionState::Idle | MissionState::Stopped) {
+                    return Err(conflict(
+                        self.run.state(),
+                        "the mission can only be changed when idle or stopped",
+                    ));
+                }
+                let roles = roles_of(&self.cfg, &def);
+                self.control = ControlLoop::new(&self.cfg, &def, &self.formation, roles.clone())
+                    .map_err(invalid_mission)?;
+                self.plan = plan_of(&self.cfg, &def, &self.formation, roles);
+                self.mission = def.clone();
+                self.record_mission(now);
+                self.publisher.mission.send_replace(Arc::new(def));
+                Ok(())
+            }
+            Request::SetFormation(def) => {
+                validate::formation(&def, Some(self.plan.roles.usvs.len()))
+                    .map_err(|(field, message)| RequestError::Invalid { field, message })?;
+                // Live: the controller keeps its states; the mission time and the reference
+                // continue.
+                self.control
+                    .set_formation(&def)
+                    .map_err(|message| RequestError::Invalid {
+                        field: "formation".into(),
+                        message,
+                    })?;
+                self.record_event(
+                    now,
+                    ControlEvent::Formation {
+                        formation: def.clone(),
+                    },
+                );
+                self.plan.altitude = def.altitude;
+                self.formation = def.clone();
+                self.publisher.formation.send_replace(Arc::new(def));
+                Ok(())
+            }
+            Request::SimFaults(_) | Request::SimDisturbances(_) => Err(RequestError::NotSimulated),
+        }
+    }
+}
