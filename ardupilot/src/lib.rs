@@ -1,0 +1,28 @@
+//! # ardupilot: what ArduPilot Rover and Copter are on the wire
+//!
+//! The firmware facts that both sides of the link need, the bridge (which flies real or
+//! simulated autopilots) and the plant (which pretends to be them), written once. No state,
+//! no I/O: constants, the dialect's enums read the way ArduPilot reads them, and a frame
+//! conversion.
+//!
+//! Layout, one concept per file:
+//!
+//! * [`mode`]: [`VehicleKind`] (Rover, Copter) and its MAV_TYPE; flight modes on the
+//!   dialect's `RoverMode` / `CopterMode` ([`Mode`], [`mode_name`], the named modes the
+//!   bridge switches to), which need a position estimate, and HEARTBEAT.base_mode.
+//! * [`magic`]: magic numbers of commands and parameters ([`FORCE_ARM_MAGIC`],
+//!   [`GUID_OPTIONS_THRUST`], the autopilot's component id).
+//! * [`geo`]: the flat-earth geodetic frame ArduPilot uses ([`LOCATION_SCALING_FACTOR`],
+//!   longitude scaled by cos(latitude)): [`Geo`] points, [`GlobalInt`] integer units, and
+//!   [`GeoFrame`], local NED around an origin.
+//!
+//! Message ids are not listed here: use the dialect's `X_DATA::ID`
+//! ([`mavlink::MessageData`]).
+
+pub mod geo;
+pub mod magic;
+pub mod mode;
+
+pub use geo::{Geo, GeoFrame, GlobalInt, LOCATION_SCALING_FACTOR};
+pub use magic::{AUTOPILOT_COMPONENT, FORCE_ARM_MAGIC, GUID_OPTIONS_THRUST};
+pub use mode::{base_mode, mode_name, requires_position, Mode, VehicleKind};
