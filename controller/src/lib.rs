@@ -8,6 +8,7 @@
 //!
 //! Layout, one concept per file:
 //!
+//! * [`angle`]: angle wrapping to (-pi, pi] (one copy for every crate).
 //! * [`sig`]: sig^a(x) = |x|^a sgn(x) and its (regularised) time derivative.
 //! * [`reference`]: the leader's reference trajectory eta_r(t) and the heading reference.
 //! * [`config`]: every parameter, paper values as defaults, and the two profiles.
@@ -21,6 +22,7 @@
 //! * [`experiment`]: the offline closed loop against a plant trait.
 //! * [`metrics`]: the experiment's figures of merit, accumulated online.
 
+pub mod angle;
 pub mod config;
 pub mod experiment;
 pub mod formation;

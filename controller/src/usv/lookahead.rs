@@ -1,28 +1,22 @@
 //! The position loop of the `velocity` profile for a boat that takes a forward speed and a
 //! turn rate (ArduPilot Rover GUIDED, [`crate::config::UsvOutput::SpeedTurnRate`]).
 //!
-//! Why not eq 21 as it stands: eq 21's desired body velocity has a sway part, and a Rover
-//! cannot sway. Sent as a course and a speed, the law's direction swings whenever the
-//! correction term outgrows the feed-forward (at 0.1 m the paper's gains already ask
-//! 0.54 m/s against the circle's 0.5 m/s): the boat overshoots the moving point, turns,
-//! reverses, and never settles (measured through the plant: 0.4-0.8 m RMS, see
-//! docs/results.md).
+//! Why not eq 21 as it stands: its desired body velocity has a sway part a Rover cannot
+//! fly, and sent as a course and a speed it does not settle (docs/results.md, "The
+//! `velocity` profile of the boats").
 //!
 //! What runs instead: the same fixed-time law (eqs 19-21, with the profile's observer) on
 //! the point q = p + L h(psi) a distance L ahead of the boat, h(psi) = [cos psi, sin psi].
 //! Its velocity dq/dt = R1(psi) [u, L r] is fully actuated by the speed u and the turn rate
 //! r, so eq 21 gives [u_c, L r_c] = R1(psi)^T (dq_d/dt - u_q) with no sway part at all.
 //!
-//! The desired point of q is q_d = p_d + L h(psi_r) with psi_r = psi_d - beta: beta is the
-//! crab angle (the direction of the ground velocity in the body frame, atan(v / u),
-//! filtered) that a current or a side force on the hull gives the boat. With psi_r the
-//! boat's own point, not only q, reaches p_d; with psi_d it keeps an offset of about L beta
-//! (measured through the plant: 6.6 cm in the paper's current). The filter's rate enters
-//! dq_d/dt. Why a filtered measurement and not a model: an estimate of an inertial current
-//! plus a body-fixed sway from the measured sway (a 3-parameter regression) did better on
-//! a pure current but drifted to 8 cm in the plant, whose sway also answers a time-varying
-//! force; the filter's only error is its lag while the crab changes (turning in a current:
-//! about L tau dbeta/dt).
+//! The desired point of q is q_d = p_d + L h(psi_r) with psi_r = psi_d - beta, beta the
+//! filtered crab angle (the direction of the ground velocity in the body frame, atan(v / u))
+//! that a current or a side force gives the boat: with psi_r the boat's own point, not only
+//! q, reaches p_d (with psi_d it keeps an offset of about L beta). The filter's rate enters
+//! dq_d/dt. A filtered measurement rather than a model of current and sway, because its only
+//! error is its lag while the crab changes (about L tau dbeta/dt), where a model fitted to
+//! the measured sway drifts when the sway also answers a time-varying force.
 //!
 //! Observers: `paper`, eq 27 on e_q (frozen while a limit clips, spec **I** anti-windup);
 //! `improved`, the prediction-error observer on q with the model R1(psi) [u, L r] of the
@@ -30,7 +24,8 @@
 
 use nalgebra::Vector2;
 
-use super::{r1, wrap_angle, Observers, UsvController, UsvTarget};
+use super::{r1, Observers, UsvController, UsvTarget};
+use crate::angle::wrap_angle;
 use crate::status::UsvStatus;
 use crate::types::{UsvCommand, UsvMeasurement};
 
@@ -277,8 +272,7 @@ mod tests {
         for profile in [Profile::Paper, Profile::Improved] {
             let worst = fly_unicycle(profile, LookaheadParams::default());
             // The crab filter's lag as the crab turns with the boat (up to 0.22 rad at
-            // 0.1 rad/s): about L tau dbeta/dt = 1.1 cm (measured: 11.8 mm paper, 13.4 mm
-            // improved).
+            // 0.1 rad/s): about L tau dbeta/dt = 1.1 cm.
             assert!(worst < 0.02, "{profile:?}: {worst} m");
         }
     }

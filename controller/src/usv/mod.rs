@@ -17,11 +17,10 @@
 pub mod lookahead;
 pub mod observer;
 
-use std::f64::consts::PI;
-
 use nalgebra::{Matrix2, Vector1, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::angle::wrap_angle;
 use crate::config::{
     FormationConfig, LookaheadParams, Profile, UsvGains, UsvLimits, UsvModel, UsvOutput,
 };
@@ -48,16 +47,6 @@ pub fn r1(psi: f64) -> Matrix2<f64> {
 fn r1t_dpsi(psi: f64) -> Matrix2<f64> {
     let (s, c) = psi.sin_cos();
     Matrix2::new(-s, c, -c, -s)
-}
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w == -PI {
-        PI
-    } else {
-        w
-    }
 }
 
 /// C(nu) nu of eq 9: [-m22 v r, m11 u r, (m22 - m11) u v].
@@ -352,14 +341,6 @@ mod tests {
         let h = 1e-6;
         let fd = (r1(0.3 + h).transpose() - r1(0.3 - h).transpose()) / (2.0 * h);
         assert!((fd - r1t_dpsi(0.3)).norm() < 1e-8);
-    }
-
-    #[test]
-    fn wrap_hand_values() {
-        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(0.5 + 4.0 * PI) - 0.5).abs() < 1e-12);
-        assert!((wrap_angle(-0.5 - 2.0 * PI) + 0.5).abs() < 1e-12);
     }
 
     #[test]
