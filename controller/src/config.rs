@@ -189,8 +189,8 @@ pub struct LookaheadParams {
     /// Rover on the water: about 0.9 s, measured), and a delayed integrator only tolerates a
     /// loop gain below about pi / (2 tau) = 1.7 1/s. The sig^(1 - mu) term's gain grows
     /// without bound as the error shrinks, so it limit-cycles where its describing-function
-    /// gain 1.1 k_2 / sqrt(A) reaches that value: at A = 0.9 m with the paper's k_2 = 1.5
-    /// (measured: 0.6-0.7 m, reversing every 1.7 s), at 2.5 cm with k_2 = 0.25.
+    /// gain 1.1 k_2 / sqrt(A) reaches that value: at A = 0.9 m with the paper's k_2 = 1.5,
+    /// at 2.5 cm with k_2 = 0.25 (docs/results.md, "The boats' reverse limit cycle").
     pub gains: Option<[f64; 2]>,
     /// Whether the law may command a negative speed (reverse). A motorboat reverses through
     /// zero throttle, slowly; forward-only keeps a boat that is ahead of its point slowing

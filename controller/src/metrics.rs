@@ -1,4 +1,4 @@
-//! The experiment's figures of merit (issue 2, item 5), accumulated online.
+//! The experiment's figures of merit, accumulated online.
 //!
 //! [`MetricsAccumulator::push`] sees every step's [`Sample`] of an offline run and keeps only
 //! fixed-size running figures (no allocation per push); [`MetricsAccumulator::finish`] turns

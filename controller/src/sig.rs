@@ -63,9 +63,8 @@ pub fn sig_dot(x: f64, dx: f64, a: f64, eps: f64) -> f64 {
 /// A smooth sig^a for a < 1 (improved profile): x (x^2 + eps^2)^((a-1)/2).
 ///
 /// Rationale: sig^a with a < 1 has an infinite slope at 0, so sampled at dt it settles into a
-/// limit cycle of amplitude about (k dt / 2)^(1/(1-a)) (measured here: +-6e-6 m in position,
-/// +-4e-3 m/s in velocity and +-3 N of force chatter at 25 Hz with the paper's gains at
-/// dt = 5 ms). Inside |x| < eps this form is linear with the finite slope eps^(a-1); outside
+/// limit cycle of amplitude about (k dt / 2)^(1/(1-a)) (docs/results.md, claim 1, gives the
+/// figures at the paper's gains). Inside |x| < eps this form is linear with the finite slope eps^(a-1); outside
 /// it equals sig^a to within a relative (eps/x)^2. For a >= 1 it is [`sig`].
 #[inline]
 pub fn sig_smooth(x: f64, a: f64, eps: f64) -> f64 {

@@ -190,8 +190,8 @@ impl UavController {
         let mut law_out = self.control(&x, &env, delta);
         if self.reanchor && law_out.transformed.xi.amax() >= REANCHOR_XI * delta {
             // Improved: near the funnel's edge the barrier's gain Psi grows without bound and
-            // the law turns bang-bang against the force limits (measured over MAVLink: after a
-            // resume with a 5 m error, a growing +-3 m oscillation). The funnel's guarantee is
+            // the law turns bang-bang against the force limits (a growing oscillation, see
+            // docs/results.md, "Improved UAV law"). The funnel's guarantee is
             // already lost there, so restart the funnel and the path from the current error
             // (eps = 0 again) and keep the law smooth. A guard clip on this step still counts
             // as a violation; the re-anchor is reported separately.
