@@ -9,18 +9,25 @@ use mavlink::dialects::ardupilotmega::{
 };
 
 /// Component id of the autopilot (MAV_COMP_ID_AUTOPILOT1).
-pub const AUTOPILOT: u8 = 1;
+pub const AUTOPILOT: u8 = ardupilot::AUTOPILOT_COMPONENT;
 
-/// Message ids the bridge streams.
+/// Message ids the bridge streams, by the names the service uses: the dialect's own
+/// `X_DATA::ID`, no numbers of ours.
 pub mod id {
-    pub const SYS_STATUS: u32 = 1;
-    pub const GPS_RAW_INT: u32 = 24;
-    pub const ATTITUDE: u32 = 30;
-    pub const LOCAL_POSITION_NED: u32 = 32;
-    pub const GLOBAL_POSITION_INT: u32 = 33;
-    pub const GPS_GLOBAL_ORIGIN: u32 = 49;
-    pub const EKF_STATUS_REPORT: u32 = 193;
-    pub const EXTENDED_SYS_STATE: u32 = 245;
+    use mavlink::dialects::ardupilotmega::{
+        ATTITUDE_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
+        GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA, LOCAL_POSITION_NED_DATA, SYS_STATUS_DATA,
+    };
+    use mavlink::MessageData;
+
+    pub const SYS_STATUS: u32 = SYS_STATUS_DATA::ID;
+    pub const GPS_RAW_INT: u32 = GPS_RAW_INT_DATA::ID;
+    pub const ATTITUDE: u32 = ATTITUDE_DATA::ID;
+    pub const LOCAL_POSITION_NED: u32 = LOCAL_POSITION_NED_DATA::ID;
+    pub const GLOBAL_POSITION_INT: u32 = GLOBAL_POSITION_INT_DATA::ID;
+    pub const GPS_GLOBAL_ORIGIN: u32 = GPS_GLOBAL_ORIGIN_DATA::ID;
+    pub const EKF_STATUS_REPORT: u32 = EKF_STATUS_REPORT_DATA::ID;
+    pub const EXTENDED_SYS_STATE: u32 = EXTENDED_SYS_STATE_DATA::ID;
 }
 
 /// The GCS heartbeat (MAV_TYPE_GCS, no autopilot).
