@@ -104,8 +104,7 @@ impl GeoFrame {
     /// A NED point (m) as MAVLink integers, rounded to the nearest unit.
     pub fn to_global_int(&self, ned: &Vector3<f64>) -> GlobalInt {
         let lat = self.origin.lat_deg * 1e7 + ned.x / LOCATION_SCALING_FACTOR;
-        let lon =
-            self.origin.lon_deg * 1e7 + ned.y / (LOCATION_SCALING_FACTOR * self.lon_scale);
+        let lon = self.origin.lon_deg * 1e7 + ned.y / (LOCATION_SCALING_FACTOR * self.lon_scale);
         GlobalInt {
             lat: lat.round() as i32,
             lon: lon.round() as i32,

@@ -36,7 +36,13 @@ mod tests {
         assert_eq!(mode_name(VehicleKind::Usv, 15), "GUIDED");
         assert_eq!(mode_name(VehicleKind::Uav, 4), "GUIDED");
         assert_eq!(mode_name(VehicleKind::Uav, 99), "MODE99");
-        assert_eq!(mode_name(VehicleKind::Usv, ROVER_HOLD.number), ROVER_HOLD.name);
-        assert_eq!(mode_name(VehicleKind::Uav, COPTER_LAND.number), COPTER_LAND.name);
+        assert_eq!(
+            mode_name(VehicleKind::Usv, ROVER_HOLD.number),
+            ROVER_HOLD.name
+        );
+        assert_eq!(
+            mode_name(VehicleKind::Uav, COPTER_LAND.number),
+            COPTER_LAND.name
+        );
     }
 }

@@ -12,6 +12,7 @@
 //!   on the ground neither sinks nor slides (our choice: its velocity is zeroed, vertical and
 //!   horizontal, and a vehicle that was already resting keeps its horizontal position).
 
+use controller::angle::wrap_angle;
 use controller::types::UavMeasurement;
 use nalgebra::{SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -98,19 +99,6 @@ pub fn attitude_force(roll: f64, pitch: f64, yaw: f64, thrust: f64) -> Vector3<f
     let r_e3 = Vector3::new(cr * sp * cy + sr * sy, cr * sp * sy - sr * cy, cr * cp);
     let f_ned = -thrust * r_e3;
     Vector3::new(f_ned.x, f_ned.y, -f_ned.z)
-}
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_pi(a: f64) -> f64 {
-    if a > -std::f64::consts::PI && a <= std::f64::consts::PI {
-        return a;
-    }
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
 }
 
 /// UAV state: translational plus the lagged attitude and thrust.
@@ -256,7 +244,11 @@ impl UavSim {
                 let k = 1.0 / p.attitude_tau_s;
                 let a = state.attitude;
                 (
-                    Vector3::new((roll - a.x) * k, (pitch - a.y) * k, wrap_pi(yaw - a.z) * k),
+                    Vector3::new(
+                        (roll - a.x) * k,
+                        (pitch - a.y) * k,
+                        wrap_angle(yaw - a.z) * k,
+                    ),
                     (thrust - state.thrust) * k,
                 )
             }
@@ -289,7 +281,7 @@ impl UavSim {
                 let a = &mut self.state.attitude;
                 a.x = roll;
                 a.y = pitch;
-                a.z += wrap_pi(yaw - a.z);
+                a.z += wrap_angle(yaw - a.z);
                 self.state.thrust = thrust;
             }
         }
@@ -532,17 +524,5 @@ mod tests {
             uav.step(i as f64 * 0.01, 0.01, &Environment::calm());
         }
         assert_eq!(uav.measurement().yaw, 0.0);
-    }
-
-    #[test]
-    fn wrap_pi_range() {
-        for a in [-10.0, -PI, -1.0, 0.0, 1.0, PI, 7.0] {
-            let w = wrap_pi(a);
-            assert!(w > -PI - 1e-15 && w <= PI + 1e-15);
-            assert!(
-                ((a - w) / std::f64::consts::TAU).fract().abs() < 1e-12
-                    || ((a - w) / std::f64::consts::TAU).fract().abs() > 1.0 - 1e-12
-            );
-        }
     }
 }

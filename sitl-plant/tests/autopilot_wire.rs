@@ -509,13 +509,14 @@ async fn global_minus_local_position_is_the_gps_origin() {
     // Boat 1 starts at (1, 1): with EKF origins its local position reads about zero...
     assert!(l.x.abs() < 0.05 && l.y.abs() < 0.05, "{l:?}");
     // ...and global - local = origin, to about 1 cm.
-    let geo = sitl_plant::autopilot::frame::GeoFrame::new(Default::default());
-    let gw = geo.to_world(&sitl_plant::autopilot::frame::GlobalInt {
+    // (North and east only: NED and the plant's world frame share them.)
+    let geo = ardupilot::GeoFrame::new(Default::default());
+    let gw = geo.global_int_to_ned(&ardupilot::GlobalInt {
         lat: g.lat,
         lon: g.lon,
         alt_mm: g.alt,
     });
-    let ow = geo.to_world(&sitl_plant::autopilot::frame::GlobalInt {
+    let ow = geo.global_int_to_ned(&ardupilot::GlobalInt {
         lat: o.latitude,
         lon: o.longitude,
         alt_mm: o.altitude,

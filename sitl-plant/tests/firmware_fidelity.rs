@@ -11,12 +11,13 @@ use std::time::Duration;
 use common::{advance_s, lockstep_config, Client};
 use mavlink::dialects::ardupilotmega::{
     CopterMode, EkfStatusFlags, GpsFixType, MavCmd, MavFrame, MavLandedState, MavMessage,
-    MavModeFlag, MavResult, MavState, PositionTargetTypemask, RoverMode, HEARTBEAT_DATA,
-    PARAM_REQUEST_READ_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavModeFlag, MavResult, MavState, PositionTargetTypemask, RoverMode, ATTITUDE_DATA,
+    EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA,
+    HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, PARAM_REQUEST_READ_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
-use mavlink::MavHeader;
+use mavlink::{MavHeader, MessageData};
 use nalgebra::Vector3;
-use sitl_plant::autopilot::telemetry::id;
 use sitl_plant::autopilot::{spawn_plant, Plant, PlantConfig, PlantHandle};
 use sitl_plant::environment::EnvironmentConfig;
 use sitl_plant::Signal2;
@@ -72,7 +73,7 @@ async fn landed_state(c: &mut Client) -> MavLandedState {
     c.send(&MavMessage::COMMAND_LONG(
         mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA {
             command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
-            param1: id::EXTENDED_SYS_STATE as f32,
+            param1: EXTENDED_SYS_STATE_DATA::ID as f32,
             target_system: c.target,
             target_component: 1,
             ..Default::default()
@@ -107,9 +108,9 @@ async fn positions_are_zero_until_the_gps_fix_and_the_origin_comes_with_the_ekf(
     for (port, sysid) in [(ports[0], 1), (ports[1], 2)] {
         let mut c = Client::connect(port, sysid).await;
         for msg in [
-            id::GLOBAL_POSITION_INT,
-            id::GPS_RAW_INT,
-            id::EKF_STATUS_REPORT,
+            GLOBAL_POSITION_INT_DATA::ID,
+            GPS_RAW_INT_DATA::ID,
+            EKF_STATUS_REPORT_DATA::ID,
         ] {
             assert_eq!(
                 interval(&mut c, msg, 10.0).await.0,
@@ -194,7 +195,7 @@ async fn rover_refuses_streams_faster_than_its_loop_rate_and_keeps_the_old_rate(
     let plant = start(cfg).await;
     let ports = plant.tcp_ports().to_vec();
     let mut boat = Client::connect(ports[0], 1).await;
-    let lpn = id::LOCAL_POSITION_NED;
+    let lpn = LOCAL_POSITION_NED_DATA::ID;
     assert_eq!(
         interval(&mut boat, lpn, 10.0).await.0,
         MavResult::MAV_RESULT_ACCEPTED
@@ -255,9 +256,9 @@ async fn the_default_plant_grants_the_bridges_100_hz_streams_and_measures_25_hz(
     let plant = start(lockstep_config(1, false, 0.5)).await;
     let mut boat = Client::connect(plant.tcp_ports()[0], 1).await;
     for msg in [
-        id::LOCAL_POSITION_NED,
-        id::ATTITUDE,
-        id::GLOBAL_POSITION_INT,
+        LOCAL_POSITION_NED_DATA::ID,
+        ATTITUDE_DATA::ID,
+        GLOBAL_POSITION_INT_DATA::ID,
     ] {
         assert_eq!(
             interval(&mut boat, msg, 100.0).await.0,
@@ -265,7 +266,9 @@ async fn the_default_plant_grants_the_bridges_100_hz_streams_and_measures_25_hz(
         );
     }
     assert_eq!(
-        interval(&mut boat, id::LOCAL_POSITION_NED, 25.0).await.0,
+        interval(&mut boat, LOCAL_POSITION_NED_DATA::ID, 25.0)
+            .await
+            .0,
         MavResult::MAV_RESULT_ACCEPTED
     );
     advance_s(&plant, 1.0).await;
@@ -489,7 +492,7 @@ async fn altitudes(cfg: PlantConfig, v: usize, arm: bool, at_s: f64) -> (i32, i3
     }
     advance_s(&plant, at_s - 2.0).await;
     assert_eq!(
-        interval(&mut c, id::GLOBAL_POSITION_INT, 10.0).await.0,
+        interval(&mut c, GLOBAL_POSITION_INT_DATA::ID, 10.0).await.0,
         MavResult::MAV_RESULT_ACCEPTED
     );
     advance_s(&plant, 0.5).await;
@@ -503,7 +506,7 @@ async fn altitudes(cfg: PlantConfig, v: usize, arm: bool, at_s: f64) -> (i32, i3
     let ack = c
         .command(
             MavCmd::MAV_CMD_REQUEST_MESSAGE,
-            [id::HOME_POSITION as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [HOME_POSITION_DATA::ID as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         )
         .await
         .expect("ack");
@@ -632,7 +635,7 @@ async fn rig_sea_rolls_and_pitches_the_boats() {
     let plant = start(cfg).await;
     let mut boat = Client::connect(plant.tcp_ports()[1], 2).await;
     assert_eq!(
-        interval(&mut boat, id::ATTITUDE, 10.0).await.0,
+        interval(&mut boat, ATTITUDE_DATA::ID, 10.0).await.0,
         MavResult::MAV_RESULT_ACCEPTED
     );
     advance_s(&plant, 10.0).await;

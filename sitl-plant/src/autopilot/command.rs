@@ -16,13 +16,12 @@
 // MAVLink but ground stations still send them and ArduPilot answers them.
 #![allow(deprecated)]
 
+use ardupilot::FORCE_ARM_MAGIC;
 use mavlink::dialects::ardupilotmega::{
     MavCmd, MavMessage, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA,
     COMMAND_LONG_DATA,
 };
 use mavlink::MavHeader;
-
-use super::firmware::FORCE_ARM_MAGIC;
 
 /// A command from COMMAND_LONG or COMMAND_INT.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -4,6 +4,7 @@
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
+use ardupilot::Geo;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -13,8 +14,6 @@ use crate::uav::{UavFaults, UavParams, UavSim, UavState};
 use crate::usv::{UsvFaults, UsvParams, UsvSim, UsvState};
 use crate::world::World;
 use crate::Environment;
-
-use super::frame::GeoPoint;
 
 /// Where a vehicle's MAVLink local frame (LOCAL_POSITION_NED) has its origin.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -103,7 +102,7 @@ pub struct PlantConfig {
     /// guided modes drive surge and yaw only, so nothing holds the sway speed at zero.
     pub usv_sway_thrust: bool,
     /// The geodetic point of the world frame's origin.
-    pub home: GeoPoint,
+    pub home: Geo,
     pub local_origin: LocalOrigin,
     /// The `force` profile's full-scale force per axis |tau_u|, |tau_v| (N), |tau_r| (N m):
     /// MANUAL_CONTROL x, y, r = +-1000 map to these.
@@ -152,7 +151,7 @@ impl Default for PlantConfig {
             copter_disarm_delay_s: 10.0,
             rover_home_alt_quirk: true,
             usv_sway_thrust: true,
-            home: GeoPoint::default(),
+            home: Geo::default(),
             local_origin: LocalOrigin::Ekf,
             usv_tau_max: Vector3::new(100.0, 80.0, 30.0),
             uav_thrust_max_n: 19.6,

@@ -16,13 +16,12 @@
 //! The loops know the nominal model (mass, damping), never the disturbances or faults: an
 //! efficiency fault or a bias shows up as tracking error that the integrators fight.
 
+use controller::angle::wrap_angle;
 use controller::types::{UavMeasurement, UsvMeasurement};
 use nalgebra::{Vector2, Vector3};
 
 use crate::uav::{UavInput, UavParams};
 use crate::usv::UsvParams;
-
-use super::frame::wrap_pi;
 
 /// What the boat's autopilot is asked to do this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,7 +97,7 @@ impl RoverController {
             }
             RoverDemand::SpeedHeading { speed, heading } => {
                 self.hold_heading = Some(heading);
-                let err = wrap_pi(heading - psi);
+                let err = wrap_angle(heading - psi);
                 // Slow down while pointing the wrong way (no driving off sideways).
                 (speed * err.cos().max(0.0), K_HEADING * err)
             }
@@ -111,11 +110,11 @@ impl RoverController {
                 let dist = d.norm();
                 if dist <= radius {
                     let heading = *self.hold_heading.get_or_insert(psi);
-                    (0.0, K_HEADING * wrap_pi(heading - psi))
+                    (0.0, K_HEADING * wrap_angle(heading - psi))
                 } else {
                     let heading = d.y.atan2(d.x);
                     self.hold_heading = Some(heading);
-                    let err = wrap_pi(heading - psi);
+                    let err = wrap_angle(heading - psi);
                     let v = speed.min(0.5 * (dist - radius) + 0.3);
                     (v * err.cos().max(0.0), K_HEADING * err)
                 }
@@ -246,11 +245,11 @@ impl CopterController {
             YawCmd::Hold => current,
             YawCmd::Angle(a) => {
                 let step = lim.yaw_rate_max * dt;
-                current + wrap_pi(a - current).clamp(-step, step)
+                current + wrap_angle(a - current).clamp(-step, step)
             }
             YawCmd::Rate(r) => current + r.clamp(-lim.yaw_rate_max, lim.yaw_rate_max) * dt,
         };
-        let next = wrap_pi(next);
+        let next = wrap_angle(next);
         self.yaw_target = Some(next);
         next
     }

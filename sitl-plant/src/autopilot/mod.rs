@@ -18,37 +18,43 @@
 //! # let _ = ports; Ok(()) }
 //! ```
 //!
-//! Layout, one concept per file:
+//! Layout, one concept per file (the firmware's own facts, mode numbers and names, base_mode,
+//! the geodetic frame, are the `ardupilot` crate's, shared with the bridge):
 //!
 //! * [`config`]: [`PlantConfig`] (TOML), the world it builds.
-//! * [`frame`]: world (north, east, up) <-> NED local frames and global positions.
+//! * [`frame`]: world (north, east, up) <-> NED local frames; attitude quaternions.
 //! * [`clock`]: real time x speed-up, or lock-step.
 //! * [`link`]: MAVLink framing over streams and datagrams (v1 and v2 in, our version out).
 //! * [`params`]: the emulated parameters (GUID_OPTIONS, WP_SPEED, ...).
-//! * [`firmware`]: facts about each firmware: vehicle kinds, mode numbers and names (the
-//!   dialect's RoverMode / CopterMode), which modes need a position or take guided targets.
+//! * [`modes`]: which of the firmware's modes the plant implements, which take guided
+//!   targets.
 //! * [`kinematics`]: what the autopilot sees of its vehicle.
 //! * [`outbox`]: what an autopilot wants sent, and to whom.
 //! * [`command`]: COMMAND_LONG / COMMAND_INT decoding and the COMMAND_ACK.
 //! * [`setpoint`]: guided and manual targets decoded like each firmware reads them.
-//! * [`vehicle`]: per-vehicle autopilot state machine: modes, arming, commands, targets.
+//! * [`vehicle`]: per-vehicle autopilot state machine; its [`vehicle::commands`] (command
+//!   execution), [`vehicle::messages`] (SET_MODE, targets, parameters, stream requests) and
+//!   [`vehicle::demand`] (what the loops run, per vehicle kind).
 //! * [`guidance`]: the autopilot's inner loops (boat speed/heading, copter pos/vel/att).
 //! * [`telemetry`]: streams, intervals and message construction.
 //! * [`plant`]: the world plus every autopilot on one simulated clock (synchronous).
 //! * [`client`]: [`PlantClient`], driving a running plant from other tasks.
 //! * [`server`]: TCP/UDP endpoints and the simulation task ([`spawn_plant`]).
 //! * [`control`]: the optional JSON-lines control socket (status, lock-step, faults).
+//!
+//! Module dependencies go one way: `server` -> {`control`, `client`} -> `plant` ->
+//! {`vehicle`, `telemetry`, `guidance`} -> the decoders and facts below them.
 
 pub mod client;
 pub mod clock;
 pub mod command;
 pub mod config;
 pub mod control;
-pub mod firmware;
 pub mod frame;
 pub mod guidance;
 pub mod kinematics;
 pub mod link;
+pub mod modes;
 pub mod outbox;
 pub mod params;
 pub mod plant;
@@ -57,7 +63,7 @@ pub mod setpoint;
 pub mod telemetry;
 pub mod vehicle;
 
+pub use ardupilot::VehicleKind;
 pub use config::{LocalOrigin, PlantConfig};
-pub use firmware::VehicleKind;
 pub use plant::{Plant, VehicleStatus};
 pub use server::{spawn_plant, PlantClient, PlantError, PlantHandle};

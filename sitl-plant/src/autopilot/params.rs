@@ -15,12 +15,8 @@
 //!
 //! Unknown names are ignored without an answer, as ArduPilot does.
 
+use ardupilot::{VehicleKind, GUID_OPTIONS_THRUST};
 use mavlink::dialects::ardupilotmega::MavParamType;
-
-use super::firmware::VehicleKind;
-
-/// GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not climb rate.
-pub const GUID_OPTIONS_THRUST_AS_THRUST: u32 = 1 << 3;
 
 /// One parameter.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,7 +111,7 @@ impl Params {
 
     /// Whether GUID_OPTIONS asks for SET_ATTITUDE_TARGET thrust as thrust.
     pub fn thrust_as_thrust(&self) -> bool {
-        (self.get("GUID_OPTIONS", 0.0) as u32) & GUID_OPTIONS_THRUST_AS_THRUST != 0
+        (self.get("GUID_OPTIONS", 0.0) as u32) & GUID_OPTIONS_THRUST != 0
     }
 }
 

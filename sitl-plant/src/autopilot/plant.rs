@@ -7,6 +7,8 @@
 //! demand through the guidance loops into the world's inputs, one world step, then the
 //! telemetry that fell due for vehicles somebody listens to.
 
+use ardupilot::{GeoFrame, VehicleKind};
+use controller::angle::wrap_angle;
 use controller::types::UsvMeasurement;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
@@ -16,13 +18,12 @@ use crate::uav::{UavInput, UavSim};
 use crate::world::World;
 
 use super::config::{ConfigError, PlantConfig};
-use super::firmware::VehicleKind;
-use super::frame::GeoFrame;
 use super::guidance::{CopterController, CopterLimits, RoverController, RoverLimits};
 use super::kinematics::Kinematics;
 use super::outbox::{Action, ClientId, Dest};
 use super::telemetry::{self, View};
-use super::vehicle::{Autopilot, Demand};
+use super::vehicle::demand::Demand;
+use super::vehicle::Autopilot;
 
 /// A message for the clients of vehicle `vehicle`.
 #[derive(Debug, Clone, PartialEq)]
@@ -364,7 +365,7 @@ fn uav_rates(uav: &UavSim) -> Vector3<f64> {
             Vector3::new(
                 (roll - a.x) * k,
                 (pitch - a.y) * k,
-                crate::uav::wrap_pi(yaw - a.z) * k,
+                wrap_angle(yaw - a.z) * k,
             )
         }
         UavInput::Force(_) => Vector3::zeros(),

@@ -22,13 +22,13 @@
 // BODY_NED frames are deprecated in MAVLink but ArduPilot and pymavlink still use them.
 #![allow(deprecated)]
 
+use ardupilot::VehicleKind;
 use mavlink::dialects::ardupilotmega::{
     AttitudeTargetTypemask, MavFrame, PositionTargetTypemask, MANUAL_CONTROL_DATA,
     SET_ATTITUDE_TARGET_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::{Vector2, Vector3};
 
-use super::firmware::VehicleKind;
 use super::frame::{body_to_ne, flip_vertical, ned_to_world, quaternion_to_euler};
 use super::guidance::{Vertical, YawCmd};
 use super::kinematics::Kinematics;

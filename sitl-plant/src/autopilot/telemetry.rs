@@ -32,6 +32,8 @@
 // ArduPilot and pymavlink still use them: the emulator must speak them.
 #![allow(deprecated)]
 
+use ardupilot::{base_mode, GeoFrame, VehicleKind};
+use controller::angle::{wrap_2pi, wrap_angle};
 use mavlink::dialects::ardupilotmega::{
     CopterMode, EkfStatusFlags, GpsFixType, MavAutopilot, MavLandedState, MavMessage,
     MavProtocolCapability, MavState, MavSysStatusSensor, MavVtolState, RoverMode, ATTITUDE_DATA,
@@ -39,43 +41,26 @@ use mavlink::dialects::ardupilotmega::{
     GLOBAL_POSITION_INT_DATA, GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA,
     HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
 };
+use mavlink::MessageData;
 use nalgebra::Vector3;
 
-use super::firmware::{base_mode, VehicleKind};
-use super::frame::{euler_to_quaternion, world_to_ned, wrap_2pi, GeoFrame};
-
-/// Message ids the plant can produce.
-pub mod id {
-    pub const HEARTBEAT: u32 = 0;
-    pub const SYS_STATUS: u32 = 1;
-    pub const SYSTEM_TIME: u32 = 2;
-    pub const GPS_RAW_INT: u32 = 24;
-    pub const ATTITUDE: u32 = 30;
-    pub const LOCAL_POSITION_NED: u32 = 32;
-    pub const GLOBAL_POSITION_INT: u32 = 33;
-    pub const GPS_GLOBAL_ORIGIN: u32 = 49;
-    pub const VFR_HUD: u32 = 74;
-    pub const AUTOPILOT_VERSION: u32 = 148;
-    pub const EKF_STATUS_REPORT: u32 = 193;
-    pub const HOME_POSITION: u32 = 242;
-    pub const EXTENDED_SYS_STATE: u32 = 245;
-}
+use super::frame::{euler_to_quaternion, flip_vertical, world_to_ned};
 
 /// Every message id [`build`] knows.
 pub const PRODUCIBLE: [u32; 13] = [
-    id::HEARTBEAT,
-    id::SYS_STATUS,
-    id::SYSTEM_TIME,
-    id::GPS_RAW_INT,
-    id::ATTITUDE,
-    id::LOCAL_POSITION_NED,
-    id::GLOBAL_POSITION_INT,
-    id::GPS_GLOBAL_ORIGIN,
-    id::VFR_HUD,
-    id::AUTOPILOT_VERSION,
-    id::EKF_STATUS_REPORT,
-    id::HOME_POSITION,
-    id::EXTENDED_SYS_STATE,
+    HEARTBEAT_DATA::ID,
+    SYS_STATUS_DATA::ID,
+    SYSTEM_TIME_DATA::ID,
+    GPS_RAW_INT_DATA::ID,
+    ATTITUDE_DATA::ID,
+    LOCAL_POSITION_NED_DATA::ID,
+    GLOBAL_POSITION_INT_DATA::ID,
+    GPS_GLOBAL_ORIGIN_DATA::ID,
+    VFR_HUD_DATA::ID,
+    AUTOPILOT_VERSION_DATA::ID,
+    EKF_STATUS_REPORT_DATA::ID,
+    HOME_POSITION_DATA::ID,
+    EXTENDED_SYS_STATE_DATA::ID,
 ];
 
 /// Whether [`build`] can produce message `id`.
@@ -87,20 +72,20 @@ pub fn producible(id: u32) -> bool {
 pub fn stream_group(stream_id: u8) -> &'static [u32] {
     match stream_id {
         0 => &[
-            id::SYS_STATUS,
-            id::GPS_RAW_INT,
-            id::GLOBAL_POSITION_INT,
-            id::LOCAL_POSITION_NED,
-            id::ATTITUDE,
-            id::VFR_HUD,
-            id::SYSTEM_TIME,
-            id::EKF_STATUS_REPORT,
+            SYS_STATUS_DATA::ID,
+            GPS_RAW_INT_DATA::ID,
+            GLOBAL_POSITION_INT_DATA::ID,
+            LOCAL_POSITION_NED_DATA::ID,
+            ATTITUDE_DATA::ID,
+            VFR_HUD_DATA::ID,
+            SYSTEM_TIME_DATA::ID,
+            EKF_STATUS_REPORT_DATA::ID,
         ],
-        2 => &[id::SYS_STATUS, id::GPS_RAW_INT],
-        6 => &[id::GLOBAL_POSITION_INT, id::LOCAL_POSITION_NED],
-        10 => &[id::ATTITUDE],
-        11 => &[id::VFR_HUD],
-        12 => &[id::SYSTEM_TIME, id::EKF_STATUS_REPORT],
+        2 => &[SYS_STATUS_DATA::ID, GPS_RAW_INT_DATA::ID],
+        6 => &[GLOBAL_POSITION_INT_DATA::ID, LOCAL_POSITION_NED_DATA::ID],
+        10 => &[ATTITUDE_DATA::ID],
+        11 => &[VFR_HUD_DATA::ID],
+        12 => &[SYSTEM_TIME_DATA::ID, EKF_STATUS_REPORT_DATA::ID],
         _ => &[],
     }
 }
@@ -136,17 +121,17 @@ impl Streams {
 
     fn default_interval(kind: VehicleKind, id: u32) -> Option<f64> {
         match (kind, id) {
-            (_, id::HEARTBEAT) => Some(1.0),
+            (_, HEARTBEAT_DATA::ID) => Some(1.0),
             (
                 VehicleKind::Rover,
-                id::SYS_STATUS
-                | id::SYSTEM_TIME
-                | id::GPS_RAW_INT
-                | id::ATTITUDE
-                | id::LOCAL_POSITION_NED
-                | id::GLOBAL_POSITION_INT
-                | id::VFR_HUD
-                | id::EKF_STATUS_REPORT,
+                SYS_STATUS_DATA::ID
+                | SYSTEM_TIME_DATA::ID
+                | GPS_RAW_INT_DATA::ID
+                | ATTITUDE_DATA::ID
+                | LOCAL_POSITION_NED_DATA::ID
+                | GLOBAL_POSITION_INT_DATA::ID
+                | VFR_HUD_DATA::ID
+                | EKF_STATUS_REPORT_DATA::ID,
             ) => Some(1.0),
             _ => None,
         }
@@ -305,7 +290,7 @@ fn landed_state(view: &View<'_>) -> MavLandedState {
 /// The altitude the firmware reports now (m): above sea level, or relative to the start.
 fn reported_alt(view: &View<'_>) -> f64 {
     if view.alt_msl {
-        view.geo.reference().alt_m + view.p.z
+        view.geo.origin().alt_m + view.p.z
     } else {
         view.p.z
     }
@@ -320,9 +305,9 @@ fn heading_cdeg(view: &View<'_>) -> u16 {
 /// message before the position estimate, an unknown id).
 pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
     let ms = boot_ms(view.t);
-    let global = view.geo.to_global(&view.p);
+    let global = view.geo.to_global_int(&flip_vertical(&view.p));
     let msg = match id {
-        id::HEARTBEAT => MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        HEARTBEAT_DATA::ID => MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: view.mode,
             mavtype: view.kind.mav_type(),
             autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -330,7 +315,7 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
             system_status: system_status(view),
             mavlink_version: 3,
         }),
-        id::SYS_STATUS => {
+        SYS_STATUS_DATA::ID => {
             let present = sensors(view.kind);
             MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
@@ -347,19 +332,19 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 ..Default::default()
             })
         }
-        id::SYSTEM_TIME => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+        SYSTEM_TIME_DATA::ID => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
             time_unix_usec: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_micros() as u64),
             time_boot_ms: ms,
         }),
-        id::GPS_RAW_INT if !view.gps_fix => MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+        GPS_RAW_INT_DATA::ID if !view.gps_fix => MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
             fix_type: GpsFixType::GPS_FIX_TYPE_NO_GPS,
             eph: u16::MAX,
             epv: u16::MAX,
             ..Default::default()
         }),
-        id::GPS_RAW_INT => {
+        GPS_RAW_INT_DATA::ID => {
             let speed = view.v.xy().norm();
             MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
                 time_usec: (view.t * 1e6) as u64,
@@ -379,16 +364,16 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 ..Default::default()
             })
         }
-        id::ATTITUDE => MavMessage::ATTITUDE(ATTITUDE_DATA {
+        ATTITUDE_DATA::ID => MavMessage::ATTITUDE(ATTITUDE_DATA {
             time_boot_ms: ms,
             roll: view.attitude.x as f32,
             pitch: view.attitude.y as f32,
-            yaw: super::frame::wrap_pi(view.attitude.z) as f32,
+            yaw: wrap_angle(view.attitude.z) as f32,
             rollspeed: view.rates.x as f32,
             pitchspeed: view.rates.y as f32,
             yawspeed: view.rates.z as f32,
         }),
-        id::LOCAL_POSITION_NED => {
+        LOCAL_POSITION_NED_DATA::ID => {
             let origin = view.origin?;
             let ned = world_to_ned(&origin, &view.p);
             MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
@@ -401,14 +386,14 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 vz: -view.v.z as f32,
             })
         }
-        id::GLOBAL_POSITION_INT if !view.gps_fix => {
+        GLOBAL_POSITION_INT_DATA::ID if !view.gps_fix => {
             MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
                 time_boot_ms: ms,
                 hdg: heading_cdeg(view),
                 ..Default::default()
             })
         }
-        id::GLOBAL_POSITION_INT => {
+        GLOBAL_POSITION_INT_DATA::ID => {
             let alt = reported_alt(view);
             // Without a home the firmware measures from where it stands.
             let home_alt = view.home_alt_msl.unwrap_or(alt - view.p.z);
@@ -424,8 +409,8 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 hdg: heading_cdeg(view),
             })
         }
-        id::GPS_GLOBAL_ORIGIN => {
-            let g = view.geo.to_global(&view.origin?);
+        GPS_GLOBAL_ORIGIN_DATA::ID => {
+            let g = view.geo.to_global_int(&flip_vertical(&view.origin?));
             MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
                 latitude: g.lat,
                 longitude: g.lon,
@@ -433,9 +418,9 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 time_usec: (view.t * 1e6) as u64,
             })
         }
-        id::HOME_POSITION => {
+        HOME_POSITION_DATA::ID => {
             let home = view.home?;
-            let mut g = view.geo.to_global(&home);
+            let mut g = view.geo.to_global_int(&flip_vertical(&home));
             if let Some(alt) = view.home_alt_msl {
                 g.alt_mm = (alt * 1000.0).round() as i32;
             }
@@ -455,7 +440,7 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 ..Default::default()
             })
         }
-        id::VFR_HUD => MavMessage::VFR_HUD(VFR_HUD_DATA {
+        VFR_HUD_DATA::ID => MavMessage::VFR_HUD(VFR_HUD_DATA {
             airspeed: view.v.norm() as f32,
             groundspeed: view.v.xy().norm() as f32,
             alt: (global.alt_mm as f32) / 1000.0,
@@ -463,7 +448,7 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
             heading: (wrap_2pi(view.attitude.z).to_degrees().round() as i16) % 360,
             throttle: (view.throttle.clamp(0.0, 1.0) * 100.0).round() as u16,
         }),
-        id::EKF_STATUS_REPORT => {
+        EKF_STATUS_REPORT_DATA::ID => {
             let flags = if view.ready {
                 EkfStatusFlags::EKF_ATTITUDE
                     | EkfStatusFlags::EKF_VELOCITY_HORIZ
@@ -490,14 +475,14 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 airspeed_variance: 0.0,
             })
         }
-        id::EXTENDED_SYS_STATE => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        EXTENDED_SYS_STATE_DATA::ID => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
             vtol_state: match view.kind {
                 VehicleKind::Rover => MavVtolState::MAV_VTOL_STATE_UNDEFINED,
                 VehicleKind::Copter => MavVtolState::MAV_VTOL_STATE_MC,
             },
             landed_state: landed_state(view),
         }),
-        id::AUTOPILOT_VERSION => MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+        AUTOPILOT_VERSION_DATA::ID => MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
             capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -523,27 +508,30 @@ mod tests {
         let mut c = Streams::defaults(VehicleKind::Copter);
         let mut out = Vec::new();
         c.due(0.0, &mut out);
-        assert_eq!(out, vec![id::HEARTBEAT]);
+        assert_eq!(out, vec![HEARTBEAT_DATA::ID]);
         let r = Streams::defaults(VehicleKind::Rover);
-        assert_eq!(r.interval(id::LOCAL_POSITION_NED), Some(1.0));
+        assert_eq!(r.interval(LOCAL_POSITION_NED_DATA::ID), Some(1.0));
     }
 
     #[test]
     fn intervals_schedule_without_bursts() {
         let mut s = Streams::defaults(VehicleKind::Copter);
-        s.set(id::LOCAL_POSITION_NED, Some(0.1), 0.0);
+        s.set(LOCAL_POSITION_NED_DATA::ID, Some(0.1), 0.0);
         let mut n = 0;
         let mut out = Vec::new();
         for k in 0..=200 {
             out.clear();
             s.due(k as f64 * 0.005, &mut out);
-            n += out.iter().filter(|&&i| i == id::LOCAL_POSITION_NED).count();
+            n += out
+                .iter()
+                .filter(|&&i| i == LOCAL_POSITION_NED_DATA::ID)
+                .count();
         }
         assert_eq!(n, 11);
-        s.set(id::LOCAL_POSITION_NED, None, 1.0);
-        assert_eq!(s.interval(id::LOCAL_POSITION_NED), None);
-        s.set_default(id::HEARTBEAT, 1.0);
-        assert_eq!(s.interval(id::HEARTBEAT), Some(1.0));
+        s.set(LOCAL_POSITION_NED_DATA::ID, None, 1.0);
+        assert_eq!(s.interval(LOCAL_POSITION_NED_DATA::ID), None);
+        s.set_default(HEARTBEAT_DATA::ID, 1.0);
+        assert_eq!(s.interval(HEARTBEAT_DATA::ID), Some(1.0));
     }
 
     #[test]

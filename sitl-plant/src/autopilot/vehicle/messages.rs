@@ -1,0 +1,148 @@
+//! Every message the vehicle reads other than commands: SET_MODE (answered with
+//! COMMAND_ACK(DO_SET_MODE), like MAV_CMD_DO_SET_MODE), guided targets in GUIDED only
+//! (SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET, decoded in `autopilot::setpoint`),
+//! MANUAL_CONTROL (the `force` profile) in Rover MANUAL only, the parameter protocol
+//! (PARAM_SET / PARAM_REQUEST_READ / PARAM_REQUEST_LIST, each answered by PARAM_VALUE) and
+//! REQUEST_DATA_STREAM. Messages for another system are ignored.
+
+// SET_MODE and REQUEST_DATA_STREAM are deprecated in MAVLink but ArduPilot and pymavlink
+// still use them: the emulator must speak them.
+#![allow(deprecated)]
+
+use ardupilot::VehicleKind;
+use mavlink::dialects::ardupilotmega::{
+    MavCmd, MavMessage, MavModeFlag, MavResult, MavSeverity, PARAM_VALUE_DATA,
+};
+use mavlink::MavHeader;
+
+use super::{Autopilot, ROVER_MANUAL};
+use crate::autopilot::command::{ack, Command};
+use crate::autopilot::kinematics::Kinematics;
+use crate::autopilot::modes::accepts_guided_targets;
+use crate::autopilot::outbox::{say, Action, ClientId, Dest};
+use crate::autopilot::setpoint;
+use crate::autopilot::telemetry;
+
+impl Autopilot {
+    /// Handles one message from client `client` at simulated time `t`.
+    pub fn handle(
+        &mut self,
+        t: f64,
+        kin: &Kinematics,
+        client: ClientId,
+        header: &MavHeader,
+        msg: &MavMessage,
+        out: &mut Vec<Action>,
+    ) {
+        if let Some(target) = mavlink::Message::target_system_id(msg) {
+            if target != 0 && target != self.sysid {
+                return;
+            }
+        }
+        match msg {
+            MavMessage::COMMAND_LONG(c) => {
+                self.command(t, kin, client, header, Command::from_long(c), out);
+            }
+            MavMessage::COMMAND_INT(c) => {
+                self.command(t, kin, client, header, Command::from_int(c), out);
+            }
+            MavMessage::SET_MODE(m) => {
+                let result = if m
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+                {
+                    self.try_set_mode(m.custom_mode, kin, out)
+                } else {
+                    say(
+                        out,
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "SET_MODE needs MAV_MODE_FLAG_CUSTOM_MODE_ENABLED",
+                    );
+                    MavResult::MAV_RESULT_FAILED
+                };
+                out.push(Action::Send {
+                    dest: Dest::Client(client),
+                    msg: ack(header, MavCmd::MAV_CMD_DO_SET_MODE, result),
+                });
+            }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp)
+                if accepts_guided_targets(self.kind, self.mode) =>
+            {
+                let Some(origin) = self.origin else { return };
+                match self.kind {
+                    VehicleKind::Rover => {
+                        let speed_max = self.params.get("WP_SPEED", 3.0);
+                        match setpoint::rover_position_target(kin, &origin, sp, speed_max) {
+                            Ok(Some(d)) => self.apply(t, d),
+                            Ok(None) => {}
+                            Err(e) => say(out, MavSeverity::MAV_SEVERITY_WARNING, &e.to_string()),
+                        }
+                    }
+                    VehicleKind::Copter => {
+                        if let Some(d) = setpoint::copter_position_target(kin, &origin, sp) {
+                            self.apply(t, d);
+                        }
+                    }
+                }
+            }
+            MavMessage::SET_ATTITUDE_TARGET(at) if accepts_guided_targets(self.kind, self.mode) => {
+                if let Some(d) = setpoint::attitude_target(self.kind, &self.params, at) {
+                    self.apply(t, d);
+                }
+            }
+            MavMessage::MANUAL_CONTROL(mc)
+                if mc.target == self.sysid
+                    && self.kind == VehicleKind::Rover
+                    && self.mode == ROVER_MANUAL =>
+            {
+                let d = setpoint::manual_control(&self.tau_max, mc);
+                self.apply(t, d);
+            }
+            MavMessage::PARAM_SET(ps) => {
+                let name = ps.param_id.to_str().unwrap_or("").to_owned();
+                if let Some(index) = self.params.set(&name, ps.param_value) {
+                    self.push_param(index, Dest::All, out);
+                }
+            }
+            MavMessage::PARAM_REQUEST_READ(pr) => {
+                let index = if pr.param_index >= 0 {
+                    Some(pr.param_index as usize).filter(|&i| i < self.params.len())
+                } else {
+                    let name = pr.param_id.to_str().unwrap_or("");
+                    self.params.find(name).map(|(i, _)| i)
+                };
+                if let Some(index) = index {
+                    self.push_param(index, Dest::Client(client), out);
+                }
+            }
+            MavMessage::PARAM_REQUEST_LIST(_) => {
+                for index in 0..self.params.len() {
+                    self.push_param(index, Dest::Client(client), out);
+                }
+            }
+            MavMessage::REQUEST_DATA_STREAM(rs) => {
+                let rate = f64::from(rs.req_message_rate);
+                let interval = (rs.start_stop != 0 && rate > 0.0).then(|| 1.0 / rate);
+                for &id in telemetry::stream_group(rs.req_stream_id as u8) {
+                    self.streams.set(id, interval, t);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn push_param(&self, index: usize, dest: Dest, out: &mut Vec<Action>) {
+        if let Some(p) = self.params.by_index(index) {
+            out.push(Action::Send {
+                dest,
+                msg: MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+                    param_value: p.value,
+                    param_count: self.params.len() as u16,
+                    param_index: index as u16,
+                    param_id: p.name.into(),
+                    param_type: p.kind,
+                }),
+            });
+        }
+    }
+}

@@ -1,0 +1,563 @@
+//! # One vehicle's autopilot: the state machine of ArduPilot Rover (boat frame) or Copter
+//!
+//! The vehicle's state (mode, arming, readiness, home and EKF origin, the guided target and
+//! its time-out) and its per-step housekeeping ([`Autopilot::tick`]): booting, the GPS fix
+//! and the position estimate, target time-outs, takeoff and landing progress, the copter's
+//! auto-disarm. Mode changes and target application live here too, since commands and
+//! messages both lead to them.
+//!
+//! Layout:
+//!
+//! * this file: [`Autopilot`], its state and housekeeping, mode changes.
+//! * [`commands`]: executing COMMAND_LONG / COMMAND_INT (decoded in `autopilot::command`):
+//!   modes, arming, takeoff, stream intervals, message requests, each answered with a
+//!   COMMAND_ACK.
+//! * [`messages`]: every other message the vehicle reads: SET_MODE, guided targets (decoded
+//!   in `autopilot::setpoint`), MANUAL_CONTROL, parameters, REQUEST_DATA_STREAM.
+//! * [`demand`]: what the guidance loops run this step, per vehicle kind.
+//!
+//! Behaviour that mirrors ArduPilot (docs/plant-fidelity.md: each behaviour as measured on
+//! ArduPilot SITL):
+//!
+//! * Booting: until `startup_mode_after_s` Rover reports INITIALISING (16); then the start-up
+//!   mode (Rover INITIAL_MODE, Copter STABILIZE) replaces any mode set before ("ArduPilot
+//!   Ready"). The GPS fixes at `gps_fix_after_s` (a boat takes home then, see
+//!   `PlantConfig::rover_home_alt_quirk`); the EKF uses GPS at `ready_after_s`.
+//! * Modes: disarmed, any implemented mode is taken (ArduPilot checks a mode's needs only
+//!   when armed); armed, modes that need a position (GUIDED, LOITER, RTL, BRAKE) are refused
+//!   (FAILED + "Mode change failed: GUIDED requires position") until the position estimate
+//!   is ready.
+//! * Time-outs: velocity and acceleration targets after `velocity_timeout_s` (3 s; the
+//!   vehicle then stops and holds), attitude targets after `attitude_timeout_s` (1 s; the
+//!   copter levels and holds its altitude, a boat stops), MANUAL_CONTROL after
+//!   `manual_timeout_s` (3 s, RC_OVERRIDE_TIME; forces go to zero).
+//! * An armed copter that has not taken off disarms itself after DISARM_DELAY; a landed
+//!   copter in LAND (or RTL's landing) disarms after 1 s on the ground.
+
+pub mod commands;
+pub mod demand;
+pub mod messages;
+
+use ardupilot::{mode_name, requires_position, VehicleKind};
+use mavlink::dialects::ardupilotmega::{
+    CopterMode, MavResult, MavSeverity, RoverMode, GPS_GLOBAL_ORIGIN_DATA, HOME_POSITION_DATA,
+};
+use mavlink::MessageData;
+use nalgebra::Vector3;
+
+use super::config::{LocalOrigin, PlantConfig};
+use super::guidance::{Vertical, YawCmd};
+use super::kinematics::Kinematics;
+use super::modes::implemented;
+use super::outbox::{say, Action, Dest};
+use super::params::Params;
+use super::setpoint::{Decoded, Expiry, Setpoint};
+use super::telemetry::Streams;
+
+// Custom-mode numbers the state machine branches on (the dialect's values).
+const ROVER_MANUAL: u32 = RoverMode::ROVER_MODE_MANUAL as u32;
+const ROVER_INITIALISING: u32 = RoverMode::ROVER_MODE_INITIALIZING as u32;
+const ROVER_LOITER: u32 = RoverMode::ROVER_MODE_LOITER as u32;
+const ROVER_RTL: u32 = RoverMode::ROVER_MODE_RTL as u32;
+const ROVER_GUIDED: u32 = RoverMode::ROVER_MODE_GUIDED as u32;
+const COPTER_STABILIZE: u32 = CopterMode::COPTER_MODE_STABILIZE as u32;
+const COPTER_GUIDED: u32 = CopterMode::COPTER_MODE_GUIDED as u32;
+const COPTER_LOITER: u32 = CopterMode::COPTER_MODE_LOITER as u32;
+const COPTER_RTL: u32 = CopterMode::COPTER_MODE_RTL as u32;
+const COPTER_LAND: u32 = CopterMode::COPTER_MODE_LAND as u32;
+const COPTER_BRAKE: u32 = CopterMode::COPTER_MODE_BRAKE as u32;
+
+/// How often a disarmed ArduPilot Rover moves its home to where it is (s, as measured: its
+/// HOME_POSITION comes every 3-5 s while disarmed).
+const ROVER_HOME_UPDATE_S: f64 = 5.0;
+
+/// Rover's start-up mode: INITIAL_MODE if the plant implements it, else MANUAL.
+fn initial_rover_mode(params: &Params) -> u32 {
+    let initial = params.get("INITIAL_MODE", 0.0) as u32;
+    if implemented(VehicleKind::Rover, initial) {
+        initial
+    } else {
+        ROVER_MANUAL
+    }
+}
+
+/// Time-outs of the guided targets (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timeouts {
+    pub velocity_s: f64,
+    pub attitude_s: f64,
+    pub manual_s: f64,
+}
+
+/// One vehicle's autopilot state.
+#[derive(Debug, Clone)]
+pub struct Autopilot {
+    pub kind: VehicleKind,
+    pub sysid: u8,
+    pub mode: u32,
+    pub armed: bool,
+    /// Position estimate ready (EKF using GPS).
+    pub ready: bool,
+    /// EKF origin, world frame.
+    pub origin: Option<Vector3<f64>>,
+    /// Home, world frame.
+    pub home: Option<Vector3<f64>>,
+    pub setpoint: Setpoint,
+    /// When the setpoint times out (simulated s).
+    expiry: Option<f64>,
+    /// LOITER / BRAKE / LAND hold point, GUIDED entry point.
+    anchor: Option<Vector3<f64>>,
+    /// A takeoff is in progress to this altitude (world up, m).
+    takeoff_alt: Option<f64>,
+    rtl_landing: bool,
+    landed_since: Option<f64>,
+    /// Armed on the ground without a takeoff since (copter auto-disarm).
+    idle_since: Option<f64>,
+    /// Booting is over and the start-up mode applied.
+    pub booted: bool,
+    /// The GPS has a fix (positions are reported from then on).
+    pub gps_fix: bool,
+    /// The altitude (m above sea level) the firmware reports for home.
+    pub home_alt_msl: Option<f64>,
+    /// When a disarmed boat last moved its home (simulated s).
+    home_updated_at: Option<f64>,
+    /// Id of the next chunked STATUSTEXT.
+    text_id: u16,
+    pub params: Params,
+    pub streams: Streams,
+    ready_after_s: f64,
+    gps_fix_after_s: f64,
+    startup_mode_after_s: f64,
+    rover_home_alt_quirk: bool,
+    /// Altitude of the world origin above sea level (m).
+    geo_alt_m: f64,
+    local_origin: LocalOrigin,
+    timeouts: Timeouts,
+    tau_max: Vector3<f64>,
+    thrust_max: f64,
+}
+
+impl Autopilot {
+    /// Instance `index` of kind `kind`, booting at t = 0.
+    pub fn new(kind: VehicleKind, index: usize, cfg: &PlantConfig) -> Self {
+        let sysid = cfg.sysid_base.saturating_add(index.min(254) as u8);
+        let mut params = Params::defaults(kind, sysid);
+        match kind {
+            VehicleKind::Rover => {
+                params.set("SCHED_LOOP_RATE", f32::from(cfg.rover_sched_loop_rate));
+            }
+            VehicleKind::Copter => {
+                params.set("SCHED_LOOP_RATE", f32::from(cfg.copter_sched_loop_rate));
+                params.set("DISARM_DELAY", cfg.copter_disarm_delay_s as f32);
+            }
+        }
+        // Booting takes no time when the start-up mode applies at 0.
+        let booted = cfg.startup_mode_after_s <= 0.0;
+        let mode = match kind {
+            VehicleKind::Rover if booted => initial_rover_mode(&params),
+            VehicleKind::Rover => ROVER_INITIALISING,
+            VehicleKind::Copter => COPTER_STABILIZE,
+        };
+        Self {
+            kind,
+            sysid,
+            mode,
+            armed: false,
+            ready: false,
+            origin: None,
+            home: None,
+            setpoint: Setpoint::None,
+            expiry: None,
+            anchor: None,
+            takeoff_alt: None,
+            rtl_landing: false,
+            landed_since: None,
+            idle_since: None,
+            booted,
+            gps_fix: false,
+            home_alt_msl: None,
+            home_updated_at: None,
+            text_id: 1,
+            params,
+            streams: Streams::defaults(kind),
+            ready_after_s: cfg.ready_after_s,
+            gps_fix_after_s: cfg.gps_fix_after_s.min(cfg.ready_after_s),
+            startup_mode_after_s: cfg.startup_mode_after_s,
+            rover_home_alt_quirk: cfg.rover_home_alt_quirk,
+            geo_alt_m: cfg.home.alt_m,
+            local_origin: cfg.local_origin,
+            timeouts: Timeouts {
+                velocity_s: cfg.velocity_timeout_s,
+                attitude_s: cfg.attitude_timeout_s,
+                manual_s: cfg.manual_timeout_s,
+            },
+            tau_max: cfg.usv_tau_max,
+            thrust_max: cfg.uav_thrust_max_n,
+        }
+    }
+
+    /// Whether the copter is in the air.
+    fn airborne(&self, kin: &Kinematics) -> bool {
+        self.kind == VehicleKind::Copter && !kin.on_ground
+    }
+
+    /// Per-step housekeeping at simulated time `t`: readiness, target time-outs, takeoff and
+    /// landing progress.
+    pub fn tick(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
+        if !self.booted && t >= self.startup_mode_after_s {
+            self.boot(kin, out);
+        }
+        if !self.gps_fix && t >= self.gps_fix_after_s {
+            self.gps_fix = true;
+        }
+        let rover_home = self.kind == VehicleKind::Rover && self.rover_home_alt_quirk;
+        if rover_home
+            && self.gps_fix
+            && !self.armed
+            && self
+                .home_updated_at
+                .is_none_or(|u| t - u >= ROVER_HOME_UPDATE_S)
+        {
+            // Rover takes home from the fix on and moves it while disarmed, with the altitude
+            // it reads then: relative to the start until the EKF uses GPS.
+            let alt = if self.ready {
+                self.geo_alt_m + kin.p.z
+            } else {
+                kin.p.z
+            };
+            self.set_home(kin, Some(alt));
+            self.home_updated_at = Some(t);
+            out.push(Action::Telemetry {
+                dest: Dest::All,
+                id: HOME_POSITION_DATA::ID,
+            });
+        }
+        if !self.ready && t >= self.ready_after_s {
+            self.ready = true;
+            let origin = match self.local_origin {
+                LocalOrigin::Ekf => kin.p,
+                LocalOrigin::World => Vector3::zeros(),
+            };
+            self.origin = Some(origin);
+            if self.home.is_none() {
+                self.set_home(kin, None);
+            }
+            say(
+                out,
+                MavSeverity::MAV_SEVERITY_INFO,
+                "EKF3 IMU0 is using GPS",
+            );
+            for id in [GPS_GLOBAL_ORIGIN_DATA::ID, HOME_POSITION_DATA::ID] {
+                out.push(Action::Telemetry {
+                    dest: Dest::All,
+                    id,
+                });
+            }
+        }
+        if self.expiry.is_some_and(|e| t > e) {
+            self.expiry = None;
+            self.setpoint = match self.setpoint {
+                Setpoint::RoverSpeedHeading { .. } | Setpoint::RoverSpeedTurnRate { .. } => {
+                    Setpoint::RoverStop { heading: kin.yaw }
+                }
+                Setpoint::UsvForce { .. } => Setpoint::None,
+                Setpoint::CopterVelocity { .. } | Setpoint::CopterAccel { .. } => {
+                    Setpoint::CopterPosition {
+                        p: kin.p,
+                        v_ff: Vector3::zeros(),
+                        yaw: YawCmd::Hold,
+                    }
+                }
+                Setpoint::CopterAttitude { .. } => Setpoint::CopterAttitude {
+                    roll: 0.0,
+                    pitch: 0.0,
+                    yaw: YawCmd::Rate(0.0),
+                    vertical: Vertical::ClimbRate(0.0),
+                },
+                other => other,
+            };
+        }
+        if self.kind != VehicleKind::Copter {
+            return;
+        }
+        if let Some(alt) = self.takeoff_alt {
+            if kin.p.z >= alt - 0.3 || !self.armed {
+                self.takeoff_alt = None;
+            }
+        }
+        self.auto_disarm(t, kin, out);
+        if self.mode == COPTER_RTL && !self.rtl_landing {
+            if let Some(home) = self.home {
+                if (home.xy() - kin.p.xy()).norm() < 1.0 && kin.v.xy().norm() < 0.5 {
+                    self.rtl_landing = true;
+                }
+            }
+        }
+        let landing = self.mode == COPTER_LAND || (self.mode == COPTER_RTL && self.rtl_landing);
+        if self.armed && landing && kin.on_ground {
+            let since = *self.landed_since.get_or_insert(t);
+            if t - since >= 1.0 {
+                self.disarm();
+                say(
+                    out,
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    "Land complete, disarming",
+                );
+            }
+        } else {
+            self.landed_since = None;
+        }
+    }
+
+    /// Booting is over: the start-up mode replaces whatever mode was set before.
+    fn boot(&mut self, kin: &Kinematics, out: &mut Vec<Action>) {
+        self.booted = true;
+        let mode = match self.kind {
+            VehicleKind::Rover => initial_rover_mode(&self.params),
+            VehicleKind::Copter => COPTER_STABILIZE,
+        };
+        self.mode = mode;
+        self.setpoint = Setpoint::None;
+        self.expiry = None;
+        self.anchor = Some(kin.p);
+        say(out, MavSeverity::MAV_SEVERITY_INFO, "ArduPilot Ready");
+    }
+
+    /// Home at the vehicle's position; `reported_alt` is the altitude the firmware reads for
+    /// it (m above sea level), by default the true one.
+    fn set_home(&mut self, kin: &Kinematics, reported_alt: Option<f64>) {
+        self.home = Some(kin.p);
+        self.home_alt_msl = Some(reported_alt.unwrap_or(self.geo_alt_m + kin.p.z));
+    }
+
+    /// Copter: armed on the ground without a takeoff for DISARM_DELAY seconds disarms.
+    fn auto_disarm(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
+        let lifting = self.takeoff_alt.is_some()
+            || (self.mode == COPTER_GUIDED
+                && matches!(self.setpoint, Setpoint::CopterAttitude { .. }));
+        if !(self.armed && kin.on_ground && !lifting) {
+            self.idle_since = None;
+            return;
+        }
+        let since = *self.idle_since.get_or_insert(t);
+        let delay = self.params.get("DISARM_DELAY", 10.0);
+        if delay > 0.0 && t - since >= delay {
+            self.disarm();
+            say(out, MavSeverity::MAV_SEVERITY_INFO, "Disarming motors");
+        }
+    }
+
+    /// A takeoff is under way (EXTENDED_SYS_STATE reports TAKEOFF).
+    pub fn takeoff_in_progress(&self) -> bool {
+        self.takeoff_alt.is_some()
+    }
+
+    fn disarm(&mut self) {
+        self.armed = false;
+        self.idle_since = None;
+        self.takeoff_alt = None;
+        self.landed_since = None;
+        self.setpoint = Setpoint::None;
+        self.expiry = None;
+    }
+
+    /// Takes a decoded target and starts its time-out.
+    fn apply(&mut self, t: f64, d: Decoded) {
+        self.setpoint = d.setpoint;
+        self.expiry = match d.expiry {
+            Expiry::Never => None,
+            Expiry::Velocity => Some(t + self.timeouts.velocity_s),
+            Expiry::Attitude => Some(t + self.timeouts.attitude_s),
+            Expiry::Manual => Some(t + self.timeouts.manual_s),
+        };
+    }
+
+    /// Sets `mode` or explains why not (STATUSTEXT). ACCEPTED or FAILED.
+    fn try_set_mode(&mut self, mode: u32, kin: &Kinematics, out: &mut Vec<Action>) -> MavResult {
+        if !implemented(self.kind, mode) {
+            say(
+                out,
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Mode change to {mode} failed: unsupported mode"),
+            );
+            return MavResult::MAV_RESULT_FAILED;
+        }
+        // ArduPilot checks a mode's needs only while armed: disarmed, any mode is taken.
+        if requires_position(self.kind, mode) && !self.ready && self.armed {
+            say(
+                out,
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!(
+                    "Mode change failed: {} requires position",
+                    mode_name(self.kind, mode)
+                ),
+            );
+            return MavResult::MAV_RESULT_FAILED;
+        }
+        if self.mode != mode {
+            self.mode = mode;
+            self.setpoint = match self.kind {
+                VehicleKind::Rover if mode == ROVER_GUIDED => {
+                    Setpoint::RoverStop { heading: kin.yaw }
+                }
+                _ => Setpoint::None,
+            };
+            self.expiry = None;
+            self.anchor = Some(kin.p);
+            self.rtl_landing = false;
+            if mode == COPTER_LAND || mode == COPTER_RTL {
+                self.takeoff_alt = None;
+            }
+        }
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// Full thrust of the copter (N).
+    pub fn thrust_max(&self) -> f64 {
+        self.thrust_max
+    }
+
+    /// The `force` profile's full-scale forces.
+    pub fn tau_max(&self) -> Vector3<f64> {
+        self.tau_max
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ardupilot::FORCE_ARM_MAGIC;
+    use mavlink::dialects::ardupilotmega::{
+        MavCmd, MavFrame, MavMessage, PositionTargetTypemask, COMMAND_LONG_DATA,
+        SET_POSITION_TARGET_LOCAL_NED_DATA,
+    };
+    use mavlink::MavHeader;
+
+    fn gcs() -> MavHeader {
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        }
+    }
+
+    fn ready(kind: VehicleKind) -> (Autopilot, Kinematics) {
+        let cfg = PlantConfig {
+            ready_after_s: 0.0,
+            startup_mode_after_s: 0.0,
+            ..PlantConfig::default()
+        };
+        let mut ap = Autopilot::new(kind, 0, &cfg);
+        let kin = Kinematics {
+            p: Vector3::new(1.0, 2.0, 5.0),
+            ..Default::default()
+        };
+        let mut out = Vec::new();
+        ap.tick(0.0, &kin, &mut out);
+        assert!(ap.ready);
+        (ap, kin)
+    }
+
+    fn cmd(ap: &mut Autopilot, kin: &Kinematics, command: MavCmd, p1: f32, p2: f32) -> MavResult {
+        let mut out = Vec::new();
+        let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p1,
+            param2: p2,
+            command,
+            target_system: ap.sysid,
+            target_component: 1,
+            ..Default::default()
+        });
+        ap.handle(0.0, kin, 7, &gcs(), &msg, &mut out);
+        out.iter()
+            .find_map(|a| match a {
+                Action::Send {
+                    dest: Dest::Client(7),
+                    msg: MavMessage::COMMAND_ACK(a),
+                } => Some(a.result),
+                _ => None,
+            })
+            .expect("an ACK to the asking client")
+    }
+
+    fn target(mask: u16, vx: f32) -> MavMessage {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vx,
+            type_mask: PositionTargetTypemask::from_bits_retain(mask),
+            target_system: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn copter_velocity_target_times_out_into_hold() {
+        let (mut ap, kin) = ready(VehicleKind::Copter);
+        assert_eq!(
+            cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 4.0),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        let mut out = Vec::new();
+        ap.handle(1.0, &kin, 7, &gcs(), &target(0x0DC7, 1.0), &mut out);
+        assert!(matches!(ap.setpoint, Setpoint::CopterVelocity { .. }));
+        assert_eq!(ap.expiry, Some(4.0));
+        ap.tick(3.9, &kin, &mut out);
+        assert!(matches!(ap.setpoint, Setpoint::CopterVelocity { .. }));
+        ap.tick(4.1, &kin, &mut out);
+        assert!(matches!(ap.setpoint, Setpoint::CopterPosition { .. }));
+    }
+
+    #[test]
+    fn rover_rejects_acceleration_with_a_statustext_every_time() {
+        let (mut ap, kin) = ready(VehicleKind::Rover);
+        assert_eq!(
+            cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 15.0),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        for _ in 0..2 {
+            let mut out = Vec::new();
+            ap.handle(0.0, &kin, 7, &gcs(), &target(0x0007, 1.0), &mut out);
+            assert!(out.iter().any(|a| matches!(
+                a,
+                Action::Send {
+                    msg: MavMessage::STATUSTEXT(_),
+                    ..
+                }
+            )));
+        }
+    }
+
+    #[test]
+    fn arming_refused_until_ready_unless_forced() {
+        let cfg = PlantConfig {
+            ready_after_s: 5.0,
+            ..PlantConfig::default()
+        };
+        let mut ap = Autopilot::new(VehicleKind::Rover, 0, &cfg);
+        let kin = Kinematics::default();
+        assert_eq!(
+            cmd(
+                &mut ap,
+                &kin,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                1.0,
+                0.0
+            ),
+            MavResult::MAV_RESULT_FAILED
+        );
+        assert_eq!(
+            cmd(
+                &mut ap,
+                &kin,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                1.0,
+                FORCE_ARM_MAGIC
+            ),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_SERVO, 1.0, 1500.0),
+            MavResult::MAV_RESULT_UNSUPPORTED
+        );
+    }
+}
