@@ -13,7 +13,7 @@
 //!   hold the formation (measured: docs/results.md); they are kept for the comparison.
 //! * USV `force` (Rover MANUAL): MANUAL_CONTROL x, y, r = tau_u, tau_v, tau_r normalised to
 //!   +-1000 against `usv_tau_max` (clamped), z = 0, as the plant documents
-//!   (sitl-plant/src/autopilot/vehicle.rs).
+//!   (sitl-plant/src/autopilot/setpoint.rs).
 //! * UAV `attitude` (Copter GUIDED with GUID_OPTIONS bit 3 set, so thrust is thrust):
 //!   SET_ATTITUDE_TARGET type_mask 0x07 (body rates ignored), quaternion of eq 12 from the
 //!   force direction and the held yaw, thrust = |F| / `uav_thrust_max_n` in [0, 1].
