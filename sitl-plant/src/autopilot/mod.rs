@@ -31,7 +31,8 @@
 //! * [`kinematics`]: what the autopilot sees of its vehicle.
 //! * [`outbox`]: what an autopilot wants sent, and to whom.
 //! * [`command`]: COMMAND_LONG / COMMAND_INT decoding and the COMMAND_ACK.
-//! * [`setpoint`]: guided and manual targets decoded like each firmware reads them.
+//! * [`setpoint`]: guided and manual targets decoded like each firmware reads them, per
+//!   vehicle kind ([`setpoint::rover`], [`setpoint::copter`]).
 //! * [`vehicle`]: per-vehicle autopilot state machine; its [`vehicle::commands`] (command
 //!   execution), [`vehicle::messages`] (SET_MODE, targets, parameters, stream requests) and
 //!   [`vehicle::demand`] (what the loops run, per vehicle kind).

@@ -20,7 +20,7 @@ use crate::autopilot::command::{ack, Command};
 use crate::autopilot::kinematics::Kinematics;
 use crate::autopilot::modes::accepts_guided_targets;
 use crate::autopilot::outbox::{say, Action, ClientId, Dest};
-use crate::autopilot::setpoint;
+use crate::autopilot::setpoint::{copter, rover};
 use crate::autopilot::telemetry;
 
 impl Autopilot {
@@ -72,21 +72,25 @@ impl Autopilot {
                 match self.kind {
                     VehicleKind::Rover => {
                         let speed_max = self.params.get("WP_SPEED", 3.0);
-                        match setpoint::rover_position_target(kin, &origin, sp, speed_max) {
+                        match rover::position_target(kin, &origin, sp, speed_max) {
                             Ok(Some(d)) => self.apply(t, d),
                             Ok(None) => {}
                             Err(e) => say(out, MavSeverity::MAV_SEVERITY_WARNING, &e.to_string()),
                         }
                     }
                     VehicleKind::Copter => {
-                        if let Some(d) = setpoint::copter_position_target(kin, &origin, sp) {
+                        if let Some(d) = copter::position_target(kin, &origin, sp) {
                             self.apply(t, d);
                         }
                     }
                 }
             }
             MavMessage::SET_ATTITUDE_TARGET(at) if accepts_guided_targets(self.kind, self.mode) => {
-                if let Some(d) = setpoint::attitude_target(self.kind, &self.params, at) {
+                let decoded = match self.kind {
+                    VehicleKind::Rover => rover::attitude_target(&self.params, at),
+                    VehicleKind::Copter => copter::attitude_target(&self.params, at),
+                };
+                if let Some(d) = decoded {
                     self.apply(t, d);
                 }
             }
@@ -95,7 +99,7 @@ impl Autopilot {
                     && self.kind == VehicleKind::Rover
                     && self.mode == ROVER_MANUAL =>
             {
-                let d = setpoint::manual_control(&self.tau_max, mc);
+                let d = rover::manual_control(&self.tau_max, mc);
                 self.apply(t, d);
             }
             MavMessage::PARAM_SET(ps) => {
