@@ -459,10 +459,13 @@ impl Config {
                 ));
             }
         }
-        crate::validate::mission(&self.mission)
-            .map_err(|(f, m)| invalid(&format!("mission.{f}"), m))?;
-        crate::validate::formation(&self.formation, None)
-            .map_err(|(f, m)| invalid(&format!("formation.{f}"), m))?;
+        let limits = &self.api.limits;
+        crate::validate::mission(&self.mission, limits)
+            .map_err(|e| invalid(&format!("mission.{}", e.field), e.message))?;
+        // The offsets' count against the vehicles is checked above.
+        let usvs = self.formation.usv_offsets.len();
+        crate::validate::formation(&self.formation, usvs, limits)
+            .map_err(|e| invalid(&format!("formation.{}", e.field), e.message))?;
         let pos = |x: f64| x.is_finite() && x > 0.0;
         if !pos(self.failsafe.stale_s) {
             return Err(invalid("failsafe.stale_s", "must be > 0"));

@@ -1,6 +1,6 @@
 //! The built-in plant behind the service (the embedded default): fault and disturbance
-//! requests (`/sim/...`) checked, then applied inside the plant's simulation task through
-//! [`PlantHandle::with_plant`].
+//! requests (`/sim/...`), their values checked by `crate::validate`, applied inside the
+//! plant's simulation task through [`PlantHandle::with_plant`].
 
 use nalgebra::{Vector2, Vector3};
 use sitl_plant::autopilot::PlantHandle;
@@ -15,71 +15,15 @@ fn invalid(field: &str, message: &str) -> RequestError {
     }
 }
 
-fn efficiency_ok(e: &[f64; 3]) -> bool {
-    e.iter().all(|x| x.is_finite() && *x > 0.0 && *x <= 1.0)
-}
-
-/// Checks a fault request against a plant of `usvs` boats.
-pub fn check_faults(f: &SimFaults, usvs: usize, uav: bool) -> Result<(), RequestError> {
-    if let Some(e) = &f.uav_efficiency {
-        if !uav {
+/// Checks that a fault request (its values already checked by `crate::validate`) targets
+/// vehicles the plant has.
+pub fn check_targets(f: &SimFaults, uav: bool) -> Result<(), RequestError> {
+    if !uav {
+        if f.uav_efficiency.is_some() {
             return Err(invalid("uav_efficiency", "the plant has no UAV"));
         }
-        if !efficiency_ok(e) {
-            return Err(invalid("uav_efficiency", "each value must be in (0, 1]"));
-        }
-    }
-    if let Some(b) = &f.uav_bias {
-        if !uav {
+        if f.uav_bias.is_some() {
             return Err(invalid("uav_bias", "the plant has no UAV"));
-        }
-        if !b.iter().all(|x| x.is_finite() && x.abs() <= 20.0) {
-            return Err(invalid(
-                "uav_bias",
-                "each value must be finite, |c| <= 20 N",
-            ));
-        }
-    }
-    if let Some(u) = &f.usv_efficiency {
-        if u.index >= usvs {
-            return Err(invalid("usv_efficiency.index", "no such USV"));
-        }
-        if !efficiency_ok(&u.efficiency) {
-            return Err(invalid(
-                "usv_efficiency.efficiency",
-                "each value must be in (0, 1]",
-            ));
-        }
-    }
-    if let Some(t) = f.onset_s {
-        if !(t.is_finite() && t >= 0.0) {
-            return Err(invalid("onset_s", "must be finite and >= 0"));
-        }
-    }
-    Ok(())
-}
-
-/// Checks a disturbance request.
-pub fn check_disturbances(d: &SimDisturbances) -> Result<(), RequestError> {
-    if let Some(c) = &d.current {
-        if !c.iter().all(|x| x.is_finite() && x.abs() <= 5.0) {
-            return Err(invalid(
-                "current",
-                "each value must be finite, |v| <= 5 m/s",
-            ));
-        }
-    }
-    if let Some(w) = &d.wind {
-        if !w.iter().all(|x| x.is_finite() && x.abs() <= 20.0) {
-            return Err(invalid("wind", "each value must be finite, |F| <= 20 N"));
-        }
-    }
-    if let Some(f) = &d.usv_force {
-        if !f.iter().all(|x| x.is_finite() && x.abs() <= 200.0) {
-            return Err(invalid(
-                "usv_force",
-                "each value must be finite, |F| <= 200",
-            ));
         }
     }
     Ok(())
@@ -132,38 +76,17 @@ pub async fn apply_disturbances(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::handle::UsvEfficiency;
 
     #[test]
-    fn fault_checks_name_the_field() {
-        let ok = SimFaults {
-            uav_efficiency: Some([1.0, 1.0, 0.8]),
+    fn uav_faults_need_a_uav() {
+        let f = SimFaults {
+            uav_bias: Some([0.0, 0.0, 1.0]),
             ..Default::default()
         };
-        check_faults(&ok, 4, true).unwrap();
-        let bad = SimFaults {
-            uav_efficiency: Some([1.0, 1.0, 0.0]),
-            ..Default::default()
-        };
+        check_targets(&f, true).unwrap();
         assert!(
-            matches!(check_faults(&bad, 4, true), Err(RequestError::Invalid { field, .. }) if field == "uav_efficiency")
+            matches!(check_targets(&f, false), Err(RequestError::Invalid { field, .. }) if field == "uav_bias")
         );
-        let bad = SimFaults {
-            usv_efficiency: Some(UsvEfficiency {
-                index: 4,
-                efficiency: [1.0; 3],
-            }),
-            ..Default::default()
-        };
-        assert!(
-            matches!(check_faults(&bad, 4, true), Err(RequestError::Invalid { field, .. }) if field == "usv_efficiency.index")
-        );
-        let bad = SimDisturbances {
-            current: Some([f64::NAN, 0.0]),
-            ..Default::default()
-        };
-        assert!(
-            matches!(check_disturbances(&bad), Err(RequestError::Invalid { field, .. }) if field == "current")
-        );
+        check_targets(&SimFaults::default(), false).unwrap();
     }
 }

@@ -17,6 +17,7 @@ use std::collections::HashMap;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
 use tokio::time::{Duration, Instant};
 
+use crate::config::StreamConfig;
 use crate::registry::{Registry, Vehicle};
 
 /// The lowest rate asked for after refusals (Hz).
@@ -190,6 +191,24 @@ impl Streams {
     pub fn requests(&self) -> u32 {
         self.streams.iter().map(|s| s.requests).sum()
     }
+}
+
+/// The streams every vehicle is asked for: (message id, Hz).
+pub fn wanted(s: &StreamConfig) -> Vec<(u32, f64)> {
+    use mavlink::dialects::ardupilotmega::{
+        ATTITUDE_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
+        GPS_RAW_INT_DATA, LOCAL_POSITION_NED_DATA, SYS_STATUS_DATA,
+    };
+    use mavlink::MessageData;
+    vec![
+        (LOCAL_POSITION_NED_DATA::ID, s.position_hz),
+        (ATTITUDE_DATA::ID, s.position_hz),
+        (GLOBAL_POSITION_INT_DATA::ID, s.global_hz),
+        (SYS_STATUS_DATA::ID, s.status_hz),
+        (GPS_RAW_INT_DATA::ID, s.status_hz),
+        (EKF_STATUS_REPORT_DATA::ID, s.status_hz),
+        (EXTENDED_SYS_STATE_DATA::ID, s.status_hz),
+    ]
 }
 
 /// The negotiation with every vehicle: its streams, and its EKF origin asked for until it

@@ -1,49 +1,243 @@
-//! The service's own checks of what clients (and the config) ask for: a bad value is refused
-//! with the field it is in, and nothing changes. (The API checks its own bounds first; these
-//! are the ones the mission task relies on.)
+//! Validation of what clients send and what a configuration file defines: one set of rules
+//! and bounds ([`Limits`], `[api.limits]`) for the API's routes, the mission task and the
+//! configuration.
+//!
+//! Every check names the offending field as a path into the request (`usv_offsets[2]`,
+//! `reference.radius`, `uav_efficiency[2]`), the way `api::json` names type errors. The
+//! functions are `pub` so the mission task can apply the same rules to definitions that come
+//! from a config file. JSON cannot carry NaN or infinity, but a config file or a Rust caller
+//! can: every number is checked to be finite.
 
-use crate::handle::{FormationDef, MissionDef, ReferenceDef};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use utoipa::ToSchema;
 
-/// (field, message).
-pub type Invalid = (String, String);
+use crate::handle::{
+    FormationDef, MissionDef, ReferenceDef, RequestError, SimDisturbances, SimFaults,
+};
 
-fn bad(field: &str, message: &str) -> Invalid {
-    (field.to_string(), message.to_string())
+/// A value that fails validation: which field and why.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("{field}: {message}")]
+pub struct Invalid {
+    pub field: String,
+    pub message: String,
 }
 
-fn finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
+impl Invalid {
+    fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
 }
 
-/// Checks a mission definition.
-pub fn mission(m: &MissionDef) -> Result<(), Invalid> {
-    if !(m.control_rate_hz.is_finite() && (1.0..=200.0).contains(&m.control_rate_hz)) {
-        return Err(bad("control_rate_hz", "must be within 1..=200 Hz"));
+impl From<Invalid> for RequestError {
+    fn from(e: Invalid) -> Self {
+        RequestError::Invalid {
+            field: e.field,
+            message: e.message,
+        }
     }
-    if !(m.telemetry_rate_hz.is_finite()
-        && m.telemetry_rate_hz > 0.0
-        && m.telemetry_rate_hz <= 100.0)
-    {
-        return Err(bad("telemetry_rate_hz", "must be within (0, 100] Hz"));
+}
+
+/// The configured bounds (config section `[api.limits]`; every field has a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct Limits {
+    /// Largest |offset| of a USV or of the UAV from the formation centre (m).
+    pub max_offset_m: f64,
+    /// Two USV offsets closer than this are the same point (m).
+    pub min_separation_m: f64,
+    /// Highest UAV altitude above the mission origin (m); the lowest is > 0.
+    pub max_altitude_m: f64,
+    /// Largest distance of a reference point (centre, start, waypoint) from the origin (m).
+    pub max_extent_m: f64,
+    /// Fastest leader reference speed (m/s), including omega * radius of a circle.
+    pub max_speed_mps: f64,
+    /// Largest |omega| of a circle (rad/s).
+    pub max_omega_rad_s: f64,
+    /// Largest circle radius (m).
+    pub max_radius_m: f64,
+    /// Most waypoints in a reference.
+    pub max_waypoints: usize,
+    /// Control loop rate range (Hz).
+    pub control_rate_hz: [f64; 2],
+    /// Telemetry rate range (Hz).
+    pub telemetry_rate_hz: [f64; 2],
+    /// Largest |bias| per axis injected into the simulated UAV (N).
+    pub max_uav_bias_n: f64,
+    /// Largest simulated ocean current (m/s).
+    pub max_current_mps: f64,
+    /// Largest simulated wind force on the UAV per axis (N).
+    pub max_wind_n: f64,
+    /// Largest simulated USV body force disturbance per axis (N, N m).
+    pub max_usv_force: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_offset_m: 500.0,
+            min_separation_m: 0.5,
+            max_altitude_m: 120.0,
+            max_extent_m: 10_000.0,
+            max_speed_mps: 10.0,
+            max_omega_rad_s: 1.0,
+            max_radius_m: 5_000.0,
+            max_waypoints: 1_000,
+            control_rate_hz: [1.0, 200.0],
+            telemetry_rate_hz: [0.1, 100.0],
+            max_uav_bias_n: 50.0,
+            max_current_mps: 3.0,
+            max_wind_n: 50.0,
+            max_usv_force: 500.0,
+        }
     }
-    match &m.reference {
+}
+
+fn finite(field: &str, v: f64) -> Result<f64, Invalid> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Invalid::new(
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
+    }
+}
+
+fn at_most(field: &str, v: f64, max: f64, unit: &str) -> Result<(), Invalid> {
+    if finite(field, v)?.abs() <= max {
+        Ok(())
+    } else {
+        Err(Invalid::new(field, format!("|{v}| exceeds {max} {unit}")))
+    }
+}
+
+fn in_range(field: &str, v: f64, [lo, hi]: [f64; 2], unit: &str) -> Result<(), Invalid> {
+    if (lo..=hi).contains(&finite(field, v)?) {
+        Ok(())
+    } else {
+        Err(Invalid::new(
+            field,
+            format!("{v} is outside [{lo}, {hi}] {unit}"),
+        ))
+    }
+}
+
+fn point_within(field: &str, p: [f64; 2], max: f64, what: &str) -> Result<(), Invalid> {
+    for (k, v) in p.iter().enumerate() {
+        finite(&format!("{field}[{k}]"), *v)?;
+    }
+    let r = p[0].hypot(p[1]);
+    if r <= max {
+        Ok(())
+    } else {
+        Err(Invalid::new(
+            field,
+            format!("{what} is {r:.1} m away, more than the allowed {max} m"),
+        ))
+    }
+}
+
+fn efficiency(field: &str, v: f64) -> Result<(), Invalid> {
+    if finite(field, v)? > 0.0 && v <= 1.0 {
+        Ok(())
+    } else {
+        Err(Invalid::new(
+            field,
+            format!("efficiency {v} is not in (0, 1]"),
+        ))
+    }
+}
+
+/// A formation for a fleet of `usv_count` boats: one offset per USV, each finite and within
+/// `max_offset_m`, no two closer than `min_separation_m`; the UAV offset likewise bounded; the
+/// altitude in (0, `max_altitude_m`].
+pub fn formation(f: &FormationDef, usv_count: usize, limits: &Limits) -> Result<(), Invalid> {
+    if f.usv_offsets.len() != usv_count {
+        return Err(Invalid::new(
+            "usv_offsets",
+            format!(
+                "expected one offset per USV ({usv_count}), got {}",
+                f.usv_offsets.len()
+            ),
+        ));
+    }
+    for (i, o) in f.usv_offsets.iter().enumerate() {
+        point_within(
+            &format!("usv_offsets[{i}]"),
+            *o,
+            limits.max_offset_m,
+            "the offset",
+        )?;
+    }
+    for (i, a) in f.usv_offsets.iter().enumerate() {
+        for (j, b) in f.usv_offsets.iter().enumerate().skip(i + 1) {
+            let d = (a[0] - b[0]).hypot(a[1] - b[1]);
+            if d < limits.min_separation_m {
+                return Err(Invalid::new(
+                    format!("usv_offsets[{j}]"),
+                    format!(
+                        "coincides with usv_offsets[{i}] ({d:.2} m apart, at least {} m needed)",
+                        limits.min_separation_m
+                    ),
+                ));
+            }
+        }
+    }
+    point_within(
+        "uav_offset",
+        f.uav_offset,
+        limits.max_offset_m,
+        "the offset",
+    )?;
+    let alt = finite("altitude", f.altitude)?;
+    if alt <= 0.0 || alt > limits.max_altitude_m {
+        return Err(Invalid::new(
+            "altitude",
+            format!("{alt} m is not in (0, {}] m", limits.max_altitude_m),
+        ));
+    }
+    Ok(())
+}
+
+/// A leader reference: every number finite, points within `max_extent_m`, speeds within
+/// `max_speed_mps`.
+pub fn reference(r: &ReferenceDef, limits: &Limits) -> Result<(), Invalid> {
+    match r {
         ReferenceDef::Circle {
             centre,
             radius,
             omega,
             phase,
         } => {
-            if !finite(centre) {
-                return Err(bad("reference.centre", "must be finite"));
+            point_within(
+                "reference.centre",
+                *centre,
+                limits.max_extent_m,
+                "the centre",
+            )?;
+            let radius = finite("reference.radius", *radius)?;
+            if !(0.0..=limits.max_radius_m).contains(&radius) {
+                return Err(Invalid::new(
+                    "reference.radius",
+                    format!("{radius} m is not in [0, {}] m", limits.max_radius_m),
+                ));
             }
-            if !(radius.is_finite() && *radius > 0.0) {
-                return Err(bad("reference.radius", "must be > 0"));
-            }
-            if !omega.is_finite() || omega.abs() > 2.0 {
-                return Err(bad("reference.omega", "must be finite, |omega| <= 2 rad/s"));
-            }
-            if !phase.is_finite() {
-                return Err(bad("reference.phase", "must be finite"));
+            at_most("reference.omega", *omega, limits.max_omega_rad_s, "rad/s")?;
+            finite("reference.phase", *phase)?;
+            let speed = omega.abs() * radius;
+            if speed > limits.max_speed_mps {
+                return Err(Invalid::new(
+                    "reference.omega",
+                    format!(
+                        "omega * radius = {speed:.2} m/s exceeds {} m/s",
+                        limits.max_speed_mps
+                    ),
+                ));
             }
         }
         ReferenceDef::Line {
@@ -51,25 +245,40 @@ pub fn mission(m: &MissionDef) -> Result<(), Invalid> {
             heading,
             speed,
         } => {
-            if !finite(start) {
-                return Err(bad("reference.start", "must be finite"));
-            }
-            if !heading.is_finite() {
-                return Err(bad("reference.heading", "must be finite"));
-            }
-            if !(speed.is_finite() && *speed >= 0.0 && *speed <= 10.0) {
-                return Err(bad("reference.speed", "must be within 0..=10 m/s"));
-            }
+            point_within("reference.start", *start, limits.max_extent_m, "the start")?;
+            finite("reference.heading", *heading)?;
+            in_range(
+                "reference.speed",
+                *speed,
+                [0.0, limits.max_speed_mps],
+                "m/s",
+            )?;
         }
         ReferenceDef::Waypoints { points, speed } => {
-            if points.is_empty() || points.len() > 1000 {
-                return Err(bad("reference.points", "1..=1000 points are needed"));
+            if points.is_empty() || points.len() > limits.max_waypoints {
+                return Err(Invalid::new(
+                    "reference.points",
+                    format!(
+                        "expected 1 to {} points, got {}",
+                        limits.max_waypoints,
+                        points.len()
+                    ),
+                ));
             }
-            if let Some(i) = points.iter().position(|p| !finite(p)) {
-                return Err((format!("reference.points[{i}]"), "must be finite".into()));
+            for (i, p) in points.iter().enumerate() {
+                point_within(
+                    &format!("reference.points[{i}]"),
+                    *p,
+                    limits.max_extent_m,
+                    "the waypoint",
+                )?;
             }
-            if !(speed.is_finite() && *speed > 0.0 && *speed <= 10.0) {
-                return Err(bad("reference.speed", "must be within (0, 10] m/s"));
+            let speed = finite("reference.speed", *speed)?;
+            if speed <= 0.0 || speed > limits.max_speed_mps {
+                return Err(Invalid::new(
+                    "reference.speed",
+                    format!("{speed} m/s is not in (0, {}] m/s", limits.max_speed_mps),
+                ));
             }
         }
         ReferenceDef::External => {}
@@ -77,35 +286,70 @@ pub fn mission(m: &MissionDef) -> Result<(), Invalid> {
     Ok(())
 }
 
-/// Checks a formation; `usvs` is the number of USVs when known.
-pub fn formation(f: &FormationDef, usvs: Option<usize>) -> Result<(), Invalid> {
-    if f.usv_offsets.is_empty() {
-        return Err(bad("usv_offsets", "at least the leader's offset is needed"));
-    }
-    if let Some(n) = usvs {
-        if f.usv_offsets.len() != n {
-            return Err((
-                "usv_offsets".into(),
-                format!(
-                    "{} offsets given, the formation has {n} USVs",
-                    f.usv_offsets.len()
-                ),
-            ));
+/// A mission definition: its reference (see [`reference`]) and its rates.
+pub fn mission(m: &MissionDef, limits: &Limits) -> Result<(), Invalid> {
+    reference(&m.reference, limits)?;
+    in_range(
+        "control_rate_hz",
+        m.control_rate_hz,
+        limits.control_rate_hz,
+        "Hz",
+    )?;
+    in_range(
+        "telemetry_rate_hz",
+        m.telemetry_rate_hz,
+        limits.telemetry_rate_hz,
+        "Hz",
+    )?;
+    Ok(())
+}
+
+/// Faults for the built-in plant with `usv_count` boats: efficiencies in (0, 1], biases finite
+/// and bounded, the boat index in range, the onset finite and not negative.
+pub fn sim_faults(f: &SimFaults, usv_count: usize, limits: &Limits) -> Result<(), Invalid> {
+    if let Some(rho) = f.uav_efficiency {
+        for (k, v) in rho.iter().enumerate() {
+            efficiency(&format!("uav_efficiency[{k}]"), *v)?;
         }
     }
-    for (i, o) in f.usv_offsets.iter().enumerate() {
-        if !finite(o) || o.iter().any(|x| x.abs() > 1000.0) {
-            return Err((
-                format!("usv_offsets[{i}]"),
-                "must be finite and within 1000 m".into(),
-            ));
+    if let Some(c) = f.uav_bias {
+        for (k, v) in c.iter().enumerate() {
+            at_most(&format!("uav_bias[{k}]"), *v, limits.max_uav_bias_n, "N")?;
         }
     }
-    if !finite(&f.uav_offset) || f.uav_offset.iter().any(|x| x.abs() > 1000.0) {
-        return Err(bad("uav_offset", "must be finite and within 1000 m"));
+    if let Some(u) = &f.usv_efficiency {
+        if u.index >= usv_count {
+            return Err(Invalid::new(
+                "usv_efficiency.index",
+                format!("no USV {} (the fleet has {usv_count})", u.index),
+            ));
+        }
+        for (k, v) in u.efficiency.iter().enumerate() {
+            efficiency(&format!("usv_efficiency.efficiency[{k}]"), *v)?;
+        }
     }
-    if !(f.altitude.is_finite() && f.altitude > 0.5 && f.altitude <= 120.0) {
-        return Err(bad("altitude", "must be within (0.5, 120] m"));
+    if let Some(t) = f.onset_s {
+        if finite("onset_s", t)? < 0.0 {
+            return Err(Invalid::new("onset_s", format!("{t} s is negative")));
+        }
+    }
+    Ok(())
+}
+
+/// Disturbances for the built-in plant: finite and bounded.
+pub fn sim_disturbances(d: &SimDisturbances, limits: &Limits) -> Result<(), Invalid> {
+    if let Some(c) = d.current {
+        point_within("current", c, limits.max_current_mps, "the current")?;
+    }
+    if let Some(w) = d.wind {
+        for (k, v) in w.iter().enumerate() {
+            at_most(&format!("wind[{k}]"), *v, limits.max_wind_n, "N")?;
+        }
+    }
+    if let Some(f) = d.usv_force {
+        for (k, v) in f.iter().enumerate() {
+            at_most(&format!("usv_force[{k}]"), *v, limits.max_usv_force, "N")?;
+        }
     }
     Ok(())
 }
@@ -113,30 +357,66 @@ pub fn formation(f: &FormationDef, usvs: Option<usize>) -> Result<(), Invalid> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{default_formation, default_mission};
+
+    fn square() -> FormationDef {
+        FormationDef {
+            usv_offsets: vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]],
+            uav_offset: [0.0, 0.0],
+            altitude: 10.0,
+        }
+    }
 
     #[test]
-    fn defaults_pass_and_bad_values_name_the_field() {
-        mission(&default_mission()).unwrap();
-        formation(&default_formation(), Some(4)).unwrap();
-        let mut m = default_mission();
-        m.control_rate_hz = 500.0;
-        assert_eq!(mission(&m).unwrap_err().0, "control_rate_hz");
-        let mut m = default_mission();
-        m.reference = ReferenceDef::Circle {
-            centre: [0.0, f64::NAN],
-            radius: 5.0,
-            omega: 0.1,
-            phase: 0.0,
-        };
-        assert_eq!(mission(&m).unwrap_err().0, "reference.centre");
-        let mut f = default_formation();
-        f.altitude = -1.0;
-        assert_eq!(formation(&f, Some(4)).unwrap_err().0, "altitude");
-        let f = default_formation();
-        assert_eq!(formation(&f, Some(3)).unwrap_err().0, "usv_offsets");
-        let mut f = default_formation();
-        f.usv_offsets[2][1] = f64::INFINITY;
-        assert_eq!(formation(&f, Some(4)).unwrap_err().0, "usv_offsets[2]");
+    fn formation_rules() {
+        let l = Limits::default();
+        assert_eq!(formation(&square(), 4, &l), Ok(()));
+        assert_eq!(
+            formation(&square(), 3, &l).map_err(|e| e.field),
+            Err("usv_offsets".into())
+        );
+        let mut f = square();
+        f.usv_offsets[2] = [f64::NAN, 0.0];
+        assert_eq!(
+            formation(&f, 4, &l).map_err(|e| e.field),
+            Err("usv_offsets[2][0]".into())
+        );
+        let mut f = square();
+        f.usv_offsets[3] = [600.0, 0.0];
+        assert_eq!(
+            formation(&f, 4, &l).map_err(|e| e.field),
+            Err("usv_offsets[3]".into())
+        );
+        let mut f = square();
+        f.usv_offsets[3] = [10.0, 10.2];
+        assert_eq!(
+            formation(&f, 4, &l).map_err(|e| e.field),
+            Err("usv_offsets[3]".into())
+        );
+        for alt in [0.0, -1.0, 121.0, f64::INFINITY] {
+            let mut f = square();
+            f.altitude = alt;
+            assert_eq!(
+                formation(&f, 4, &l).map_err(|e| e.field),
+                Err("altitude".into())
+            );
+        }
+    }
+
+    #[test]
+    fn efficiency_bounds() {
+        let l = Limits::default();
+        for (rho, ok) in [
+            (1.0, true),
+            (0.5, true),
+            (0.0, false),
+            (1.01, false),
+            (f64::NAN, false),
+        ] {
+            let f = SimFaults {
+                uav_efficiency: Some([1.0, 1.0, rho]),
+                ..SimFaults::default()
+            };
+            assert_eq!(sim_faults(&f, 4, &l).is_ok(), ok, "{rho}");
+        }
     }
 }

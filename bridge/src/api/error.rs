@@ -92,8 +92,8 @@ impl From<RequestError> for ApiError {
     }
 }
 
-impl From<crate::api::validate::Invalid> for ApiError {
-    fn from(e: crate::api::validate::Invalid) -> Self {
+impl From<crate::validate::Invalid> for ApiError {
+    fn from(e: crate::validate::Invalid) -> Self {
         Self::invalid(Some(e.field), e.message)
     }
 }

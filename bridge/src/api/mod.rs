@@ -1,6 +1,6 @@
 //! The HTTP/WebSocket API under `/api/v1` and the dashboard at `/`.
 //!
-//! Routes are thin (`routes.rs`): they parse and validate ([`json`], [`validate`]), send one
+//! Routes are thin (`routes.rs`): they parse and validate ([`json`], [`crate::validate`]), send one
 //! [`crate::handle::Request`] to the mission task through the [`BridgeHandle`] and map its
 //! verdict to a status code ([`error`]); reads return the service's latest `watch` snapshots,
 //! and the telemetry WebSocket (`ws.rs`) follows the `broadcast` stream. Every mutating call
@@ -24,7 +24,6 @@ pub mod error;
 pub mod json;
 pub mod openapi;
 mod routes;
-pub mod validate;
 mod ws;
 
 use std::fmt;
@@ -39,10 +38,10 @@ use tokio::net::TcpListener;
 use tokio::task::JoinHandle;
 
 use crate::handle::BridgeHandle;
+pub use crate::validate::Limits;
 pub use auth::TokenSource;
 pub use error::{ApiError, ErrorBody};
 pub use routes::Accepted;
-pub use validate::Limits;
 
 /// The API's configuration (config section `[api]`; every field has a default).
 #[derive(Clone, Serialize, Deserialize)]

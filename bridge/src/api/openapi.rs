@@ -7,9 +7,9 @@ use utoipa::{Modify, OpenApi};
 
 use super::error::ErrorBody;
 use super::routes::{self, Accepted};
-use super::validate::Limits;
 use super::ws;
 use crate::handle;
+use crate::validate::Limits;
 
 /// The document.
 #[derive(OpenApi)]

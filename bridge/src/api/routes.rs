@@ -10,11 +10,11 @@ use utoipa::ToSchema;
 
 use super::error::{ApiError, ErrorBody};
 use super::json::{self, ApiJson};
-use super::validate;
 use super::AppState;
 use crate::handle::{
     FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, Status,
 };
+use crate::validate;
 
 /// The answer to an accepted mutating call.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]

@@ -1,13 +1,15 @@
-//! Who does what in a mission: the vehicles' roles (boats in formation order, the copter, an
+//! Who does what in a mission: the configured vehicles ([`fleet`]), their roles (boats in formation order, the copter, an
 //! external leader only watched) and, from their actuation profiles and `[stop]`, the steps
 //! that prepare, hold and stop each one, and what each must stay while running.
 
-use crate::config::{StopConfig, UavStop, UsvStop};
+use crate::config::{Config, StopConfig, UavStop, UsvStop};
 use crate::firmware::{self, Mode};
+use crate::frames::MissionFrame;
+use crate::handle::{FormationDef, MissionDef, ReferenceDef, VehicleKind};
 use crate::mission::prepare::{Job, Step};
 use crate::mission::watch::Expect;
 use crate::profile::{UavProfile, UsvProfile};
-use crate::registry::Registry;
+use crate::registry::{Registry, Vehicle};
 
 /// The vehicles' roles in the formation.
 #[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -143,12 +145,55 @@ impl Plan {
     }
 }
 
+/// The registry of the configured vehicles (on links `link_of[i]`) and their roles in
+/// `mission`.
+pub fn fleet(cfg: &Config, mission: &MissionDef, link_of: &[usize]) -> (Registry, Roles) {
+    let mut registry = Registry::new(cfg.origin.map(MissionFrame::new));
+    let mut roles = Roles {
+        external_leader: matches!(mission.reference, ReferenceDef::External),
+        ..Roles::default()
+    };
+    for (i, v) in cfg.vehicles.iter().enumerate() {
+        let index = match v.kind {
+            VehicleKind::Usv => {
+                roles.usvs.push(v.sysid);
+                Some(roles.usvs.len() - 1)
+            }
+            VehicleKind::Uav => {
+                roles.uav = Some(v.sysid);
+                None
+            }
+        };
+        let link = link_of.get(i).copied().unwrap_or(0);
+        let mut vehicle = Vehicle::new(v.sysid, v.kind, index, link, v.endpoint.to_string());
+        vehicle.our_sysid = cfg.gcs.sysid;
+        registry.add(vehicle);
+    }
+    (registry, roles)
+}
+
+/// The roles of `mission` for the vehicles of `cfg`.
+pub fn roles_of(cfg: &Config, mission: &MissionDef) -> Roles {
+    fleet(cfg, mission, &[]).1
+}
+
+impl Plan {
+    /// The plan of `mission` flying `formation` for the vehicles of `roles`.
+    pub fn of(cfg: &Config, mission: &MissionDef, formation: &FormationDef, roles: Roles) -> Self {
+        Self {
+            roles,
+            usv: UsvProfile::from_config(mission, &cfg.scaling),
+            uav: UavProfile::from_config(mission, &cfg.scaling),
+            stop: cfg.stop.clone(),
+            altitude: formation.altitude,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::adapters::RoverVelocityMode;
-    use crate::handle::VehicleKind;
-    use crate::registry::Vehicle;
 
     fn plan(external_leader: bool) -> Plan {
         Plan {

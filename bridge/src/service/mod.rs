@@ -8,17 +8,21 @@
 //! * [`links`]: the links with their per-link state (sequence, MAVLink version heard).
 //! * [`control`]: the control loop, sans-IO (`tick(now, registry) -> commands`).
 //! * [`publish`]: status, fault report and telemetry to the clients.
+//! * [`plant`]: the built-in plant behind the service (feature `plant`).
 //! * the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
 //!   the failsafes (`crate::failsafe`) and the recorder task (`crate::recorder`).
 
 pub mod clock;
 pub mod control;
 pub mod links;
+pub mod plant;
 pub mod publish;
 mod task;
 
+pub use crate::mission::plan::{fleet, roles_of};
 pub use control::{build_formation, formation_config, ControlLoop, Tick};
-pub use task::{fleet, roles_of};
+pub use plant::Plant;
+pub use task::{StartError, Summary};
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -30,67 +34,6 @@ use tokio::task::JoinHandle;
 
 use crate::config::Config;
 use crate::handle::{BridgeHandle, MissionState};
-use crate::recorder::Counts;
-
-/// The built-in plant, when the bridge is built with it (feature `plant`).
-#[cfg(feature = "plant")]
-pub type Plant = Arc<sitl_plant::autopilot::PlantHandle>;
-/// Without the feature there is no plant: `Option<Plant>` is always `None`.
-#[cfg(not(feature = "plant"))]
-pub type Plant = std::convert::Infallible;
-
-/// A request to the plant: checked by `f` here, applied in a task of its own (the mission
-/// task never waits for the plant), answered on `reply`.
-#[cfg(feature = "plant")]
-fn sim_request<F, Fut>(
-    plant: Option<&Plant>,
-    reply: tokio::sync::oneshot::Sender<Result<(), crate::handle::RequestError>>,
-    f: F,
-) where
-    F: FnOnce(Plant) -> Result<Fut, crate::handle::RequestError>,
-    Fut: std::future::Future<Output = Result<(), crate::handle::RequestError>> + Send + 'static,
-{
-    use crate::handle::RequestError;
-    let Some(plant) = plant.cloned() else {
-        let _ = reply.send(Err(RequestError::NotSimulated));
-        return;
-    };
-    match f(plant) {
-        Err(e) => {
-            let _ = reply.send(Err(e));
-        }
-        Ok(fut) => {
-            tokio::spawn(async move {
-                let _ = reply.send(fut.await);
-            });
-        }
-    }
-}
-
-/// Why the service could not start.
-#[derive(Debug, thiserror::Error)]
-pub enum StartError {
-    #[error("configuration: {0}")]
-    Config(#[from] crate::config::ConfigError),
-    #[cfg(feature = "plant")]
-    #[error("built-in plant: {0}")]
-    Plant(#[from] sitl_plant::autopilot::PlantError),
-    #[error("controller: {0}")]
-    Controller(String),
-    #[error("recording: {0}")]
-    Recording(#[from] std::io::Error),
-}
-
-/// What the service did, when it stops.
-#[derive(Debug, Clone, Default)]
-pub struct Summary {
-    pub tlog: Option<PathBuf>,
-    pub csv: Option<PathBuf>,
-    /// Frames written to the tlog.
-    pub recorded: Counts,
-    /// Frames the bridge sent itself (heartbeats, commands, setpoints), all links.
-    pub frames_sent: u64,
-}
 
 /// A running service.
 pub struct Running {

@@ -15,6 +15,7 @@
 //! recorder are their own tasks, and a request to the built-in plant is answered from a task
 //! of its own.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use controller::record::{Columns, StepRow};
@@ -25,87 +26,49 @@ use tokio::time::{Duration, Instant, MissedTickBehavior};
 
 use crate::config::Config;
 use crate::failsafe::{self, Change};
-use crate::frames::MissionFrame;
 use crate::handle::{
-    Envelope, FormationDef, MissionDef, MissionState, ReferenceDef, Request, RequestError,
-    TelemetryFrame, VehicleKind,
+    Envelope, FormationDef, MissionDef, MissionState, Request, RequestError, TelemetryFrame,
 };
 use crate::link::{Frame, LinkEvent};
 use crate::mavmsg;
-use crate::mission::plan::{Plan, Roles};
+use crate::mission::plan::{fleet, roles_of, Plan, Roles};
 use crate::mission::prepare::Out;
 use crate::mission::run::{MissionRun, Outcome};
 use crate::mission::state::Event;
-use crate::profile::{UavProfile, UsvProfile};
-use crate::recorder::{ControlEvent, Recorder, Stamped};
-use crate::registry::{Registry, Vehicle};
+use crate::recorder::{ControlEvent, Counts, Recorder, Stamped};
+use crate::registry::Registry;
 use crate::streams::{Ask, Negotiation};
 use crate::validate;
 
 use super::clock::Clock;
 use super::control::{ControlLoop, Tick};
 use super::links::Links;
+use super::plant::Plant;
 use super::publish::{self, Publisher, View};
-use super::{Plant, StartError, Summary};
 
-/// The registry of the configured vehicles (on links `link_of[i]`) and their roles in
-/// `mission`.
-pub fn fleet(cfg: &Config, mission: &MissionDef, link_of: &[usize]) -> (Registry, Roles) {
-    let mut registry = Registry::new(cfg.origin.map(MissionFrame::new));
-    let mut roles = Roles {
-        external_leader: matches!(mission.reference, ReferenceDef::External),
-        ..Roles::default()
-    };
-    for (i, v) in cfg.vehicles.iter().enumerate() {
-        let index = match v.kind {
-            VehicleKind::Usv => {
-                roles.usvs.push(v.sysid);
-                Some(roles.usvs.len() - 1)
-            }
-            VehicleKind::Uav => {
-                roles.uav = Some(v.sysid);
-                None
-            }
-        };
-        let link = link_of.get(i).copied().unwrap_or(0);
-        let mut vehicle = Vehicle::new(v.sysid, v.kind, index, link, v.endpoint.to_string());
-        vehicle.our_sysid = cfg.gcs.sysid;
-        registry.add(vehicle);
-    }
-    (registry, roles)
+/// Why the service could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error("configuration: {0}")]
+    Config(#[from] crate::config::ConfigError),
+    #[cfg(feature = "plant")]
+    #[error("built-in plant: {0}")]
+    Plant(#[from] sitl_plant::autopilot::PlantError),
+    #[error("controller: {0}")]
+    Controller(String),
+    #[error("recording: {0}")]
+    Recording(#[from] std::io::Error),
 }
 
-/// The roles of `mission` for the vehicles of `cfg`.
-pub fn roles_of(cfg: &Config, mission: &MissionDef) -> Roles {
-    fleet(cfg, mission, &[]).1
-}
-
-fn plan_of(cfg: &Config, mission: &MissionDef, formation: &FormationDef, roles: Roles) -> Plan {
-    Plan {
-        roles,
-        usv: UsvProfile::from_config(mission, &cfg.scaling),
-        uav: UavProfile::from_config(mission, &cfg.scaling),
-        stop: cfg.stop.clone(),
-        altitude: formation.altitude,
-    }
-}
-
-/// The streams every vehicle is asked for: (message id, Hz).
-fn wanted_streams(cfg: &Config) -> Vec<(u32, f64)> {
-    use mavlink::dialects::ardupilotmega::{
-        ATTITUDE_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
-        GPS_RAW_INT_DATA, LOCAL_POSITION_NED_DATA, SYS_STATUS_DATA,
-    };
-    let s = &cfg.streams;
-    vec![
-        (LOCAL_POSITION_NED_DATA::ID, s.position_hz),
-        (ATTITUDE_DATA::ID, s.position_hz),
-        (GLOBAL_POSITION_INT_DATA::ID, s.global_hz),
-        (SYS_STATUS_DATA::ID, s.status_hz),
-        (GPS_RAW_INT_DATA::ID, s.status_hz),
-        (EKF_STATUS_REPORT_DATA::ID, s.status_hz),
-        (EXTENDED_SYS_STATE_DATA::ID, s.status_hz),
-    ]
+/// What the service did, when it stops.
+#[derive(Debug, Clone, Default)]
+pub struct Summary {
+    pub tlog: Option<PathBuf>,
+    pub csv: Option<PathBuf>,
+    /// Frames written to the tlog.
+    pub recorded: Counts,
+    /// Frames the bridge sent itself (heartbeats, commands, setpoints), all links.
+    pub frames_sent: u64,
 }
 
 fn conflict(state: MissionState, message: impl Into<String>) -> RequestError {
@@ -191,8 +154,8 @@ impl Service {
             now,
         );
         let mut s = Self {
-            streams: Negotiation::new(wanted_streams(&cfg)),
-            plan: plan_of(&cfg, &mission, &formation, roles.clone()),
+            streams: Negotiation::new(crate::streams::wanted(&cfg.streams)),
+            plan: Plan::of(&cfg, &mission, &formation, roles.clone()),
             run: MissionRun::new(now),
             clock,
             links,
@@ -564,16 +527,19 @@ impl Service {
             Request::SimFaults(f) => {
                 let usvs = self.plan.roles.usvs.len();
                 let uav = self.plan.roles.uav.is_some();
-                super::sim_request(self.plant.as_ref(), reply, move |plant| {
-                    crate::sim::check_faults(&f, usvs, uav)?;
+                let limits = self.cfg.api.limits.clone();
+                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
+                    validate::sim_faults(&f, usvs, &limits)?;
+                    crate::sim::check_targets(&f, uav)?;
                     Ok(async move { crate::sim::apply_faults(&plant, f).await })
                 });
                 return;
             }
             #[cfg(feature = "plant")]
             Request::SimDisturbances(d) => {
-                super::sim_request(self.plant.as_ref(), reply, move |plant| {
-                    crate::sim::check_disturbances(&d)?;
+                let limits = self.cfg.api.limits.clone();
+                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
+                    validate::sim_disturbances(&d, &limits)?;
                     Ok(async move { crate::sim::apply_disturbances(&plant, d).await })
                 });
                 return;
@@ -620,8 +586,7 @@ impl Service {
                 Ok(())
             }
             Request::SetMission(def) => {
-                validate::mission(&def)
-                    .map_err(|(field, message)| RequestError::Invalid { field, message })?;
+                validate::mission(&def, &self.cfg.api.limits)?;
                 if !matches!(self.run.state(), MissionState::Idle | MissionState::Stopped) {
                     return Err(conflict(
                         self.run.state(),
@@ -631,15 +596,15 @@ impl Service {
                 let roles = roles_of(&self.cfg, &def);
                 self.control = ControlLoop::new(&self.cfg, &def, &self.formation, roles.clone())
                     .map_err(invalid_mission)?;
-                self.plan = plan_of(&self.cfg, &def, &self.formation, roles);
+                self.plan = Plan::of(&self.cfg, &def, &self.formation, roles);
                 self.mission = def.clone();
                 self.record_mission(now);
                 self.publisher.mission.send_replace(Arc::new(def));
                 Ok(())
             }
             Request::SetFormation(def) => {
-                validate::formation(&def, Some(self.plan.roles.usvs.len()))
-                    .map_err(|(field, message)| RequestError::Invalid { field, message })?;
+                let usvs = self.plan.roles.usvs.len();
+                validate::formation(&def, usvs, &self.cfg.api.limits)?;
                 // Live: the controller keeps its states; the mission time and the reference
                 // continue.
                 self.control
