@@ -2,30 +2,41 @@
 //!
 //! A library (so the end-to-end tests can run the service in-process) and a thin binary.
 //!
-//! Layout, one concept per module (data flow as in docs/design.md):
+//! Layout, one concept per module (the data flow is in docs/architecture.md; no module
+//! imports another that imports it back: `scripts/module-cycles.py bridge/src`):
 //!
 //! * [`link`]: our MAVLink link type over tokio sockets (tcpout/tcpin/udpin/udpout/serial
 //!   URLs), frame codec (v1 + v2, malformed input skipped and counted).
 //! * [`registry`]: vehicles by system id, latest telemetry, link health.
-//! * [`frames`]: NED <-> altitude up, geodetic -> mission frame.
-//! * [`firmware`]: the autopilots' modes (on the dialect's enums) and parameter bits.
+//! * [`frames`]: NED <-> altitude up; the geodetic mission frame (the `ardupilot` crate's).
+//! * [`firmware`]: the autopilots' modes and parameter bits (the `ardupilot` crate's, for
+//!   the bridge's vehicle kinds).
 //! * [`mavmsg`]: the GCS's messages (heartbeat, commands, stream requests, parameters).
-//! * [`streams`]: stream negotiation (rates asked, refused, accepted, measured).
-//! * [`adapters`]: the actuation profiles (controller command -> MAVLink setpoint).
-//! * [`mission`]: the state machine and the per-vehicle preparation steps.
-//! * [`failsafe`]: link loss -> lost -> hold (a stale sample pauses the control tick:
-//!   `service::control`).
-//! * [`recorder`]: .tlog of every frame in and out, controller CSV.
-//! * [`config`], [`validate`]: TOML configuration, request checks.
-//! * [`sim`]: the built-in plant's fault and disturbance requests.
-//! * [`service`]: the mission task that ties it together and yields the [`handle`].
+//! * [`streams`]: stream negotiation (rates asked, refused, accepted, measured), per vehicle
+//!   and for the fleet.
+//! * [`adapters`]: a controller command -> the MAVLink setpoint that carries it.
+//! * [`profile`]: the actuation profiles, one type per vehicle kind (mode, command, neutral
+//!   command, telemetry).
+//! * [`mission`]: the state machine, the plan (roles; prepare, hold, stop steps), the
+//!   preparation steps, the watch and the run, all sans-IO.
+//! * [`failsafe`]: link loss (lost, back) and stale samples (the control pause).
+//! * [`recorder`]: the recording task: .tlog of every frame in and out, controller CSV, the
+//!   control log.
+//! * [`config`], [`validate`]: TOML configuration; one set of checks and bounds for requests
+//!   and configuration.
+//! * [`sim`]: the built-in plant's fault and disturbance requests (feature `plant`).
+//! * [`service`]: the mission task and its parts (clock, links, control loop, publisher),
+//!   which yields the [`handle`].
 //! * [`handle`]: the service's face to its clients (the HTTP API, tests).
 //! * [`api`]: the HTTP/WebSocket API and the dashboard.
-//! * [`replay`]: a recorded mission through the control loop again (`bridge replay`).
+//! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
+//!   `plant`).
 //!
-//! The offline experiment (`bridge simulate`) is the `experiment` crate, embedded by the
-//! binary with the `plant` feature (default). `examples/rover_velocity_modes.rs`: the boats'
-//! `velocity` modes through the plant's autopilot double, without sockets.
+//! Feature `plant` (default): the built-in plant (`sitl-plant`) for the embedded default and
+//! `/sim`, and the `experiment` crate for `bridge simulate` and the replay's plots.
+//! `cargo build -p bridge --no-default-features` builds the service for real vehicles only.
+//! `examples/rover_velocity_modes.rs`: the boats' `velocity` modes through the plant's
+//! autopilot double, without sockets.
 
 pub mod adapters;
 pub mod api;

@@ -11,8 +11,9 @@
 //! them do).
 //!
 //! Outputs in `--out`: `replay.json` (the comparison, [`Report`]), `metrics.json` and the
-//! plots of `bridge simulate` (`experiment`), and `commands.csv` (per command: time,
-//! vehicle, the recorded and the replayed values).
+//! plots of `bridge simulate` (`experiment`), `commands.csv` (per command: time, vehicle,
+//! the recorded and the replayed values) and `commands.svg` (the copter's and the second
+//! boat's commands, recorded against replayed).
 //!
 //! Limits: a frame is taken as the bridge's own when it carries the bridge's system and
 //! component id (`[gcs]`), so a pass-through GCS using the same ids would be misread; a
@@ -86,8 +87,11 @@ fn read_tlog(path: &Path) -> Result<Vec<Entry>> {
     let mut out = Vec::new();
     let mut i = 0usize;
     while i < bytes.len() {
+        // A recording cut short (the process killed) ends in a partial entry: the entries
+        // before it are whole, and are replayed.
         let Some(stamp) = bytes.get(i..i + 8) else {
-            bail!("{}: truncated stamp at byte {i}", path.display());
+            tracing::warn!(path = %path.display(), byte = i, "partial last entry ignored");
+            break;
         };
         let mut b = [0u8; 8];
         b.copy_from_slice(stamp);
@@ -102,7 +106,8 @@ fn read_tlog(path: &Path) -> Result<Vec<Entry>> {
             _ => bail!("{}: no frame at byte {}", path.display(), i + 8),
         };
         let Some(raw) = rest.get(..len) else {
-            bail!("{}: truncated frame at byte {}", path.display(), i + 8);
+            tracing::warn!(path = %path.display(), byte = i, "partial last entry ignored");
+            break;
         };
         let mut d = Decoder::new();
         d.push(raw);
@@ -117,13 +122,19 @@ fn read_tlog(path: &Path) -> Result<Vec<Entry>> {
 fn read_control_log(path: &Path) -> Result<Vec<Stamped>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(n, l)| {
-            serde_json::from_str(l).with_context(|| format!("{}:{}", path.display(), n + 1))
-        })
-        .collect()
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (n, l) in lines.iter().enumerate() {
+        match serde_json::from_str(l) {
+            Ok(e) => out.push(e),
+            // The last line of a recording cut short may be partial.
+            Err(_) if n + 1 == lines.len() && !text.ends_with('\n') => {
+                tracing::warn!(path = %path.display(), "partial last line ignored");
+            }
+            Err(e) => return Err(e).with_context(|| format!("{}: line {}", path.display(), n + 1)),
+        }
+    }
+    Ok(out)
 }
 
 fn is_setpoint(m: &MavMessage) -> bool {
@@ -159,6 +170,32 @@ fn values(m: &MavMessage) -> [f64; 3] {
     }
 }
 
+/// The name of value `k` of [`values`] for vehicle `id`'s commands.
+fn value_name(
+    roles: &crate::mission::plan::Roles,
+    m: &crate::handle::MissionDef,
+    id: u8,
+    k: usize,
+) -> String {
+    use crate::handle::{UavActuation, UsvActuation};
+    let names: [&str; 3] = if roles.is_uav(id) {
+        match m.uav_actuation {
+            UavActuation::Attitude => ["roll (rad)", "pitch (rad)", "thrust (0..1)"],
+            UavActuation::Velocity => ["v_north (m/s)", "v_east (m/s)", "yaw (rad)"],
+        }
+    } else {
+        match m.usv_actuation {
+            UsvActuation::Velocity => [
+                "forward speed (m/s)",
+                "vy (m/s)",
+                "turn rate or yaw (rad/s, rad)",
+            ],
+            UsvActuation::Force => ["tau_u (+-1000)", "tau_v (+-1000)", "tau_r (+-1000)"],
+        }
+    };
+    names.get(k).copied().unwrap_or("").to_string()
+}
+
 /// Replays the recording of `tlog`; `observe` sees every controller step. Writes
 /// `commands.csv` into `out` when given.
 pub fn replay(
@@ -166,6 +203,24 @@ pub fn replay(
     profile: Option<Profile>,
     commands_csv: Option<&Path>,
     mut observe: impl FnMut(&controller::experiment::Sample<'_>),
+) -> Result<Report> {
+    replay_traced(
+        tlog,
+        profile,
+        commands_csv,
+        &mut observe,
+        &mut |_, _, _, _| {},
+    )
+}
+
+/// [`replay`], with `trace` seeing every compared command: (t_s, vehicle, recorded,
+/// replayed).
+fn replay_traced(
+    tlog: &Path,
+    profile: Option<Profile>,
+    commands_csv: Option<&Path>,
+    observe: &mut dyn FnMut(&controller::experiment::Sample<'_>),
+    trace: &mut dyn FnMut(f64, u8, &MavMessage, &MavMessage),
 ) -> Result<Report> {
     let paths = Paths::of_tlog(tlog);
     let events = read_control_log(&paths.control)?;
@@ -295,6 +350,7 @@ pub fn replay(
                     if payload(rec) == payload(msg) {
                         report.commands_identical += 1;
                     }
+                    trace(clock.t_s(now), *id, rec, msg);
                     if let Some(w) = csv.as_mut() {
                         let (r, p) = (values(rec), values(msg));
                         writeln!(
@@ -373,13 +429,35 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
     let info = RunInfo::new("replay", &fc, dt, steps as f64 * dt, None);
     let mut acc = MetricsAccumulator::new(info);
     let mut plots = experiment::plots::PlotRecorder::new(fc.offsets.len(), steps.max(1));
-    let report = replay(
+    let roles = roles_of(&cfg, &mission);
+    // The traces of commands.svg: the copter's roll, pitch and thrust (or velocity), the
+    // second boat's forward speed (or tau_u) and turn rate (or tau_r).
+    let mut traces: Vec<(u8, usize, Vec<(f64, f64)>, Vec<(f64, f64)>)> = Vec::new();
+    let follower = roles.usvs.get(1).copied();
+    for (id, k) in roles
+        .uav
+        .iter()
+        .flat_map(|&u| (0..3).map(move |k| (u, k)))
+        .chain(follower.iter().flat_map(|&f| [0, 2].map(move |k| (f, k))))
+    {
+        traces.push((id, k, Vec::new(), Vec::new()));
+    }
+    let report = replay_traced(
         &args.tlog,
         args.profile,
         Some(&args.out.join("commands.csv")),
-        |s| {
+        &mut |s| {
             acc.push(s);
             plots.push(s);
+        },
+        &mut |t, id, rec, msg| {
+            let (r, p) = (values(rec), values(msg));
+            for (tid, k, rs, ps) in traces.iter_mut() {
+                if *tid == id {
+                    rs.push((t, r[*k]));
+                    ps.push((t, p[*k]));
+                }
+            }
         },
     )?;
     let metrics = acc.finish();
@@ -397,5 +475,23 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
         report.replayed_profile
     );
     plots.render(&args.out, &title, &fc.reference)?;
+    let panels: Vec<experiment::plots::Compared> = traces
+        .into_iter()
+        .map(|(id, k, recorded, replayed)| experiment::plots::Compared {
+            caption: format!("vehicle {id}: {}", value_name(&roles, &mission, id, k)),
+            y_desc: value_name(&roles, &mission, id, k),
+            recorded,
+            replayed,
+        })
+        .collect();
+    experiment::plots::compare(
+        &args.out.join("commands.svg"),
+        &format!(
+            "commands, recorded ({:?} law) and replayed",
+            report.recorded_profile
+        ),
+        &format!("{:?} law, replayed", report.replayed_profile),
+        &panels,
+    )?;
     Ok(report)
 }

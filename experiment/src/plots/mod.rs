@@ -11,14 +11,18 @@
 //! * [`estimates`]: `estimates.svg` (the efficiency rho and the forces c, d in separate
 //!   panels: they have different units), `uav_force.svg`.
 //! * [`trajectory`]: `trajectory_2d.svg` (top view), `trajectory_3d.svg`.
+//! * [`compare`]: recorded against replayed traces (`bridge replay`'s `commands.svg`).
 //!
 //! At most [`MAX_POINTS`] points per series: the SVGs stay small whatever the run's length.
 
+mod compare;
 mod errors;
 mod estimates;
 mod series;
 mod style;
 mod trajectory;
+
+pub use compare::{compare, Compared};
 
 use std::path::Path;
 
