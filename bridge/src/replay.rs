@@ -415,6 +415,14 @@ fn last_mission(
     }
 }
 
+/// One value `k` of vehicle `id`'s commands over the replay, recorded and replayed.
+struct Trace {
+    id: u8,
+    k: usize,
+    recorded: Vec<(f64, f64)>,
+    replayed: Vec<(f64, f64)>,
+}
+
 /// Entry point of `bridge replay`.
 pub fn main(args: &ReplayArgs) -> Result<Report> {
     std::fs::create_dir_all(&args.out)
@@ -432,7 +440,7 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
     let roles = roles_of(&cfg, &mission);
     // The traces of commands.svg: the copter's roll, pitch and thrust (or velocity), the
     // second boat's forward speed (or tau_u) and turn rate (or tau_r).
-    let mut traces: Vec<(u8, usize, Vec<(f64, f64)>, Vec<(f64, f64)>)> = Vec::new();
+    let mut traces: Vec<Trace> = Vec::new();
     let follower = roles.usvs.get(1).copied();
     for (id, k) in roles
         .uav
@@ -440,7 +448,12 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
         .flat_map(|&u| (0..3).map(move |k| (u, k)))
         .chain(follower.iter().flat_map(|&f| [0, 2].map(move |k| (f, k))))
     {
-        traces.push((id, k, Vec::new(), Vec::new()));
+        traces.push(Trace {
+            id,
+            k,
+            recorded: Vec::new(),
+            replayed: Vec::new(),
+        });
     }
     let report = replay_traced(
         &args.tlog,
@@ -452,11 +465,9 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
         },
         &mut |t, id, rec, msg| {
             let (r, p) = (values(rec), values(msg));
-            for (tid, k, rs, ps) in traces.iter_mut() {
-                if *tid == id {
-                    rs.push((t, r[*k]));
-                    ps.push((t, p[*k]));
-                }
+            for tr in traces.iter_mut().filter(|tr| tr.id == id) {
+                tr.recorded.push((t, r[tr.k]));
+                tr.replayed.push((t, p[tr.k]));
             }
         },
     )?;
@@ -477,11 +488,15 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
     plots.render(&args.out, &title, &fc.reference)?;
     let panels: Vec<experiment::plots::Compared> = traces
         .into_iter()
-        .map(|(id, k, recorded, replayed)| experiment::plots::Compared {
-            caption: format!("vehicle {id}: {}", value_name(&roles, &mission, id, k)),
-            y_desc: value_name(&roles, &mission, id, k),
-            recorded,
-            replayed,
+        .map(|tr| experiment::plots::Compared {
+            caption: format!(
+                "vehicle {}: {}",
+                tr.id,
+                value_name(&roles, &mission, tr.id, tr.k)
+            ),
+            y_desc: value_name(&roles, &mission, tr.id, tr.k),
+            recorded: tr.recorded,
+            replayed: tr.replayed,
         })
         .collect();
     experiment::plots::compare(
