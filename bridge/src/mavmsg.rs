@@ -11,25 +11,6 @@ use mavlink::dialects::ardupilotmega::{
 /// Component id of the autopilot (MAV_COMP_ID_AUTOPILOT1).
 pub const AUTOPILOT: u8 = ardupilot::AUTOPILOT_COMPONENT;
 
-/// Message ids the bridge streams, by the names the service uses: the dialect's own
-/// `X_DATA::ID`, no numbers of ours.
-pub mod id {
-    use mavlink::dialects::ardupilotmega::{
-        ATTITUDE_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
-        GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA, LOCAL_POSITION_NED_DATA, SYS_STATUS_DATA,
-    };
-    use mavlink::MessageData;
-
-    pub const SYS_STATUS: u32 = SYS_STATUS_DATA::ID;
-    pub const GPS_RAW_INT: u32 = GPS_RAW_INT_DATA::ID;
-    pub const ATTITUDE: u32 = ATTITUDE_DATA::ID;
-    pub const LOCAL_POSITION_NED: u32 = LOCAL_POSITION_NED_DATA::ID;
-    pub const GLOBAL_POSITION_INT: u32 = GLOBAL_POSITION_INT_DATA::ID;
-    pub const GPS_GLOBAL_ORIGIN: u32 = GPS_GLOBAL_ORIGIN_DATA::ID;
-    pub const EKF_STATUS_REPORT: u32 = EKF_STATUS_REPORT_DATA::ID;
-    pub const EXTENDED_SYS_STATE: u32 = EXTENDED_SYS_STATE_DATA::ID;
-}
-
 /// The GCS heartbeat (MAV_TYPE_GCS, no autopilot).
 pub fn gcs_heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
@@ -107,7 +88,7 @@ mod tests {
 
     #[test]
     fn builders() {
-        match set_message_interval(2, id::LOCAL_POSITION_NED, 50.0) {
+        match set_message_interval(2, 32, 50.0) {
             MavMessage::COMMAND_LONG(c) => {
                 assert_eq!(c.command, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL);
                 assert_eq!((c.param1, c.param2, c.target_system), (32.0, 20_000.0, 2));

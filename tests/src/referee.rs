@@ -11,9 +11,9 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use bridge::mavmsg::{gcs_heartbeat, id, set_message_interval};
-use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{MavConnection, MavHeader};
+use bridge::mavmsg::{gcs_heartbeat, set_message_interval};
+use mavlink::dialects::ardupilotmega::{MavMessage, GLOBAL_POSITION_INT_DATA};
+use mavlink::{MavConnection, MavHeader, MessageData};
 
 /// Metres per 1e-7 degree of latitude.
 const M_PER_E7: f64 = 0.011_131_884_502_145_034;
@@ -75,7 +75,7 @@ impl Referee {
                     if tx.send(&header, &gcs_heartbeat()).is_err() {
                         return;
                     }
-                    let ask = set_message_interval(sysid, id::GLOBAL_POSITION_INT, 10.0);
+                    let ask = set_message_interval(sysid, GLOBAL_POSITION_INT_DATA::ID, 10.0);
                     if !have && tx.send(&header, &ask).is_err() {
                         return;
                     }
