@@ -29,12 +29,19 @@ use bridge::service;
 #[command(
     name = "bridge",
     version,
-    about = "MAVLink ground-station bridge of the UAV-USV formation"
+    about = "MAVLink ground-station bridge of the UAV-USV formation",
+    after_help = "Without a command: the embedded default, the built-in plant (the paper's 4 \
+                  boats and the copter, simulated in-process, reached over MAVLink on \
+                  127.0.0.1) with the dashboard on http://127.0.0.1:8080 (or --bind)."
 )]
 struct Cli {
-    /// Without a subcommand the service runs with the built-in plant (the embedded default).
+    /// Without a subcommand the service runs with the built-in plant (the paper's 4 boats and
+    /// the copter, simulated in-process) and serves the dashboard: the embedded default.
     #[command(subcommand)]
     command: Option<Command>,
+    /// The API and dashboard address of the embedded default (default 127.0.0.1:8080).
+    #[arg(long)]
+    bind: Option<std::net::SocketAddr>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -77,11 +84,20 @@ async fn serve(config: Config) -> Result<(), String> {
     let api_cfg = config.api.clone();
     let simulated = config.has_plant();
     let stop_wait_s = config.stop.shutdown_wait_s;
+    let passthrough = config.gcs.passthrough.clone();
+    if serve_api {
+        // Before anything starts (the plant, the recording): a taken address is the usual
+        // mistake of a second instance.
+        std::net::TcpListener::bind(api_cfg.bind).map_err(|e| bind_error(api_cfg.bind, &e))?;
+    }
     let running = service::start(config, None)
         .await
         .map_err(|e| e.to_string())?;
     for v in &running.vehicles {
         println!("vehicle {} ({:?}) at {}", v.sysid, v.kind, v.endpoint);
+    }
+    for e in &passthrough {
+        println!("GCS pass-through at {e} (every vehicle's frames out, a GCS's frames in)");
     }
     if let Some(t) = &running.tlog {
         println!("recording to {}", t.display());
@@ -90,9 +106,10 @@ async fn serve(config: Config) -> Result<(), String> {
         println!("controller CSV: {}", c.display());
     }
     let api = if serve_api {
+        let bind = api_cfg.bind;
         let (addr, url, task) = service::serve_api(running.handle.clone(), api_cfg)
             .await
-            .map_err(|e| format!("cannot serve the API: {e}"))?;
+            .map_err(|e| bind_error(bind, &e))?;
         println!("API on http://{addr}/api/v1");
         println!("dashboard: {url}");
         Some((addr, url, task))
@@ -135,6 +152,13 @@ async fn serve(config: Config) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+fn bind_error(addr: std::net::SocketAddr, e: &std::io::Error) -> String {
+    format!(
+        "cannot serve the API on {addr}: {e} (another bridge running? choose another address \
+         with --bind, e.g. --bind 127.0.0.1:0 for any free port)"
+    )
 }
 
 /// Ctrl-C and, on Unix, SIGTERM.
@@ -233,7 +257,13 @@ fn main() -> ExitCode {
             run_service(config)
         }
         #[cfg(feature = "plant")]
-        None => run_service(Config::embedded()),
+        None => {
+            let mut config = Config::embedded();
+            if let Some(b) = cli.bind {
+                config.api.bind = b;
+            }
+            run_service(config)
+        }
         #[cfg(not(feature = "plant"))]
         None => {
             eprintln!(

@@ -155,6 +155,36 @@ fn drain(rx: &mut mpsc::Receiver<Arc<Vec<u8>>>, counters: &LinkCounters) {
     }
 }
 
+/// How failed connection attempts are reported: the first at WARN with its error (a
+/// refused or unreachable endpoint is a configuration mistake the operator must see at
+/// once), then again only when the error changes or every [`FAILURE_REPEAT`], with the count.
+#[derive(Debug, Default)]
+struct Failures {
+    count: u64,
+    last: Option<(String, Instant)>,
+}
+
+/// A failing endpoint is reported again at most this often.
+const FAILURE_REPEAT: Duration = Duration::from_secs(30);
+
+impl Failures {
+    fn failed(&mut self, link: usize, endpoint: &dyn std::fmt::Display, error: &str) {
+        self.count += 1;
+        let repeat = match &self.last {
+            None => true,
+            Some((e, at)) => e != error || at.elapsed() >= FAILURE_REPEAT,
+        };
+        if repeat {
+            tracing::warn!(link, %endpoint, %error, attempts = self.count, "cannot connect; retrying");
+            self.last = Some((error.to_string(), Instant::now()));
+        }
+    }
+
+    fn succeeded(&mut self) {
+        *self = Self::default();
+    }
+}
+
 async fn tcp_out(
     endpoint: &Endpoint,
     mut rx: mpsc::Receiver<Arc<Vec<u8>>>,
@@ -162,6 +192,7 @@ async fn tcp_out(
 ) -> Result<(), String> {
     let addr = endpoint.address().ok_or("not a network endpoint")?;
     let mut backoff = BACKOFF_MIN;
+    let mut failures = Failures::default();
     while !ctx.stopping() {
         let attempt = tokio::time::timeout(CONNECT_TIMEOUT, TcpStream::connect(&addr)).await;
         match attempt {
@@ -169,10 +200,15 @@ async fn tcp_out(
                 let _ = stream.set_nodelay(true);
                 drain(&mut rx, &ctx.counters);
                 ctx.set_connected(true, "").await;
+                failures.succeeded();
                 tracing::info!(link = ctx.id, %endpoint, "connected");
                 let began = Instant::now();
                 let why = session(stream, &mut rx, ctx).await;
-                tracing::warn!(link = ctx.id, %endpoint, reason = %why, "disconnected");
+                if ctx.stopping() {
+                    tracing::debug!(link = ctx.id, %endpoint, reason = %why, "closed at shutdown");
+                } else {
+                    tracing::warn!(link = ctx.id, %endpoint, reason = %why, "disconnected");
+                }
                 ctx.set_connected(false, &why).await;
                 // Only a session that lasted resets the back-off (a peer that accepts and
                 // drops at once is retried ever more slowly).
@@ -180,10 +216,8 @@ async fn tcp_out(
                     backoff = BACKOFF_MIN;
                 }
             }
-            Ok(Err(e)) => {
-                tracing::debug!(link = ctx.id, %endpoint, error = %e, ?backoff, "connect failed");
-            }
-            Err(_) => tracing::debug!(link = ctx.id, %endpoint, "connect timed out"),
+            Ok(Err(e)) => failures.failed(ctx.id, endpoint, &e.to_string()),
+            Err(_) => failures.failed(ctx.id, endpoint, "connection timed out"),
         }
         drain(&mut rx, &ctx.counters);
         if !pause(backoff, &mut ctx.shutdown).await {
@@ -337,21 +371,27 @@ async fn serial(
 ) -> Result<(), String> {
     use tokio_serial::SerialPortBuilderExt;
     let mut backoff = BACKOFF_MIN;
+    let mut failures = Failures::default();
     while !ctx.stopping() {
         match tokio_serial::new(path, baud).open_native_async() {
             Ok(port) => {
                 drain(&mut rx, &ctx.counters);
                 ctx.set_connected(true, "").await;
+                failures.succeeded();
                 tracing::info!(link = ctx.id, path, baud, "serial port open");
                 let began = Instant::now();
                 let why = session(port, &mut rx, ctx).await;
-                tracing::warn!(link = ctx.id, path, reason = %why, "serial port closed");
+                if ctx.stopping() {
+                    tracing::debug!(link = ctx.id, path, reason = %why, "closed at shutdown");
+                } else {
+                    tracing::warn!(link = ctx.id, path, reason = %why, "serial port closed");
+                }
                 ctx.set_connected(false, &why).await;
                 if began.elapsed() > SESSION_RESETS_BACKOFF {
                     backoff = BACKOFF_MIN;
                 }
             }
-            Err(e) => tracing::debug!(link = ctx.id, path, error = %e, "cannot open serial port"),
+            Err(e) => failures.failed(ctx.id, &path, &e.to_string()),
         }
         drain(&mut rx, &ctx.counters);
         if !pause(backoff, &mut ctx.shutdown).await {
