@@ -535,6 +535,24 @@ mod tests {
     }
 
     #[test]
+    fn a_partly_written_funnel_keeps_the_rest_and_a_typo_is_named() {
+        let c = Config::from_toml(
+            "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n\
+             [formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n\
+             [controller]\nfunnel = { p_inf = [0.2, 0.2, 0.2] }\n",
+            "t",
+        )
+        .unwrap();
+        let f = c.controller.funnel.unwrap();
+        assert_eq!(f.p_inf, nalgebra::Vector3::repeat(0.2));
+        assert_eq!(f.t_f, controller::config::FunnelParams::default().t_f);
+        let e = Config::from_toml("[controller]\nfunnel = { pinf = [0.2, 0.2, 0.2] }\n", "t")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("pinf"), "{e}");
+    }
+
+    #[test]
     fn toml_with_vehicles() {
         let text = r#"
             serve_api = false

@@ -79,7 +79,11 @@ fn init_logs() {
         .try_init();
 }
 
-async fn serve(config: Config) -> Result<(), String> {
+/// A configuration that cannot run exits 2, whether the file or the service found it out;
+/// anything else that stops the service exits 1.
+const EXIT_CONFIG: u8 = 2;
+
+async fn serve(config: Config) -> Result<(), (u8, String)> {
     let serve_api = config.serve_api;
     let api_cfg = config.api.clone();
     let simulated = config.has_plant();
@@ -88,11 +92,12 @@ async fn serve(config: Config) -> Result<(), String> {
     if serve_api {
         // Before anything starts (the plant, the recording): a taken address is the usual
         // mistake of a second instance.
-        std::net::TcpListener::bind(api_cfg.bind).map_err(|e| bind_error(api_cfg.bind, &e))?;
+        std::net::TcpListener::bind(api_cfg.bind).map_err(|e| (1, bind_error(api_cfg.bind, &e)))?;
     }
-    let running = service::start(config, None)
-        .await
-        .map_err(|e| e.to_string())?;
+    let running = service::start(config, None).await.map_err(|e| match e {
+        service::StartError::Config(_) => (EXIT_CONFIG, e.to_string()),
+        _ => (1, e.to_string()),
+    })?;
     for v in &running.vehicles {
         println!("vehicle {} ({:?}) at {}", v.sysid, v.kind, v.endpoint);
     }
@@ -109,7 +114,7 @@ async fn serve(config: Config) -> Result<(), String> {
         let bind = api_cfg.bind;
         let (addr, url, task) = service::serve_api(running.handle.clone(), api_cfg)
             .await
-            .map_err(|e| bind_error(bind, &e))?;
+            .map_err(|e| (1, bind_error(bind, &e)))?;
         println!("API on http://{addr}/api/v1");
         println!("dashboard: {url}");
         Some((addr, url, task))
@@ -203,9 +208,9 @@ fn run_service(config: Config) -> ExitCode {
     };
     match rt.block_on(serve(config)) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+        Err((code, e)) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(code)
         }
     }
 }
@@ -245,7 +250,7 @@ fn main() -> ExitCode {
                 Ok(c) => c,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(2);
+                    return ExitCode::from(EXIT_CONFIG);
                 }
             };
             if let Some(b) = args.bind {

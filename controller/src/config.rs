@@ -224,8 +224,10 @@ impl Default for UavModel {
     }
 }
 
-/// Funnel (eqs 32-33) and evolution path (eq 34) parameters, per axis where vectors.
+/// Funnel (eqs 32-33) and evolution path (eq 34) parameters, per axis where vectors; in a
+/// configuration, missing fields keep the defaults and an unknown one is an error.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FunnelParams {
     pub p_inf: Vector3<f64>,
     /// p0_k = max(p0_scale |e_k(0)|, p0_min) (paper: 1.5; floor not given, spec **R**: 0.5 m).
