@@ -32,8 +32,12 @@ pub enum MissionState {
 }
 
 /// The leader's reference trajectory in the mission definition.
+///
+/// Unknown fields of the struct variants are refused (a misspelt `radius` must not leave the
+/// default in force); serde does not apply this to the unit variant `external`, whose extra
+/// fields are ignored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(tag = "kind", rename_all = "lowercase")]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum ReferenceDef {
     /// centre + radius [cos(omega t + phase), sin(omega t + phase)] (m, rad/s, rad).
     Circle {
@@ -71,8 +75,9 @@ pub enum UavActuation {
     Velocity,
 }
 
-/// The mission definition (GET/PUT /mission).
+/// The mission definition (GET/PUT /mission). Unknown fields are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct MissionDef {
     pub reference: ReferenceDef,
     /// Controller profile: `paper` or `improved`.
@@ -88,8 +93,9 @@ pub struct MissionDef {
     pub saturation: bool,
 }
 
-/// The formation (GET/PUT /formation).
+/// The formation (GET/PUT /formation). Unknown fields are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct FormationDef {
     /// Delta_i per USV (north, east, m), leader first.
     pub usv_offsets: Vec<[f64; 2]>,
@@ -284,8 +290,10 @@ pub struct TelemetryFrame {
     pub uav: Option<UavFrame>,
 }
 
-/// Fault injection into the built-in plant (POST /sim/faults). Absent fields are unchanged.
+/// Fault injection into the built-in plant (POST /sim/faults). Absent fields are unchanged;
+/// unknown fields are refused (a misspelt field would otherwise change nothing, silently).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct SimFaults {
     /// UAV efficiency rho per axis, in (0, 1].
     pub uav_efficiency: Option<[f64; 3]>,
@@ -297,14 +305,18 @@ pub struct SimFaults {
     pub onset_s: Option<f64>,
 }
 
+/// One boat's thruster efficiency in [`SimFaults`]. Unknown fields are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct UsvEfficiency {
     pub index: usize,
     pub efficiency: [f64; 3],
 }
 
-/// Disturbances of the built-in plant (POST /sim/disturbances). Absent fields are unchanged.
+/// Disturbances of the built-in plant (POST /sim/disturbances). Absent fields are unchanged;
+/// unknown fields are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct SimDisturbances {
     /// Ocean current (north, east, m/s).
     pub current: Option<[f64; 2]>,

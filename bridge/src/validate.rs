@@ -74,6 +74,11 @@ pub struct Limits {
     pub max_wind_n: f64,
     /// Largest simulated USV body force disturbance per axis (N, N m).
     pub max_usv_force: f64,
+    /// Largest |angle| of a reference (a circle's `phase`, a line's `heading`, rad); default
+    /// 2 pi * 1000. Angles are not normalised (the value sent is the value shown back); the
+    /// bound only refuses nonsense such as 1e308, whose sine and cosine carry no information
+    /// (the spacing of `f64`s there exceeds 2 pi).
+    pub max_angle_rad: f64,
 }
 
 impl Default for Limits {
@@ -93,6 +98,7 @@ impl Default for Limits {
             max_current_mps: 3.0,
             max_wind_n: 50.0,
             max_usv_force: 500.0,
+            max_angle_rad: 2.0 * std::f64::consts::PI * 1000.0,
         }
     }
 }
@@ -205,7 +211,7 @@ pub fn formation(f: &FormationDef, usv_count: usize, limits: &Limits) -> Result<
 }
 
 /// A leader reference: every number finite, points within `max_extent_m`, speeds within
-/// `max_speed_mps`.
+/// `max_speed_mps`, angles (phase, heading) within `max_angle_rad`.
 pub fn reference(r: &ReferenceDef, limits: &Limits) -> Result<(), Invalid> {
     match r {
         ReferenceDef::Circle {
@@ -228,7 +234,7 @@ pub fn reference(r: &ReferenceDef, limits: &Limits) -> Result<(), Invalid> {
                 ));
             }
             at_most("reference.omega", *omega, limits.max_omega_rad_s, "rad/s")?;
-            finite("reference.phase", *phase)?;
+            at_most("reference.phase", *phase, limits.max_angle_rad, "rad")?;
             let speed = omega.abs() * radius;
             if speed > limits.max_speed_mps {
                 return Err(Invalid::new(
@@ -246,7 +252,7 @@ pub fn reference(r: &ReferenceDef, limits: &Limits) -> Result<(), Invalid> {
             speed,
         } => {
             point_within("reference.start", *start, limits.max_extent_m, "the start")?;
-            finite("reference.heading", *heading)?;
+            at_most("reference.heading", *heading, limits.max_angle_rad, "rad")?;
             in_range(
                 "reference.speed",
                 *speed,
@@ -400,6 +406,44 @@ mod tests {
                 Err("altitude".into())
             );
         }
+    }
+
+    #[test]
+    fn angles_are_bounded() {
+        let l = Limits::default();
+        let circle = |phase| ReferenceDef::Circle {
+            centre: [0.0, 0.0],
+            radius: 10.0,
+            omega: 0.1,
+            phase,
+        };
+        let line = |heading| ReferenceDef::Line {
+            start: [0.0, 0.0],
+            heading,
+            speed: 1.0,
+        };
+        for (a, ok) in [
+            (0.0, true),
+            (-3.0, true),
+            (6283.0, true),
+            (-6283.0, true),
+            (6284.0, false),
+            (1e308, false),
+            (-1e308, false),
+            (f64::NAN, false),
+            (f64::INFINITY, false),
+        ] {
+            assert_eq!(reference(&circle(a), &l).is_ok(), ok, "phase {a}");
+            assert_eq!(reference(&line(a), &l).is_ok(), ok, "heading {a}");
+        }
+        assert_eq!(
+            reference(&circle(1e308), &l).map_err(|e| e.field),
+            Err("reference.phase".into())
+        );
+        assert_eq!(
+            reference(&line(1e308), &l).map_err(|e| e.field),
+            Err("reference.heading".into())
+        );
     }
 
     #[test]
