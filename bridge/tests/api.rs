@@ -167,7 +167,11 @@ impl Harness {
     }
 
     async fn call(&self, method: Method, path: &str, auth: Auth, body: Option<&str>) -> Reply {
-        let mut req = HttpRequest::builder().method(method).uri(path);
+        // What a browser on the default bind address sends; the router checks it.
+        let mut req = HttpRequest::builder()
+            .method(method)
+            .uri(path)
+            .header(header::HOST, "127.0.0.1:8080");
         match auth {
             Auth::Good => req = req.header(header::AUTHORIZATION, format!("Bearer {TOKEN}")),
             Auth::Wrong => req = req.header(header::AUTHORIZATION, "Bearer not-the-token"),
@@ -460,6 +464,7 @@ async fn a_stopped_service_is_503() {
         },
     );
     let req = HttpRequest::post("/api/v1/mission/start")
+        .header(header::HOST, "localhost:8080")
         .header(header::AUTHORIZATION, format!("Bearer {TOKEN}"))
         .body(Body::empty())
         .unwrap();
@@ -1064,6 +1069,122 @@ async fn sim_routes_are_404_without_the_built_in_plant() {
     r.assert_error(StatusCode::NOT_FOUND, None, "service says not simulated");
 }
 
+// ---------------------------------------------------------------- unknown fields, bounds
+
+#[tokio::test]
+async fn unknown_fields_are_refused_naming_them_and_change_nothing() {
+    let h = Harness::new(true);
+    let u422 = StatusCode::UNPROCESSABLE_ENTITY;
+    let mut mission = serde_json::to_value(circle()).unwrap();
+    mission["reference"]["radus"] = json!(30.0);
+    let mission_typo = serde_json::to_string(&mission).unwrap();
+    let mut mission = serde_json::to_value(circle()).unwrap();
+    mission["control_rate"] = json!(10.0);
+    let mission_extra = serde_json::to_string(&mission).unwrap();
+    let cases: Vec<(&str, &str, String, &str)> = vec![
+        (
+            "/api/v1/sim/faults",
+            "/api/v1/faults",
+            r#"{"uav_efficency": [1, 1, 0.5]}"#.into(),
+            "uav_efficency",
+        ),
+        (
+            "/api/v1/sim/faults",
+            "/api/v1/faults",
+            r#"{"usv_efficiency": {"index": 0, "efficiency": [1, 1, 1], "onset": 2}}"#.into(),
+            "usv_efficiency.onset",
+        ),
+        (
+            "/api/v1/sim/disturbances",
+            "/api/v1/faults",
+            r#"{"currnet": [0.1, 0]}"#.into(),
+            "currnet",
+        ),
+        (
+            "/api/v1/formation",
+            "/api/v1/formation",
+            r#"{"usv_offsets": [[5,5],[5,-5],[-5,-5],[-5,5]], "uav_offset": [0,0],
+                "altitude": 10, "altitdue": 30}"#
+                .into(),
+            "altitdue",
+        ),
+        (
+            "/api/v1/mission",
+            "/api/v1/mission",
+            mission_typo,
+            "reference.radus",
+        ),
+        (
+            "/api/v1/mission",
+            "/api/v1/mission",
+            mission_extra,
+            "control_rate",
+        ),
+    ];
+    for (path, watch, body, field) in cases {
+        let method = if path.starts_with("/api/v1/sim") {
+            Method::POST
+        } else {
+            Method::PUT
+        };
+        refused(
+            &h,
+            method,
+            path,
+            watch,
+            Auth::Good,
+            &body,
+            u422,
+            Some(field),
+        )
+        .await;
+    }
+    assert!(h.requests().is_empty());
+}
+
+#[tokio::test]
+async fn unbounded_angles_are_refused() {
+    let h = Harness::new(true);
+    let u422 = StatusCode::UNPROCESSABLE_ENTITY;
+    let mut m = serde_json::to_value(circle()).unwrap();
+    m["reference"]["phase"] = json!(1e308);
+    let body = serde_json::to_string(&m).unwrap();
+    let field = Some("reference.phase");
+    refused(
+        &h,
+        Method::PUT,
+        "/api/v1/mission",
+        "/api/v1/mission",
+        Auth::Good,
+        &body,
+        u422,
+        field,
+    )
+    .await;
+    let line = json!({"kind": "line", "start": [0, 0], "heading": -1e308, "speed": 1});
+    m["reference"] = line;
+    let body = serde_json::to_string(&m).unwrap();
+    let field = Some("reference.heading");
+    refused(
+        &h,
+        Method::PUT,
+        "/api/v1/mission",
+        "/api/v1/mission",
+        Auth::Good,
+        &body,
+        u422,
+        field,
+    )
+    .await;
+    // An angle of a few turns is fine.
+    m["reference"]["heading"] = json!(4.0 * std::f64::consts::PI);
+    let body = serde_json::to_string(&m).unwrap();
+    let r = h
+        .call(Method::PUT, "/api/v1/mission", Auth::Good, Some(&body))
+        .await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.text);
+}
+
 // ---------------------------------------------------------------- serving, telemetry
 
 async fn served(h: &Harness, telemetry_rate_hz: f64) -> SocketAddr {
@@ -1129,14 +1250,16 @@ async fn telemetry_websocket_streams_frames_at_the_rate() {
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let publisher = publish(&h, 100.0, stop.clone());
 
-    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry"))
-        .await
-        .unwrap();
-    // A client that never reads: it must not hold anything up.
-    let (_slow, _) =
-        tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=100"))
+    let (mut ws, _) =
+        tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?token={TOKEN}"))
             .await
             .unwrap();
+    // A client that never reads: it must not hold anything up.
+    let (_slow, _) = tokio_tungstenite::connect_async(format!(
+        "ws://{addr}/api/v1/telemetry?rate_hz=100&token={TOKEN}"
+    ))
+    .await
+    .unwrap();
     let t0 = Instant::now();
     let mut frames = Vec::new();
     while t0.elapsed() < Duration::from_secs(2) {
@@ -1161,10 +1284,11 @@ async fn telemetry_websocket_streams_frames_at_the_rate() {
     assert!(worst < Duration::from_millis(50), "a send took {worst:?}");
 
     // Another rate on request; a rate out of range is refused.
-    let (mut ws5, _) =
-        tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=5"))
-            .await
-            .unwrap();
+    let (mut ws5, _) = tokio_tungstenite::connect_async(format!(
+        "ws://{addr}/api/v1/telemetry?rate_hz=5&token={TOKEN}"
+    ))
+    .await
+    .unwrap();
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let publisher = publish(&h, 100.0, stop.clone());
     let t0 = Instant::now();
@@ -1178,8 +1302,10 @@ async fn telemetry_websocket_streams_frames_at_the_rate() {
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     publisher.await.unwrap();
     assert!((6..=13).contains(&n), "{n} frames at 5 Hz in 2 s");
-    match tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?rate_hz=1e6"))
-        .await
+    match tokio_tungstenite::connect_async(format!(
+        "ws://{addr}/api/v1/telemetry?rate_hz=1e6&token={TOKEN}"
+    ))
+    .await
     {
         Ok(_) => panic!("a rate of 1 MHz must be refused"),
         Err(tokio_tungstenite::tungstenite::Error::Http(resp)) => {
@@ -1196,7 +1322,10 @@ async fn serve_binds_loopback_and_answers() {
     let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
     stream
-        .write_all(b"GET /api/v1/status HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        .write_all(
+            format!("GET /api/v1/status HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n")
+                .as_bytes(),
+        )
         .await
         .unwrap();
     let mut out = String::new();

@@ -60,16 +60,26 @@ fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
     a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
+/// Whether `given` is the token (in constant time).
+pub(crate) fn token_matches(given: &str, token: &str) -> bool {
+    !token.is_empty() && constant_time_eq(given.as_bytes(), token.as_bytes())
+}
+
 /// Whether the request carries `Authorization: Bearer <token>`.
 pub fn authorized(req: &Request, token: &str) -> bool {
-    req.headers()
+    bearer(req.headers(), token)
+}
+
+/// Whether `headers` carry `Authorization: Bearer <token>`.
+pub(crate) fn bearer(headers: &axum::http::HeaderMap, token: &str) -> bool {
+    headers
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| {
             let (scheme, rest) = v.trim().split_once(' ')?;
             scheme.eq_ignore_ascii_case("bearer").then(|| rest.trim())
         })
-        .is_some_and(|given| constant_time_eq(given.as_bytes(), token.as_bytes()))
+        .is_some_and(|given| token_matches(given, token))
 }
 
 /// Middleware: mutating methods need the token; reads pass.

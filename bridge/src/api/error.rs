@@ -3,7 +3,8 @@
 //! Status codes: malformed JSON -> 400; a value of the wrong type, out of range or not finite
 //! -> 422 naming the field; missing or wrong token -> 401; a request the mission state machine
 //! refuses in its current state -> 409; the built-in plant is not in this process -> 404; the
-//! service is gone -> 503. A refused call changes nothing.
+//! service is gone -> 503; a body over the limit -> 413; a `Host` that is not this server ->
+//! 421; a WebSocket from a foreign `Origin` -> 403. A refused call changes nothing.
 
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -48,6 +49,47 @@ impl ApiError {
     /// 422: a field's value is of the wrong type, out of range or not finite.
     pub fn invalid(field: Option<String>, error: impl Into<String>) -> Self {
         Self::new(StatusCode::UNPROCESSABLE_ENTITY, error, field)
+    }
+
+    /// 413: the body is larger than the configured limit (`[api] max_body_bytes`).
+    pub fn too_large() -> Self {
+        Self::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "the request body is larger than the limit ([api] max_body_bytes)",
+            None,
+        )
+    }
+
+    /// 405: the route exists but not with this method.
+    pub fn method_not_allowed() -> Self {
+        Self::new(
+            StatusCode::METHOD_NOT_ALLOWED,
+            "method not allowed on this route (see /api/v1/openapi.json)",
+            None,
+        )
+    }
+
+    /// 421: the `Host` header names none of the server's own addresses (DNS rebinding).
+    pub fn misdirected(host: &str) -> Self {
+        Self::new(
+            StatusCode::MISDIRECTED_REQUEST,
+            format!("Host {host:?} is not this server (allowed: its bind address, 127.0.0.1, localhost, [::1], [api] allowed_hosts)"),
+            Some("Host".into()),
+        )
+    }
+
+    /// 403: a browser page of another origin (or `null`) asked for the telemetry WebSocket.
+    pub fn forbidden_origin(origin: &str) -> Self {
+        Self::new(
+            StatusCode::FORBIDDEN,
+            format!("Origin {origin:?} is not this server's origin"),
+            Some("Origin".into()),
+        )
+    }
+
+    /// 503: too many telemetry WebSocket clients (`[api] max_ws_clients`).
+    pub fn busy(error: impl Into<String>) -> Self {
+        Self::new(StatusCode::SERVICE_UNAVAILABLE, error, None)
     }
 
     /// 401: the bearer token is missing or wrong.

@@ -4,7 +4,8 @@
 //! [`crate::handle::Request`] to the mission task through the [`BridgeHandle`] and map its
 //! verdict to a status code ([`error`]); reads return the service's latest `watch` snapshots,
 //! and the telemetry WebSocket (`ws.rs`) follows the `broadcast` stream. Every mutating call
-//! needs the bearer token ([`auth`]). The OpenAPI document is generated from the code
+//! needs the bearer token ([`auth`]); every request must name this server in `Host`, and the
+//! WebSocket refuses foreign `Origin`s (`guard.rs`). The OpenAPI document is generated from the code
 //! ([`openapi`]); the dashboard is embedded in the binary (`static.rs`, from `web/`).
 //!
 //! ```no_run
@@ -21,6 +22,7 @@
 mod assets;
 pub mod auth;
 pub mod error;
+mod guard;
 pub mod json;
 pub mod openapi;
 mod routes;
@@ -31,10 +33,15 @@ use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::Arc;
 use std::time::Duration;
 
+use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
 use axum::{middleware, Router};
+use hyper::server::conn::http1;
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::service::TowerToHyperService;
 use serde::{Deserialize, Serialize};
 use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 
 use crate::handle::BridgeHandle;
@@ -56,6 +63,25 @@ pub struct ApiConfig {
     pub telemetry_rate_hz: f64,
     /// A WebSocket client that does not take a frame within this time is dropped (s).
     pub ws_send_timeout_s: f64,
+    /// Largest request body (bytes); larger ones are a JSON 413. The largest legitimate body,
+    /// a mission of `limits.max_waypoints` waypoints, is about 40 KiB.
+    pub max_body_bytes: usize,
+    /// Largest message (and frame) a telemetry WebSocket client may send (bytes); a larger
+    /// one closes that socket. Clients only ever send pings and close frames.
+    pub ws_max_message_bytes: usize,
+    /// Most telemetry WebSocket clients at once; one more is a JSON 503.
+    pub max_ws_clients: usize,
+    /// Most open HTTP connections (WebSockets are counted by `max_ws_clients`); a connection
+    /// beyond it is closed at once, so idle clients cannot exhaust the file descriptors.
+    pub max_connections: usize,
+    /// A connection must send a request's complete header within this time of opening or of
+    /// its previous response, else it is closed (s): this is also the keep-alive idle time.
+    pub header_timeout_s: f64,
+    /// `Host` values accepted besides the bind address, 127.0.0.1, localhost and [::1] (with
+    /// the bound port): names or `name:port`, e.g. `gcs.local` when serving a LAN. Any other
+    /// `Host` is a 421, so a page from another site that rebinds its DNS name to this address
+    /// cannot read the API.
+    pub allowed_hosts: Vec<String>,
     /// Bounds of what clients may set.
     pub limits: Limits,
 }
@@ -67,6 +93,12 @@ impl Default for ApiConfig {
             token: None,
             telemetry_rate_hz: 20.0,
             ws_send_timeout_s: 2.0,
+            max_body_bytes: 256 * 1024,
+            ws_max_message_bytes: 64 * 1024,
+            max_ws_clients: 32,
+            max_connections: 256,
+            header_timeout_s: 10.0,
+            allowed_hosts: Vec::new(),
             limits: Limits::default(),
         }
     }
@@ -79,6 +111,12 @@ impl fmt::Debug for ApiConfig {
             .field("token", &self.token.as_ref().map(|_| "<redacted>"))
             .field("telemetry_rate_hz", &self.telemetry_rate_hz)
             .field("ws_send_timeout_s", &self.ws_send_timeout_s)
+            .field("max_body_bytes", &self.max_body_bytes)
+            .field("ws_max_message_bytes", &self.ws_max_message_bytes)
+            .field("max_ws_clients", &self.max_ws_clients)
+            .field("max_connections", &self.max_connections)
+            .field("header_timeout_s", &self.header_timeout_s)
+            .field("allowed_hosts", &self.allowed_hosts)
             .field("limits", &self.limits)
             .finish()
     }
@@ -109,6 +147,10 @@ pub(crate) struct Settings {
     pub limits: Limits,
     pub telemetry_rate_hz: f64,
     pub ws_send_timeout: Duration,
+    pub ws_max_message_bytes: usize,
+    /// One permit per telemetry WebSocket client.
+    pub ws_clients: Arc<Semaphore>,
+    pub token: Arc<str>,
 }
 
 /// The router's state: cheap to clone.
@@ -118,7 +160,9 @@ pub(crate) struct AppState {
     pub settings: Arc<Settings>,
 }
 
-/// The whole application: `/api/v1/...` and the dashboard at `/`.
+/// The whole application: `/api/v1/...` and the dashboard at `/`, answering requests whose
+/// `Host` is `cfg.bind` (any port if it is 0; [`serve`] passes the bound one), a loopback name
+/// or one of `cfg.allowed_hosts`.
 pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
     if cfg.token.is_none() {
         cfg.resolve_token();
@@ -135,7 +179,11 @@ pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
         telemetry_rate_hz,
         ws_send_timeout: Duration::try_from_secs_f64(cfg.ws_send_timeout_s)
             .unwrap_or(Duration::from_secs(2)),
+        ws_max_message_bytes: cfg.ws_max_message_bytes.max(1024),
+        ws_clients: Arc::new(Semaphore::new(cfg.max_ws_clients)),
+        token: token.clone(),
     };
+    let hosts = Arc::new(guard::Hosts::new(cfg.bind, &cfg.allowed_hosts));
     let state = AppState {
         handle,
         settings: Arc::new(settings),
@@ -160,23 +208,77 @@ pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
         .route("/telemetry", get(ws::telemetry))
         .route("/openapi.json", get(openapi::openapi_json))
         .fallback(routes::not_found)
+        .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(middleware::from_fn_with_state(token, auth::require_token))
+        .layer(DefaultBodyLimit::max(cfg.max_body_bytes))
         .with_state(state);
+    // Layers run outside in: the Host check first (nothing is served to a rebound name),
+    // then the security headers on whatever answers.
     Router::new()
         .nest("/api/v1", api)
         .route("/", get(assets::index))
         .route("/{*path}", get(assets::file))
+        .layer(middleware::from_fn(guard::security_headers))
+        .layer(middleware::from_fn_with_state(hosts, guard::check_host))
 }
 
 /// Binds `cfg.bind`, serves [`router`] on a task and returns the bound address (useful with
 /// port 0) and the task.
+///
+/// HTTP/1.1 only (the dashboard and the WebSocket need nothing else). Each connection must send
+/// a complete request header within `header_timeout_s` of opening or of its previous response
+/// (hyper's header read timeout, which also bounds keep-alive idling); at most
+/// `max_connections` are open at once, a further one is closed as soon as it is accepted.
 pub async fn serve(
     handle: BridgeHandle,
-    cfg: ApiConfig,
+    mut cfg: ApiConfig,
 ) -> std::io::Result<(SocketAddr, JoinHandle<std::io::Result<()>>)> {
     let listener = TcpListener::bind(cfg.bind).await?;
     let addr = listener.local_addr()?;
+    let header_timeout =
+        Duration::try_from_secs_f64(cfg.header_timeout_s).unwrap_or(Duration::from_secs(10));
+    let connections = Arc::new(Semaphore::new(cfg.max_connections.max(1)));
+    cfg.bind = addr;
     let app = router(handle, cfg);
-    let task = tokio::spawn(async move { axum::serve(listener, app).await });
+    let task = tokio::spawn(accept_loop(listener, app, header_timeout, connections));
     Ok((addr, task))
+}
+
+async fn accept_loop(
+    listener: TcpListener,
+    app: Router,
+    header_timeout: Duration,
+    connections: Arc<Semaphore>,
+) -> std::io::Result<()> {
+    loop {
+        let stream = match listener.accept().await {
+            Ok((stream, _)) => stream,
+            // Out of file descriptors or a connection reset before accept: keep serving the
+            // connections there are; retrying at once would spin.
+            Err(e) => {
+                tracing::warn!("api: accept failed: {e}");
+                tokio::time::sleep(Duration::from_millis(50)).await;
+                continue;
+            }
+        };
+        let Ok(permit) = connections.clone().try_acquire_owned() else {
+            drop(stream);
+            continue;
+        };
+        let _ = stream.set_nodelay(true);
+        let service = TowerToHyperService::new(app.clone());
+        tokio::spawn(async move {
+            let mut builder = http1::Builder::new();
+            builder
+                .timer(TokioTimer::new())
+                .header_read_timeout(header_timeout);
+            let conn = builder
+                .serve_connection(TokioIo::new(stream), service)
+                .with_upgrades();
+            if let Err(e) = conn.await {
+                tracing::debug!("api: connection ended: {e}");
+            }
+            drop(permit);
+        });
+    }
 }

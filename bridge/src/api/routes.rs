@@ -2,14 +2,13 @@
 //! [`Request`] to the mission task and maps the verdict; reads return the latest snapshot from
 //! the service's `watch` channels. Mutating routes sit behind [`super::auth`].
 
-use axum::body::Bytes;
 use axum::extract::State;
 use axum::Json;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use super::error::{ApiError, ErrorBody};
-use super::json::{self, ApiJson};
+use super::json::{self, ApiJson, RawBody};
 use super::AppState;
 use crate::handle::{
     FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, Status,
@@ -62,6 +61,7 @@ pub async fn get_mission(State(state): State<AppState>) -> Json<MissionDef> {
     responses(
         (status = 200, description = "Accepted", body = Accepted),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 413, description = "Body over the limit", body = ErrorBody),
         (status = 401, description = "Missing or wrong token", body = ErrorBody),
         (status = 409, description = "Not allowed in the current state", body = ErrorBody),
         (status = 422, description = "Invalid value; `field` names it", body = ErrorBody)))]
@@ -131,6 +131,7 @@ pub async fn get_formation(State(state): State<AppState>) -> Json<FormationDef> 
     responses(
         (status = 200, description = "Accepted", body = Accepted),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 413, description = "Body over the limit", body = ErrorBody),
         (status = 401, description = "Missing or wrong token", body = ErrorBody),
         (status = 409, description = "Not allowed in the current state", body = ErrorBody),
         (status = 422, description = "Invalid value (not finite, out of bounds, duplicate \
@@ -168,12 +169,13 @@ fn require_simulated(state: &AppState) -> Result<(), ApiError> {
     responses(
         (status = 200, description = "Accepted", body = Accepted),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 413, description = "Body over the limit", body = ErrorBody),
         (status = 401, description = "Missing or wrong token", body = ErrorBody),
         (status = 404, description = "No built-in plant here", body = ErrorBody),
         (status = 422, description = "Invalid value; `field` names it", body = ErrorBody)))]
 pub async fn sim_faults(
     State(state): State<AppState>,
-    body: Bytes,
+    RawBody(body): RawBody,
 ) -> Result<Json<Accepted>, ApiError> {
     require_simulated(&state)?;
     let faults: SimFaults = json::parse(&body)?;
@@ -187,12 +189,13 @@ pub async fn sim_faults(
     responses(
         (status = 200, description = "Accepted", body = Accepted),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 413, description = "Body over the limit", body = ErrorBody),
         (status = 401, description = "Missing or wrong token", body = ErrorBody),
         (status = 404, description = "No built-in plant here", body = ErrorBody),
         (status = 422, description = "Invalid value; `field` names it", body = ErrorBody)))]
 pub async fn sim_disturbances(
     State(state): State<AppState>,
-    body: Bytes,
+    RawBody(body): RawBody,
 ) -> Result<Json<Accepted>, ApiError> {
     require_simulated(&state)?;
     let disturbances: SimDisturbances = json::parse(&body)?;
@@ -208,4 +211,9 @@ pub async fn sim_disturbances(
 /// Any other path under `/api/v1`.
 pub async fn not_found() -> ApiError {
     ApiError::not_found("no such route (see /api/v1/openapi.json)")
+}
+
+/// A route under `/api/v1` called with a method it does not have.
+pub async fn method_not_allowed() -> ApiError {
+    ApiError::method_not_allowed()
 }

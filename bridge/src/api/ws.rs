@@ -3,14 +3,23 @@
 //! Each client gets its own `broadcast` receiver and sends at most one frame per period
 //! (default 20 Hz, `?rate_hz=` to ask for another, within the configured range), always the
 //! newest: frames in between are skipped. The control loop only ever does a non-blocking
-//! `broadcast::send`; a slow client lags behind on its receiver (and skips to the newest), and
-//! a client that does not take a frame within the send timeout is dropped.
+//! `broadcast::send`. A slow client is dropped: one whose send does not complete within the
+//! send timeout, or that falls a whole `broadcast` buffer behind while a send is pending
+//! (`Lagged`); the closing handshake is bounded by the same timeout.
+//!
+//! Who may connect: a client with the token (`?token=` or `Authorization: Bearer`), or a
+//! browser page of this server's own origin (the dashboard, which opens the socket without
+//! the token). A foreign or `null` `Origin` is refused with 403 even with the token, a client
+//! with neither the token nor an `Origin` with 401. What a client sends is bounded
+//! (`[api] ws_max_message_bytes`, 64 KiB: it only ever sends pings and close frames): a larger
+//! message closes its socket. At most `[api] max_ws_clients` are connected at once (503).
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
+use axum::http::{header, HeaderMap};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use tokio::sync::broadcast::{self, error::RecvError};
@@ -18,7 +27,7 @@ use tokio::time::{interval, timeout, MissedTickBehavior};
 use utoipa::IntoParams;
 
 use super::error::{ApiError, ErrorBody};
-use super::AppState;
+use super::{auth, guard, AppState};
 use crate::handle::TelemetryFrame;
 
 /// Query parameters of the telemetry WebSocket.
@@ -26,6 +35,23 @@ use crate::handle::TelemetryFrame;
 pub struct TelemetryParams {
     /// Frames per second wanted (default: the configured rate, 20 Hz).
     pub rate_hz: Option<f64>,
+    /// The API token; not needed from a page of this server's own origin.
+    pub token: Option<String>,
+}
+
+/// Who is asking: the token (query or bearer header) or the dashboard's own origin.
+fn admit(headers: &HeaderMap, query_token: Option<&str>, token: &str) -> Result<(), ApiError> {
+    guard::same_origin(headers).map_err(|origin| ApiError::forbidden_origin(&origin))?;
+    let with_token = match query_token {
+        Some(given) => auth::token_matches(given, token),
+        None => auth::bearer(headers, token),
+    };
+    let given = query_token.is_some() || headers.contains_key(header::AUTHORIZATION);
+    if with_token || (!given && headers.contains_key(header::ORIGIN)) {
+        Ok(())
+    } else {
+        Err(ApiError::unauthorized())
+    }
 }
 
 /// Upgrades to a WebSocket that streams JSON `TelemetryFrame`s.
@@ -33,30 +59,49 @@ pub struct TelemetryParams {
     responses(
         (status = 101, description = "WebSocket of JSON TelemetryFrame messages",
             body = TelemetryFrame),
-        (status = 422, description = "rate_hz out of range", body = ErrorBody)))]
+        (status = 401, description = "Neither the token nor this server's Origin",
+            body = ErrorBody),
+        (status = 403, description = "A foreign or null Origin", body = ErrorBody),
+        (status = 422, description = "rate_hz out of range", body = ErrorBody),
+        (status = 503, description = "Too many WebSocket clients", body = ErrorBody)))]
 pub async fn telemetry(
     State(state): State<AppState>,
+    headers: HeaderMap,
     params: Result<Query<TelemetryParams>, axum::extract::rejection::QueryRejection>,
     ws: WebSocketUpgrade,
 ) -> Response {
-    let [lo, hi] = state.settings.limits.telemetry_rate_hz;
-    let rate = match params {
-        Ok(Query(TelemetryParams { rate_hz: None })) => state.settings.telemetry_rate_hz,
-        Ok(Query(TelemetryParams {
-            rate_hz: Some(r), ..
-        })) if r.is_finite() && (lo..=hi).contains(&r) => r,
-        Ok(_) => {
+    let settings = &state.settings;
+    let params = match params {
+        Ok(Query(p)) => p,
+        Err(e) => return ApiError::invalid(Some("rate_hz".into()), e.body_text()).into_response(),
+    };
+    if let Err(e) = admit(&headers, params.token.as_deref(), &settings.token) {
+        return e.into_response();
+    }
+    let [lo, hi] = settings.limits.telemetry_rate_hz;
+    let rate = match params.rate_hz {
+        None => settings.telemetry_rate_hz,
+        Some(r) if r.is_finite() && (lo..=hi).contains(&r) => r,
+        Some(_) => {
             return ApiError::invalid(
                 Some("rate_hz".into()),
                 format!("must be in [{lo}, {hi}] Hz"),
             )
             .into_response()
         }
-        Err(e) => return ApiError::invalid(Some("rate_hz".into()), e.body_text()).into_response(),
+    };
+    let Ok(permit) = settings.ws_clients.clone().try_acquire_owned() else {
+        return ApiError::busy("too many telemetry WebSocket clients ([api] max_ws_clients)")
+            .into_response();
     };
     let rx = state.handle.telemetry.subscribe();
-    let send_timeout = state.settings.ws_send_timeout;
-    ws.on_upgrade(move |socket| stream(socket, rx, rate, send_timeout))
+    let send_timeout = settings.ws_send_timeout;
+    ws.max_message_size(settings.ws_max_message_bytes)
+        .max_frame_size(settings.ws_max_message_bytes)
+        .on_upgrade(move |socket| async move {
+            stream(socket, rx, rate, send_timeout).await;
+            drop(permit);
+        })
 }
 
 async fn stream(
@@ -72,7 +117,9 @@ async fn stream(
         tokio::select! {
             frame = frames.recv() => match frame {
                 Ok(f) => newest = Some(f),
-                Err(RecvError::Lagged(_)) => {}
+                // Only while a send is pending does this receiver go unpolled: a client that
+                // takes a whole buffer's worth of frames to take one is too slow.
+                Err(RecvError::Lagged(_)) => break,
                 Err(RecvError::Closed) => break,
             },
             _ = tick.tick() => {
@@ -89,5 +136,6 @@ async fn stream(
             },
         }
     }
-    let _ = socket.send(Message::Close(None)).await;
+    // A client that stopped reading would hold this task (and its socket) forever here.
+    let _ = timeout(send_timeout, socket.send(Message::Close(None))).await;
 }
