@@ -1351,3 +1351,315 @@ fn default_config_binds_loopback_8080_and_redacts_the_token() {
         "http://127.0.0.1:8080/?token=secret"
     );
 }
+
+// ---------------------------------------------------------------- limits, browser trust
+
+#[tokio::test]
+async fn bodies_over_the_limit_are_a_json_413_on_every_route() {
+    let h = Harness::new(true);
+    // Valid JSON, 300 KiB of it: over the 256 KiB default limit.
+    let big = format!(r#"{{"pad": "{}"}}"#, "x".repeat(300 * 1024));
+    for (method, path, watch) in [
+        (Method::PUT, "/api/v1/mission", "/api/v1/mission"),
+        (Method::PUT, "/api/v1/formation", "/api/v1/formation"),
+        (Method::POST, "/api/v1/sim/faults", "/api/v1/faults"),
+        (Method::POST, "/api/v1/sim/disturbances", "/api/v1/faults"),
+    ] {
+        let r = h.call(method.clone(), path, Auth::Good, Some(&big)).await;
+        assert_eq!(
+            r.headers[header::CONTENT_TYPE],
+            "application/json",
+            "{method} {path}"
+        );
+        refused(
+            &h,
+            method,
+            path,
+            watch,
+            Auth::Good,
+            &big,
+            StatusCode::PAYLOAD_TOO_LARGE,
+            None,
+        )
+        .await;
+    }
+    assert!(h.requests().is_empty());
+    // A method the route does not have is a JSON error as well.
+    let r = h
+        .call(Method::DELETE, "/api/v1/formation", Auth::Good, None)
+        .await;
+    r.assert_error(StatusCode::METHOD_NOT_ALLOWED, None, "DELETE /formation");
+}
+
+#[tokio::test]
+async fn dashboard_and_api_carry_the_security_headers() {
+    let h = Harness::new(true);
+    for path in ["/", "/js/main.js", "/api/v1/status"] {
+        let r = h.call(Method::GET, path, Auth::None, None).await;
+        assert_eq!(r.status, StatusCode::OK, "{path}");
+        let csp = r.headers[header::CONTENT_SECURITY_POLICY].to_str().unwrap();
+        assert!(csp.contains("default-src 'self'"), "{path}: {csp}");
+        assert!(csp.contains("frame-ancestors 'none'"), "{path}: {csp}");
+        assert!(!csp.contains("unsafe"), "{path}: {csp}");
+        assert_eq!(r.headers[header::X_FRAME_OPTIONS], "DENY", "{path}");
+        assert_eq!(r.headers[header::REFERRER_POLICY], "no-referrer", "{path}");
+        assert_eq!(
+            r.headers[header::X_CONTENT_TYPE_OPTIONS],
+            "nosniff",
+            "{path}"
+        );
+    }
+    // The dashboard has nothing inline that the policy would block.
+    let index = h.call(Method::GET, "/", Auth::None, None).await.text;
+    assert!(
+        !index.contains("style=") && !index.contains("<style"),
+        "inline style"
+    );
+    assert!(
+        index.matches("<script").count() == index.matches("<script type=\"module\" src=").count(),
+        "inline script"
+    );
+}
+
+async fn served_with(h: &Harness, edit: impl FnOnce(&mut ApiConfig)) -> SocketAddr {
+    let mut cfg = ApiConfig {
+        bind: SocketAddr::from((Ipv4Addr::LOCALHOST, 0)),
+        token: Some(TOKEN.into()),
+        ..ApiConfig::default()
+    };
+    edit(&mut cfg);
+    let (addr, _task) = api::serve(h.handle.clone(), cfg).await.unwrap();
+    addr
+}
+
+/// One HTTP/1.1 request over a fresh connection; the answer as text, read until the server
+/// closes or sends nothing for 1 s (an upgrade request keeps the connection open).
+async fn raw(addr: SocketAddr, request: &str) -> String {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+    stream.write_all(request.as_bytes()).await.unwrap();
+    let mut out = Vec::new();
+    let mut buf = [0u8; 4096];
+    while let Ok(Ok(n)) = tokio::time::timeout(Duration::from_secs(1), stream.read(&mut buf)).await
+    {
+        if n == 0 {
+            break;
+        }
+        out.extend_from_slice(&buf[..n]);
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+#[tokio::test]
+async fn a_foreign_host_is_421_on_every_route() {
+    let h = Harness::new(true);
+    let addr = served_with(&h, |_| {}).await;
+    let port = addr.port();
+    let upgrade = "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n\
+                   Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n";
+    for path in ["/", "/js/main.js", "/api/v1/status", "/api/v1/openapi.json"] {
+        for host in [
+            "evil.example",
+            "evil.example:80",
+            &format!("127.0.0.1:{}", port + 1),
+        ] {
+            let out = raw(
+                addr,
+                &format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"),
+            )
+            .await;
+            assert!(out.starts_with("HTTP/1.1 421"), "{host} {path}: {out}");
+            assert!(out.contains(r#""field":"Host""#), "{host} {path}: {out}");
+        }
+        for host in [
+            format!("127.0.0.1:{port}"),
+            format!("localhost:{port}"),
+            format!("[::1]:{port}"),
+        ] {
+            let out = raw(
+                addr,
+                &format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"),
+            )
+            .await;
+            assert!(out.starts_with("HTTP/1.1 200"), "{host} {path}: {out}");
+        }
+    }
+    let out = raw(
+        addr,
+        &format!(
+            "GET /api/v1/telemetry?token={TOKEN} HTTP/1.1\r\nHost: evil.example\r\n{upgrade}\r\n"
+        ),
+    )
+    .await;
+    assert!(out.starts_with("HTTP/1.1 421"), "WebSocket: {out}");
+    // No Host at all is refused too.
+    let out = raw(addr, "GET /api/v1/status HTTP/1.0\r\n\r\n").await;
+    assert!(
+        out.starts_with("HTTP/1.0 421") || out.starts_with("HTTP/1.1 421"),
+        "{out}"
+    );
+}
+
+/// Opens the telemetry WebSocket with `headers`; the HTTP status of the answer.
+async fn ws_status(addr: SocketAddr, query: &str, headers: &[(&str, &str)]) -> u16 {
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    let mut req = format!("ws://{addr}/api/v1/telemetry{query}")
+        .into_client_request()
+        .unwrap();
+    for (k, v) in headers {
+        req.headers_mut().insert(
+            header::HeaderName::from_bytes(k.as_bytes()).unwrap(),
+            v.parse().unwrap(),
+        );
+    }
+    match tokio::time::timeout(
+        Duration::from_secs(5),
+        tokio_tungstenite::connect_async(req),
+    )
+    .await
+    .expect("answered within 5 s")
+    {
+        Ok((_, resp)) => resp.status().as_u16(),
+        Err(tokio_tungstenite::tungstenite::Error::Http(resp)) => resp.status().as_u16(),
+        Err(e) => panic!("unexpected {e}"),
+    }
+}
+
+#[tokio::test]
+async fn telemetry_websocket_needs_the_token_or_its_own_origin() {
+    let h = Harness::new(true);
+    let addr = served_with(&h, |_| {}).await;
+    let own = format!("http://{addr}");
+    let with_token = format!("?token={TOKEN}");
+    let bearer = format!("Bearer {TOKEN}");
+    let cases: Vec<(&str, Vec<(&str, &str)>, u16)> = vec![
+        ("", vec![], 401),
+        ("?token=wrong", vec![], 401),
+        ("", vec![("authorization", "Bearer wrong")], 401),
+        (&with_token, vec![], 101),
+        ("", vec![("authorization", &bearer)], 101),
+        // the dashboard: its own origin, no token
+        ("", vec![("origin", &own)], 101),
+        (&with_token, vec![("origin", &own)], 101),
+        ("?token=wrong", vec![("origin", &own)], 401),
+        // foreign and opaque origins, with or without the token
+        ("", vec![("origin", "http://evil.example")], 403),
+        (&with_token, vec![("origin", "http://evil.example")], 403),
+        ("", vec![("origin", "null")], 403),
+        (&with_token, vec![("origin", "null")], 403),
+        (&with_token, vec![("origin", "http://localhost:1")], 403),
+    ];
+    for (query, headers, want) in cases {
+        assert_eq!(
+            ws_status(addr, query, &headers).await,
+            want,
+            "{query} {headers:?}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_big_websocket_message_closes_only_that_socket() {
+    use futures_util::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::Message;
+    let h = Harness::new(true);
+    let addr = served_with(&h, |_| {}).await;
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let publisher = publish(&h, 100.0, stop.clone());
+    let url = format!("ws://{addr}/api/v1/telemetry?token={TOKEN}");
+    let (mut big, _) = tokio_tungstenite::connect_async(&url).await.unwrap();
+    let (mut good, _) = tokio_tungstenite::connect_async(&url).await.unwrap();
+    // A message just under the limit is fine; 1 MiB is not.
+    big.send(Message::binary(vec![0u8; 60 * 1024]))
+        .await
+        .unwrap();
+    let sent = big.send(Message::binary(vec![0u8; 1024 * 1024])).await;
+    let closed = tokio::time::timeout(Duration::from_secs(5), async {
+        loop {
+            match big.next().await {
+                None | Some(Err(_)) | Some(Ok(Message::Close(_))) => break,
+                Some(Ok(_)) => {}
+            }
+        }
+    })
+    .await;
+    assert!(
+        sent.is_err() || closed.is_ok(),
+        "the socket that sent 1 MiB is still open"
+    );
+    // The other client keeps receiving frames.
+    let mut n = 0;
+    let t0 = Instant::now();
+    while n < 5 && t0.elapsed() < Duration::from_secs(5) {
+        if let Ok(Some(Ok(Message::Text(_)))) =
+            tokio::time::timeout(Duration::from_secs(1), good.next()).await
+        {
+            n += 1;
+        }
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    publisher.await.unwrap();
+    assert_eq!(n, 5, "the other client stopped receiving");
+}
+
+#[tokio::test]
+async fn idle_connections_are_closed_within_the_header_timeout() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let h = Harness::new(true);
+    let addr = served_with(&h, |c| c.header_timeout_s = 0.5).await;
+    // Nothing sent, half a header, and idling after a keep-alive response.
+    let status = format!("GET /api/v1/status HTTP/1.1\r\nHost: {addr}\r\n\r\n");
+    for first in ["", "GET /api/v1/status HTTP/1.1\r\nHost: ", status.as_str()] {
+        let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+        s.write_all(first.as_bytes()).await.unwrap();
+        let t0 = Instant::now();
+        let mut out = Vec::new();
+        tokio::time::timeout(Duration::from_secs(5), s.read_to_end(&mut out))
+            .await
+            .expect("closed within 5 s")
+            .ok();
+        let took = t0.elapsed();
+        assert!(
+            took >= Duration::from_millis(400) && took < Duration::from_secs(3),
+            "{first:?}: closed after {took:?}"
+        );
+        if !first.is_empty() && first.ends_with("\r\n\r\n") {
+            assert!(String::from_utf8_lossy(&out).starts_with("HTTP/1.1 200"));
+        }
+    }
+}
+
+#[tokio::test]
+async fn connections_beyond_the_limit_are_closed_at_once() {
+    use tokio::io::AsyncReadExt;
+    let h = Harness::new(true);
+    let addr = served_with(&h, |c| c.max_connections = 2).await;
+    let idle_a = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let _idle_b = tokio::net::TcpStream::connect(addr).await.unwrap();
+    // Let the server accept both before the third arrives.
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let mut third = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let mut buf = [0u8; 16];
+    let n = tokio::time::timeout(Duration::from_secs(2), third.read(&mut buf))
+        .await
+        .expect("the third connection is closed at once");
+    assert!(matches!(n, Ok(0) | Err(_)), "{n:?}");
+    // One slot freed: a request is answered again.
+    drop(idle_a);
+    let t0 = Instant::now();
+    loop {
+        let out = raw(
+            addr,
+            &format!("GET /api/v1/status HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"),
+        )
+        .await;
+        if out.starts_with("HTTP/1.1 200") {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(3),
+            "no slot freed: {out:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
