@@ -1525,6 +1525,9 @@ async fn ws_status(addr: SocketAddr, query: &str, headers: &[(&str, &str)]) -> u
     }
 }
 
+/// A query, request headers and the status expected.
+type WsCase<'a> = (&'a str, Vec<(&'a str, &'a str)>, u16);
+
 #[tokio::test]
 async fn telemetry_websocket_needs_the_token_or_its_own_origin() {
     let h = Harness::new(true);
@@ -1532,7 +1535,7 @@ async fn telemetry_websocket_needs_the_token_or_its_own_origin() {
     let own = format!("http://{addr}");
     let with_token = format!("?token={TOKEN}");
     let bearer = format!("Bearer {TOKEN}");
-    let cases: Vec<(&str, Vec<(&str, &str)>, u16)> = vec![
+    let cases: Vec<WsCase> = vec![
         ("", vec![], 401),
         ("?token=wrong", vec![], 401),
         ("", vec![("authorization", "Bearer wrong")], 401),

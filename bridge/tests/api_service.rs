@@ -170,9 +170,10 @@ async fn the_api_flies_the_built_in_plant() {
     assert_eq!(get(addr, "/api/v1/formation").await, changed);
 
     // Start: running, and the telemetry WebSocket streams frames of it.
-    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?token={TOKEN}"))
-        .await
-        .expect("the WebSocket opens");
+    let (mut ws, _) =
+        tokio_tungstenite::connect_async(format!("ws://{addr}/api/v1/telemetry?token={TOKEN}"))
+            .await
+            .expect("the WebSocket opens");
     start_mission(addr).await;
     let t0 = Instant::now();
     let mut running_frames = 0;
