@@ -2,17 +2,75 @@
 # The project's test command (README, .ci/run): set-up, format and lint checks, the Rust
 # test suites (unit, property, closed-loop, MAVLink over real sockets, API, browser), and the
 # pymavlink suite.
-set -euo pipefail
+#
+# Every step runs even when an earlier one failed (only the set-up is fatal); a summary at
+# the end lists each step as ok or FAILED with its wall time, and the script exits non-zero
+# when any step failed.
+#
+# Environment:
+#   ARDUPILOT_SITL_DIR  the ArduPilot SITL binaries (ardurover, arducopter); when unset, the
+#                       directory beside the repository is used if it is there.
+#   SKIP_SITL=1         skip the real-firmware step (a quicker local run).
+#   CARGO_TARGET_DIR    honoured as by cargo (the pymavlink suite runs the binaries there).
+set -uo pipefail
 cd "$(dirname "$0")/.."
 
-scripts/setup.sh
+scripts/setup.sh || { echo "scripts/setup.sh failed" >&2; exit 1; }
 
-cargo fmt --all -- --check
-cargo clippy --workspace --all-targets --locked -- -D warnings
+names=()
+results=()
+times=()
+failed=0
 
-# Build first so that the Python suite finds the plant and bridge binaries.
-cargo build --workspace --bins --locked
-cargo test --workspace --locked -- --test-threads 2
+# step NAME COMMAND...: runs the command, records its exit status and wall time.
+step() {
+  local name=$1
+  shift
+  echo "==> $name"
+  local t0=$SECONDS
+  "$@"
+  local rc=$?
+  names+=("$name")
+  times+=($((SECONDS - t0)))
+  if [ "$rc" -eq 0 ]; then
+    results+=("ok")
+  else
+    results+=("FAILED (exit $rc)")
+    failed=1
+    echo "==> $name: FAILED (exit $rc)" >&2
+  fi
+}
+
+sitl() {
+  # The formation test only; the attitude profile with a motor fault is run by hand
+  # (docs/results.md): both fly the same SITL ports.
+  cargo test -p tests --test ardupilot_sitl --locked -- --ignored --exact \
+    ardupilot_sitl_flies_and_holds_the_formation --nocapture
+}
+
+pymavlink() {
+  local bin="${CARGO_TARGET_DIR:-$PWD/target}/debug"
+  SITL_PLANT_BIN="$bin/sitl-plant" BRIDGE_BIN="$bin/bridge" \
+    .venv/bin/python -m pytest -q tests/python
+}
+
+# skip NAME WHY: a step not run, listed in the summary.
+skip() {
+  echo "==> $1: skipped ($2)"
+  names+=("$1")
+  results+=("skipped")
+  times+=(0)
+}
+
+step "fmt" cargo fmt --all -- --check
+step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
+step "module cycles" python3 scripts/module-cycles.py \
+  bridge/src sitl-plant/src controller/src experiment/src ardupilot/src
+step "bridge without the plant" cargo build -p bridge --no-default-features --locked
+# Build first so that the Python suite finds the plant and bridge binaries (also when a
+# test suite below fails).
+step "build" cargo build --workspace --bins --locked
+step "cargo test" cargo test --workspace --locked -- --test-threads 2
 
 # The formation against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs), whenever the
 # binaries are there: ARDUPILOT_SITL_DIR, or the SITL directory beside the repository.
@@ -20,14 +78,23 @@ if [ -z "${ARDUPILOT_SITL_DIR:-}" ] && [ -x ../shared/ardupilot-sitl/ardurover ]
   ARDUPILOT_SITL_DIR=$(cd ../shared/ardupilot-sitl && pwd)
   export ARDUPILOT_SITL_DIR
 fi
-if [ -n "${ARDUPILOT_SITL_DIR:-}" ]; then
-  # The formation test only; the attitude profile with a motor fault is run by hand
-  # (docs/results.md): both fly the same SITL ports.
-  cargo test -p tests --test ardupilot_sitl --locked -- --ignored --exact \
-    ardupilot_sitl_flies_and_holds_the_formation --nocapture
+if [ -n "${SKIP_SITL:-}" ]; then
+  skip "ardupilot sitl" "SKIP_SITL is set"
+elif [ -n "${ARDUPILOT_SITL_DIR:-}" ]; then
+  step "ardupilot sitl" sitl
 else
-  echo "ArduPilot SITL not found (set ARDUPILOT_SITL_DIR): the real-firmware test is skipped"
+  skip "ardupilot sitl" "ArduPilot SITL not found; set ARDUPILOT_SITL_DIR"
 fi
 
-SITL_PLANT_BIN="$PWD/target/debug/sitl-plant" BRIDGE_BIN="$PWD/target/debug/bridge" \
-  .venv/bin/python -m pytest -q tests/python
+step "pymavlink" pymavlink
+
+echo
+echo "Summary:"
+for i in "${!names[@]}"; do
+  printf '  %-26s %-18s %5d s\n' "${names[$i]}" "${results[$i]}" "${times[$i]}"
+done
+if [ "$failed" -ne 0 ]; then
+  echo "Some steps FAILED."
+  exit 1
+fi
+echo "All steps passed."
