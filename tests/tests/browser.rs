@@ -3,8 +3,10 @@
 //!
 //! It loads the dashboard with the token in the URL, presses Start and sees the plots and the
 //! top view update, changes an offset in the editor and sees the formation follow, injects a
-//! UAV efficiency fault and sees the alarm, saving a screenshot at each step to
-//! `docs/screenshots/` (the README shows them).
+//! UAV efficiency fault and sees the alarm, saving a screenshot at each step. The screenshots
+//! go to `target/screenshots/` (beside the test binaries: nothing tracked is written), or to
+//! `SCREENSHOTS_DIR` when it is set: `scripts/screenshots.sh` sets it to `docs/screenshots/`
+//! to refresh the pictures the README shows.
 //!
 //! It fails, saying why, when chromium or chromedriver is not installed (scripts/setup.sh
 //! installs both). Every wait is bounded (at most 30 s) and the whole test is bounded at 170 s.
@@ -67,8 +69,18 @@ fn free_port() -> u16 {
         .expect("a free port on 127.0.0.1")
 }
 
+/// Where the screenshots go: `SCREENSHOTS_DIR` if set, else `screenshots/` in the target
+/// directory (the one holding this test's binary, so `CARGO_TARGET_DIR` is honoured).
 fn screenshots_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/screenshots")
+    if let Some(d) = std::env::var_os("SCREENSHOTS_DIR").filter(|d| !d.is_empty()) {
+        return PathBuf::from(d);
+    }
+    // target/<profile>/deps/browser-<hash>: three levels up is the target directory.
+    std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.ancestors().nth(3).map(Path::to_path_buf))
+        .unwrap_or_else(std::env::temp_dir)
+        .join("screenshots")
 }
 
 async fn start_chromedriver(driver: &Path) -> (Child, String) {
@@ -148,7 +160,7 @@ async fn js(c: &Client, body: &str) -> Value {
 async fn screenshot(c: &Client, name: &str) {
     let png = c.screenshot().await.expect("a screenshot");
     let dir = screenshots_dir();
-    std::fs::create_dir_all(&dir).expect("docs/screenshots");
+    std::fs::create_dir_all(&dir).expect("the screenshots directory");
     std::fs::write(dir.join(name), &png).expect("screenshot written");
 }
 
@@ -232,7 +244,9 @@ async fn run(chromium: &Path, driver: &Path) {
     if outcome.is_err() {
         // What the page showed when the step failed, for the CI artefacts.
         if let Ok(png) = c.screenshot().await {
-            let _ = std::fs::write(screenshots_dir().join("failure.png"), png);
+            let dir = screenshots_dir();
+            let _ = std::fs::create_dir_all(&dir);
+            let _ = std::fs::write(dir.join("failure.png"), png);
         }
     }
     let _ = c.close().await;
