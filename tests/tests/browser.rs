@@ -298,6 +298,36 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
         "return document.getElementById('off-1-n') !== null;",
     )
     .await;
+    // The favicon is inline (no request for /favicon.ico).
+    assert_eq!(
+        js(
+            c,
+            "const l = document.querySelector('link[rel=icon]'); \
+             return !!l && l.href.startsWith('data:image/svg+xml');"
+        )
+        .await,
+        json!(true),
+        "an inline favicon"
+    );
+    // Boats are named from 1, the leader first, in the link table and the editor.
+    let names = js(
+        c,
+        "return [...document.querySelectorAll('#links tbody tr[title] td:first-child')] \
+           .map(td => td.textContent);",
+    )
+    .await;
+    assert!(
+        names.as_array().is_some_and(|n| {
+            n.iter()
+                .any(|t| t.as_str().is_some_and(|t| t.starts_with("USV 1 (leader)")))
+                && n.iter()
+                    .any(|t| t.as_str().is_some_and(|t| t.starts_with("USV 4 ")))
+                && !n
+                    .iter()
+                    .any(|t| t.as_str().is_some_and(|t| t.starts_with("USV 0")))
+        }),
+        "link table names: {names}"
+    );
     screenshot(c, "01-idle.png").await;
 
     // Start: the state machine runs, frames arrive, the plots and the top view move.
@@ -319,6 +349,25 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
         "the USV error plot updates"
     );
     assert_ne!(canvas(c, "topview").await, t0, "the top view updates");
+    // The labels in the top view (the boats named from 1, then the UAV) do not overlap.
+    let labels = js(
+        c,
+        "const l = window.dashboard.top.labels || []; \
+         const o = (a, b) => a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h; \
+         const clash = l.some((a, i) => l.some((b, j) => i < j && o(a, b))); \
+         return { texts: l.map(a => a.text.startsWith('UAV') ? 'UAV' : a.text), clash };",
+    )
+    .await;
+    assert_eq!(
+        labels["texts"],
+        json!(["USV 1 (leader)", "USV 2", "USV 3", "USV 4", "UAV"]),
+        "{labels}"
+    );
+    assert_eq!(
+        labels["clash"],
+        json!(false),
+        "overlapping labels: {labels}"
+    );
     // Some flight for the picture.
     tokio::time::sleep(Duration::from_secs(8)).await;
     screenshot(c, "02-running.png").await;
@@ -342,7 +391,7 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
     let altitude = js(c, "return window.dashboard.formation.altitude;").await;
     type_into(c, "altitude", &altitude.to_string()).await;
 
-    // Change USV 1's offset in the editor: the formation follows.
+    // Change USV 2's offset (index 1) in the editor: the formation follows.
     let before = js(c, "return window.dashboard.formation.usv_offsets;").await;
     let north = before[1][0].as_f64().expect("an offset") + 3.0;
     type_into(c, "off-1-n", &format!("{north}")).await;
@@ -360,16 +409,16 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
     );
     wait_for(
         c,
-        "the desired point of USV 1 moved by the new offset",
+        "the desired point of USV 2 moved by the new offset",
         &check,
     )
     .await;
-    // USV 1 heads for its new place: its distance to it shrinks to half, or below 0.5 m.
+    // USV 2 heads for its new place: its distance to it shrinks to half, or below 0.5 m.
     let jump = js(c, "return window.dashboard.last.usvs[1].error_m;").await;
     let jump = jump.as_f64().expect("an error norm");
     wait_for(
         c,
-        "USV 1 closing on its new place",
+        "USV 2 closing on its new place",
         &format!("return window.dashboard.last.usvs[1].error_m < Math.max(0.5, {jump} / 2);"),
     )
     .await;

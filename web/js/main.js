@@ -6,6 +6,7 @@ import { TimePlot } from "./plot.js";
 import { TopView } from "./topview.js";
 import {
   clearSimForm, fillFormation, markField, readFormation, readSimFaults, renderFaults, renderLinks,
+  usvName,
 } from "./panels.js";
 
 const $ = (id) => document.getElementById(id);
@@ -27,7 +28,8 @@ const plots = {
   x: funnel("x", $("plot-ex")),
   y: funnel("y", $("plot-ey")),
   z: funnel("z", $("plot-ez")),
-  usv: new TimePlot($("plot-usv"), { label: "per boat", window: WINDOW_S, minSpan: 0.1 }),
+  // no label: the legend (one name per boat) takes the width
+  usv: new TimePlot($("plot-usv"), { window: WINDOW_S, minSpan: 0.1 }),
   alt: new TimePlot($("plot-alt"), {
     label: "altitude",
     window: WINDOW_S,
@@ -41,7 +43,7 @@ const plots = {
 };
 const top = new TopView($("topview"));
 
-const ui = { state: "unknown", simulated: false, formation: null, frames: 0, last: null };
+const ui = { state: "unknown", simulated: false, formation: null, frames: 0, last: null, top };
 window.dashboard = ui; // for the browser test and for people poking at it
 
 // ---------------------------------------------------------------- telemetry
@@ -60,7 +62,7 @@ function onFrame(f) {
   const norms = {};
   (f.usvs || []).forEach((u, i) => {
     const key = `u${i}`;
-    plots.usv.ensure(key, i === 0 ? "USV 0" : `USV ${i}`);
+    plots.usv.ensure(key, usvName(i));
     norms[key] = u.error_m;
   });
   plots.usv.push(f.t_s, norms);

@@ -71,14 +71,23 @@ export function renderFaults(report) {
     : [el("li", { class: "ok" }, "no alarms")]));
   const dist = document.querySelector("#usv-dist tbody");
   dist.replaceChildren(...(report.usvs || []).map((s) => el("tr", {},
-    el("td", {}, `USV ${s.index}`),
+    el("td", {}, usvName(s.index)),
     el("td", { class: "mono" }, s.d_hat_p.map((v) => num(v, 2)).join(", ")),
     el("td", { class: "mono" }, s.d_hat_v.map((v) => num(v, 2)).join(", ")))));
 }
 
+/**
+ * A boat's name from its formation index: the JSON's `index` counts from 0, the names from 1
+ * as everywhere else (CSV columns usv1_*, the plots): index 0 is "USV 1 (leader)".
+ */
+export function usvName(index) {
+  if (index == null) return "USV ?";
+  return index === 0 ? "USV 1 (leader)" : `USV ${index + 1}`;
+}
+
 function vehicleName(v) {
   if (v.kind === "uav") return `UAV (${v.sysid})`;
-  return v.index === 0 ? `USV 0 leader (${v.sysid})` : `USV ${v.index ?? "?"} (${v.sysid})`;
+  return `${usvName(v.index)} (${v.sysid})`;
 }
 
 /** GET /status -> the link table. */
@@ -107,7 +116,7 @@ export function renderLinks(status) {
 /** Builds the formation editor's rows for `formation`. */
 export function fillFormation(formation) {
   const rows = formation.usv_offsets.map((o, i) => el("tr", {},
-    el("th", {}, i === 0 ? "USV 0 (leader)" : `USV ${i}`),
+    el("th", {}, usvName(i)),
     el("td", {}, el("input", { type: "number", step: "0.5", id: `off-${i}-n`, "data-field": `usv_offsets[${i}][0]`, value: String(o[0]) })),
     el("td", {}, el("input", { type: "number", step: "0.5", id: `off-${i}-e`, "data-field": `usv_offsets[${i}][1]`, value: String(o[1]) }))));
   rows.push(el("tr", {},

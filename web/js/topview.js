@@ -4,6 +4,7 @@
 // growing at once and shrinking slowly so it does not jitter.
 
 import { fitCanvas, niceStep } from "./plot.js";
+import { usvName } from "./panels.js";
 
 const TRAIL = 400;
 
@@ -146,32 +147,15 @@ export class TopView {
       ctx.beginPath(); ctx.arc(X(b.desired), Y(b.desired), 6, 0, 2 * Math.PI); ctx.stroke();
     }
 
-    // boats, labelled away from the fleet's centre so the labels do not overlap
+    // boats (their labels after the UAV's icon: see placeLabels)
     const placed = boats.filter((b) => b.pos);
-    const cx = placed.reduce((a, b) => a + X(b.pos), 0) / Math.max(1, placed.length);
-    const cy = placed.reduce((a, b) => a + Y(b.pos), 0) / Math.max(1, placed.length);
     for (const b of placed) {
-      const px = X(b.pos); const py = Y(b.pos);
       ctx.save();
-      ctx.translate(px, py);
+      ctx.translate(X(b.pos), Y(b.pos));
       ctx.rotate(b.yaw || 0);
       ctx.fillStyle = b.index === 0 ? "#0b4fb3" : "#1f6feb";
       ctx.beginPath(); ctx.moveTo(0, -9); ctx.lineTo(6, 7); ctx.lineTo(0, 4); ctx.lineTo(-6, 7); ctx.closePath(); ctx.fill();
       ctx.restore();
-      let dx = px - cx; let dy = py - cy;
-      const d = Math.hypot(dx, dy);
-      if (d < 3) { dx = 1; dy = -0.6; } else { dx /= d; dy /= d; }
-      ctx.fillStyle = "#1d2733";
-      ctx.font = "11px system-ui, sans-serif";
-      const label = b.index === 0 ? "USV 0 leader" : `USV ${b.index}`;
-      const tw = ctx.measureText(label).width;
-      // anchor the label's box beside the boat, kept inside the canvas
-      let lx = px + dx * 12 - (dx < -0.3 ? tw : dx > 0.3 ? 0 : tw / 2);
-      let ly = py + dy * 12 + (dy < -0.3 ? -2 : dy > 0.3 ? 10 : 4);
-      lx = Math.min(Math.max(lx, 2), w - tw - 2);
-      ly = Math.min(Math.max(ly, 12), h - 4);
-      ctx.textAlign = "left";
-      ctx.fillText(label, lx, ly);
     }
     // UAV and its target
     if (this.uav && this.uav.pos) {
@@ -184,14 +168,27 @@ export class TopView {
       const px = X(this.uav.pos); const py = Y(this.uav.pos);
       ctx.fillStyle = "#d9480f";
       ctx.beginPath(); ctx.moveTo(px, py - 7); ctx.lineTo(px + 7, py); ctx.lineTo(px, py + 7); ctx.lineTo(px - 7, py); ctx.closePath(); ctx.fill();
-      ctx.fillStyle = "#1d2733";
-      ctx.font = "11px system-ui, sans-serif";
-      ctx.textAlign = "left";
+    }
+
+    // labels: the boats' and the UAV's, placed together so that none covers another
+    const points = placed.map((b) => ({ x: X(b.pos), y: Y(b.pos), text: usvName(b.index) }));
+    if (this.uav && this.uav.pos) {
       const alt = this.uav.pos[2];
-      const label = `UAV ${Number.isFinite(alt) ? alt.toFixed(1) + " m" : ""}`;
-      const tw = ctx.measureText(label).width;
-      const lx = px + 10 + tw + 2 > w ? px - 10 - tw : px + 10;
-      ctx.fillText(label, lx, Math.min(py + 12, h - 4));
+      const text = `UAV ${Number.isFinite(alt) ? alt.toFixed(1) + " m" : ""}`.trim();
+      points.push({ x: X(this.uav.pos), y: Y(this.uav.pos), text, uav: true });
+    }
+    ctx.font = "11px system-ui, sans-serif";
+    this.labels = placeLabels(ctx, points, w, h);
+    ctx.fillStyle = "#1d2733";
+    ctx.textAlign = "left";
+    ctx.textBaseline = "alphabetic";
+    for (const l of this.labels) {
+      if (l.far) {
+        ctx.strokeStyle = "rgba(29, 39, 51, 0.45)";
+        ctx.lineWidth = 1;
+        ctx.beginPath(); ctx.moveTo(l.ax, l.ay); ctx.lineTo(l.bx, l.by); ctx.stroke();
+      }
+      ctx.fillText(l.text, l.x, l.y + l.h - 2);
     }
 
     // scale bar and north arrow
@@ -240,4 +237,70 @@ function drawTrail(ctx, trail, X, Y, color) {
   ctx.beginPath();
   trail.forEach((p, i) => (i ? ctx.lineTo(X(p), Y(p)) : ctx.moveTo(X(p), Y(p))));
   ctx.stroke();
+}
+
+/**
+ * Places one label per point ({x, y, text}, canvas pixels) so that no two labels overlap and
+ * none covers a boat: candidate spots around the point at growing distances, those pointing
+ * away from the points' centre first. Returns the label boxes ({text, x, y, w, h} with x, y
+ * the top-left corner), with `far` and the line's ends (ax, ay to bx, by) when the label is
+ * not next to its point.
+ */
+export function placeLabels(ctx, points, w, h) {
+  const LH = 13; // label box height (11px font)
+  const BOAT = 10; // half the size of a boat's icon
+  const cx = points.reduce((a, p) => a + p.x, 0) / Math.max(1, points.length);
+  const cy = points.reduce((a, p) => a + p.y, 0) / Math.max(1, points.length);
+  const boxes = points.map((p) => ({ x: p.x - BOAT, y: p.y - BOAT, w: 2 * BOAT, h: 2 * BOAT }));
+  const overlaps = (a, b) => a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h;
+  const out = [];
+  // The points furthest from the centre first: they have the most room outward.
+  const order = points.map((p, i) => i)
+    .sort((i, j) => Math.hypot(points[j].x - cx, points[j].y - cy) - Math.hypot(points[i].x - cx, points[i].y - cy));
+  for (const i of order) {
+    const p = points[i];
+    const tw = Math.ceil(ctx.measureText(p.text).width) + 2;
+    let ox = p.x - cx; let oy = p.y - cy;
+    const d = Math.hypot(ox, oy);
+    if (d < 3) { ox = 1; oy = -0.6; } else { ox /= d; oy /= d; }
+    const dirs = [];
+    for (let k = 0; k < 16; k++) {
+      const a = (k * Math.PI) / 8;
+      dirs.push([Math.cos(a), Math.sin(a)]);
+    }
+    dirs.sort((a, b) => (b[0] * ox + b[1] * oy) - (a[0] * ox + a[1] * oy));
+    let best = null;
+    for (const r of [14, 24, 36, 50, 66]) {
+      for (const [dx, dy] of dirs) {
+        // the box's nearest edge at distance r from the point, along (dx, dy)
+        const bx = p.x + dx * r; const by = p.y + dy * r;
+        const box = {
+          x: bx - tw / 2 + (dx * tw) / 2,
+          y: by - LH / 2 + (dy * LH) / 2,
+          w: tw,
+          h: LH,
+        };
+        if (box.x < 2 || box.y < 2 || box.x + box.w > w - 2 || box.y + box.h > h - 2) continue;
+        if (boxes.some((o) => overlaps(box, o))) continue;
+        best = { ...box, r, dx, dy };
+        break;
+      }
+      if (best) break;
+    }
+    if (!best) {
+      // no free spot: beside the point, inside the canvas
+      const x = Math.min(Math.max(p.x + 12, 2), w - tw - 2);
+      const y = Math.min(Math.max(p.y - LH / 2, 2), h - LH - 2);
+      best = { x, y, w: tw, h: LH, r: 14, dx: 1, dy: 0 };
+    }
+    boxes.push(best);
+    const far = best.r > 14;
+    out[i] = {
+      text: p.text, x: best.x, y: best.y, w: best.w, h: best.h, far,
+      ax: p.x + best.dx * BOAT, ay: p.y + best.dy * BOAT,
+      bx: Math.min(Math.max(p.x + best.dx * best.r, best.x), best.x + best.w),
+      by: Math.min(Math.max(p.y + best.dy * best.r, best.y), best.y + best.h),
+    };
+  }
+  return out;
 }
