@@ -10,7 +10,9 @@
 # Environment:
 #   ARDUPILOT_SITL_DIR  the ArduPilot SITL binaries (ardurover, arducopter); when unset, the
 #                       directory beside the repository is used if it is there.
-#   SKIP_SITL=1         skip the real-firmware step (a quicker local run).
+#   SKIP_SITL=1         skip everything against real firmware (a quicker local run): the
+#                       SITL step, and the pymavlink suite's real-SITL half (no SITL
+#                       directory is looked for and ARDUPILOT_SITL_DIR is unset).
 #   CARGO_TARGET_DIR    honoured as by cargo (the pymavlink suite runs the binaries there).
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -74,7 +76,9 @@ step "cargo test" cargo test --workspace --locked -- --test-threads 2
 
 # The formation against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs), whenever the
 # binaries are there: ARDUPILOT_SITL_DIR, or the SITL directory beside the repository.
-if [ -z "${ARDUPILOT_SITL_DIR:-}" ] && [ -x ../shared/ardupilot-sitl/ardurover ]; then
+if [ -n "${SKIP_SITL:-}" ]; then
+  unset ARDUPILOT_SITL_DIR
+elif [ -z "${ARDUPILOT_SITL_DIR:-}" ] && [ -x ../shared/ardupilot-sitl/ardurover ]; then
   ARDUPILOT_SITL_DIR=$(cd ../shared/ardupilot-sitl && pwd)
   export ARDUPILOT_SITL_DIR
 fi
