@@ -3,8 +3,10 @@
 //!
 //! It loads the dashboard with the token in the URL, presses Start and sees the plots and the
 //! top view update, changes an offset in the editor and sees the formation follow, injects a
-//! UAV efficiency fault and sees the alarm, saving a screenshot at each step to
-//! `docs/screenshots/` (the README shows them).
+//! UAV efficiency fault and sees the alarm, saving a screenshot at each step. The screenshots
+//! go to `target/screenshots/` (beside the test binaries: nothing tracked is written), or to
+//! `SCREENSHOTS_DIR` when it is set: `scripts/screenshots.sh` sets it to `docs/screenshots/`
+//! to refresh the pictures the README shows.
 //!
 //! It fails, saying why, when chromium or chromedriver is not installed (scripts/setup.sh
 //! installs both). Every wait is bounded (at most 30 s) and the whole test is bounded at 170 s.
@@ -67,8 +69,18 @@ fn free_port() -> u16 {
         .expect("a free port on 127.0.0.1")
 }
 
+/// Where the screenshots go: `SCREENSHOTS_DIR` if set, else `screenshots/` in the target
+/// directory (the one holding this test's binary, so `CARGO_TARGET_DIR` is honoured).
 fn screenshots_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/screenshots")
+    if let Some(d) = std::env::var_os("SCREENSHOTS_DIR").filter(|d| !d.is_empty()) {
+        return PathBuf::from(d);
+    }
+    // target/<profile>/deps/browser-<hash>: three levels up is the target directory.
+    std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.ancestors().nth(3).map(Path::to_path_buf))
+        .unwrap_or_else(std::env::temp_dir)
+        .join("screenshots")
 }
 
 async fn start_chromedriver(driver: &Path) -> (Child, String) {
@@ -148,7 +160,7 @@ async fn js(c: &Client, body: &str) -> Value {
 async fn screenshot(c: &Client, name: &str) {
     let png = c.screenshot().await.expect("a screenshot");
     let dir = screenshots_dir();
-    std::fs::create_dir_all(&dir).expect("docs/screenshots");
+    std::fs::create_dir_all(&dir).expect("the screenshots directory");
     std::fs::write(dir.join(name), &png).expect("screenshot written");
 }
 
@@ -232,7 +244,9 @@ async fn run(chromium: &Path, driver: &Path) {
     if outcome.is_err() {
         // What the page showed when the step failed, for the CI artefacts.
         if let Ok(png) = c.screenshot().await {
-            let _ = std::fs::write(screenshots_dir().join("failure.png"), png);
+            let dir = screenshots_dir();
+            let _ = std::fs::create_dir_all(&dir);
+            let _ = std::fs::write(dir.join("failure.png"), png);
         }
     }
     let _ = c.close().await;
@@ -284,6 +298,36 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
         "return document.getElementById('off-1-n') !== null;",
     )
     .await;
+    // The favicon is inline (no request for /favicon.ico).
+    assert_eq!(
+        js(
+            c,
+            "const l = document.querySelector('link[rel=icon]'); \
+             return !!l && l.href.startsWith('data:image/svg+xml');"
+        )
+        .await,
+        json!(true),
+        "an inline favicon"
+    );
+    // Boats are named from 1, the leader first, in the link table and the editor.
+    let names = js(
+        c,
+        "return [...document.querySelectorAll('#links tbody tr[title] td:first-child')] \
+           .map(td => td.textContent);",
+    )
+    .await;
+    assert!(
+        names.as_array().is_some_and(|n| {
+            n.iter()
+                .any(|t| t.as_str().is_some_and(|t| t.starts_with("USV 1 (leader)")))
+                && n.iter()
+                    .any(|t| t.as_str().is_some_and(|t| t.starts_with("USV 4 ")))
+                && !n
+                    .iter()
+                    .any(|t| t.as_str().is_some_and(|t| t.starts_with("USV 0")))
+        }),
+        "link table names: {names}"
+    );
     screenshot(c, "01-idle.png").await;
 
     // Start: the state machine runs, frames arrive, the plots and the top view move.
@@ -305,6 +349,25 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
         "the USV error plot updates"
     );
     assert_ne!(canvas(c, "topview").await, t0, "the top view updates");
+    // The labels in the top view (the boats named from 1, then the UAV) do not overlap.
+    let labels = js(
+        c,
+        "const l = window.dashboard.top.labels || []; \
+         const o = (a, b) => a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h; \
+         const clash = l.some((a, i) => l.some((b, j) => i < j && o(a, b))); \
+         return { texts: l.map(a => a.text.startsWith('UAV') ? 'UAV' : a.text), clash };",
+    )
+    .await;
+    assert_eq!(
+        labels["texts"],
+        json!(["USV 1 (leader)", "USV 2", "USV 3", "USV 4", "UAV"]),
+        "{labels}"
+    );
+    assert_eq!(
+        labels["clash"],
+        json!(false),
+        "overlapping labels: {labels}"
+    );
     // Some flight for the picture.
     tokio::time::sleep(Duration::from_secs(8)).await;
     screenshot(c, "02-running.png").await;
@@ -328,7 +391,7 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
     let altitude = js(c, "return window.dashboard.formation.altitude;").await;
     type_into(c, "altitude", &altitude.to_string()).await;
 
-    // Change USV 1's offset in the editor: the formation follows.
+    // Change USV 2's offset (index 1) in the editor: the formation follows.
     let before = js(c, "return window.dashboard.formation.usv_offsets;").await;
     let north = before[1][0].as_f64().expect("an offset") + 3.0;
     type_into(c, "off-1-n", &format!("{north}")).await;
@@ -346,16 +409,16 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
     );
     wait_for(
         c,
-        "the desired point of USV 1 moved by the new offset",
+        "the desired point of USV 2 moved by the new offset",
         &check,
     )
     .await;
-    // USV 1 heads for its new place: its distance to it shrinks to half, or below 0.5 m.
+    // USV 2 heads for its new place: its distance to it shrinks to half, or below 0.5 m.
     let jump = js(c, "return window.dashboard.last.usvs[1].error_m;").await;
     let jump = jump.as_f64().expect("an error norm");
     wait_for(
         c,
-        "USV 1 closing on its new place",
+        "USV 2 closing on its new place",
         &format!("return window.dashboard.last.usvs[1].error_m < Math.max(0.5, {jump} / 2);"),
     )
     .await;
