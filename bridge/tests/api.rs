@@ -1529,7 +1529,7 @@ async fn ws_status(addr: SocketAddr, query: &str, headers: &[(&str, &str)]) -> u
 type WsCase<'a> = (&'a str, Vec<(&'a str, &'a str)>, u16);
 
 #[tokio::test]
-async fn telemetry_websocket_needs_the_token_or_its_own_origin() {
+async fn telemetry_websocket_needs_the_token_and_no_foreign_origin() {
     let h = Harness::new(true);
     let addr = served_with(&h, |_| {}).await;
     let own = format!("http://{addr}");
@@ -1541,8 +1541,8 @@ async fn telemetry_websocket_needs_the_token_or_its_own_origin() {
         ("", vec![("authorization", "Bearer wrong")], 401),
         (&with_token, vec![], 101),
         ("", vec![("authorization", &bearer)], 101),
-        // the dashboard: its own origin, no token
-        ("", vec![("origin", &own)], 101),
+        // the dashboard: its own origin and the token; its origin alone is not enough
+        ("", vec![("origin", &own)], 401),
         (&with_token, vec![("origin", &own)], 101),
         ("?token=wrong", vec![("origin", &own)], 401),
         // foreign and opaque origins, with or without the token

@@ -68,7 +68,9 @@ export function telemetry(onFrame, onLive) {
   let delay = 500;
   const open = () => {
     const proto = window.location.protocol === "https:" ? "wss:" : "ws:";
-    const ws = new WebSocket(`${proto}//${window.location.host}${BASE}/telemetry`);
+    // Browsers cannot set headers on a WebSocket: the token goes in the query.
+    const q = token ? `?token=${encodeURIComponent(token)}` : "";
+    const ws = new WebSocket(`${proto}//${window.location.host}${BASE}/telemetry${q}`);
     ws.onopen = () => { delay = 500; onLive(true); };
     ws.onmessage = (ev) => {
       try { onFrame(JSON.parse(ev.data)); } catch (e) { console.warn("bad frame", e); }

@@ -1,25 +1,26 @@
 //! `GET /api/v1/telemetry`: the live telemetry as a WebSocket of JSON [`TelemetryFrame`]s.
 //!
 //! Each client gets its own `broadcast` receiver and sends at most one frame per period
-//! (default 20 Hz, `?rate_hz=` to ask for another, within the configured range), always the
+//! (default the API's `telemetry_rate_hz`, `?rate_hz=` to ask for another within the
+//! configured range; frames are produced at the mission's `telemetry_rate_hz`), always the
 //! newest: frames in between are skipped. The control loop only ever does a non-blocking
 //! `broadcast::send`. A slow client is dropped: one whose send does not complete within the
 //! send timeout, or that falls a whole `broadcast` buffer behind while a send is pending
 //! (`Lagged`); the closing handshake is bounded by the same timeout.
 //!
-//! Who may connect: a client with the token (`?token=` or `Authorization: Bearer`), or a
-//! browser page of this server's own origin (the dashboard, which opens the socket without
-//! the token). A foreign or `null` `Origin` is refused with 403 even with the token, a client
-//! with neither the token nor an `Origin` with 401. What a client sends is bounded
-//! (`[api] ws_max_message_bytes`, 64 KiB: it only ever sends pings and close frames): a larger
-//! message closes its socket. At most `[api] max_ws_clients` are connected at once (503).
+//! Who may connect: a client with the token (`?token=` or `Authorization: Bearer`; the
+//! dashboard puts it in the query, browsers cannot set headers on a WebSocket). A foreign or
+//! `null` `Origin` is refused with 403 even with the token, a client without the token with
+//! 401. What a client sends is bounded (`[api] ws_max_message_bytes`, 64 KiB: it only ever
+//! sends pings and close frames): a larger message closes its socket. At most
+//! `[api] max_ws_clients` are connected at once (503).
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
-use axum::http::{header, HeaderMap};
+use axum::http::HeaderMap;
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use tokio::sync::broadcast::{self, error::RecvError};
@@ -33,21 +34,23 @@ use crate::handle::TelemetryFrame;
 /// Query parameters of the telemetry WebSocket.
 #[derive(Debug, Deserialize, IntoParams)]
 pub struct TelemetryParams {
-    /// Frames per second wanted (default: the configured rate, 20 Hz).
+    /// Frames per second wanted (default: the API's `telemetry_rate_hz`; the mission's
+    /// `telemetry_rate_hz` is the most there are).
     pub rate_hz: Option<f64>,
-    /// The API token; not needed from a page of this server's own origin.
+    /// The API token (a browser cannot set the Authorization header on a WebSocket).
     pub token: Option<String>,
 }
 
-/// Who is asking: the token (query or bearer header) or the dashboard's own origin.
+/// Who may follow the telemetry: a client with the token (query or bearer header) whose
+/// Origin, if it sends one, is this server's (a page elsewhere cannot read the stream
+/// even with a leaked token in a link).
 fn admit(headers: &HeaderMap, query_token: Option<&str>, token: &str) -> Result<(), ApiError> {
     guard::same_origin(headers).map_err(|origin| ApiError::forbidden_origin(&origin))?;
     let with_token = match query_token {
         Some(given) => auth::token_matches(given, token),
         None => auth::bearer(headers, token),
     };
-    let given = query_token.is_some() || headers.contains_key(header::AUTHORIZATION);
-    if with_token || (!given && headers.contains_key(header::ORIGIN)) {
+    if with_token {
         Ok(())
     } else {
         Err(ApiError::unauthorized())
@@ -59,7 +62,7 @@ fn admit(headers: &HeaderMap, query_token: Option<&str>, token: &str) -> Result<
     responses(
         (status = 101, description = "WebSocket of JSON TelemetryFrame messages",
             body = TelemetryFrame),
-        (status = 401, description = "Neither the token nor this server's Origin",
+        (status = 401, description = "No valid token (`?token=` or Bearer)",
             body = ErrorBody),
         (status = 403, description = "A foreign or null Origin", body = ErrorBody),
         (status = 422, description = "rate_hz out of range", body = ErrorBody),
