@@ -204,8 +204,10 @@ pub fn replay(
     commands_csv: Option<&Path>,
     mut observe: impl FnMut(&controller::experiment::Sample<'_>),
 ) -> Result<Report> {
+    let events = read_control_log(&Paths::of_tlog(tlog).control)?;
     replay_traced(
         tlog,
+        &events,
         profile,
         commands_csv,
         &mut observe,
@@ -213,17 +215,16 @@ pub fn replay(
     )
 }
 
-/// [`replay`], with `trace` seeing every compared command: (t_s, vehicle, recorded,
-/// replayed).
+/// [`replay`] of the control log `events`, with `trace` seeing every compared command:
+/// (t_s, vehicle, recorded, replayed).
 fn replay_traced(
     tlog: &Path,
+    events: &[Stamped],
     profile: Option<Profile>,
     commands_csv: Option<&Path>,
     observe: &mut dyn FnMut(&controller::experiment::Sample<'_>),
     trace: &mut dyn FnMut(f64, u8, &MavMessage, &MavMessage),
 ) -> Result<Report> {
-    let paths = Paths::of_tlog(tlog);
-    let events = read_control_log(&paths.control)?;
     let Some(Stamped {
         event:
             ControlEvent::Header {
@@ -234,7 +235,7 @@ fn replay_traced(
         ..
     }) = events.first()
     else {
-        bail!("{}: no header line", paths.control.display());
+        bail!("{}: no header line", Paths::of_tlog(tlog).control.display());
     };
     let cfg: Config = (**config).clone();
     let clock = Clock::replaying(*unix_start_us);
@@ -379,33 +380,31 @@ fn replay_traced(
     Ok(report)
 }
 
-/// The number of controller ticks in a recording (for the plots' buffers).
-fn tick_count(tlog: &Path) -> Result<usize> {
-    let events = read_control_log(&Paths::of_tlog(tlog).control)?;
-    Ok(events
+/// The number of controller ticks in a control log (for the plots' buffers).
+fn tick_count(events: &[Stamped]) -> usize {
+    events
         .iter()
         .filter(|e| matches!(e.event, ControlEvent::Tick { .. }))
-        .count())
+        .count()
 }
 
 /// The mission and formation of the recording's last mission line, and its configuration.
 fn last_mission(
-    tlog: &Path,
+    events: &[Stamped],
 ) -> Result<(
     Config,
     crate::handle::MissionDef,
     crate::handle::FormationDef,
 )> {
-    let events = read_control_log(&Paths::of_tlog(tlog).control)?;
     let mut cfg = None;
     let mut mission = None;
     for e in events {
-        match e.event {
-            ControlEvent::Header { config, .. } => cfg = Some(*config),
+        match &e.event {
+            ControlEvent::Header { config, .. } => cfg = Some((**config).clone()),
             ControlEvent::Mission {
                 mission: m,
                 formation,
-            } => mission = Some((*m, formation)),
+            } => mission = Some(((**m).clone(), formation.clone())),
             _ => {}
         }
     }
@@ -427,13 +426,14 @@ struct Trace {
 pub fn main(args: &ReplayArgs) -> Result<Report> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let (cfg, mut mission, formation) = last_mission(&args.tlog)?;
+    let events = read_control_log(&Paths::of_tlog(&args.tlog).control)?;
+    let (cfg, mut mission, formation) = last_mission(&events)?;
     if let Some(p) = args.profile {
         mission.profile = p;
     }
     let fc = formation_config(&cfg, &mission, &formation);
     let dt = 1.0 / mission.control_rate_hz;
-    let steps = tick_count(&args.tlog)?;
+    let steps = tick_count(&events);
     let info = RunInfo::new("replay", &fc, dt, steps as f64 * dt, None);
     let mut acc = MetricsAccumulator::new(info);
     let mut plots = experiment::plots::PlotRecorder::new(fc.offsets.len(), steps.max(1));
@@ -457,6 +457,7 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
     }
     let report = replay_traced(
         &args.tlog,
+        &events,
         args.profile,
         Some(&args.out.join("commands.csv")),
         &mut |s| {

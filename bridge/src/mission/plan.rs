@@ -149,20 +149,12 @@ impl Plan {
 /// `mission`.
 pub fn fleet(cfg: &Config, mission: &MissionDef, link_of: &[usize]) -> (Registry, Roles) {
     let mut registry = Registry::new(cfg.origin.map(MissionFrame::new));
-    let mut roles = Roles {
-        external_leader: matches!(mission.reference, ReferenceDef::External),
-        ..Roles::default()
-    };
+    let roles = roles_of(cfg, mission);
     for (i, v) in cfg.vehicles.iter().enumerate() {
+        // A boat's place in the formation; the system ids are unique (`Config::validate`).
         let index = match v.kind {
-            VehicleKind::Usv => {
-                roles.usvs.push(v.sysid);
-                Some(roles.usvs.len() - 1)
-            }
-            VehicleKind::Uav => {
-                roles.uav = Some(v.sysid);
-                None
-            }
+            VehicleKind::Usv => roles.usvs.iter().position(|&s| s == v.sysid),
+            VehicleKind::Uav => None,
         };
         let link = link_of.get(i).copied().unwrap_or(0);
         let mut vehicle = Vehicle::new(v.sysid, v.kind, index, link, v.endpoint.to_string());
@@ -172,9 +164,15 @@ pub fn fleet(cfg: &Config, mission: &MissionDef, link_of: &[usize]) -> (Registry
     (registry, roles)
 }
 
-/// The roles of `mission` for the vehicles of `cfg`.
+/// The roles of `mission` for the vehicles of `cfg`: the boats in configuration order
+/// (leader first), the last copter configured.
 pub fn roles_of(cfg: &Config, mission: &MissionDef) -> Roles {
-    fleet(cfg, mission, &[]).1
+    let of = |kind: VehicleKind| cfg.vehicles.iter().filter(move |v| v.kind == kind);
+    Roles {
+        usvs: of(VehicleKind::Usv).map(|v| v.sysid).collect(),
+        uav: of(VehicleKind::Uav).next_back().map(|v| v.sysid),
+        external_leader: matches!(mission.reference, ReferenceDef::External),
+    }
 }
 
 impl Plan {
