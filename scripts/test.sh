@@ -68,7 +68,11 @@ step "fmt" cargo fmt --all -- --check
 step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
 step "module cycles" python3 scripts/module-cycles.py \
   bridge/src sitl-plant/src controller/src experiment/src ardupilot/src
-step "bridge without the plant" cargo build -p bridge --no-default-features --locked
+# The service for real vehicles only (no sitl-plant, no experiment): type-checked and
+# linted; a check shares the clippy step's dependency metadata, a build would compile
+# every dependency a second time.
+step "bridge without the plant" cargo clippy -p bridge --no-default-features --all-targets \
+  --locked -- -D warnings
 # Build first so that the Python suite finds the plant and bridge binaries (also when a
 # test suite below fails).
 step "build" cargo build --workspace --bins --locked
