@@ -18,6 +18,10 @@
 //! (`case1-{profile}-saturated/`), then writes `summary.json` (every run's metrics, in that
 //! order) and `summary.md` (a table of the key figures).
 //!
+//! `--scenario random --seed K` flies the paper's experiment with its uncertain quantities
+//! drawn from K ([`draw`]); `--monte-carlo N` flies N of them on all cores and writes
+//! `montecarlo.json` and histograms ([`montecarlo`]).
+//!
 //! Layout, one concept per module:
 //!
 //! * [`args`]: the command line ([`SimulateArgs`]) and its value checks.
@@ -26,12 +30,16 @@
 //! * [`csv`]: the run's `timeseries.csv`.
 //! * [`plots`]: the SVG plots (decimated series, shared styling, one file per figure kind).
 //! * [`summary`]: `summary.md`, the table of the key figures.
+//! * [`draw`]: the random scenario drawn from a seed, and the Monte-Carlo's run seeds.
+//! * [`montecarlo`]: `--monte-carlo`: the runs, the claims as distributions, the histograms.
 //!
 //! Every run is deterministic given its spec (seed included) and independent of the others,
 //! so running them in parallel does not change any output.
 
 pub mod args;
 pub mod csv;
+pub mod draw;
+pub mod montecarlo;
 pub mod plan;
 pub mod plots;
 pub mod run;
@@ -46,9 +54,22 @@ pub use args::SimulateArgs;
 pub use plan::RunSpec;
 
 /// Entry point of `bridge simulate`: one run into `--out`, or with `--all` every run of
-/// [`plan::plan`] into its directory under `--out`, then the summaries.
+/// [`plan::plan`] into its directory under `--out`, then the summaries; or the Monte-Carlo
+/// of `--monte-carlo`.
 pub fn simulate(args: &SimulateArgs) -> Result<()> {
     plan::step_count(args.dt, args.duration)?;
+    if let Some(n) = args.monte_carlo {
+        let r = montecarlo::simulate(args, n)?;
+        eprintln!(
+            "{} runs in {:.2} s ({:.0} runs/s on {} threads) -> {}",
+            r.runs,
+            r.wall_s,
+            r.runs_per_s,
+            r.threads,
+            args.out.join("montecarlo.json").display()
+        );
+        return Ok(());
+    }
     let runs = plan::plan(args)?;
     let started = Instant::now();
     if !args.all {

@@ -48,11 +48,14 @@ impl RunSpec {
         if let Some(e) = self.initial_error_m {
             let _ = write!(s, ", initial error {e} m");
         }
+        if self.scenario == ScenarioArg::Random {
+            let _ = write!(s, ", random scenario of seed {}", self.seed);
+        }
         s
     }
 }
 
-fn case_of(n: u8) -> Result<UavCase> {
+pub(crate) fn case_of(n: u8) -> Result<UavCase> {
     Ok(match n {
         1 => UavCase::Case1,
         2 => UavCase::Case2,
@@ -102,7 +105,14 @@ pub fn plan(args: &SimulateArgs) -> Result<Vec<RunSpec>> {
         duration: args.duration,
         seed: args.seed,
     };
-    let saturation = args.saturation == OnOff::On;
+    let saturation = match (args.saturation, args.scenario) {
+        (Some(s), _) => s == OnOff::On,
+        (None, ScenarioArg::Random) => crate::draw::drawn_saturation(args.seed),
+        (None, ScenarioArg::Paper) => false,
+    };
+    if args.monte_carlo.is_some() {
+        bail!("--monte-carlo runs are planned by `montecarlo::plan`");
+    }
     if !args.all {
         let (Some(case), Some(profile)) = (args.case, args.profile) else {
             bail!("--case and --profile are required without --all");
@@ -114,6 +124,9 @@ pub fn plan(args: &SimulateArgs) -> Result<Vec<RunSpec>> {
             saturation,
             args.initial_error,
         )]);
+    }
+    if args.scenario == ScenarioArg::Random {
+        bail!("--all flies the paper scenario; random scenarios are flown by --monte-carlo");
     }
     let profiles = [Profile::Paper, Profile::Improved];
     let mut runs = Vec::new();

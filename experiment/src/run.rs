@@ -8,12 +8,14 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use controller::experiment::{self, FormationPlant};
 use controller::metrics::{Metrics, MetricsAccumulator, RunInfo};
+use controller::reference::Reference;
 use controller::{Formation, FormationConfig};
 use rayon::prelude::*;
-use sitl_plant::PaperScenario;
+use sitl_plant::{PaperScenario, World};
 
 use crate::args::ScenarioArg;
 use crate::csv::TimeseriesWriter;
+use crate::draw::ScenarioDraw;
 use crate::plan::{step_count, RunSpec};
 use crate::plots::PlotRecorder;
 
@@ -67,25 +69,40 @@ pub(crate) fn metrics_out<'a>(spec: &'a RunSpec, m: &'a Metrics) -> MetricsOut<'
     }
 }
 
-/// Runs one experiment and writes its outputs into `spec.out`.
-pub fn run_one(spec: &RunSpec) -> Result<Metrics> {
-    let steps = step_count(spec.dt, spec.duration)?;
-    fs::create_dir_all(&spec.out).with_context(|| format!("creating {}", spec.out.display()))?;
+/// A run ready to fly: the plant and the controller at t = 0, what the metrics need.
+pub struct Flight {
+    pub plant: World,
+    pub formation: Formation,
+    pub info: RunInfo,
+    pub reference: Reference,
+    pub steps: usize,
+    /// The random scenario's draw (`None` for the paper scenario).
+    pub draw: Option<ScenarioDraw>,
+}
 
+/// Builds the plant and the controller of `spec` (the random scenario drawn from its seed).
+pub fn prepare(spec: &RunSpec) -> Result<Flight> {
+    let steps = step_count(spec.dt, spec.duration)?;
     let mut config = FormationConfig::paper(spec.profile, spec.case);
     config.saturation = spec.saturation;
     let reference = config.reference;
 
-    let mut scenario = match spec.scenario {
-        ScenarioArg::Paper => match spec.initial_error_m {
-            Some(e) => PaperScenario::with_initial_error(spec.seed, e),
-            None => PaperScenario::paper(spec.seed),
-        },
+    let mut scenario = match (spec.scenario, spec.initial_error_m) {
+        (ScenarioArg::Paper | ScenarioArg::Random, None) => PaperScenario::paper(spec.seed),
+        (ScenarioArg::Paper, Some(e)) => PaperScenario::with_initial_error(spec.seed, e),
+        (ScenarioArg::Random, Some(_)) => {
+            bail!("--initial-error is drawn in the random scenario; leave it out")
+        }
     };
     // Place the initial error against the controller's own offsets and reference.
     scenario.offsets.clone_from(&config.offsets);
     scenario.reference0 = reference.sample(0.0).p;
-    let mut plant = scenario.build();
+    let draw = (spec.scenario == ScenarioArg::Random)
+        .then(|| ScenarioDraw::new(spec.seed, scenario.usv_starts.len()));
+    if let Some(d) = &draw {
+        d.apply(&mut scenario);
+    }
+    let plant = scenario.build();
 
     let info = RunInfo::new(
         spec.scenario.name(),
@@ -94,7 +111,7 @@ pub fn run_one(spec: &RunSpec) -> Result<Metrics> {
         spec.duration,
         spec.initial_error_m,
     );
-    let mut formation = Formation::new(config).context("building the formation controller")?;
+    let formation = Formation::new(config).context("building the formation controller")?;
     let n = plant.usv_count();
     if n != formation.usv_count() {
         bail!(
@@ -102,6 +119,44 @@ pub fn run_one(spec: &RunSpec) -> Result<Metrics> {
             formation.usv_count()
         );
     }
+    Ok(Flight {
+        plant,
+        formation,
+        info,
+        reference,
+        steps,
+        draw,
+    })
+}
+
+/// Flies `spec` keeping only its metrics (no time series, no file): a Monte-Carlo run. Also
+/// returns the random scenario's draw.
+pub fn run_metrics(spec: &RunSpec) -> Result<(Metrics, Option<ScenarioDraw>)> {
+    let Flight {
+        mut plant,
+        mut formation,
+        info,
+        steps,
+        draw,
+        ..
+    } = prepare(spec)?;
+    let mut acc = MetricsAccumulator::new(info);
+    experiment::run(&mut plant, &mut formation, spec.dt, steps, |s| acc.push(s));
+    Ok((acc.finish(), draw))
+}
+
+/// Runs one experiment and writes its outputs into `spec.out`.
+pub fn run_one(spec: &RunSpec) -> Result<Metrics> {
+    let Flight {
+        mut plant,
+        mut formation,
+        info,
+        reference,
+        steps,
+        ..
+    } = prepare(spec)?;
+    fs::create_dir_all(&spec.out).with_context(|| format!("creating {}", spec.out.display()))?;
+    let n = plant.usv_count();
 
     let csv_path = spec.out.join("timeseries.csv");
     let mut csv = TimeseriesWriter::create(&csv_path, n)

@@ -12,17 +12,20 @@
 //!   panels: they have different units), `uav_force.svg`.
 //! * [`trajectory`]: `trajectory_2d.svg` (top view), `trajectory_3d.svg`.
 //! * [`compare`]: recorded against replayed traces (`bridge replay`'s `commands.svg`).
+//! * [`histogram`]: values over runs (the Monte-Carlo's `hist_*.svg`).
 //!
 //! At most [`MAX_POINTS`] points per series: the SVGs stay small whatever the run's length.
 
 mod compare;
 mod errors;
 mod estimates;
+mod histogram;
 mod series;
 mod style;
 mod trajectory;
 
 pub use compare::{compare, Compared};
+pub use histogram::{histogram, HistogramGroup};
 
 use std::path::Path;
 
