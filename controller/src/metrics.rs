@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{FormationConfig, Profile, UavCase};
 use crate::experiment::Sample;
+use crate::sig::all_finite;
 use crate::status::{FormationStatus, UavStatus, UsvStatus};
 use crate::types::{FormationCommand, FormationMeasurement};
 
@@ -212,11 +213,11 @@ fn max_nan(a: f64, b: f64) -> f64 {
 }
 
 fn finite2(v: &Vector2<f64>) -> bool {
-    v.x.is_finite() && v.y.is_finite()
+    all_finite(&[v.x, v.y])
 }
 
 fn finite3(v: &Vector3<f64>) -> bool {
-    v.x.is_finite() && v.y.is_finite() && v.z.is_finite()
+    all_finite(&[v.x, v.y, v.z])
 }
 
 fn measurement_finite(m: &FormationMeasurement) -> bool {

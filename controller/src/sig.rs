@@ -1,4 +1,5 @@
-//! sig^a(x) = |x|^a sgn(x) (notation of eq 15) and its time derivative.
+//! sig^a(x) = |x|^a sgn(x) (notation of eq 15) and its time derivative; the laws'
+//! finiteness check ([`all_finite`]).
 
 use nalgebra::SVector;
 
@@ -32,6 +33,13 @@ pub fn sig(x: f64, a: f64) -> f64 {
     } else {
         pow_abs(x.abs(), a).copysign(x)
     }
+}
+
+/// Whether every value is finite, with one branch: x * 0 is a zero for a finite x and NaN
+/// for an infinite or NaN one, so the sum is zero exactly when all are finite.
+#[inline]
+pub fn all_finite(xs: &[f64]) -> bool {
+    xs.iter().fold(0.0, |acc, x| acc + x * 0.0) == 0.0
 }
 
 /// sgn(x) with sgn(0) = 0.
@@ -123,6 +131,24 @@ mod tests {
             }
         }
         assert_eq!(pow_abs(0.0, 1.5), 0.0);
+    }
+
+    #[test]
+    fn all_finite_is_every_is_finite() {
+        assert!(all_finite(&[]));
+        assert!(all_finite(&[
+            0.0,
+            -0.0,
+            1e308,
+            -1e308,
+            1e308,
+            f64::MIN_POSITIVE
+        ]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(!all_finite(&[1.0, bad, 2.0]));
+            assert!(!all_finite(&[bad]));
+        }
+        assert!(!all_finite(&[f64::INFINITY, f64::NEG_INFINITY]));
     }
 
     #[test]

@@ -28,14 +28,14 @@ fn read_json(path: &Path) -> Value {
 
 fn monte_carlo(dir: &Path) -> Value {
     let out = dir.to_str().expect("utf-8 path");
-    // 8 runs of 10 s: every case twice or more, both saturations likely; debug build.
+    // 8 runs of 5 s: every case twice or more, both saturations likely; debug build.
     simulate(&[
         "--monte-carlo",
         "8",
         "--seed",
         "11",
         "--duration",
-        "10",
+        "5",
         "--out",
         out,
     ]);

@@ -43,10 +43,30 @@ impl<const N: usize> Sinusoid<N> {
     }
 
     /// Value at time t.
+    ///
+    /// Rationale: the sines are most of the plant's cost; an axis with zero amplitude
+    /// contributes a zero (its sine is not evaluated), and axes with the same phase (bit for
+    /// bit) share one sine: the same values as `amplitude[k] sin(omega t + phase[k])` per
+    /// axis, but for the sign of a zero.
     pub fn value(&self, t: f64) -> SVector<f64, N> {
-        SVector::<f64, N>::from_fn(|k, _| {
-            self.amplitude[k] * (self.omega_rad_s * t + self.phase_rad[k]).sin()
-        })
+        let mut sines = SVector::<f64, N>::zeros();
+        let mut out = SVector::<f64, N>::zeros();
+        for k in 0..N {
+            let a = self.amplitude[k];
+            if a == 0.0 {
+                continue;
+            }
+            let phase = self.phase_rad[k];
+            let shared = (0..k).find(|&j| {
+                self.amplitude[j] != 0.0 && self.phase_rad[j].to_bits() == phase.to_bits()
+            });
+            sines[k] = match shared {
+                Some(j) => sines[j],
+                None => (self.omega_rad_s * t + phase).sin(),
+            };
+            out[k] = a * sines[k];
+        }
+        out
     }
 
     /// Time derivative at time t.
@@ -400,6 +420,31 @@ mod tests {
         }
         assert_eq!(env.current_at(5.0), Vector2::new(0.1, -0.05));
         assert_eq!(env.wind_at(5.0), Vector3::new(0.05, -0.05, -0.05));
+    }
+
+    #[test]
+    fn sinusoid_value_is_the_closed_form_bit_for_bit() {
+        let terms = [
+            Sinusoid {
+                amplitude: Vector3::new(0.1, 0.1, 0.0),
+                omega_rad_s: 0.3,
+                phase_rad: Vector3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0),
+            },
+            Sinusoid {
+                amplitude: Vector3::new(0.2, -0.3, 0.4),
+                omega_rad_s: 1.7,
+                phase_rad: Vector3::new(0.5, 0.5, 2.0),
+            },
+        ];
+        for term in terms {
+            for t in [0.0, 0.005, 1.3, 29.995] {
+                let v = term.value(t);
+                for k in 0..3 {
+                    let want = term.amplitude[k] * (term.omega_rad_s * t + term.phase_rad[k]).sin();
+                    assert!(v[k] == want, "t {t} axis {k}: {} vs {want}", v[k]);
+                }
+            }
+        }
     }
 
     #[test]

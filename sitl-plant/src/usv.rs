@@ -153,10 +153,21 @@ impl UsvSim {
 
     /// [`Self::derivative`] with the environment already sampled at `t`.
     pub fn derivative_sampled(&self, t: f64, state: &UsvState, env: &EnvSample) -> UsvState {
-        let psi = state.eta.z;
+        self.derivative_rotated(t, state, env, &r1(state.eta.z))
+    }
+
+    /// [`Self::derivative_sampled`] with `rot` = R1(psi) of `state` already computed (one
+    /// sin_cos per evaluation).
+    fn derivative_rotated(
+        &self,
+        t: f64,
+        state: &UsvState,
+        env: &EnvSample,
+        rot: &Matrix2<f64>,
+    ) -> UsvState {
         let uv = Vector2::new(state.nu.x, state.nu.y);
-        let p_dot = r1(psi) * uv + env.current;
-        let drift = r1(psi).transpose() * env.usv_drift;
+        let p_dot = rot * uv + env.current;
+        let drift = rot.transpose() * env.usv_drift;
         let delta = env.usv_force + Vector3::new(drift.x, drift.y, 0.0);
         let nu_dot = self
             .params
@@ -203,11 +214,29 @@ impl UsvSim {
 
     /// What the controller reads at time t.
     pub fn measurement(&self, t: f64, env: &Environment) -> UsvMeasurement {
+        self.measurement_sampled(t, &env.sample(t), &env.current_rate_at(t))
+    }
+
+    /// [`Self::measurement`] with the environment already sampled at `t` (`env`, and
+    /// `current_rate` = dV_c/dt): [`Self::velocity_ne`] and [`Self::acceleration_ne`] with one
+    /// sin_cos of psi, the same operations in the same order.
+    pub fn measurement_sampled(
+        &self,
+        t: f64,
+        env: &EnvSample,
+        current_rate: &Vector2<f64>,
+    ) -> UsvMeasurement {
+        let (s, c) = self.state.eta.z.sin_cos();
+        let rot = Matrix2::new(c, -s, s, c);
+        let uv = Vector2::new(self.state.nu.x, self.state.nu.y);
+        let d = self.derivative_rotated(t, &self.state, env, &rot);
+        let dr1 = Matrix2::new(-s, -c, c, -s);
+        let uv_dot = Vector2::new(d.nu.x, d.nu.y);
         UsvMeasurement {
             eta: self.state.eta,
             nu: self.state.nu,
-            vel_ne: self.velocity_ne(t, env),
-            acc_ne: self.acceleration_ne(t, env),
+            vel_ne: rot * uv + env.current,
+            acc_ne: dr1 * uv * self.state.nu.z + rot * uv_dot + current_rate,
         }
     }
 
@@ -320,6 +349,21 @@ mod tests {
         let m = usv.measurement(10.0, &env);
         assert!((m.vel_ne - Vector2::new(0.1, -0.05)).norm() < 1e-15);
         assert!(m.acc_ne.norm() < 1e-15);
+    }
+
+    #[test]
+    fn measurement_is_velocity_and_acceleration_bit_for_bit() {
+        let env = Environment::new(&EnvironmentConfig::paper(), 3);
+        let mut usv = UsvSim::new(
+            UsvParams::paper(),
+            UsvState::new(Vector3::new(1.0, -2.0, 2.4), Vector3::new(0.7, -0.3, 0.25)),
+        );
+        usv.tau = Vector3::new(5.0, -2.0, 0.4);
+        for t in [0.0, 0.37, 12.5] {
+            let m = usv.measurement(t, &env);
+            assert_eq!(m.vel_ne, usv.velocity_ne(t, &env));
+            assert_eq!(m.acc_ne, usv.acceleration_ne(t, &env));
+        }
     }
 
     #[test]

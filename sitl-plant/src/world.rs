@@ -148,13 +148,17 @@ impl FormationPlant for World {
         self.usvs.len()
     }
 
-    /// Fills `out` (time, every USV, the UAV or a default if there is none). Reuses `out`'s
-    /// storage; it only reallocates when its USV count differs from the world's.
+    /// Fills `out` (time, every USV, the UAV or a default if there is none), the same values
+    /// as [`World::usv_measurement`]. Reuses `out`'s storage; it only reallocates when its
+    /// USV count differs from the world's.
     fn measure(&self, out: &mut FormationMeasurement) {
         out.t = self.t;
         out.usvs.resize(self.usvs.len(), UsvMeasurement::default());
+        // The environment once for every boat (its sinusoids cost more than a boat).
+        let env = self.env.sample(self.t);
+        let current_rate = self.env.current_rate_at(self.t);
         for (m, usv) in out.usvs.iter_mut().zip(&self.usvs) {
-            *m = usv.measurement(self.t, &self.env);
+            *m = usv.measurement_sampled(self.t, &env, &current_rate);
         }
         out.uav = self.uav_measurement().unwrap_or_default();
     }

@@ -25,7 +25,7 @@ use crate::config::{
     FormationConfig, LookaheadParams, Profile, UsvGains, UsvLimits, UsvModel, UsvOutput,
 };
 use crate::reference::{HeadingSample, ReferenceSample};
-use crate::sig::{sig, sig_dot, sig_smooth, sig_smooth_dot};
+use crate::sig::{all_finite, sig, sig_dot, sig_smooth, sig_smooth_dot};
 use crate::status::UsvStatus;
 use crate::types::{UsvCommand, UsvMeasurement};
 use observer::{PredictionObserver, TrackingErrorObserver};
@@ -154,19 +154,11 @@ impl UsvController {
         out: &mut UsvCommand,
         st: &mut UsvStatus,
     ) {
-        let finite_in = m
-            .eta
-            .iter()
-            .chain(m.nu.iter())
-            .chain(m.vel_ne.iter())
-            .chain(m.acc_ne.iter())
-            .chain(target.point.p.iter())
-            .chain(target.point.v.iter())
-            .chain(target.point.a.iter())
-            .all(|x| x.is_finite())
-            && target.heading.psi.is_finite()
-            && target.heading.dpsi.is_finite()
-            && target.heading.ddpsi.is_finite();
+        let (pt, h) = (&target.point, &target.heading);
+        let finite_in = all_finite(&[
+            m.eta.x, m.eta.y, m.eta.z, m.nu.x, m.nu.y, m.nu.z, m.vel_ne.x, m.vel_ne.y, m.acc_ne.x,
+            m.acc_ne.y, pt.p.x, pt.p.y, pt.v.x, pt.v.y, pt.a.x, pt.a.y, h.psi, h.dpsi, h.ddpsi,
+        ]);
         if !finite_in {
             self.guard(out, st);
             return;
