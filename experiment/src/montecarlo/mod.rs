@@ -301,7 +301,7 @@ fn write_histograms(dir: &Path, outcomes: &[Outcome], n: u64, profile: Profile) 
         &dir.join("hist_rho_error.svg"),
         &title("rhohat_z - rho_z at the end, Case 1"),
         "rhohat_z - rho_z",
-        &by_sat(&|o| (o.case == 1).then(|| o.rho_hat_z - o.rho_z)),
+        &by_sat(&|o| (o.case == 1).then_some(o.rho_hat_z - o.rho_z)),
         HISTOGRAM_BINS,
     )
 }
