@@ -39,6 +39,10 @@ pub struct GcsConfig {
     /// Optional GCS endpoints (QGroundControl, MAVProxy) that get every vehicle frame and
     /// whose frames are routed to the vehicle they target.
     pub passthrough: Vec<Endpoint>,
+    /// The GCS system ids whose pass-through frames may change a vehicle (commands, modes,
+    /// setpoints, RC, parameter and mission writes: `mavmsg::gcs_access`); every other GCS
+    /// is read-only (telemetry, parameter and mission downloads). Empty: all read-only.
+    pub command_sysids: Vec<u8>,
 }
 
 impl Default for GcsConfig {
@@ -47,6 +51,7 @@ impl Default for GcsConfig {
             sysid: 255,
             component: 190,
             passthrough: Vec::new(),
+            command_sysids: Vec::new(),
         }
     }
 }
@@ -123,6 +128,22 @@ pub struct FailsafeConfig {
     /// the vehicle lost. 0.5 s: 25 ticks at 50 Hz, far above the stream's jitter, and a
     /// boat at 1 m/s has covered 0.5 m on the old command.
     pub fresh_s: f64,
+    /// Divergence guard: a boat's formation error (m) beyond which the mission holds, once
+    /// the boat has been within it since the run began (a boat still converging from far
+    /// away is not a divergence).
+    pub usv_max_error_m: f64,
+    /// The same for the copter's tracking error |e| (m).
+    pub uav_max_error_m: f64,
+    /// Divergence guard: more funnel re-anchors than this within `reanchor_window_s` hold
+    /// the mission (the improved profile re-anchors at a jump, not continually).
+    pub max_reanchors: u64,
+    pub reanchor_window_s: f64,
+    /// Ground speed (m/s) beyond which a boat holds the mission.
+    pub usv_max_speed_m_s: f64,
+    /// Speed |v| (m/s, climb included) beyond which the copter holds the mission.
+    pub uav_max_speed_m_s: f64,
+    /// What the copter does on a geofence or divergence breach (the boats HOLD).
+    pub uav_breach: UavBreach,
 }
 
 impl Default for FailsafeConfig {
@@ -130,6 +151,47 @@ impl Default for FailsafeConfig {
         Self {
             stale_s: 3.0,
             fresh_s: 0.5,
+            usv_max_error_m: 15.0,
+            uav_max_error_m: 3.0,
+            max_reanchors: 5,
+            reanchor_window_s: 10.0,
+            usv_max_speed_m_s: 5.0,
+            uav_max_speed_m_s: 12.0,
+            uav_breach: UavBreach::default(),
+        }
+    }
+}
+
+/// What the copter does on a breach of the flight envelope.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UavBreach {
+    /// LOITER: the autopilot holds its position (ArduCopter's own loops, not the law's).
+    #[default]
+    Loiter,
+    /// RTL: back to its launch point, and land there.
+    Rtl,
+    /// LAND where it is.
+    Land,
+}
+
+/// The geofence every vehicle must stay in while the mission runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GeofenceConfig {
+    pub enabled: bool,
+    /// Horizontal distance (m) from the mission frame's origin.
+    pub radius_m: f64,
+    /// Height (m) above the vehicle's own origin (the copter's take-off point).
+    pub ceiling_m: f64,
+}
+
+impl Default for GeofenceConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            radius_m: 500.0,
+            ceiling_m: 30.0,
         }
     }
 }
@@ -264,6 +326,7 @@ pub struct Config {
     /// `vehicles` is empty, connects to every instance (feature `plant`).
     #[cfg(feature = "plant")]
     pub plant: Option<sitl_plant::autopilot::PlantConfig>,
+    pub geofence: GeofenceConfig,
 }
 
 /// The paper's mission: circle 5 m, 0.1 rad/s, improved profile, velocity/attitude.
@@ -316,6 +379,7 @@ impl Default for Config {
             time_scale: 1.0,
             #[cfg(feature = "plant")]
             plant: None,
+            geofence: GeofenceConfig::default(),
         }
     }
 }
@@ -478,6 +542,26 @@ impl Config {
         }
         if !pos(self.time_scale) {
             return Err(invalid("time_scale", "must be > 0"));
+        }
+        let f = &self.failsafe;
+        for (name, v) in [
+            ("failsafe.usv_max_error_m", f.usv_max_error_m),
+            ("failsafe.uav_max_error_m", f.uav_max_error_m),
+            ("failsafe.reanchor_window_s", f.reanchor_window_s),
+            ("failsafe.usv_max_speed_m_s", f.usv_max_speed_m_s),
+            ("failsafe.uav_max_speed_m_s", f.uav_max_speed_m_s),
+            ("geofence.radius_m", self.geofence.radius_m),
+            ("geofence.ceiling_m", self.geofence.ceiling_m),
+        ] {
+            if !pos(v) {
+                return Err(invalid(name, "must be > 0"));
+            }
+        }
+        if self.geofence.enabled && self.formation.altitude >= self.geofence.ceiling_m {
+            return Err(invalid(
+                "geofence.ceiling_m",
+                "must be above formation.altitude",
+            ));
         }
         for (name, hz) in [
             ("streams.position_hz", self.streams.position_hz),

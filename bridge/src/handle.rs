@@ -172,6 +172,10 @@ pub struct Status {
     /// "sysid 5: takeoff to 10.0 m"; empty when nothing is pending.
     #[serde(default)]
     pub pending: Vec<String>,
+    /// Pass-through frames refused since the start: frames that would change a vehicle from
+    /// a GCS not in `[gcs] command_sysids`.
+    #[serde(default)]
+    pub gcs_refused: u64,
 }
 
 /// An alarm in plain words.

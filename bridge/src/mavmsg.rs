@@ -1,11 +1,13 @@
 //! The MAVLink messages the bridge sends as a GCS: its HEARTBEAT, COMMAND_LONG, stream
-//! requests (MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE) and parameters.
+//! requests (MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE), parameters and the
+//! COMMAND_ACK that refuses a pass-through command; and what a pass-through GCS's message
+//! does to a vehicle ([`gcs_access`], the one table of reads and writes).
 //! The actuation setpoints are in [`crate::adapters`].
 
 use mavlink::dialects::ardupilotmega::MavParamType;
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA,
-    HEARTBEAT_DATA, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA,
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType, COMMAND_ACK_DATA,
+    COMMAND_LONG_DATA, HEARTBEAT_DATA, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA,
 };
 
 /// Component id of the autopilot (MAV_COMP_ID_AUTOPILOT1).
@@ -82,6 +84,113 @@ pub fn param_set(target: u8, name: &str, value: f32) -> MavMessage {
     })
 }
 
+/// What a GCS pass-through message does to the vehicle it reaches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GcsAccess {
+    /// Reads nothing but the vehicle's state: forwarded from every GCS.
+    Read,
+    /// Changes the vehicle (arming, mode, setpoints, RC, parameters, mission and fence
+    /// uploads, stream rates, ...): forwarded only from a GCS allowed to command
+    /// (`[gcs] command_sysids`).
+    Write,
+}
+
+/// The COMMAND_LONG / COMMAND_INT commands that only ask for something to be sent (the
+/// superseded ones too: GCSs still send them).
+#[allow(deprecated)]
+const READ_COMMANDS: [MavCmd; 5] = [
+    MavCmd::MAV_CMD_REQUEST_MESSAGE,
+    MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+    MavCmd::MAV_CMD_REQUEST_PROTOCOL_VERSION,
+    MavCmd::MAV_CMD_GET_HOME_POSITION,
+    MavCmd::MAV_CMD_REQUEST_CAMERA_INFORMATION,
+];
+
+/// Whether `msg` from a pass-through GCS only reads (parameters, the mission, fence and rally
+/// download, logs, one-off message requests, heartbeat, time sync, ping) or changes the
+/// vehicle. A list of reads, everything else a write: a message this table does not know
+/// (or a frame the dialect cannot decode) is refused from a GCS without the permission.
+///
+/// REQUEST_DATA_STREAM and MAV_CMD_SET_MESSAGE_INTERVAL are writes: they change the rates the
+/// bridge negotiated for its control loop (a GCS asking 2 Hz would starve the 50 Hz loop),
+/// and a read-only GCS receives every stream the bridge asked for anyway.
+#[allow(deprecated)] // MISSION_REQUEST and PING: older GCSs still send them
+pub fn gcs_access(msg: Option<&MavMessage>) -> GcsAccess {
+    use MavMessage as M;
+    let read = match msg {
+        Some(
+            M::HEARTBEAT(_)
+            | M::PARAM_REQUEST_READ(_)
+            | M::PARAM_REQUEST_LIST(_)
+            | M::PARAM_EXT_REQUEST_READ(_)
+            | M::PARAM_EXT_REQUEST_LIST(_)
+            | M::MISSION_REQUEST_LIST(_)
+            | M::MISSION_REQUEST(_)
+            | M::MISSION_REQUEST_INT(_)
+            | M::MISSION_ACK(_)
+            | M::LOG_REQUEST_LIST(_)
+            | M::LOG_REQUEST_DATA(_)
+            | M::LOG_REQUEST_END(_)
+            | M::AUTOPILOT_VERSION_REQUEST(_)
+            | M::TIMESYNC(_)
+            | M::PING(_),
+        ) => true,
+        Some(M::COMMAND_LONG(c)) => READ_COMMANDS.contains(&c.command),
+        Some(M::COMMAND_INT(c)) => READ_COMMANDS.contains(&c.command),
+        _ => false,
+    };
+    if read {
+        GcsAccess::Read
+    } else {
+        GcsAccess::Write
+    }
+}
+
+/// The commands that change a vehicle's mode or arming (or fly it elsewhere by themselves).
+const MODE_OR_ARMING_COMMANDS: [MavCmd; 7] = [
+    MavCmd::MAV_CMD_DO_SET_MODE,
+    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+    MavCmd::MAV_CMD_NAV_LAND,
+    MavCmd::MAV_CMD_NAV_TAKEOFF,
+    MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MavCmd::MAV_CMD_DO_FLIGHTTERMINATION,
+    MavCmd::MAV_CMD_MISSION_START,
+];
+
+/// What `msg` changes of a vehicle's mode or arming, by name, if it does (SET_MODE, or one
+/// of the commands above).
+#[allow(deprecated)] // SET_MODE: superseded, still sent by GCSs
+pub fn mode_or_arming_change(msg: &MavMessage) -> Option<String> {
+    if let MavMessage::SET_MODE(_) = msg {
+        return Some("SET_MODE".into());
+    }
+    let (cmd, _, _) = command_of(msg)?;
+    MODE_OR_ARMING_COMMANDS
+        .contains(&cmd)
+        .then(|| format!("{cmd:?}"))
+}
+
+/// The command of a COMMAND_LONG or COMMAND_INT, and who it targets.
+pub fn command_of(msg: &MavMessage) -> Option<(MavCmd, u8, u8)> {
+    match msg {
+        MavMessage::COMMAND_LONG(c) => Some((c.command, c.target_system, c.target_component)),
+        MavMessage::COMMAND_INT(c) => Some((c.command, c.target_system, c.target_component)),
+        _ => None,
+    }
+}
+
+/// COMMAND_ACK `result` for `command` to GCS `target` (system, component).
+pub fn command_ack(command: MavCmd, result: MavResult, target: (u8, u8)) -> MavMessage {
+    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        progress: 0,
+        result_param2: 0,
+        target_system: target.0,
+        target_component: target.1,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -104,6 +213,48 @@ mod tests {
         }
         assert!(
             matches!(gcs_heartbeat(), MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS)
+        );
+    }
+
+    #[test]
+    #[allow(deprecated)] // SET_MODE
+    fn a_gcs_reads_parameters_and_requests_messages_but_commands_nothing() {
+        use mavlink::dialects::ardupilotmega::{PARAM_REQUEST_LIST_DATA, SET_MODE_DATA};
+        assert_eq!(
+            gcs_access(Some(&MavMessage::PARAM_REQUEST_LIST(
+                PARAM_REQUEST_LIST_DATA::default()
+            ))),
+            GcsAccess::Read
+        );
+        assert_eq!(
+            gcs_access(Some(&param_request_read(3, "GUID_OPTIONS"))),
+            GcsAccess::Read
+        );
+        assert_eq!(gcs_access(Some(&request_message(3, 148))), GcsAccess::Read);
+        assert_eq!(gcs_access(Some(&gcs_heartbeat())), GcsAccess::Read);
+        let arm = command_long(3, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
+        assert_eq!(gcs_access(Some(&arm)), GcsAccess::Write);
+        assert_eq!(
+            gcs_access(Some(&set_message_interval(3, 32, 1.0))),
+            GcsAccess::Write
+        );
+        assert_eq!(
+            gcs_access(Some(&param_set(3, "GUID_OPTIONS", 0.0))),
+            GcsAccess::Write
+        );
+        assert_eq!(
+            gcs_access(Some(&MavMessage::SET_MODE(SET_MODE_DATA::default()))),
+            GcsAccess::Write
+        );
+        assert_eq!(gcs_access(None), GcsAccess::Write);
+        assert_eq!(
+            mode_or_arming_change(&arm).as_deref(),
+            Some("MAV_CMD_COMPONENT_ARM_DISARM")
+        );
+        assert_eq!(mode_or_arming_change(&request_message(3, 148)), None);
+        assert_eq!(
+            command_of(&arm),
+            Some((MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 3, AUTOPILOT))
         );
     }
 }

@@ -1,9 +1,11 @@
 //! The mission, sans-IO: its state machine ([`state`], pure transitions), who does what
 //! ([`plan`]: the vehicles' roles and, from their profiles, the steps that prepare, hold and
 //! stop each one), the preparation steps themselves ([`prepare`]: each confirmed, timed out
-//! and explained), what a vehicle must stay while the mission runs ([`watch`]) and the run
-//! that ties them together ([`run`]).
+//! and explained), what a vehicle must stay while the mission runs ([`watch`]), the flight
+//! envelope it must stay in ([`envelope`]: geofence, divergence guard) and the run that ties
+//! them together ([`run`]).
 
+pub mod envelope;
 pub mod plan;
 pub mod prepare;
 pub mod run;

@@ -2,11 +2,11 @@
 //! external leader only watched) and, from their actuation profiles and `[stop]`, the steps
 //! that prepare, hold and stop each one, and what each must stay while running.
 
-use crate::config::{Config, StopConfig, UavStop, UsvStop};
+use crate::config::{Config, StopConfig, UavBreach, UavStop, UsvStop};
 use crate::firmware::{self, Mode};
 use crate::frames::MissionFrame;
 use crate::handle::{FormationDef, MissionDef, ReferenceDef, VehicleKind};
-use crate::mission::prepare::{Job, Step};
+use crate::mission::prepare::{airborne, Job, Step};
 use crate::mission::watch::Expect;
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
@@ -50,6 +50,8 @@ pub struct Plan {
     pub stop: StopConfig,
     /// The copter's takeoff altitude (m).
     pub altitude: f64,
+    /// What the copter does on a breach of its flight envelope (`failsafe.uav_breach`).
+    pub uav_breach: UavBreach,
 }
 
 impl Plan {
@@ -75,10 +77,9 @@ impl Plan {
         steps.push(Step::Arm);
         if uav {
             // A copter already flying (a resume, a start while an earlier stop still lands
-            // it) is not asked to take off (ArduCopter refuses): it climbs under the law.
-            let flying = reg
-                .get(sysid)
-                .is_some_and(|v| v.armed && v.height().is_some_and(|h| h > 1.0));
+            // it) is not asked to take off (ArduCopter refuses): it climbs under the law. The
+            // takeoff step checks again when it begins (`Step::Takeoff`).
+            let flying = reg.get(sysid).is_some_and(|v| v.armed && airborne(v));
             if !flying {
                 steps.push(Step::Takeoff {
                     altitude: self.altitude,
@@ -86,6 +87,22 @@ impl Plan {
             }
         }
         steps
+    }
+
+    /// On a breach of the flight envelope: boats HOLD, the copter `uav_breach`; none for an
+    /// external leader.
+    pub fn breach_job(&self, sysid: u8) -> Option<Job> {
+        self.control_mode(sysid)?;
+        let mode = if self.roles.is_uav(sysid) {
+            match self.uav_breach {
+                UavBreach::Loiter => firmware::COPTER_LOITER,
+                UavBreach::Rtl => firmware::COPTER_RTL,
+                UavBreach::Land => firmware::COPTER_LAND,
+            }
+        } else {
+            firmware::ROVER_HOLD
+        };
+        Some(Job::new(sysid, vec![Step::Mode(mode)]))
     }
 
     /// LOITER for `sysid` (copter or boat); none for an external leader.
@@ -184,6 +201,7 @@ impl Plan {
             uav: UavProfile::from_config(mission, &cfg.scaling),
             stop: cfg.stop.clone(),
             altitude: formation.altitude,
+            uav_breach: cfg.failsafe.uav_breach,
         }
     }
 }
@@ -206,6 +224,7 @@ mod tests {
             uav: UavProfile::Attitude { thrust_max_n: 20.0 },
             stop: StopConfig::default(),
             altitude: 5.0,
+            uav_breach: UavBreach::Land,
         }
     }
 
@@ -226,6 +245,9 @@ mod tests {
         assert!(steps.contains(&thrust_as_thrust(true)));
         assert!(matches!(steps.last(), Some(Step::Takeoff { altitude }) if *altitude == 5.0));
         assert!(p.stop_steps(5).contains(&thrust_as_thrust(false)));
+        let breach = |id| p.breach_job(id).and_then(|j| j.current().cloned());
+        assert_eq!(breach(5), Some(Step::Mode(firmware::COPTER_LAND)));
+        assert_eq!(breach(1), Some(Step::Mode(firmware::ROVER_HOLD)));
     }
 
     #[test]

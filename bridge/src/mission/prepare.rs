@@ -13,7 +13,9 @@
 //!   HEARTBEAT; refused arming is retried with exponential back-off and the autopilot's
 //!   PreArm reason is kept for the report.
 //! * `Takeoff`: MAV_CMD_NAV_TAKEOFF (22, param7 = altitude above home), confirmed from a
-//!   position received after the command, armed.
+//!   position received after the command, armed. A copter already in the air when the step
+//!   begins (a start while an earlier stop still lands it) is not asked (ArduCopter refuses
+//!   "already flying"): the step is done and the law climbs it to the formation altitude.
 //! * `Slow`: wait until the vehicle's ground speed is below a bound (a boat stopping in HOLD
 //!   before it is disarmed).
 //! * `Disarmed`: wait until the vehicle disarms itself (a copter after LAND).
@@ -28,7 +30,7 @@
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavLandedState, MavResult};
 use tokio::time::{Duration, Instant};
 
 use crate::config::TimeoutConfig;
@@ -253,6 +255,19 @@ impl Job {
     }
 }
 
+/// Whether the copter `v` is off the ground: its landed state (EXTENDED_SYS_STATE) when it
+/// reports one, else its height above 1 m.
+pub fn airborne(v: &Vehicle) -> bool {
+    use MavLandedState as L;
+    match v.landed {
+        Some(
+            L::MAV_LANDED_STATE_IN_AIR | L::MAV_LANDED_STATE_LANDING | L::MAV_LANDED_STATE_TAKEOFF,
+        ) => true,
+        Some(L::MAV_LANDED_STATE_ON_GROUND) => false,
+        _ => v.height().is_some_and(|h| h > 1.0),
+    }
+}
+
 fn secs(d: f64) -> Duration {
     Duration::from_secs_f64(d.max(0.0))
 }
@@ -440,6 +455,9 @@ fn poll_step(
             Poll::Busy
         }
         Step::Takeoff { altitude: target } => {
+            if p.sends == 0 && v.armed && airborne(v) {
+                return Poll::Done;
+            }
             // Only a position received after the command counts (and only while armed).
             let sent_at = p.last_sent.unwrap_or(p.started);
             let fresh = v.last_position.is_some_and(|at| at > sent_at);

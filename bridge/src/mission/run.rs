@@ -1,16 +1,23 @@
 //! The mission run, sans-IO: its state (the [`state`](super::state) machine), the reason and
 //! time of the last transition, the jobs of each vehicle (preparing, holding, stopping:
-//! [`prepare`](super::prepare)), the watch on the vehicles while running and the alarms it
-//! raised. Every method takes `now`; what must be sent comes back as [`Out`]s.
+//! [`prepare`](super::prepare)), the watch on the vehicles while running, the guard of their
+//! flight envelope ([`envelope`](super::envelope)) and the alarms they raised. Every method
+//! takes `now`; what must be sent comes back as [`Out`]s.
+//!
+//! A hold on an envelope breach puts the vehicles in their breach modes (boats HOLD, the
+//! copter `failsafe.uav_breach`); every other hold in their hold modes (LOITER).
 
 use tokio::time::Instant;
 
-use crate::config::TimeoutConfig;
+use controller::status::FormationStatus;
+
+use crate::config::{FailsafeConfig, GeofenceConfig, TimeoutConfig};
 use crate::handle::{Alarm, MissionState};
+use crate::mission::envelope::Guard;
 use crate::mission::plan::Plan;
 use crate::mission::prepare::{Job, Out, Poll};
 use crate::mission::state::{self, Event};
-use crate::mission::watch::{self, Expect};
+use crate::mission::watch::{self, Expect, Violation};
 use crate::registry::Registry;
 
 /// What the running jobs are for.
@@ -41,8 +48,15 @@ pub struct MissionRun {
     purpose: Purpose,
     watch: Vec<Expect>,
     watch_since: Instant,
-    /// Vehicles that left their prepared state: kept until the next start.
+    /// Vehicles that left their prepared state or their envelope: kept until the next
+    /// start.
     vehicle_alarms: Vec<Alarm>,
+    /// The flight envelope's guard of this run.
+    guard: Guard,
+    /// The hold is on an envelope breach.
+    breach: bool,
+    /// A vehicle taken over from outside: the hold leaves it as it is (its pilot has it).
+    hands_off: Option<u8>,
 }
 
 impl MissionRun {
@@ -56,6 +70,9 @@ impl MissionRun {
             watch: Vec::new(),
             watch_since: now,
             vehicle_alarms: Vec::new(),
+            guard: Guard::new(0, 0),
+            breach: false,
+            hands_off: None,
         }
     }
 
@@ -87,6 +104,20 @@ impl MissionRun {
         plan: &Plan,
         reg: &Registry,
     ) -> bool {
+        self.transition_to(event, reason, now, plan, reg, false)
+    }
+
+    /// [`transition`](Self::transition); `breach`: a hold entered here puts the vehicles in
+    /// their breach modes.
+    fn transition_to(
+        &mut self,
+        event: Event,
+        reason: Option<String>,
+        now: Instant,
+        plan: &Plan,
+        reg: &Registry,
+        breach: bool,
+    ) -> bool {
         match state::next(self.state, event) {
             Ok(next) => {
                 tracing::info!(from = ?self.state, to = ?next, ?event, reason = reason.as_deref().unwrap_or(""), "mission transition");
@@ -96,6 +127,7 @@ impl MissionRun {
                 self.reason = reason;
                 self.since = now;
                 if entering_hold {
+                    self.breach = breach;
                     self.start_hold_jobs(plan, reg);
                 }
                 if event == Event::Stop {
@@ -123,13 +155,15 @@ impl MissionRun {
         }
     }
 
-    /// Holding: every vehicle that is not lost to its hold mode.
+    /// Holding: every vehicle that is not lost to its hold mode (its breach mode on a breach).
     fn start_hold_jobs(&mut self, plan: &Plan, reg: &Registry) {
+        let breach = self.breach;
+        let hands_off = self.hands_off.take();
         self.jobs = reg
             .vehicles
             .iter()
-            .filter(|v| !v.lost)
-            .filter_map(|v| plan.hold_job(v.sysid))
+            .filter(|v| !v.lost && Some(v.sysid) != hands_off)
+            .filter_map(|v| Self::hold_job_of(plan, v.sysid, breach))
             .collect();
         self.purpose = Purpose::BestEffort;
     }
@@ -146,10 +180,27 @@ impl MissionRun {
         self.purpose = Purpose::BestEffort;
     }
 
-    /// Every vehicle prepared: running, each controlled vehicle watched from `now`.
-    pub fn enter_running(&mut self, plan: &Plan, reg: &Registry, resume: bool, now: Instant) {
+    fn hold_job_of(plan: &Plan, sysid: u8, breach: bool) -> Option<Job> {
+        if breach {
+            plan.breach_job(sysid)
+        } else {
+            plan.hold_job(sysid)
+        }
+    }
+
+    /// Every vehicle prepared: running, each controlled vehicle watched from `now` and its
+    /// envelope guarded from the control step after `ticks`.
+    pub fn enter_running(
+        &mut self,
+        plan: &Plan,
+        reg: &Registry,
+        resume: bool,
+        now: Instant,
+        ticks: u64,
+    ) {
         self.watch = plan.expectations(reg);
         self.watch_since = now;
+        self.guard = Guard::new(plan.roles.usvs.len(), ticks);
         let why = if resume { "resumed" } else { "prepared" };
         self.transition(Event::Prepared, Some(why.into()), now, plan, reg);
     }
@@ -165,7 +216,7 @@ impl MissionRun {
     /// A vehicle back while holding joins the hold.
     pub fn on_back(&mut self, sysid: u8, plan: &Plan) {
         if self.state == MissionState::Holding && self.purpose == Purpose::BestEffort {
-            if let Some(j) = plan.hold_job(sysid) {
+            if let Some(j) = Self::hold_job_of(plan, sysid, self.breach) {
                 self.jobs.retain(|j| j.sysid != sysid);
                 self.jobs.push(j);
             }
@@ -183,13 +234,77 @@ impl MissionRun {
             watch::check(e, v, self.watch_since)
         })?;
         tracing::warn!(alarm = %w.id, reason = %w.message, "vehicle left its prepared state");
+        // Left its mode or disarmed: whoever did it has the vehicle; the hold does not take
+        // it back.
+        self.hands_off = Some(w.sysid);
+        Some(self.raise(w, t_s))
+    }
+
+    /// While running: a ground station (the pass-through, with the permission) sends
+    /// vehicle `sysid` a change of mode or arming (`what`). The mission holds at once, that
+    /// vehicle left to the ground station. True when it held.
+    pub fn outside_command(
+        &mut self,
+        sysid: u8,
+        what: &str,
+        gcs: u32,
+        plan: &Plan,
+        reg: &Registry,
+        now: Instant,
+        t_s: f64,
+    ) -> bool {
+        if self.state != MissionState::Running || plan.control_mode(sysid).is_none() {
+            return false;
+        }
+        let w = Violation {
+            sysid,
+            id: format!("vehicle.{sysid}.outside"),
+            message: format!("vehicle {sysid}: {what} from ground station {gcs}"),
+        };
+        tracing::warn!(alarm = %w.id, reason = %w.message, "vehicle commanded from outside");
+        let why = self.raise(w, t_s);
+        self.hands_off = Some(sysid);
+        self.transition(Event::Failsafe, Some(why), now, plan, reg)
+    }
+
+    /// Keeps `w` as an alarm raised at `t_s`; the reason to hold.
+    fn raise(&mut self, w: Violation, t_s: f64) -> String {
         self.vehicle_alarms.retain(|a| a.id != w.id);
         self.vehicle_alarms.push(Alarm {
             id: w.id,
             message: w.message.clone(),
             since_s: t_s,
         });
-        Some(format!("failsafe: {}", w.message))
+        format!("failsafe: {}", w.message)
+    }
+
+    /// While running: a breach of the flight envelope (`envelope`) holds the mission at
+    /// once, the vehicles to their breach modes, with an alarm naming the vehicle and the
+    /// bound. True when it held.
+    #[allow(clippy::too_many_arguments)] // one call per housekeeping tick; a struct would only rename them
+    pub fn guard(
+        &mut self,
+        reg: &Registry,
+        status: &FormationStatus,
+        ticks: u64,
+        limits: (&GeofenceConfig, &FailsafeConfig),
+        plan: &Plan,
+        now: Instant,
+        t_s: f64,
+    ) -> bool {
+        if self.state != MissionState::Running {
+            return false;
+        }
+        let (fence, fs) = limits;
+        let Some(w) = self
+            .guard
+            .check(&plan.roles, reg, status, ticks, fence, fs, now)
+        else {
+            return false;
+        };
+        tracing::warn!(alarm = %w.id, reason = %w.message, "flight envelope breached");
+        let why = self.raise(w, t_s);
+        self.transition_to(Event::Failsafe, Some(why), now, plan, reg, true)
     }
 
     /// Advances the jobs; what they send goes to `out`. A failed preparation stops the

@@ -25,6 +25,8 @@ pub struct Expect {
 /// A vehicle no longer as prepared: alarm id and message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Violation {
+    /// The vehicle.
+    pub sysid: u8,
     pub id: String,
     pub message: String,
 }
@@ -36,6 +38,7 @@ pub fn check(e: &Expect, v: &Vehicle, since: Instant) -> Option<Violation> {
         return None;
     }
     let violation = |what: &str, message: String| Violation {
+        sysid: e.sysid,
         id: format!("vehicle.{}.{what}", e.sysid),
         message: format!("vehicle {}: {message}", e.sysid),
     };

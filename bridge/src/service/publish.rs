@@ -54,6 +54,7 @@ pub struct View<'a> {
     pub vehicle_alarms: &'a [Alarm],
     pub simulated: bool,
     pub stale_s: f64,
+    pub gcs_refused: u64,
 }
 
 impl Publisher {
@@ -74,6 +75,7 @@ impl Publisher {
             paused: None,
             simulated,
             pending: Vec::new(),
+            gcs_refused: 0,
         });
         Self {
             status: watch::channel(status).0,
@@ -127,6 +129,7 @@ impl Publisher {
                 .map(|(_, why)| why.clone()),
             simulated: v.simulated,
             pending: v.pending.clone(),
+            gcs_refused: v.gcs_refused,
         };
         let report = self.fault_report(v);
         self.faults.send_replace(Arc::new(report));

@@ -19,8 +19,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use controller::record::{Columns, StepRow};
-use mavlink::dialects::ardupilotmega::{MavMessage, GPS_GLOBAL_ORIGIN_DATA};
-use mavlink::{Message, MessageData};
+use mavlink::dialects::ardupilotmega::{MavMessage, MavResult, GPS_GLOBAL_ORIGIN_DATA};
+use mavlink::{MavHeader, Message, MessageData};
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 use tokio::time::{Duration, Instant, MissedTickBehavior};
 
@@ -29,8 +29,8 @@ use crate::failsafe::{self, Change};
 use crate::handle::{
     Envelope, FormationDef, MissionDef, MissionState, Request, RequestError, TelemetryFrame,
 };
-use crate::link::{Frame, LinkEvent};
-use crate::mavmsg;
+use crate::link::{codec, Frame, LinkEvent};
+use crate::mavmsg::{self, GcsAccess};
 use crate::mission::plan::{fleet, roles_of, Plan, Roles};
 use crate::mission::prepare::Out;
 use crate::mission::run::{MissionRun, Outcome};
@@ -105,6 +105,8 @@ pub(super) struct Service {
     commands: Vec<(u8, MavMessage)>,
     /// The CSV row of a step (kept to reuse its storage).
     row: StepRow,
+    /// Pass-through frames refused (a write from a GCS not allowed to command).
+    gcs_refused: u64,
 }
 
 /// A CSV line of the paper's formation is about 2.5 KiB.
@@ -169,6 +171,7 @@ impl Service {
             plant,
             commands: Vec::new(),
             row: StepRow::new(csv_columns(&roles)),
+            gcs_refused: 0,
             cfg,
         };
         let header = ControlEvent::Header {
@@ -313,8 +316,40 @@ impl Service {
             }
             return;
         }
-        // A GCS's frame goes to the vehicle it targets (all vehicle links when broadcast).
+        // A GCS's frame goes to the vehicle it targets (all vehicle links when broadcast);
+        // one that changes a vehicle only from a GCS allowed to command.
+        let sender = frame.header.system_id;
+        let allowed = self
+            .cfg
+            .gcs
+            .command_sysids
+            .iter()
+            .any(|id| u32::from(*id) == sender);
+        if !allowed && mavmsg::gcs_access(frame.message.as_ref()) == GcsAccess::Write {
+            self.refuse_gcs(link, &frame, now);
+            return;
+        }
         let target = frame.message.as_ref().and_then(|m| m.target_system_id());
+        if let Some(what) = frame
+            .message
+            .as_ref()
+            .and_then(mavmsg::mode_or_arming_change)
+        {
+            let t_s = self.clock.t_s(now);
+            let ids: Vec<u8> = match target {
+                Some(t) if t != 0 => vec![t],
+                _ => self.registry.vehicles.iter().map(|v| v.sysid).collect(),
+            };
+            for id in ids {
+                let (plan, reg) = (&self.plan, &self.registry);
+                if self
+                    .run
+                    .outside_command(id, &what, sender, plan, reg, now, t_s)
+                {
+                    self.publish(now);
+                }
+            }
+        }
         match target {
             Some(t) if t != 0 => {
                 if let Some(v) = self.registry.get(t) {
@@ -326,6 +361,56 @@ impl Service {
                     self.links.forward(l, raw.clone());
                 }
             }
+        }
+    }
+
+    /// A pass-through write from a GCS without the permission: counted, not forwarded; a
+    /// command is answered COMMAND_ACK DENIED from the vehicle it targets (so the GCS stops
+    /// waiting for that vehicle's answer).
+    fn refuse_gcs(&mut self, link: usize, frame: &Frame, now: Instant) {
+        self.gcs_refused += 1;
+        let Some(msg) = frame.message.as_ref() else {
+            tracing::debug!(
+                link,
+                id = frame.message_id,
+                "pass-through: undecoded frame refused"
+            );
+            return;
+        };
+        let Some((cmd, target, component)) = mavmsg::command_of(msg) else {
+            tracing::debug!(
+                link,
+                message = msg.message_name(),
+                "pass-through: read-only GCS, refused"
+            );
+            return;
+        };
+        tracing::warn!(link, gcs = frame.header.system_id, command = ?cmd, target, "pass-through: command from a read-only GCS refused");
+        let from = if self.registry.get(target).is_some() {
+            target
+        } else {
+            self.cfg.gcs.sysid
+        };
+        let header = MavHeader {
+            system_id: from.into(),
+            component_id: if component == 0 {
+                mavmsg::AUTOPILOT
+            } else {
+                component
+            },
+            sequence: 0,
+        };
+        let to = (
+            u8::try_from(frame.header.system_id).unwrap_or(0),
+            frame.header.component_id,
+        );
+        let ack = mavmsg::command_ack(cmd, MavResult::MAV_RESULT_DENIED, to);
+        if let Some(raw) = codec::encode(frame.version, header, &ack) {
+            let raw = Arc::new(raw);
+            if let Some(r) = self.recorder.as_mut() {
+                r.frame(self.clock.unix_us(now), raw.clone(), false);
+            }
+            self.links.forward(link, raw);
         }
     }
 
@@ -449,6 +534,19 @@ impl Service {
         if let Some(why) = self.run.watch(&self.registry, self.clock.t_s(now)) {
             self.transition(Event::Failsafe, Some(why), now);
         }
+        let limits = (&self.cfg.geofence, &self.cfg.failsafe);
+        let t_s = self.clock.t_s(now);
+        if self.run.guard(
+            &self.registry,
+            self.control.status(),
+            self.control.ticks(),
+            limits,
+            &self.plan,
+            now,
+            t_s,
+        ) {
+            self.publish(now);
+        }
         let mut outs = Vec::new();
         let outcome = self.run.poll_jobs(
             &self.registry,
@@ -475,8 +573,13 @@ impl Service {
     fn enter_running(&mut self, resume: bool, now: Instant) {
         self.record_event(now, ControlEvent::Running { resume });
         self.control.enter_running(resume, &self.registry);
-        self.run
-            .enter_running(&self.plan, &self.registry, resume, now);
+        self.run.enter_running(
+            &self.plan,
+            &self.registry,
+            resume,
+            now,
+            self.control.ticks(),
+        );
         self.publish(now);
     }
 
@@ -506,6 +609,7 @@ impl Service {
             vehicle_alarms: self.run.vehicle_alarms(),
             simulated: self.plant.is_some(),
             stale_s: self.cfg.failsafe.stale_s,
+            gcs_refused: self.gcs_refused,
         };
         self.publisher.publish(&view);
     }

@@ -1,0 +1,314 @@
+//! The flight envelope every vehicle must stay in while the mission runs, checked from the
+//! bridge (the control law is not changed, it is guarded):
+//!
+//! * geofence (`[geofence]`): horizontal distance from the mission frame's origin within
+//!   `radius_m`, height above the vehicle's own origin below `ceiling_m`;
+//! * divergence guard (`[failsafe]`): the controller's tracking error (a boat's formation
+//!   error |e_p|, the copter's |e|) within its bound once it has been within it since the run
+//!   began; no more than `max_reanchors` funnel re-anchors within `reanchor_window_s` (the
+//!   improved profile re-anchors when the error jumps, so a steady stream of them is a
+//!   vehicle the law no longer controls while its funnel, re-anchored each time, still reads
+//!   "inside"); the speed within the vehicle's bound.
+//!
+//! A breach is a [`Violation`] naming the vehicle and the bound; the run holds on it (boats
+//! HOLD, the copter `uav_breach`). The guard restarts with every entry into running.
+
+use std::collections::VecDeque;
+
+use controller::status::FormationStatus;
+use tokio::time::{Duration, Instant};
+
+use crate::config::{FailsafeConfig, GeofenceConfig};
+use crate::mission::plan::Roles;
+use crate::mission::watch::Violation;
+use crate::registry::Registry;
+
+/// The guard of one run (from one entry into running to the next).
+#[derive(Debug, Clone)]
+pub struct Guard {
+    /// The control steps taken when the run began: the controller's status counts only
+    /// after a step of this run.
+    ticks_at_entry: u64,
+    /// Per boat (formation order): its error has been within the bound in this run.
+    usv_inside: Vec<bool>,
+    uav_inside: bool,
+    /// (when, re-anchors so far) over the last window.
+    reanchors: VecDeque<(Instant, u64)>,
+}
+
+fn violation(sysid: u8, what: &str, message: String) -> Violation {
+    Violation {
+        sysid,
+        id: format!("vehicle.{sysid}.{what}"),
+        message: format!("vehicle {sysid}: {message}"),
+    }
+}
+
+impl Guard {
+    /// A guard for a run of `usvs` boats starting after `ticks` control steps.
+    pub fn new(usvs: usize, ticks: u64) -> Self {
+        Self {
+            ticks_at_entry: ticks,
+            usv_inside: vec![false; usvs],
+            uav_inside: false,
+            reanchors: VecDeque::new(),
+        }
+    }
+
+    /// The first breach of the envelope, if any: the registry's latest positions and
+    /// velocities, and the controller's `status` after `ticks` steps.
+    #[allow(clippy::too_many_arguments)] // one call per housekeeping tick; a struct would only rename them
+    pub fn check(
+        &mut self,
+        roles: &Roles,
+        reg: &Registry,
+        status: &FormationStatus,
+        ticks: u64,
+        fence: &GeofenceConfig,
+        fs: &FailsafeConfig,
+        now: Instant,
+    ) -> Option<Violation> {
+        if fence.enabled {
+            if let Some(v) = geofence(roles, reg, fence) {
+                return Some(v);
+            }
+        }
+        if let Some(v) = speed(roles, reg, fs) {
+            return Some(v);
+        }
+        if ticks <= self.ticks_at_entry {
+            return None;
+        }
+        for (i, &sysid) in roles.usvs.iter().enumerate() {
+            if !roles.commands(sysid) {
+                continue;
+            }
+            let (Some(s), Some(inside)) = (status.usvs.get(i), self.usv_inside.get_mut(i)) else {
+                continue;
+            };
+            if let Some(v) = error(sysid, s.e_p.norm(), fs.usv_max_error_m, inside) {
+                return Some(v);
+            }
+        }
+        let sysid = roles.uav?;
+        let u = &status.uav;
+        if let Some(v) = error(sysid, u.e.norm(), fs.uav_max_error_m, &mut self.uav_inside) {
+            return Some(v);
+        }
+        let window = Duration::from_secs_f64(fs.reanchor_window_s);
+        self.reanchors.push_back((now, u.reanchors));
+        while self
+            .reanchors
+            .front()
+            .is_some_and(|(at, _)| now.duration_since(*at) > window)
+        {
+            self.reanchors.pop_front();
+        }
+        let first = self.reanchors.front().map_or(u.reanchors, |(_, n)| *n);
+        let recent = u.reanchors.saturating_sub(first);
+        if recent > fs.max_reanchors {
+            return Some(violation(
+                sysid,
+                "reanchors",
+                format!(
+                    "{recent} funnel re-anchors within {:.0} s, beyond {} (the law no longer holds it)",
+                    fs.reanchor_window_s, fs.max_reanchors
+                ),
+            ));
+        }
+        None
+    }
+}
+
+/// A tracking error beyond `bound` once it has been within it (`inside`).
+fn error(sysid: u8, e: f64, bound: f64, inside: &mut bool) -> Option<Violation> {
+    if !e.is_finite() {
+        return Some(violation(
+            sysid,
+            "error",
+            "tracking error not finite".into(),
+        ));
+    }
+    if e <= bound {
+        *inside = true;
+        return None;
+    }
+    (*inside).then(|| {
+        violation(
+            sysid,
+            "error",
+            format!("tracking error {e:.1} m, beyond the bound {bound:.1} m"),
+        )
+    })
+}
+
+/// The vehicles of `roles` (boats, then the copter) in `reg`, not lost.
+fn members<'a>(
+    roles: &'a Roles,
+    reg: &'a Registry,
+) -> impl Iterator<Item = &'a crate::registry::Vehicle> + 'a {
+    roles
+        .usvs
+        .iter()
+        .chain(roles.uav.iter())
+        .filter_map(|id| reg.get(*id))
+        .filter(|v| !v.lost)
+}
+
+fn geofence(roles: &Roles, reg: &Registry, fence: &GeofenceConfig) -> Option<Violation> {
+    for v in members(roles, reg) {
+        if let Some((p, _)) = v.position_ned(reg.frame.as_ref()) {
+            let r = p.x.hypot(p.y);
+            if r > fence.radius_m {
+                return Some(violation(
+                    v.sysid,
+                    "geofence",
+                    format!(
+                        "{r:.0} m from the origin, beyond the geofence radius {:.0} m",
+                        fence.radius_m
+                    ),
+                ));
+            }
+        }
+        if let Some(h) = v.height().filter(|h| *h > fence.ceiling_m) {
+            return Some(violation(
+                v.sysid,
+                "ceiling",
+                format!(
+                    "at {h:.1} m, above the geofence ceiling {:.1} m",
+                    fence.ceiling_m
+                ),
+            ));
+        }
+    }
+    None
+}
+
+fn speed(roles: &Roles, reg: &Registry, fs: &FailsafeConfig) -> Option<Violation> {
+    for v in members(roles, reg) {
+        let Some(l) = v.local else { continue };
+        let uav = roles.is_uav(v.sysid);
+        let (s, bound) = if uav {
+            (l.v.norm(), fs.uav_max_speed_m_s)
+        } else {
+            (l.v.xy().norm(), fs.usv_max_speed_m_s)
+        };
+        if s > bound {
+            return Some(violation(
+                v.sysid,
+                "speed",
+                format!("speed {s:.1} m/s, beyond the bound {bound:.1} m/s"),
+            ));
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::handle::VehicleKind;
+    use crate::registry::{LocalSample, Vehicle};
+    use nalgebra::Vector3;
+
+    fn roles() -> Roles {
+        Roles {
+            usvs: vec![1],
+            uav: Some(5),
+            external_leader: false,
+        }
+    }
+
+    fn registry() -> Registry {
+        let mut reg = Registry::new(None);
+        reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "a".into()));
+        reg.add(Vehicle::new(5, VehicleKind::Uav, None, 0, "a".into()));
+        reg
+    }
+
+    fn status(usv_e: f64, uav_e: f64, reanchors: u64) -> FormationStatus {
+        let mut s = FormationStatus {
+            usvs: vec![Default::default()],
+            uav: Default::default(),
+        };
+        s.usvs[0].e_p.x = usv_e;
+        s.uav.e.z = uav_e;
+        s.uav.reanchors = reanchors;
+        s
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn an_error_counts_once_inside_and_reanchors_by_their_rate() {
+        let fs = FailsafeConfig::default();
+        let fence = GeofenceConfig::default();
+        let reg = registry();
+        let mut g = Guard::new(1, 10);
+        let now = Instant::now();
+        // The status before a step of this run is not looked at.
+        let far = status(100.0, 0.0, 0);
+        assert_eq!(g.check(&roles(), &reg, &far, 10, &fence, &fs, now), None);
+        // Converging from far: not a divergence.
+        assert_eq!(g.check(&roles(), &reg, &far, 11, &fence, &fs, now), None);
+        let ok = status(1.0, 0.5, 0);
+        assert_eq!(g.check(&roles(), &reg, &ok, 12, &fence, &fs, now), None);
+        let away = status(1.0, fs.uav_max_error_m + 1.0, 0);
+        let v = g
+            .check(&roles(), &reg, &away, 13, &fence, &fs, now)
+            .unwrap();
+        assert_eq!(v.id, "vehicle.5.error");
+        assert!(
+            v.message.contains("beyond the bound 3.0 m"),
+            "{}",
+            v.message
+        );
+        let mut g = Guard::new(1, 0);
+        let mut t = now;
+        // Re-anchors at 1 Hz: within the window's count, then beyond it.
+        let mut got = None;
+        for k in 0..20u64 {
+            t += Duration::from_millis(500);
+            got = g.check(
+                &roles(),
+                &reg,
+                &status(1.0, 0.5, k / 2),
+                1 + k,
+                &fence,
+                &fs,
+                t,
+            );
+            if got.is_some() {
+                break;
+            }
+        }
+        let v = got.expect("a re-anchor every second breaches 5 per 10 s");
+        assert_eq!(v.id, "vehicle.5.reanchors");
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn the_geofence_ceiling_and_speed_name_the_vehicle_and_the_bound() {
+        let fs = FailsafeConfig::default();
+        let fence = GeofenceConfig::default();
+        let mut reg = registry();
+        let now = Instant::now();
+        let c = reg.get_mut(5).unwrap();
+        c.local = Some(LocalSample {
+            at: now,
+            p: Vector3::new(0.0, 0.0, -(fence.ceiling_m + 5.0)),
+            v: Vector3::zeros(),
+        });
+        let mut g = Guard::new(1, 0);
+        let ok = status(0.0, 0.0, 0);
+        let v = g.check(&roles(), &reg, &ok, 0, &fence, &fs, now).unwrap();
+        assert_eq!(v.id, "vehicle.5.ceiling");
+        assert!(v.message.contains("ceiling 30.0 m"), "{}", v.message);
+        let c = reg.get_mut(5).unwrap();
+        c.local = Some(LocalSample {
+            at: now,
+            p: Vector3::zeros(),
+            v: Vector3::new(0.0, 0.0, 80.0),
+        });
+        let v = g.check(&roles(), &reg, &ok, 0, &fence, &fs, now).unwrap();
+        assert_eq!(v.id, "vehicle.5.speed");
+        assert!(v.message.contains("80.0 m/s"), "{}", v.message);
+    }
+}
