@@ -1,6 +1,7 @@
 //! GCS pass-through: a GCS connected to the bridge's `tcpin` GCS endpoint receives every
 //! vehicle's traffic, and what it sends is routed to the vehicle it targets (here a
-//! MAV_CMD_REQUEST_MESSAGE to boat 3, answered by boat 3 through the bridge).
+//! MAV_CMD_REQUEST_MESSAGE to boat 3, a read, answered by boat 3 through the bridge; what a
+//! GCS may not send without `[gcs] command_sysids`: tests/tests/failsafes.rs).
 
 use std::sync::Arc;
 use std::time::Duration;

@@ -812,6 +812,34 @@ mod tests {
     }
 
     #[tokio::test(start_paused = true)]
+    async fn a_copter_already_in_the_air_is_not_asked_to_take_off() {
+        let mut v = vehicle();
+        v.armed = true;
+        v.landed = Some(MavLandedState::MAV_LANDED_STATE_LANDING);
+        let mut job = Job::new(5, vec![Step::Takeoff { altitude: 5.0 }]);
+        let mut out = Vec::new();
+        assert_eq!(
+            job.poll(&v, Some(0.8), Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+        assert!(out.is_empty(), "{out:?}");
+        // On the ground it is.
+        v.landed = Some(MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+        let mut job = Job::new(5, vec![Step::Takeoff { altitude: 5.0 }]);
+        job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
+        assert!(
+            matches!(
+                out[0],
+                Out::Command {
+                    cmd: MavCmd::MAV_CMD_NAV_TAKEOFF,
+                    ..
+                }
+            ),
+            "{out:?}"
+        );
+    }
+
+    #[tokio::test(start_paused = true)]
     async fn stopping_a_boat_holds_waits_until_slow_then_disarms() {
         let mut v = vehicle();
         v.custom_mode = Some(15);
