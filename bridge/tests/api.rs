@@ -76,6 +76,7 @@ fn status(simulated: bool) -> Status {
         paused: None,
         simulated,
         pending: Vec::new(),
+        gcs_refused: 0,
     }
 }
 

@@ -190,7 +190,7 @@ async fn a_read_only_gcs_is_refused_and_a_commanding_one_holds_the_mission() {
     })
     .await
     .unwrap_or_else(|s| panic!("boat 4 not in HOLD: {:#?}", s.vehicles));
-    for v in s.vehicles.iter().filter(|v| v.sysid != 4 && v.sysid <= 4) {
+    for v in s.vehicles.iter().filter(|v| v.sysid < 4) {
         assert_eq!(v.mode, "LOITER", "boat {}", v.sysid);
     }
     reader.abort();

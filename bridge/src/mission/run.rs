@@ -241,13 +241,13 @@ impl MissionRun {
     }
 
     /// While running: a ground station (the pass-through, with the permission) sends
-    /// vehicle `sysid` a change of mode or arming (`what`). The mission holds at once, that
-    /// vehicle left to the ground station. True when it held.
+    /// vehicle `sysid` a change of mode or arming (`what`, e.g. "MAV_CMD_DO_SET_MODE from
+    /// ground station 250"). The mission holds at once, that vehicle left to the ground
+    /// station. True when it held.
     pub fn outside_command(
         &mut self,
         sysid: u8,
         what: &str,
-        gcs: u32,
         plan: &Plan,
         reg: &Registry,
         now: Instant,
@@ -259,7 +259,7 @@ impl MissionRun {
         let w = Violation {
             sysid,
             id: format!("vehicle.{sysid}.outside"),
-            message: format!("vehicle {sysid}: {what} from ground station {gcs}"),
+            message: format!("vehicle {sysid}: {what}"),
         };
         tracing::warn!(alarm = %w.id, reason = %w.message, "vehicle commanded from outside");
         let why = self.raise(w, t_s);

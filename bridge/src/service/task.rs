@@ -336,16 +336,14 @@ impl Service {
             .and_then(mavmsg::mode_or_arming_change)
         {
             let t_s = self.clock.t_s(now);
+            let what = format!("{what} from ground station {sender}");
             let ids: Vec<u8> = match target {
                 Some(t) if t != 0 => vec![t],
                 _ => self.registry.vehicles.iter().map(|v| v.sysid).collect(),
             };
             for id in ids {
                 let (plan, reg) = (&self.plan, &self.registry);
-                if self
-                    .run
-                    .outside_command(id, &what, sender, plan, reg, now, t_s)
-                {
+                if self.run.outside_command(id, &what, plan, reg, now, t_s) {
                     self.publish(now);
                 }
             }
