@@ -135,7 +135,9 @@ pub struct FailsafeConfig {
     /// The same for the copter's tracking error |e| (m).
     pub uav_max_error_m: f64,
     /// Divergence guard: more funnel re-anchors than this within `reanchor_window_s` hold
-    /// the mission (the improved profile re-anchors at a jump, not continually).
+    /// the mission. The improved profile re-anchors in nominal flight too (more than 5 in
+    /// 10 s with the `velocity` profiles), so the default only catches a funnel re-anchoring
+    /// at every few ticks; a funnel re-anchored wide is caught by `uav_max_error_m`.
     pub max_reanchors: u64,
     pub reanchor_window_s: f64,
     /// Ground speed (m/s) beyond which a boat holds the mission.
@@ -153,7 +155,7 @@ impl Default for FailsafeConfig {
             fresh_s: 0.5,
             usv_max_error_m: 15.0,
             uav_max_error_m: 3.0,
-            max_reanchors: 5,
+            max_reanchors: 50,
             reanchor_window_s: 10.0,
             usv_max_speed_m_s: 5.0,
             uav_max_speed_m_s: 12.0,

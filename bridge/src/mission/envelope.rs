@@ -5,10 +5,10 @@
 //!   `radius_m`, height above the vehicle's own origin below `ceiling_m`;
 //! * divergence guard (`[failsafe]`): the controller's tracking error (a boat's formation
 //!   error |e_p|, the copter's |e|) within its bound once it has been within it since the run
-//!   began; no more than `max_reanchors` funnel re-anchors within `reanchor_window_s` (the
-//!   improved profile re-anchors when the error jumps, so a steady stream of them is a
-//!   vehicle the law no longer controls while its funnel, re-anchored each time, still reads
-//!   "inside"); the speed within the vehicle's bound.
+//!   began; the copter's funnel width within the same bound once it has been (re-anchored
+//!   around a growing error, the funnel would keep any error "inside"); no more than
+//!   `max_reanchors` funnel re-anchors within `reanchor_window_s`; the speed within the
+//!   vehicle's bound.
 //!
 //! A breach is a [`Violation`] naming the vehicle and the bound; the run holds on it (boats
 //! HOLD, the copter `uav_breach`). The guard restarts with every entry into running.
@@ -32,6 +32,8 @@ pub struct Guard {
     /// Per boat (formation order): its error has been within the bound in this run.
     usv_inside: Vec<bool>,
     uav_inside: bool,
+    /// The copter's funnel has been within its error bound in this run.
+    funnel_inside: bool,
     /// (when, re-anchors so far) over the last window.
     reanchors: VecDeque<(Instant, u64)>,
 }
@@ -51,6 +53,7 @@ impl Guard {
             ticks_at_entry: ticks,
             usv_inside: vec![false; usvs],
             uav_inside: false,
+            funnel_inside: false,
             reanchors: VecDeque::new(),
         }
     }
@@ -95,6 +98,20 @@ impl Guard {
         if let Some(v) = error(sysid, u.e.norm(), fs.uav_max_error_m, &mut self.uav_inside) {
             return Some(v);
         }
+        // A funnel re-anchored wider and wider keeps any error "inside": its width is held
+        // to the same bound as the error.
+        let width = u.funnel.amax();
+        if width > fs.uav_max_error_m && self.funnel_inside {
+            return Some(violation(
+                sysid,
+                "funnel",
+                format!(
+                    "funnel {width:.1} m wide, beyond the bound {:.1} m (re-anchored around a growing error)",
+                    fs.uav_max_error_m
+                ),
+            ));
+        }
+        self.funnel_inside |= width.is_finite() && width <= fs.uav_max_error_m;
         let window = Duration::from_secs_f64(fs.reanchor_window_s);
         self.reanchors.push_back((now, u.reanchors));
         while self
@@ -239,7 +256,10 @@ mod tests {
 
     #[tokio::test(start_paused = true)]
     async fn an_error_counts_once_inside_and_reanchors_by_their_rate() {
-        let fs = FailsafeConfig::default();
+        let fs = FailsafeConfig {
+            max_reanchors: 5,
+            ..FailsafeConfig::default()
+        };
         let fence = GeofenceConfig::default();
         let reg = registry();
         let mut g = Guard::new(1, 10);
