@@ -154,7 +154,7 @@ impl Default for FailsafeConfig {
             stale_s: 3.0,
             fresh_s: 0.5,
             usv_max_error_m: 15.0,
-            uav_max_error_m: 3.0,
+            uav_max_error_m: 5.0,
             max_reanchors: 50,
             reanchor_window_s: 10.0,
             usv_max_speed_m_s: 5.0,

@@ -276,11 +276,8 @@ mod tests {
             .check(&roles(), &reg, &away, 13, &fence, &fs, now)
             .unwrap();
         assert_eq!(v.id, "vehicle.5.error");
-        assert!(
-            v.message.contains("beyond the bound 3.0 m"),
-            "{}",
-            v.message
-        );
+        let bound = format!("beyond the bound {:.1} m", fs.uav_max_error_m);
+        assert!(v.message.contains(&bound), "{}", v.message);
         let mut g = Guard::new(1, 0);
         let mut t = now;
         // Re-anchors at 1 Hz: within the window's count, then beyond it.
