@@ -6,6 +6,7 @@
 //! The server owns the receiving end; the control socket and in-process users hold clients.
 
 use std::net::SocketAddr;
+use std::sync::Arc;
 
 use tokio::sync::{mpsc, oneshot};
 
@@ -14,6 +15,7 @@ use crate::uav::UavFaults;
 use crate::usv::UsvFaults;
 
 use super::config::ConfigError;
+use super::impair::{BadChange, LinkChange, LinkControl, LinkState, LinkTarget};
 use super::plant::{Plant, VehicleStatus};
 
 /// Errors starting or driving the plant.
@@ -32,6 +34,8 @@ pub enum PlantError {
     NotLockstep,
     #[error("{0}")]
     NoSuchVehicle(String),
+    #[error("link change refused: {0}")]
+    Link(#[from] BadChange),
 }
 
 pub(crate) type PlantFn = Box<dyn FnOnce(&mut Plant) + Send>;
@@ -53,12 +57,21 @@ pub(crate) enum Control {
 pub struct PlantClient {
     control: mpsc::Sender<Control>,
     lockstep: bool,
+    links: Arc<LinkControl>,
 }
 
 impl PlantClient {
-    /// A client sending to the simulation task on `control`.
-    pub(crate) fn new(control: mpsc::Sender<Control>, lockstep: bool) -> Self {
-        Self { control, lockstep }
+    /// A client sending to the simulation task on `control`, changing the links in `links`.
+    pub(crate) fn new(
+        control: mpsc::Sender<Control>,
+        lockstep: bool,
+        links: Arc<LinkControl>,
+    ) -> Self {
+        Self {
+            control,
+            lockstep,
+            links,
+        }
     }
 }
 
@@ -138,6 +151,19 @@ impl PlantClient {
             }
         })
         .await?
+    }
+
+    /// Changes the links of `target` from now on (checked: probabilities in [0, 1], delays and
+    /// the cut bounded; a refused change changes nothing).
+    pub fn set_link(&self, target: LinkTarget, change: &LinkChange) -> Result<(), PlantError> {
+        Ok(self
+            .links
+            .apply(target, change, tokio::time::Instant::now())?)
+    }
+
+    /// Instance `vehicle`'s link now.
+    pub fn link(&self, vehicle: usize) -> Option<LinkState> {
+        self.links.state(vehicle)
     }
 
     /// Replaces the disturbances (current, USV force disturbance, waves, wind); missing wave

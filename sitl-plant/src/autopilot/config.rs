@@ -8,6 +8,7 @@ use ardupilot::Geo;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+use super::impair::{BadChange, Impairment, LinkChange};
 use crate::environment::EnvironmentConfig;
 use crate::scenario::{FleetScenario, PAPER_UAV_START_P, PAPER_USV_STARTS};
 use crate::uav::{UavFaults, UavParams, UavSim, UavState};
@@ -124,6 +125,9 @@ pub struct PlantConfig {
     pub environment: EnvironmentConfig,
     pub usv_faults: Vec<UsvFaultSpec>,
     pub uav_faults: UavFaults,
+    /// Every vehicle's link impairment at start, both directions (`[link]`, see
+    /// `autopilot::impair`; a perfect link by default); changeable at run time.
+    pub link: Impairment,
 }
 
 impl Default for PlantConfig {
@@ -165,6 +169,7 @@ impl Default for PlantConfig {
             environment: EnvironmentConfig::default(),
             usv_faults: Vec::new(),
             uav_faults: UavFaults::default(),
+            link: Impairment::default(),
         }
     }
 }
@@ -184,6 +189,8 @@ pub enum ConfigError {
     NoSuchUsv { index: usize, count: usize },
     #[error("cannot read config file {path}: {message}")]
     File { path: String, message: String },
+    #[error("link: {0}")]
+    Link(#[from] BadChange),
 }
 
 /// Sway damping of a rig boat's hull (N s/m): ArduPilot's motorboat model has almost no
@@ -295,6 +302,7 @@ impl PlantConfig {
                 });
             }
         }
+        LinkChange::from(self.link).check()?;
         Ok(())
     }
 

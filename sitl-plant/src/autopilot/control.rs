@@ -12,7 +12,13 @@
 //!                                   "bias":{"value":[0,0,0],"onset_s":0.0}}}
 //! {"cmd":"set_usv_faults","index":1,"faults":{"efficiency":{"value":[0.5,1,1],"onset_s":0}}}
 //! {"cmd":"set_environment","environment":{"current":{"constant":[0.1,-0.05]}}}
+//! {"cmd":"set_link","vehicle":"all","change":{"loss":0.2,"delay_ms":50,"jitter_ms":30}}
+//! {"cmd":"set_link","vehicle":2,"change":{"direction":"downlink","cut_s":5}}
 //! ```
+//!
+//! `set_link` (`super::impair`): `vehicle` a system id or `"all"`; `change` absent fields
+//! unchanged, `direction` `both` (default), `uplink` or `downlink`, `jitter` `uniform`
+//! (default) or `normal`.
 //!
 //! Replies: `{"ok":true,"t":<simulated s>,"vehicles":[...]}` (status and advance),
 //! `{"ok":true,"t":...}`, or `{"ok":false,"error":"..."}` for a bad line (the connection stays
@@ -28,6 +34,7 @@ use crate::uav::UavFaults;
 use crate::usv::UsvFaults;
 
 use super::client::{PlantClient, PlantError};
+use super::impair::{LinkChange, LinkTarget};
 use super::plant::VehicleStatus;
 
 const MAX_LINE: usize = 64 * 1024;
@@ -37,10 +44,23 @@ const MAX_LINE: usize = 64 * 1024;
 #[serde(tag = "cmd", rename_all = "snake_case")]
 pub enum Request {
     Status,
-    Advance { steps: u64 },
-    SetUavFaults { faults: UavFaults },
-    SetUsvFaults { index: usize, faults: UsvFaults },
-    SetEnvironment { environment: EnvironmentConfig },
+    Advance {
+        steps: u64,
+    },
+    SetUavFaults {
+        faults: UavFaults,
+    },
+    SetUsvFaults {
+        index: usize,
+        faults: UsvFaults,
+    },
+    SetEnvironment {
+        environment: EnvironmentConfig,
+    },
+    SetLink {
+        vehicle: LinkTarget,
+        change: LinkChange,
+    },
 }
 
 /// One control reply.
@@ -89,6 +109,10 @@ pub async fn execute(plant: &PlantClient, line: &str) -> Reply {
             }
             Request::SetEnvironment { environment } => {
                 plant.set_environment(environment).await?;
+                Ok((Some(plant.time().await?), None))
+            }
+            Request::SetLink { vehicle, change } => {
+                plant.set_link(vehicle, &change)?;
                 Ok((Some(plant.time().await?), None))
             }
         }

@@ -25,6 +25,8 @@
 //! * [`frame`]: world (north, east, up) <-> NED local frames; attitude quaternions.
 //! * [`clock`]: real time x speed-up, or lock-step.
 //! * [`link`]: MAVLink framing over streams and datagrams (v1 and v2 in, our version out).
+//! * [`impair`]: link impairment (loss, delay and jitter, duplication, reordering,
+//!   corruption, cuts) per vehicle and direction, changeable at run time.
 //! * [`params`]: the emulated parameters (GUID_OPTIONS, WP_SPEED, ...).
 //! * [`modes`]: which of the firmware's modes the plant implements, which take guided
 //!   targets.
@@ -53,6 +55,7 @@ pub mod config;
 pub mod control;
 pub mod frame;
 pub mod guidance;
+pub mod impair;
 pub mod kinematics;
 pub mod link;
 pub mod modes;

@@ -11,6 +11,9 @@
 //!   [`PlantHandle::advance`]), and publishes outgoing messages on one broadcast channel per
 //!   instance. No locks are shared; clients that fall behind skip messages (they are told by
 //!   the channel and carry on).
+//! * Every client connection runs its frames through the vehicle's link impairment
+//!   ([`super::impair`]): one [`Impairer`] per direction, the settings read from the
+//!   vehicle's `watch` channel for every frame, so a change applies at once.
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -27,6 +30,7 @@ use tokio::task::JoinHandle;
 use super::client::Control;
 use super::clock::{Clock, ClockMode};
 use super::config::PlantConfig;
+use super::impair::{self, Corruptible, Impairer, LinkControl, LinkState};
 use super::link::{decode_datagram, encode, FrameReader, PeerVersion};
 use super::outbox::{ClientId, Dest};
 use super::plant::{Outgoing, Plant};
@@ -40,12 +44,23 @@ const INBOUND_CAPACITY: usize = 4096;
 /// A client whose socket does not take a frame within this time is dropped.
 const WRITE_TIMEOUT: Duration = Duration::from_secs(5);
 
+#[derive(Clone)]
 struct Inbound {
     vehicle: usize,
     client: ClientId,
     header: MavHeader,
     msg: MavMessage,
 }
+
+impl Corruptible for Inbound {
+    /// The autopilot's parser drops a frame whose CRC fails.
+    fn corrupted(self, _rng: &mut rand_chacha::ChaCha8Rng) -> Option<Self> {
+        None
+    }
+}
+
+/// Ordinal of a vehicle's UDP output among its connections (TCP clients count from 0).
+const UDP_ORDINAL: u64 = 1 << 31;
 
 /// A running plant: its bound ports and the means to drive and stop it.
 pub struct PlantHandle {
@@ -119,6 +134,10 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
         .map(|_| broadcast::channel(BROADCAST_CAPACITY).0)
         .collect();
     let client_ids = Arc::new(AtomicU64::new(1));
+    let sysids = (0..n)
+        .map(|v| plant.autopilot(v).map_or(0, |a| a.sysid))
+        .collect();
+    let links = Arc::new(LinkControl::new(sysids, cfg.link, cfg.seed));
     let mut tasks = Vec::new();
     let mut tcp_ports = Vec::new();
     for (v, tx) in outbound.iter().enumerate() {
@@ -140,6 +159,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
             listener,
             v,
             sysid,
+            links.clone(),
             inbound_tx.clone(),
             tx.clone(),
             client_ids.clone(),
@@ -165,12 +185,18 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
             udp_local.push(socket.local_addr().unwrap_or(bind_addr));
             let sysid = plant.autopilot(v).map_or(0, |a| a.sysid);
             let client = client_ids.fetch_add(1, Ordering::Relaxed);
+            let link = Link {
+                state: links.subscribe(v).ok_or(PlantError::Stopped)?,
+                up: Impairer::new(links.rng(v, false, UDP_ORDINAL)),
+                down: Impairer::new(links.rng(v, true, UDP_ORDINAL)),
+            };
             tasks.push(tokio::spawn(udp_loop(
                 socket,
                 dest,
                 v,
                 sysid,
                 client,
+                link,
                 inbound_tx.clone(),
                 tx.subscribe(),
                 shutdown_rx.clone(),
@@ -194,7 +220,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
         outbound,
         shutdown_rx.clone(),
     ));
-    let client = PlantClient::new(control_tx, cfg.lockstep);
+    let client = PlantClient::new(control_tx, cfg.lockstep, links);
     let mut control_addr = None;
     if let Some(port) = cfg.control_port {
         let addr = SocketAddr::new(cfg.bind, port);
@@ -306,15 +332,34 @@ async fn sim_loop(
     }
 }
 
+/// One connection's view of its vehicle's link: the settings and a queue per direction.
+struct Link {
+    state: watch::Receiver<LinkState>,
+    up: Impairer<Inbound>,
+    down: Impairer<Vec<u8>>,
+}
+
+impl Link {
+    fn next_due(&self) -> Option<tokio::time::Instant> {
+        match (self.up.next_due(), self.down.next_due()) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 async fn accept_loop(
     listener: TcpListener,
     vehicle: usize,
     sysid: u8,
+    links: Arc<LinkControl>,
     inbound: mpsc::Sender<Inbound>,
     outbound: broadcast::Sender<Arc<Outgoing>>,
     ids: Arc<AtomicU64>,
     mut shutdown: watch::Receiver<bool>,
 ) {
+    let mut ordinal = 0u64;
     loop {
         tokio::select! {
             _ = shutdown.changed() => break,
@@ -324,11 +369,19 @@ async fn accept_loop(
                         let _ = stream.set_nodelay(true);
                         let client = ids.fetch_add(1, Ordering::Relaxed);
                         tracing::debug!(vehicle, client, %peer, "client connected");
+                        let Some(state) = links.subscribe(vehicle) else { break };
+                        let link = Link {
+                            state,
+                            up: Impairer::new(links.rng(vehicle, false, ordinal)),
+                            down: Impairer::new(links.rng(vehicle, true, ordinal)),
+                        };
+                        ordinal += 1;
                         tokio::spawn(serve_client(
                             stream,
                             vehicle,
                             sysid,
                             client,
+                            link,
                             inbound.clone(),
                             outbound.subscribe(),
                             shutdown.clone(),
@@ -351,11 +404,13 @@ fn wanted(o: &Outgoing, client: ClientId) -> bool {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 async fn serve_client(
     stream: TcpStream,
     vehicle: usize,
     sysid: u8,
     client: ClientId,
+    mut link: Link,
     inbound: mpsc::Sender<Inbound>,
     mut rx: broadcast::Receiver<Arc<Outgoing>>,
     mut shutdown: watch::Receiver<bool>,
@@ -373,9 +428,9 @@ async fn serve_client(
                     Ok(r) => {
                         version.observe(r.version);
                         let m = Inbound { vehicle, client, header: r.header, msg: r.message };
-                        if inbound.send(m).await.is_err() {
-                            break;
-                        }
+                        let now = tokio::time::Instant::now();
+                        let state = link.state.borrow().uplink;
+                        link.up.offer(now, &state, m);
                     }
                     Err(e) => {
                         tracing::debug!(vehicle, client, error = %e, "client gone");
@@ -383,6 +438,7 @@ async fn serve_client(
                     }
                 }
             }
+            _ = impair::until(link.next_due()) => {}
             msg = rx.recv() => {
                 let o = match msg {
                     Ok(o) => o,
@@ -399,10 +455,21 @@ async fn serve_client(
                     continue;
                 }
                 seq = seq.wrapping_add(1);
-                match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&buf)).await {
-                    Ok(Ok(())) => {}
-                    _ => break,
-                }
+                let state = link.state.borrow().downlink;
+                link.down.offer(tokio::time::Instant::now(), &state, buf.clone());
+            }
+        }
+        // What is due now, both ways.
+        let now = tokio::time::Instant::now();
+        while let Some(m) = link.up.pop_due(now) {
+            if inbound.send(m).await.is_err() {
+                return;
+            }
+        }
+        while let Some(frame) = link.down.pop_due(now) {
+            match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&frame)).await {
+                Ok(Ok(())) => {}
+                _ => return,
             }
         }
     }
@@ -415,6 +482,7 @@ async fn udp_loop(
     vehicle: usize,
     sysid: u8,
     client: ClientId,
+    mut link: Link,
     inbound: mpsc::Sender<Inbound>,
     mut rx: broadcast::Receiver<Arc<Outgoing>>,
     mut shutdown: watch::Receiver<bool>,
@@ -427,13 +495,14 @@ async fn udp_loop(
             _ = shutdown.changed() => break,
             got = socket.recv_from(&mut datagram) => {
                 let Ok((len, _peer)) = got else { continue };
+                let now = tokio::time::Instant::now();
+                let state = link.state.borrow().uplink;
                 for r in decode_datagram(&datagram[..len]) {
                     let m = Inbound { vehicle, client, header: r.header, msg: r.message };
-                    if inbound.send(m).await.is_err() {
-                        return;
-                    }
+                    link.up.offer(now, &state, m);
                 }
             }
+            _ = impair::until(link.next_due()) => {}
             msg = rx.recv() => {
                 let o = match msg {
                     Ok(o) => o,
@@ -445,10 +514,20 @@ async fn udp_loop(
                 }
                 if encode(mavlink::MavlinkVersion::V2, sysid, seq, &o.msg, &mut buf).is_ok() {
                     seq = seq.wrapping_add(1);
-                    // Nobody listening on the UDP port is not an error worth stopping for.
-                    let _ = socket.send_to(&buf, dest).await;
+                    let state = link.state.borrow().downlink;
+                    link.down.offer(tokio::time::Instant::now(), &state, buf.clone());
                 }
             }
+        }
+        let now = tokio::time::Instant::now();
+        while let Some(m) = link.up.pop_due(now) {
+            if inbound.send(m).await.is_err() {
+                return;
+            }
+        }
+        while let Some(frame) = link.down.pop_due(now) {
+            // Nobody listening on the UDP port is not an error worth stopping for.
+            let _ = socket.send_to(&frame, dest).await;
         }
     }
 }
