@@ -1,10 +1,14 @@
 //! The failsafes on the vehicles' data, on the service's clock (tests run them with paused
 //! time):
 //!
-//! * link loss ([`check`]): a vehicle that was heard and whose heartbeat or position is now
-//!   older than the configured stale time is marked lost (the service then holds the mission
-//!   and reports the cause); when both are fresh again it is marked back (the operator
-//!   resumes). Checked at 10 Hz.
+//! * link loss ([`check`]): a vehicle that was heard (a heartbeat and a position once) and
+//!   from which no valid frame of its own has arrived for the configured stale time is
+//!   marked lost (the service then holds the mission and reports the cause); when frames
+//!   arrive again it is marked back (the operator resumes). Any decoded frame counts, not
+//!   only heartbeats: on a lossy link a 1 Hz heartbeat misses the stale time by chance long
+//!   before the link is gone (three lost in a row at 20 % loss: one in 125). A vehicle whose
+//!   link carries frames but no positions is the stale-sample failsafe's (below). Checked at
+//!   10 Hz.
 //! * stale samples ([`stale_sample`]): a control tick whose position or attitude of a
 //!   controlled vehicle is older than its freshness limit is not stepped; the control loop
 //!   sends neutral commands instead (the pause).
@@ -60,7 +64,7 @@ pub fn check(reg: &mut Registry, now: Instant, stale: Duration) -> Vec<Change> {
     for v in &mut reg.vehicles {
         // Only a vehicle that was complete once (heartbeat and position) can be lost.
         let heard = v.last_heartbeat.is_some() && v.last_position.is_some();
-        match v.staleness(now, stale) {
+        match v.silence(now, stale) {
             Some(reason) if heard && !v.lost => {
                 v.lost = true;
                 out.push(Change::Lost {
@@ -98,31 +102,28 @@ mod tests {
         for v in &mut reg.vehicles {
             v.last_heartbeat = Some(t0);
             v.last_position = Some(t0);
+            v.last_frame = Some(t0);
         }
-        // Vehicle 2 keeps talking, vehicle 1 goes silent.
+        // Vehicle 2 keeps sending frames but no heartbeat (a lossy link dropping them):
+        // alive. Vehicle 1 goes silent.
         let mut lost_at = None;
         for step in 1..=40 {
             tokio::time::advance(Duration::from_millis(100)).await;
             let now = Instant::now();
-            reg.get_mut(2).unwrap().last_heartbeat = Some(now);
-            reg.get_mut(2).unwrap().last_position = Some(now);
+            reg.get_mut(2).unwrap().last_frame = Some(now);
             let changes = check(&mut reg, now, stale);
             if let Some(Change::Lost { sysid, reason }) = changes.first() {
                 assert_eq!(*sysid, 1);
-                assert!(reason.contains("heartbeat stale"), "{reason}");
+                assert!(reason.contains("no frame for"), "{reason}");
                 lost_at = Some(step);
             }
         }
         // Lost at the first check past 3 s, not before, and only once.
         assert_eq!(lost_at, Some(31));
         assert!(reg.get(1).unwrap().lost && !reg.get(2).unwrap().lost);
+        // Any frame brings it back.
         let now = Instant::now();
-        reg.get_mut(1).unwrap().last_heartbeat = Some(now);
-        assert!(
-            check(&mut reg, now, stale).is_empty(),
-            "position still stale"
-        );
-        reg.get_mut(1).unwrap().last_position = Some(now);
+        reg.get_mut(1).unwrap().last_frame = Some(now);
         assert_eq!(check(&mut reg, now, stale), vec![Change::Back { sysid: 1 }]);
     }
 }

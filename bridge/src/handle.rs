@@ -326,6 +326,82 @@ pub struct SimDisturbances {
     pub usv_force: Option<[f64; 3]>,
 }
 
+/// Which vehicles a link change applies to: a MAVLink system id, or `"all"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum LinkVehicle {
+    Sysid(u8),
+    All(AllVehicles),
+}
+
+/// The word `all`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum AllVehicles {
+    All,
+}
+
+/// The direction(s) of a link change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkDirection {
+    /// Both ways (the default).
+    #[default]
+    Both,
+    /// Ground station -> vehicle (commands).
+    Uplink,
+    /// Vehicle -> ground station (telemetry).
+    Downlink,
+}
+
+/// How the delay jitter is distributed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkJitter {
+    /// Uniform in delay +- jitter.
+    Uniform,
+    /// Normal, standard deviation jitter.
+    Normal,
+}
+
+/// Impairment of the built-in plant's links (POST /sim/link), per frame: lost, corrupted
+/// (a bit flipped), delayed by `delay_ms` + jitter, duplicated, held back behind the next
+/// frame; `cut_s` cuts the link from now for that long. Absent fields are unchanged; unknown
+/// fields are refused. Bounds: probabilities in [0, 1], delays and the cut in [0, the
+/// `[api.limits]` maxima].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SimLink {
+    /// A vehicle's system id, or `"all"`.
+    pub vehicle: LinkVehicle,
+    #[serde(default)]
+    pub direction: LinkDirection,
+    /// Probability that a frame is lost, [0, 1].
+    #[schema(minimum = 0.0, maximum = 1.0)]
+    pub loss: Option<f64>,
+    /// Mean delay (ms), [0, max_link_delay_ms].
+    #[schema(minimum = 0.0, maximum = 10000.0)]
+    pub delay_ms: Option<f64>,
+    /// Jitter (ms): half-width (uniform) or standard deviation (normal), [0,
+    /// max_link_delay_ms].
+    #[schema(minimum = 0.0, maximum = 10000.0)]
+    pub jitter_ms: Option<f64>,
+    /// The jitter's distribution (uniform unless set).
+    pub jitter: Option<LinkJitter>,
+    /// Probability that a frame arrives twice, [0, 1].
+    #[schema(minimum = 0.0, maximum = 1.0)]
+    pub duplicate: Option<f64>,
+    /// Probability that a frame is overtaken by the next, [0, 1].
+    #[schema(minimum = 0.0, maximum = 1.0)]
+    pub reorder: Option<f64>,
+    /// Probability that a frame has a bit flipped, [0, 1].
+    #[schema(minimum = 0.0, maximum = 1.0)]
+    pub corrupt: Option<f64>,
+    /// Cut the link from now for this long (s), [0, max_link_cut_s].
+    #[schema(minimum = 0.0, maximum = 3600.0)]
+    pub cut_s: Option<f64>,
+}
+
 /// What a client may ask of the mission task.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
@@ -337,6 +413,7 @@ pub enum Request {
     SetFormation(FormationDef),
     SimFaults(SimFaults),
     SimDisturbances(SimDisturbances),
+    SimLink(SimLink),
 }
 
 /// Why a request was refused. The API maps `Invalid` to 422 (with the field), `Conflict` to

@@ -8,6 +8,7 @@
 //! * [`link`]: our MAVLink link type over tokio sockets (tcpout/tcpin/udpin/udpout/serial
 //!   URLs), frame codec (v1 + v2, malformed input skipped and counted).
 //! * [`registry`]: vehicles by system id, latest telemetry, link health.
+//! * [`vehicle_time`]: a vehicle's clock on ours; samples predicted to the control tick.
 //! * [`frames`]: NED <-> altitude up; the geodetic mission frame (the `ardupilot` crate's).
 //! * [`firmware`]: the autopilots' modes and parameter bits (the `ardupilot` crate's, for
 //!   the bridge's vehicle kinds).
@@ -58,3 +59,4 @@ pub mod service;
 pub mod sim;
 pub mod streams;
 pub mod validate;
+pub mod vehicle_time;

@@ -13,6 +13,14 @@
 //! Heights are each vehicle's own: up from its EKF origin (the copter's take-off point, the
 //! boats' water line), never from the differences of origin altitudes.
 //!
+//! Liveness ([`Vehicle::last_frame`]) is any decoded frame of the vehicle's own, not only its
+//! heartbeats: a lossy link that drops three 1 Hz heartbeats in a row still carries tens of
+//! position frames a second. Samples (LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ATTITUDE) keep
+//! their own vehicle time ([`SampleTime`]); one older than, or as old as, the kept one (a
+//! duplicate, a frame overtaken on the way) is discarded, and every stamp feeds the vehicle's
+//! [`BootClock`], so the control loop can date a sample by the vehicle's clock rather than
+//! by its arrival (`crate::vehicle_time`).
+//!
 //! Owned by the service task alone (no locks): frames go in through [`Registry::ingest`], the
 //! control loop reads [`Registry::snapshot_usv`] / [`Registry::snapshot_uav`] once per tick.
 //! Times are `tokio::time::Instant` (the service's one clock).
@@ -28,6 +36,7 @@ use tokio::time::{Duration, Instant};
 use crate::frames::{ne_to_body, Geo, MissionFrame};
 use crate::handle::{LinkHealth, VehicleKind};
 use crate::link::Frame;
+use crate::vehicle_time::{BootClock, SampleTime};
 use mavlink::Message;
 
 /// Counts frames lost from gaps in the 8-bit sequence numbers of each (system, component).
@@ -138,6 +147,15 @@ pub struct Vehicle {
     pub armed: bool,
     pub last_heartbeat: Option<Instant>,
     pub last_position: Option<Instant>,
+    /// The last decoded frame of this vehicle's own (any message): its liveness.
+    pub last_frame: Option<Instant>,
+    /// The vehicle's time_boot_ms on the service's clock.
+    pub boot_clock: BootClock,
+    /// Vehicle time and arrival of the kept LOCAL_POSITION_NED, GLOBAL_POSITION_INT and
+    /// ATTITUDE.
+    pub local_time: Option<SampleTime>,
+    pub global_time: Option<SampleTime>,
+    pub attitude_time: Option<SampleTime>,
     pub local: Option<LocalSample>,
     pub global: Option<GlobalSample>,
     /// GPS_GLOBAL_ORIGIN: where the vehicle's LOCAL_POSITION_NED has its origin.
@@ -189,6 +207,11 @@ impl Vehicle {
             armed: false,
             last_heartbeat: None,
             last_position: None,
+            last_frame: None,
+            boot_clock: BootClock::default(),
+            local_time: None,
+            global_time: None,
+            attitude_time: None,
             local: None,
             global: None,
             gps_origin: None,
@@ -286,6 +309,35 @@ impl Vehicle {
         }
     }
 
+    /// Why this vehicle counts as silent at `now` (no frame of its own for longer than
+    /// `limit`), if it does: the link-loss failsafe's test.
+    pub fn silence(&self, now: Instant, limit: Duration) -> Option<String> {
+        match self.last_frame.map(|t| now.duration_since(t)) {
+            None => Some("nothing heard yet".into()),
+            Some(a) if a > limit => Some(format!("no frame for {:.1} s", a.as_secs_f64())),
+            _ => None,
+        }
+    }
+
+    /// Whether a sample stamped `boot_ms` arriving at `now` replaces the kept one whose time
+    /// is `kept` (and then records it there); every stamp feeds the boot clock.
+    fn newer(
+        clock: &mut BootClock,
+        kept: &mut Option<SampleTime>,
+        boot_ms: u32,
+        now: Instant,
+    ) -> bool {
+        clock.observe(now, boot_ms);
+        if kept.is_some_and(|k| !k.superseded_by(boot_ms)) {
+            return false;
+        }
+        *kept = Some(SampleTime {
+            boot_ms,
+            arrival: now,
+        });
+        true
+    }
+
     pub fn link_health(&self, now: Instant, connected: bool) -> LinkHealth {
         let age = |t: Option<Instant>| t.map(|t| now.duration_since(t).as_secs_f64());
         LinkHealth {
@@ -336,6 +388,14 @@ impl Vehicle {
                     .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             }
             MavMessage::LOCAL_POSITION_NED(p) => {
+                if !Self::newer(
+                    &mut self.boot_clock,
+                    &mut self.local_time,
+                    p.time_boot_ms,
+                    now,
+                ) {
+                    return;
+                }
                 self.local = Some(LocalSample {
                     at: now,
                     p: Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)),
@@ -350,6 +410,14 @@ impl Vehicle {
                 let geo = Geo::from_int(g.lat, g.lon, g.alt);
                 if !valid_global(&geo) {
                     // Before the fix: not a position.
+                    return;
+                }
+                if !Self::newer(
+                    &mut self.boot_clock,
+                    &mut self.global_time,
+                    g.time_boot_ms,
+                    now,
+                ) {
                     return;
                 }
                 self.global = Some(GlobalSample {
@@ -372,6 +440,14 @@ impl Vehicle {
             MavMessage::EKF_STATUS_REPORT(e) => self.ekf_flags = Some(e.flags),
             MavMessage::EXTENDED_SYS_STATE(e) => self.landed = Some(e.landed_state),
             MavMessage::ATTITUDE(a) => {
+                if !Self::newer(
+                    &mut self.boot_clock,
+                    &mut self.attitude_time,
+                    a.time_boot_ms,
+                    now,
+                ) {
+                    return;
+                }
                 self.attitude = Some(AttitudeSample {
                     roll: f64::from(a.roll),
                     pitch: f64::from(a.pitch),
@@ -522,6 +598,7 @@ impl Registry {
         );
         v.rate.tick(now);
         if let Some(msg) = &frame.message {
+            v.last_frame = Some(now);
             v.msg_rates.entry(msg.message_id()).or_default().tick(now);
             v.apply(msg, now, frame_ref.as_ref());
         }
@@ -845,5 +922,55 @@ mod tests {
         let v = reg.get(1).unwrap();
         assert_eq!(v.text_since(now), Some("AHRS: EKF3 active"));
         assert_eq!(v.prearm_since(now), Some("PreArm: Need Position Estimate"));
+    }
+    #[tokio::test(start_paused = true)]
+    async fn any_frame_is_liveness_and_older_samples_are_discarded() {
+        let mut reg = Registry::new(None);
+        reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into()));
+        let t0 = Instant::now();
+        let local = |ms: u32, x: f32| {
+            MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms,
+                x,
+                ..Default::default()
+            })
+        };
+        assert!(reg
+            .get(1)
+            .unwrap()
+            .silence(t0, Duration::from_secs(3))
+            .is_some());
+        reg.ingest(&frame(1, 0, local(10_000, 1.0)), t0);
+        let v = reg.get(1).unwrap();
+        assert_eq!(v.last_frame, Some(t0));
+        assert!(v.last_heartbeat.is_none(), "no heartbeat, yet alive");
+        assert_eq!(
+            v.silence(t0 + Duration::from_secs(3), Duration::from_secs(3)),
+            None
+        );
+        assert!(v
+            .silence(t0 + Duration::from_millis(3_100), Duration::from_secs(3))
+            .unwrap()
+            .contains("no frame for 3.1 s"));
+        // Overtaken on the way (older) and duplicated (the same time): discarded; the boot
+        // clock still learns from them.
+        let t1 = t0 + Duration::from_millis(30);
+        reg.ingest(&frame(1, 1, local(9_990, 2.0)), t1);
+        reg.ingest(&frame(1, 2, local(10_000, 3.0)), t1);
+        let v = reg.get(1).unwrap();
+        assert_eq!(v.local.unwrap().p.x, 1.0);
+        assert_eq!(v.local.unwrap().at, t0);
+        assert_eq!(v.last_frame, Some(t1));
+        reg.ingest(&frame(1, 3, local(10_020, 4.0)), t1);
+        let v = reg.get(1).unwrap();
+        assert_eq!(v.local.unwrap().p.x, 4.0);
+        assert_eq!(
+            v.local_time,
+            Some(SampleTime {
+                boot_ms: 10_020,
+                arrival: t1
+            })
+        );
+        assert_eq!(v.boot_clock.instant(10_000), Some(t0));
     }
 }

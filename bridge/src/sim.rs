@@ -1,12 +1,16 @@
-//! The built-in plant behind the service (the embedded default): fault and disturbance
+//! The built-in plant behind the service (the embedded default): fault, disturbance and link
 //! requests (`/sim/...`), their values checked by `crate::validate`, applied inside the
-//! plant's simulation task through [`PlantHandle::with_plant`].
+//! plant's simulation task through [`PlantHandle::with_plant`] (faults, disturbances) or to
+//! the plant's link impairment ([`PlantHandle::set_link`]).
 
 use nalgebra::{Vector2, Vector3};
+use sitl_plant::autopilot::impair::{self, LinkChange, LinkTarget};
 use sitl_plant::autopilot::PlantHandle;
 use sitl_plant::environment::{Fault, Signal};
 
-use crate::handle::{RequestError, SimDisturbances, SimFaults};
+use crate::handle::{
+    LinkDirection, LinkJitter, LinkVehicle, RequestError, SimDisturbances, SimFaults, SimLink,
+};
 
 fn invalid(field: &str, message: &str) -> RequestError {
     RequestError::Invalid {
@@ -71,6 +75,42 @@ pub async fn apply_disturbances(
         })
         .await
         .map_err(|_| RequestError::Unavailable)
+}
+
+/// The plant's form of a link request.
+fn link_change(l: &SimLink) -> (LinkTarget, LinkChange) {
+    let target = match l.vehicle {
+        LinkVehicle::Sysid(id) => LinkTarget::Sysid(id),
+        LinkVehicle::All(_) => LinkTarget::All(impair::AllVehicles::All),
+    };
+    let change = LinkChange {
+        direction: match l.direction {
+            LinkDirection::Both => impair::Direction::Both,
+            LinkDirection::Uplink => impair::Direction::Uplink,
+            LinkDirection::Downlink => impair::Direction::Downlink,
+        },
+        loss: l.loss,
+        delay_ms: l.delay_ms,
+        jitter_ms: l.jitter_ms,
+        jitter: l.jitter.map(|j| match j {
+            LinkJitter::Uniform => impair::Jitter::Uniform,
+            LinkJitter::Normal => impair::Jitter::Normal,
+        }),
+        duplicate: l.duplicate,
+        reorder: l.reorder,
+        corrupt: l.corrupt,
+        cut_s: l.cut_s,
+    };
+    (target, change)
+}
+
+/// Applies a checked link change from now on.
+pub fn apply_link(plant: &PlantHandle, l: &SimLink) -> Result<(), RequestError> {
+    let (target, change) = link_change(l);
+    plant.set_link(target, &change).map_err(|e| match e {
+        sitl_plant::autopilot::PlantError::Link(b) => invalid(b.field, &b.message),
+        _ => RequestError::Unavailable,
+    })
 }
 
 #[cfg(test)]

@@ -13,7 +13,8 @@ use thiserror::Error;
 use utoipa::ToSchema;
 
 use crate::handle::{
-    FormationDef, MissionDef, ReferenceDef, RequestError, SimDisturbances, SimFaults,
+    FormationDef, LinkVehicle, MissionDef, ReferenceDef, RequestError, SimDisturbances, SimFaults,
+    SimLink,
 };
 
 /// A value that fails validation: which field and why.
@@ -79,6 +80,10 @@ pub struct Limits {
     /// bound only refuses nonsense such as 1e308, whose sine and cosine carry no information
     /// (the spacing of `f64`s there exceeds 2 pi).
     pub max_angle_rad: f64,
+    /// Longest simulated link delay and jitter (ms).
+    pub max_link_delay_ms: f64,
+    /// Longest simulated link cut (s).
+    pub max_link_cut_s: f64,
 }
 
 impl Default for Limits {
@@ -99,6 +104,8 @@ impl Default for Limits {
             max_wind_n: 50.0,
             max_usv_force: 500.0,
             max_angle_rad: 2.0 * std::f64::consts::PI * 1000.0,
+            max_link_delay_ms: 10_000.0,
+            max_link_cut_s: 3_600.0,
         }
     }
 }
@@ -360,6 +367,40 @@ pub fn sim_disturbances(d: &SimDisturbances, limits: &Limits) -> Result<(), Inva
     Ok(())
 }
 
+/// A link change for the built-in plant whose vehicles have `sysids`: the vehicle one of
+/// them (or all), probabilities in [0, 1], delay, jitter and cut finite, not negative and
+/// bounded.
+pub fn sim_link(l: &SimLink, sysids: &[u8], limits: &Limits) -> Result<(), Invalid> {
+    if let LinkVehicle::Sysid(id) = l.vehicle {
+        if !sysids.contains(&id) {
+            return Err(Invalid::new(
+                "vehicle",
+                format!("no vehicle with system id {id} (the fleet has {sysids:?})"),
+            ));
+        }
+    }
+    for (field, v) in [
+        ("loss", l.loss),
+        ("duplicate", l.duplicate),
+        ("reorder", l.reorder),
+        ("corrupt", l.corrupt),
+    ] {
+        if let Some(p) = v {
+            in_range(field, p, [0.0, 1.0], "(a probability)")?;
+        }
+    }
+    for (field, v, max, unit) in [
+        ("delay_ms", l.delay_ms, limits.max_link_delay_ms, "ms"),
+        ("jitter_ms", l.jitter_ms, limits.max_link_delay_ms, "ms"),
+        ("cut_s", l.cut_s, limits.max_link_cut_s, "s"),
+    ] {
+        if let Some(x) = v {
+            in_range(field, x, [0.0, max], unit)?;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -461,6 +502,49 @@ mod tests {
                 ..SimFaults::default()
             };
             assert_eq!(sim_faults(&f, 4, &l).is_ok(), ok, "{rho}");
+        }
+    }
+
+    #[test]
+    fn link_bounds() {
+        let l = Limits::default();
+        let ids = [1, 2, 3, 4, 5];
+        let parse = |s: &str| serde_json::from_str::<SimLink>(s);
+        let ok = parse(r#"{"vehicle":"all","loss":0.2,"delay_ms":50,"jitter_ms":30}"#).unwrap();
+        assert_eq!(sim_link(&ok, &ids, &l), Ok(()));
+        let cut = parse(r#"{"vehicle":2,"direction":"downlink","cut_s":5}"#).unwrap();
+        assert_eq!(sim_link(&cut, &ids, &l), Ok(()));
+        for (body, field) in [
+            (r#"{"vehicle":9}"#, "vehicle"),
+            (r#"{"vehicle":1,"loss":1.5}"#, "loss"),
+            (r#"{"vehicle":1,"corrupt":-0.1}"#, "corrupt"),
+            (r#"{"vehicle":1,"delay_ms":-1}"#, "delay_ms"),
+            (r#"{"vehicle":1,"jitter_ms":20000}"#, "jitter_ms"),
+            (r#"{"vehicle":1,"cut_s":1e9}"#, "cut_s"),
+        ] {
+            let req = parse(body).unwrap();
+            assert_eq!(
+                sim_link(&req, &ids, &l).map_err(|e| e.field),
+                Err(field.into()),
+                "{body}"
+            );
+        }
+        let nan = SimLink {
+            delay_ms: Some(f64::NAN),
+            ..ok.clone()
+        };
+        assert_eq!(
+            sim_link(&nan, &ids, &l).map_err(|e| e.field),
+            Err("delay_ms".into())
+        );
+        // Unknown fields, unknown words and a missing vehicle are refused by the parser.
+        for body in [
+            r#"{"vehicle":1,"los":0.1}"#,
+            r#"{"vehicle":"every"}"#,
+            r#"{"vehicle":1,"direction":"sideways"}"#,
+            r#"{"loss":0.1}"#,
+        ] {
+            assert!(parse(body).is_err(), "{body}");
         }
     }
 }

@@ -205,6 +205,7 @@ pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
         .route("/faults", get(routes::get_faults))
         .route("/sim/faults", post(routes::sim_faults))
         .route("/sim/disturbances", post(routes::sim_disturbances))
+        .route("/sim/link", post(routes::sim_link))
         .route("/telemetry", get(ws::telemetry))
         .route("/openapi.json", get(openapi::openapi_json))
         .fallback(routes::not_found)

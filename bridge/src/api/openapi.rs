@@ -32,6 +32,7 @@ use crate::validate::Limits;
         routes::get_faults,
         routes::sim_faults,
         routes::sim_disturbances,
+        routes::sim_link,
         ws::telemetry,
         openapi_json,
     ),
@@ -46,6 +47,7 @@ use crate::validate::Limits;
         handle::TelemetryFrame,
         handle::SimFaults,
         handle::SimDisturbances,
+        handle::SimLink,
     )),
     modifiers(&BearerAuth),
     tags(
@@ -53,7 +55,7 @@ use crate::validate::Limits;
         (name = "mission", description = "The mission definition and its state machine"),
         (name = "formation", description = "Offsets of the formation"),
         (name = "faults", description = "Fault estimates and alarms"),
-        (name = "simulation", description = "Faults and disturbances of the built-in plant"),
+        (name = "simulation", description = "Faults, disturbances and links of the built-in plant"),
         (name = "telemetry", description = "Live telemetry (WebSocket)"),
     )
 )]

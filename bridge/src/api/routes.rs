@@ -11,7 +11,7 @@ use super::error::{ApiError, ErrorBody};
 use super::json::{self, ApiJson, RawBody};
 use super::AppState;
 use crate::handle::{
-    FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, Status,
+    FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, SimLink, Status,
 };
 use crate::validate;
 
@@ -206,6 +206,37 @@ pub async fn sim_disturbances(
         "sim_disturbances",
     )
     .await
+}
+
+/// Impairs the built-in plant's links (loss, delay and jitter, duplication, reordering,
+/// corruption, cuts) of one vehicle or all, from now on (absent fields unchanged).
+#[utoipa::path(post, path = "/api/v1/sim/link", tag = "simulation", request_body = SimLink,
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Accepted", body = Accepted),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 413, description = "Body over the limit", body = ErrorBody),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 404, description = "No built-in plant here", body = ErrorBody),
+        (status = 422, description = "Invalid value (no such vehicle, a probability outside \
+            [0, 1], a delay or cut negative or over the limit); `field` names it",
+            body = ErrorBody)))]
+pub async fn sim_link(
+    State(state): State<AppState>,
+    RawBody(body): RawBody,
+) -> Result<Json<Accepted>, ApiError> {
+    require_simulated(&state)?;
+    let link: SimLink = json::parse(&body)?;
+    let sysids: Vec<u8> = state
+        .handle
+        .status
+        .borrow()
+        .vehicles
+        .iter()
+        .map(|v| v.sysid)
+        .collect();
+    validate::sim_link(&link, &sysids, &state.settings.limits)?;
+    send(&state, Request::SimLink(link), "sim_link").await
 }
 
 /// Any other path under `/api/v1`.

@@ -4,6 +4,12 @@
 //! neutral commands instead (the pause). Also the controller's construction from the mission
 //! definition and the waypoint reference.
 //!
+//! The measurements are the registry's samples carried forward to the tick's time over
+//! their age on the vehicle's own clock (`crate::vehicle_time`): a sample that waited 50 ms
+//! in a radio's queue is as old to the controller as it is, not as young as its arrival.
+//! With a `time_scale` other than 1 the vehicles' clocks do not run at ours and the age is
+//! taken from the arrival.
+//!
 //! [`ControlLoop::tick`] takes the time and the registry and returns the commands; it reads
 //! no clock and does no I/O, so the live service and a replay of a recorded mission
 //! (`crate::replay`) run the same code.
@@ -23,7 +29,8 @@ use crate::handle::{
 };
 use crate::mission::plan::Roles;
 use crate::profile::{UavProfile, UsvProfile};
-use crate::registry::Registry;
+use crate::registry::{Registry, Vehicle};
+use crate::vehicle_time::{predict_uav, predict_usv, SampleTime};
 
 /// The leader's acceleration estimate: a low-pass filtered finite difference of its
 /// measured velocity, updated when a new LOCAL_POSITION_NED sample arrives.
@@ -304,23 +311,69 @@ impl ControlLoop {
             .map_err(|e| e.to_string())
     }
 
-    /// One consistent snapshot of the formation into `self.m`, or why there is none.
-    fn snapshot(&mut self, reg: &Registry) -> Result<(), String> {
+    /// The age (simulated s) at `now` of a sample taken at `t`: 0 when unknown.
+    fn age(&self, v: &Vehicle, t: Option<SampleTime>, now: Instant) -> f64 {
+        let Some(t) = t else { return 0.0 };
+        let wall = if self.time_scale == 1.0 {
+            t.age_s(&v.boot_clock, now)
+        } else {
+            t.age_s(&Default::default(), now)
+        };
+        wall * self.time_scale
+    }
+
+    /// When the vehicle took a sample: on its own clock when known, else its arrival.
+    fn taken(&self, v: &Vehicle, t: SampleTime) -> Instant {
+        match v.boot_clock.instant(t.boot_ms) {
+            Some(at) if self.time_scale == 1.0 && t.boot_ms > 0 => at.min(t.arrival),
+            _ => t.arrival,
+        }
+    }
+
+    /// The ages (position, attitude) of a vehicle's samples at `now`.
+    fn ages(&self, v: &Vehicle, now: Instant) -> (f64, f64) {
+        let position = if v.local.is_some() {
+            v.local_time
+        } else {
+            v.global_time
+        };
+        (
+            self.age(v, position, now),
+            self.age(v, v.attitude_time, now),
+        )
+    }
+
+    /// One consistent snapshot of the formation into `self.m`, each sample carried forward to
+    /// `now`, or why there is none.
+    fn snapshot(&mut self, reg: &Registry, now: Instant) -> Result<(), String> {
         for (i, &id) in self.roles.usvs.iter().enumerate() {
             let mut m = reg
                 .snapshot_usv(id)
                 .ok_or_else(|| format!("no measurement of USV {id}"))?;
-            if let Some(l) = reg.get(id).and_then(|v| v.local) {
-                let f = &mut self.acc[i];
-                f.update(l.at, m.vel_ne, self.acc_tau_s, self.time_scale);
-                m.acc_ne = f.acc;
+            if let Some(v) = reg.get(id) {
+                if let (Some(_), Some(t)) = (v.local, v.local_time) {
+                    let at = self.taken(v, t);
+                    let f = &mut self.acc[i];
+                    f.update(at, m.vel_ne, self.acc_tau_s, self.time_scale);
+                    m.acc_ne = f.acc;
+                }
+                let (dt_p, dt_yaw) = self.ages(v, now);
+                m = predict_usv(&m, dt_p, dt_yaw);
             }
             self.m.usvs[i] = m;
         }
         if let Some(id) = self.roles.uav {
-            self.m.uav = reg
+            let m = reg
                 .snapshot_uav(id)
                 .ok_or_else(|| format!("no measurement of UAV {id}"))?;
+            self.m.uav = match reg.get(id) {
+                Some(v) => {
+                    let (dt_p, dt_yaw) = self.ages(v, now);
+                    let rate = v.attitude.map_or(0.0, |a| a.yaw_rate);
+                    predict_uav(&m, dt_p, rate, dt_yaw)
+                }
+                None => m,
+            };
         }
         Ok(())
     }
@@ -336,7 +389,7 @@ impl ControlLoop {
         stale: Option<String>,
         out: &mut Vec<(u8, MavMessage)>,
     ) -> Tick {
-        if let Err(why) = self.snapshot(reg) {
+        if let Err(why) = self.snapshot(reg, now) {
             return Tick::Skipped(why);
         }
         if let Some(why) = stale {

@@ -544,6 +544,16 @@ impl Service {
                 });
                 return;
             }
+            #[cfg(feature = "plant")]
+            Request::SimLink(l) => {
+                let sysids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
+                let limits = self.cfg.api.limits.clone();
+                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
+                    validate::sim_link(&l, &sysids, &limits)?;
+                    Ok(async move { crate::sim::apply_link(&plant, &l) })
+                });
+                return;
+            }
             other => self.apply(other, now),
         };
         let _ = reply.send(verdict);
@@ -624,7 +634,9 @@ impl Service {
                 self.publisher.formation.send_replace(Arc::new(def));
                 Ok(())
             }
-            Request::SimFaults(_) | Request::SimDisturbances(_) => Err(RequestError::NotSimulated),
+            Request::SimFaults(_) | Request::SimDisturbances(_) | Request::SimLink(_) => {
+                Err(RequestError::NotSimulated)
+            }
         }
     }
 }
