@@ -17,9 +17,9 @@
 //!   its parser, as on a serial link); uplink, where the plant has the decoded message, the
 //!   frame is dropped as the autopilot's parser would drop a frame whose CRC fails;
 //! * delayed by `delay_ms` plus jitter, uniform in +-`jitter_ms` or normal with standard
-//!   deviation `jitter_ms` (`jitter`), never below zero; frames are released in the order of
-//!   their release times, so jitter larger than the gap between frames reorders them as a
-//!   packet network does;
+//!   deviation `jitter_ms` (`jitter`), never below zero; frames stay in order (first in,
+//!   first out, as on a serial radio or the TCP stream ArduPilot SITL serves): a frame whose
+//!   draw would overtake the one before waits for it;
 //! * duplicated with probability `duplicate` (the copy follows right after the original);
 //! * held back with probability `reorder` until the next frame has been released (at most
 //!   [`REORDER_HOLD`] longer), so it arrives after a frame sent later.
@@ -352,6 +352,8 @@ pub struct Impairer<T> {
     queue: BinaryHeap<Reverse<Queued<T>>>,
     held: Option<(Instant, T)>,
     order: u64,
+    /// The release time of the last frame queued: the next is not released before it.
+    last_release: Option<Instant>,
     pub stats: ImpairStats,
 }
 
@@ -385,6 +387,7 @@ impl<T: Corruptible + Clone> Impairer<T> {
             queue: BinaryHeap::new(),
             held: None,
             order: 0,
+            last_release: None,
             stats: ImpairStats::default(),
         }
     }
@@ -429,7 +432,9 @@ impl<T: Corruptible + Clone> Impairer<T> {
             frame
         };
         let delay_ms = (imp.delay_ms + jitter).clamp(0.0, MAX_DELAY_MS * 2.0);
-        let at = now + Duration::from_secs_f64(delay_ms / 1000.0);
+        let drawn = now + Duration::from_secs_f64(delay_ms / 1000.0);
+        let at = self.last_release.map_or(drawn, |l| l.max(drawn));
+        self.last_release = Some(at);
         let copies = if duplicate {
             self.stats.duplicated += 1;
             2
@@ -587,7 +592,7 @@ mod tests {
     }
 
     #[test]
-    fn delays_stay_within_the_jitter_and_reorder() {
+    fn delays_stay_within_the_jitter_in_order() {
         let (out, _) = run(
             9,
             Impairment {
@@ -598,19 +603,20 @@ mod tests {
             1000,
         );
         assert_eq!(out.len(), 1000);
-        let mut reordered = 0;
-        let mut last = 0u64;
-        for (t, f) in &out {
-            let k = u64::from_le_bytes(f.as_slice().try_into().unwrap());
+        let mut delays = Vec::new();
+        for (k, (t, f)) in out.iter().enumerate() {
+            assert_eq!(
+                u64::from_le_bytes(f.as_slice().try_into().unwrap()),
+                k as u64
+            );
             let delay = t.as_secs_f64() * 1000.0 - 10.0 * k as f64;
             assert!((20.0 - 1e-6..=80.0 + 1e-6).contains(&delay), "{delay} ms");
-            if k < last {
-                reordered += 1;
-            }
-            last = last.max(k);
+            delays.push(delay);
         }
-        // 60 ms of jitter against frames 10 ms apart: many overtake each other.
-        assert!(reordered > 100, "{reordered}");
+        // Spread over the jitter's range, not all at its top.
+        let mean = delays.iter().sum::<f64>() / delays.len() as f64;
+        assert!(delays.iter().any(|d| *d < 40.0), "{mean}");
+        assert!(mean > 50.0 && mean < 80.0, "{mean}");
     }
 
     #[test]

@@ -340,6 +340,20 @@ struct Link {
 }
 
 impl Link {
+    /// Hands the uplink frames due at `now` to the simulation task; false once it is gone.
+    async fn deliver_up(
+        &mut self,
+        now: tokio::time::Instant,
+        inbound: &mpsc::Sender<Inbound>,
+    ) -> bool {
+        while let Some(m) = self.up.pop_due(now) {
+            if inbound.send(m).await.is_err() {
+                return false;
+            }
+        }
+        true
+    }
+
     fn next_due(&self) -> Option<tokio::time::Instant> {
         match (self.up.next_due(), self.down.next_due()) {
             (Some(a), Some(b)) => Some(a.min(b)),
@@ -461,10 +475,8 @@ async fn serve_client(
         }
         // What is due now, both ways.
         let now = tokio::time::Instant::now();
-        while let Some(m) = link.up.pop_due(now) {
-            if inbound.send(m).await.is_err() {
-                return;
-            }
+        if !link.deliver_up(now, &inbound).await {
+            return;
         }
         while let Some(frame) = link.down.pop_due(now) {
             match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&frame)).await {
@@ -520,10 +532,8 @@ async fn udp_loop(
             }
         }
         let now = tokio::time::Instant::now();
-        while let Some(m) = link.up.pop_due(now) {
-            if inbound.send(m).await.is_err() {
-                return;
-            }
+        if !link.deliver_up(now, &inbound).await {
+            return;
         }
         while let Some(frame) = link.down.pop_due(now) {
             // Nobody listening on the UDP port is not an error worth stopping for.
