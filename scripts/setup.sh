@@ -16,7 +16,7 @@ if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; the
   fi
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink, pytest" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink, pytest, schemathesis" 2>/dev/null; then
   python3 -m venv .venv
   .venv/bin/pip install -q -r tests/python/requirements.txt
 fi

@@ -214,6 +214,14 @@ impl Default for StopConfig {
 pub struct RecordingConfig {
     /// Directory of the .tlog and the controller CSV; none: no recording.
     pub dir: Option<PathBuf>,
+    /// A segment's largest file (MB, 10^6 bytes): the recording moves on to its next segment
+    /// (`recorder`) once the .tlog, .csv or .control.jsonl grows past it; none: no limit.
+    pub max_file_mb: Option<f64>,
+    /// A segment's longest duration (s); none: no limit.
+    pub rotate_s: Option<f64>,
+    /// The most a recording keeps (MB, all its segments): its oldest segments are deleted
+    /// first; none: no limit.
+    pub max_total_mb: Option<f64>,
 }
 
 /// Controller parameters beyond the mission definition (all optional: the paper's values).
@@ -370,6 +378,7 @@ impl Config {
             plant: Some(plant),
             recording: RecordingConfig {
                 dir: Some(PathBuf::from("logs")),
+                ..Default::default()
             },
             ..Default::default()
         };
@@ -486,6 +495,15 @@ impl Config {
         ] {
             if !pos(hz) {
                 return Err(invalid(name, "must be > 0 (Hz)"));
+            }
+        }
+        for (name, v) in [
+            ("recording.max_file_mb", self.recording.max_file_mb),
+            ("recording.rotate_s", self.recording.rotate_s),
+            ("recording.max_total_mb", self.recording.max_total_mb),
+        ] {
+            if v.is_some_and(|v| !pos(v)) {
+                return Err(invalid(name, "must be > 0"));
             }
         }
         if !pos(self.stop.slow_m_s) {

@@ -33,9 +33,9 @@ pub enum MissionState {
 
 /// The leader's reference trajectory in the mission definition.
 ///
-/// Unknown fields of the struct variants are refused (a misspelt `radius` must not leave the
-/// default in force); serde does not apply this to the unit variant `external`, whose extra
-/// fields are ignored.
+/// Unknown fields are refused (a misspelt `radius` must not leave the default in force),
+/// also beside `"kind": "external"`: that variant is a struct with no fields, because serde
+/// ignores whatever follows the tag of a unit variant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum ReferenceDef {
@@ -56,7 +56,7 @@ pub enum ReferenceDef {
     Waypoints { points: Vec<[f64; 2]>, speed: f64 },
     /// The leader is driven by its own autopilot or a person; only the followers and the UAV
     /// are controlled (eq 17 literally).
-    External,
+    External {},
 }
 
 /// How a USV is actuated (docs/design.md, "Actuation profiles").

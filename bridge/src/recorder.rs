@@ -14,17 +14,33 @@
 //! The service hands records over a bounded channel ([`Recorder`]); when it is full a record
 //! is dropped and counted rather than the service blocked. The task writes through 64 KiB
 //! buffers, flushes every second and at the end.
+//!
+//! Rotation ([`Rotation`], `[recording] max_file_mb`, `rotate_s`, `max_total_mb`): a
+//! recording is a sequence of segments, the first named by the base (`bridge-<s>.tlog`), the
+//! next ones `bridge-<s>.1.tlog`, `bridge-<s>.2.tlog`, ... (with their .csv and
+//! .control.jsonl). The three files move on together, between two records, when one of them
+//! has grown past `max_file_mb` or the segment is `rotate_s` old; then the oldest segments of
+//! this recording are deleted until all of them together fit in `max_total_mb` (the segment
+//! being written is never deleted). Every segment stands alone: its CSV starts with the
+//! header line, its control log with the header (stamped with the inbound frames of the
+//! segments before it) and a [`ControlEvent::Segment`] line carrying what the control loop
+//! had been told (the mission and formation in force, the run started or not), so that
+//! `bridge replay` can start from any segment ([`crate::replay`]).
 
+use std::collections::VecDeque;
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 use tokio::fs::File;
 use tokio::io::{AsyncWriteExt, BufWriter};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
+use tokio::time::Instant;
 
-use crate::config::Config;
+use crate::config::{Config, RecordingConfig};
 use crate::handle::{FormationDef, MissionDef};
 use crate::mission::plan::Roles;
 
@@ -39,6 +55,9 @@ pub struct Counts {
     pub frames_out: u64,
     /// Records the service could not hand over (channel full) or the task could not write.
     pub dropped: u64,
+    /// Segments written (1 without rotation) and segments deleted to keep `max_total_mb`.
+    pub segments: u64,
+    pub deleted: u64,
 }
 
 /// What the control loop was told, with when (service clock, us) and how many inbound
@@ -73,6 +92,13 @@ pub enum ControlEvent {
     Formation { formation: FormationDef },
     /// A control tick; `stale` is the failsafe's verdict (the tick paused).
     Tick { stale: Option<String> },
+    /// The second line of segment `index` (from 1) of a rotated recording: the events
+    /// before it that are still in force (the last mission with the formation since, and
+    /// the last start of the run after it), for a replay that starts here.
+    Segment {
+        index: u32,
+        carried: Vec<ControlEvent>,
+    },
 }
 
 enum Record {
@@ -85,7 +111,7 @@ enum Record {
     Event(Stamped),
 }
 
-/// The paths of one recording.
+/// The paths of one recording (of one segment of it).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Paths {
     pub tlog: PathBuf,
@@ -93,19 +119,89 @@ pub struct Paths {
     pub control: PathBuf,
 }
 
+/// `base` with `.ext` appended (not replacing a dotted suffix such as a segment number).
+fn with_suffix(base: &Path, ext: &str) -> PathBuf {
+    let mut s = OsString::from(base.as_os_str());
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
 impl Paths {
     /// The files of base name `base` (no extension).
     pub fn of(base: &Path) -> Self {
         Self {
-            tlog: base.with_extension("tlog"),
-            csv: base.with_extension("csv"),
-            control: base.with_extension("control.jsonl"),
+            tlog: with_suffix(base, "tlog"),
+            csv: with_suffix(base, "csv"),
+            control: with_suffix(base, "control.jsonl"),
         }
     }
 
     /// The files that belong to the tlog `tlog`.
     pub fn of_tlog(tlog: &Path) -> Self {
-        Self::of(&tlog.with_extension(""))
+        Self::of(&Self::base_of(tlog))
+    }
+
+    /// The base name of the tlog `tlog` (its name without `.tlog`).
+    fn base_of(tlog: &Path) -> PathBuf {
+        match tlog.to_str().and_then(|s| s.strip_suffix(".tlog")) {
+            Some(base) => PathBuf::from(base),
+            None => tlog.with_extension(""),
+        }
+    }
+
+    /// The files of segment `index` of the recording of base name `base` (0: the base).
+    pub fn segment(base: &Path, index: u32) -> Self {
+        if index == 0 {
+            Self::of(base)
+        } else {
+            Self::of(&with_suffix(base, &index.to_string()))
+        }
+    }
+
+    /// The recording's base name and the segment number of the tlog `tlog`.
+    pub fn segment_of(tlog: &Path) -> (PathBuf, u32) {
+        let base = Self::base_of(tlog);
+        let split = base.to_str().and_then(|s| {
+            let (root, n) = s.rsplit_once('.')?;
+            let index = n.parse::<u32>().ok().filter(|i| *i > 0)?;
+            Some((PathBuf::from(root), index))
+        });
+        split.unwrap_or((base, 0))
+    }
+
+    /// The files, deleted (a missing one is not an error).
+    fn remove(&self) -> std::io::Result<()> {
+        for p in [&self.tlog, &self.csv, &self.control] {
+            match std::fs::remove_file(p) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// When a recording moves on to its next segment, and how much of it is kept (none: no
+/// limit).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Rotation {
+    pub max_file_bytes: Option<u64>,
+    pub max_age: Option<Duration>,
+    pub max_total_bytes: Option<u64>,
+}
+
+impl Rotation {
+    /// The rotation of `[recording]` (validated positive by `Config::validate`).
+    pub fn of(cfg: &RecordingConfig) -> Self {
+        let bytes = |mb: f64| (mb * 1e6).max(1.0) as u64;
+        Self {
+            max_file_bytes: cfg.max_file_mb.map(bytes),
+            max_age: cfg
+                .rotate_s
+                .and_then(|s| Duration::try_from_secs_f64(s).ok()),
+            max_total_bytes: cfg.max_total_mb.map(bytes),
+        }
     }
 }
 
@@ -118,25 +214,33 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Creates the three files (the CSV with its header line `csv_header`) and starts the
-    /// task.
-    pub async fn create(base: &Path, csv_header: &[u8]) -> std::io::Result<Self> {
-        let paths = Paths::of(base);
+    /// Creates the three files of the first segment (the CSV with its header line
+    /// `csv_header`) and starts the task.
+    pub async fn create(
+        base: &Path,
+        csv_header: &[u8],
+        rotation: Rotation,
+    ) -> std::io::Result<Self> {
         if let Some(dir) = base.parent() {
             tokio::fs::create_dir_all(dir).await?;
         }
-        let open = |p: &Path| {
-            let p = p.to_path_buf();
-            async move {
-                Ok::<_, std::io::Error>(BufWriter::with_capacity(1 << 16, File::create(p).await?))
-            }
+        let segment = Segment::create(base, 0, csv_header).await?;
+        let paths = segment.paths.clone();
+        let writer = Writer {
+            base: base.to_path_buf(),
+            csv_header: csv_header.to_vec(),
+            rotation,
+            segment,
+            closed: VecDeque::new(),
+            carry: Carry::default(),
+            counts: Counts {
+                segments: 1,
+                ..Counts::default()
+            },
+            failed: false,
         };
-        let tlog = open(&paths.tlog).await?;
-        let mut csv = open(&paths.csv).await?;
-        csv.write_all(csv_header).await?;
-        let control = open(&paths.control).await?;
         let (tx, rx) = mpsc::channel(CAPACITY);
-        let task = tokio::spawn(write_loop(rx, tlog, csv, control));
+        let task = tokio::spawn(writer.run(rx));
         Ok(Self {
             tx,
             dropped: 0,
@@ -145,6 +249,7 @@ impl Recorder {
         })
     }
 
+    /// The first segment's files.
     pub fn paths(&self) -> &Paths {
         &self.paths
     }
@@ -186,76 +291,240 @@ impl Recorder {
     }
 }
 
-async fn write_loop(
-    mut rx: mpsc::Receiver<Record>,
-    mut tlog: BufWriter<File>,
-    mut csv: BufWriter<File>,
-    mut control: BufWriter<File>,
-) -> Counts {
-    let mut counts = Counts::default();
-    let mut failed = false;
-    let mut flush = tokio::time::interval(std::time::Duration::from_secs(1));
-    flush.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    loop {
-        let r = tokio::select! {
-            r = rx.recv() => match r {
-                Some(r) => r,
-                None => break,
-            },
-            _ = flush.tick() => {
-                for out in [&mut tlog, &mut csv, &mut control] {
-                    if let Err(e) = out.flush().await {
-                        tracing::error!(error = %e, "recording flush failed");
-                    }
-                }
-                continue;
+/// The open files of one segment and the bytes written to each.
+struct Segment {
+    paths: Paths,
+    files: [BufWriter<File>; 3],
+    bytes: [u64; 3],
+    opened: Instant,
+}
+
+const TLOG: usize = 0;
+const CSV: usize = 1;
+const CONTROL: usize = 2;
+
+impl Segment {
+    async fn create(base: &Path, index: u32, csv_header: &[u8]) -> std::io::Result<Self> {
+        let paths = Paths::segment(base, index);
+        let open = |p: &Path| {
+            let p = p.to_path_buf();
+            async move {
+                Ok::<_, std::io::Error>(BufWriter::with_capacity(1 << 16, File::create(p).await?))
             }
         };
-        if failed {
-            counts.dropped += 1;
-            continue;
+        let mut s = Self {
+            files: [
+                open(&paths.tlog).await?,
+                open(&paths.csv).await?,
+                open(&paths.control).await?,
+            ],
+            paths,
+            bytes: [0; 3],
+            opened: Instant::now(),
+        };
+        s.write(CSV, csv_header).await?;
+        Ok(s)
+    }
+
+    async fn write(&mut self, file: usize, bytes: &[u8]) -> std::io::Result<()> {
+        self.files[file].write_all(bytes).await?;
+        self.bytes[file] += bytes.len() as u64;
+        Ok(())
+    }
+
+    async fn line(&mut self, e: &Stamped) -> std::io::Result<()> {
+        let mut line = serde_json::to_string(e).map_err(std::io::Error::other)?;
+        line.push('\n');
+        self.write(CONTROL, line.as_bytes()).await
+    }
+
+    async fn flush(&mut self) {
+        for out in &mut self.files {
+            if let Err(e) = out.flush().await {
+                tracing::error!(error = %e, "recording flush failed");
+            }
         }
-        let written = match &r {
+    }
+
+    fn total(&self) -> u64 {
+        self.bytes.iter().sum()
+    }
+}
+
+/// The control-log state a new segment starts with.
+#[derive(Default)]
+struct Carry {
+    header: Option<Stamped>,
+    mission: Option<(Box<MissionDef>, FormationDef)>,
+    running: Option<bool>,
+    t_us: u64,
+}
+
+impl Carry {
+    fn see(&mut self, e: &Stamped) {
+        self.t_us = e.t_us;
+        match &e.event {
+            ControlEvent::Header { .. } => self.header = Some(e.clone()),
+            ControlEvent::Mission { mission, formation } => {
+                self.mission = Some((mission.clone(), formation.clone()));
+                self.running = None;
+            }
+            ControlEvent::Formation { formation } => {
+                if let Some((_, f)) = self.mission.as_mut() {
+                    *f = formation.clone();
+                }
+            }
+            ControlEvent::Running { resume } => self.running = Some(*resume),
+            ControlEvent::Tick { .. } | ControlEvent::Segment { .. } => {}
+        }
+    }
+
+    /// The first two lines of segment `index`, whose tlog starts after `frames_in` inbound
+    /// frames.
+    fn lines(&self, index: u32, frames_in: u64) -> Vec<Stamped> {
+        let Some(header) = &self.header else {
+            return Vec::new();
+        };
+        let mut carried = Vec::new();
+        if let Some((mission, formation)) = &self.mission {
+            carried.push(ControlEvent::Mission {
+                mission: mission.clone(),
+                formation: formation.clone(),
+            });
+            if let Some(resume) = self.running {
+                carried.push(ControlEvent::Running { resume });
+            }
+        }
+        vec![
+            Stamped {
+                frames_in,
+                ..header.clone()
+            },
+            Stamped {
+                t_us: self.t_us,
+                frames_in,
+                event: ControlEvent::Segment { index, carried },
+            },
+        ]
+    }
+}
+
+/// The task's side: the segment being written and the ones before it still on disk.
+struct Writer {
+    base: PathBuf,
+    csv_header: Vec<u8>,
+    rotation: Rotation,
+    segment: Segment,
+    /// Closed segments still kept, oldest first, with their sizes.
+    closed: VecDeque<(Paths, u64)>,
+    carry: Carry,
+    counts: Counts,
+    failed: bool,
+}
+
+impl Writer {
+    async fn run(mut self, mut rx: mpsc::Receiver<Record>) -> Counts {
+        let mut flush = tokio::time::interval(Duration::from_secs(1));
+        flush.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        loop {
+            let r = tokio::select! {
+                r = rx.recv() => match r {
+                    Some(r) => r,
+                    None => break,
+                },
+                _ = flush.tick() => {
+                    self.segment.flush().await;
+                    continue;
+                }
+            };
+            if self.failed {
+                self.counts.dropped += 1;
+                continue;
+            }
+            let written = match self.rotate_if_due().await {
+                Ok(()) => self.write(&r).await,
+                Err(e) => Err(e),
+            };
+            if let Err(e) = written {
+                tracing::error!(error = %e, "recording write failed; recording stops");
+                self.failed = true;
+                self.counts.dropped += 1;
+            }
+        }
+        self.segment.flush().await;
+        self.counts
+    }
+
+    async fn write(&mut self, r: &Record) -> std::io::Result<()> {
+        match r {
             Record::Frame {
                 unix_us,
                 raw,
                 inbound,
             } => {
-                let w = async {
-                    tlog.write_all(&unix_us.to_be_bytes()).await?;
-                    tlog.write_all(raw).await
+                let mut entry = Vec::with_capacity(8 + raw.len());
+                entry.extend_from_slice(&unix_us.to_be_bytes());
+                entry.extend_from_slice(raw);
+                self.segment.write(TLOG, &entry).await?;
+                if *inbound {
+                    self.counts.frames_in += 1;
+                } else {
+                    self.counts.frames_out += 1;
                 }
-                .await;
-                if w.is_ok() {
-                    if *inbound {
-                        counts.frames_in += 1;
-                    } else {
-                        counts.frames_out += 1;
-                    }
-                }
-                w
+                Ok(())
             }
-            Record::Row(line) => csv.write_all(line).await,
-            Record::Event(e) => match serde_json::to_string(e) {
-                Ok(mut line) => {
-                    line.push('\n');
-                    control.write_all(line.as_bytes()).await
+            Record::Row(line) => self.segment.write(CSV, line).await,
+            Record::Event(e) => {
+                self.carry.see(e);
+                self.segment.line(e).await
+            }
+        }
+    }
+
+    fn due(&self) -> bool {
+        let r = &self.rotation;
+        let full = r
+            .max_file_bytes
+            .is_some_and(|max| self.segment.bytes.iter().any(|b| *b >= max));
+        let old = r
+            .max_age
+            .is_some_and(|age| self.segment.opened.elapsed() >= age);
+        // A segment without its header line yet cannot stand alone.
+        (full || old) && self.carry.header.is_some()
+    }
+
+    /// Closes the segment and opens the next one when it is due, then deletes the oldest
+    /// segments beyond `max_total_bytes`.
+    async fn rotate_if_due(&mut self) -> std::io::Result<()> {
+        if !self.due() {
+            return Ok(());
+        }
+        let index = u32::try_from(self.counts.segments).unwrap_or(u32::MAX);
+        let mut next = Segment::create(&self.base, index, &self.csv_header).await?;
+        for line in self.carry.lines(index, self.counts.frames_in) {
+            next.line(&line).await?;
+        }
+        let mut old = std::mem::replace(&mut self.segment, next);
+        old.flush().await;
+        self.closed.push_back((old.paths.clone(), old.total()));
+        self.counts.segments += 1;
+        tracing::info!(tlog = %self.segment.paths.tlog.display(), "recording: next segment");
+        if let Some(max) = self.rotation.max_total_bytes {
+            let mut total: u64 =
+                self.segment.total() + self.closed.iter().map(|(_, b)| b).sum::<u64>();
+            while total > max {
+                let Some((paths, bytes)) = self.closed.pop_front() else {
+                    break;
+                };
+                if let Err(e) = paths.remove() {
+                    tracing::error!(error = %e, tlog = %paths.tlog.display(), "recording: segment not deleted");
                 }
-                Err(e) => Err(std::io::Error::other(e)),
-            },
-        };
-        if let Err(e) = written {
-            tracing::error!(error = %e, "recording write failed; recording stops");
-            failed = true;
-            counts.dropped += 1;
+                self.counts.deleted += 1;
+                total -= bytes;
+            }
         }
+        Ok(())
     }
-    for out in [&mut tlog, &mut csv, &mut control] {
-        if let Err(e) = out.flush().await {
-            tracing::error!(error = %e, "recording flush failed");
-        }
-    }
-    counts
 }
 
 #[cfg(test)]
@@ -266,7 +535,9 @@ mod tests {
     async fn tlog_layout_is_timestamp_then_frame_and_the_logs_are_lines() {
         let dir = tempfile::tempdir().unwrap();
         let base = dir.path().join("a");
-        let mut r = Recorder::create(&base, b"t,x\n").await.unwrap();
+        let mut r = Recorder::create(&base, b"t,x\n", Rotation::default())
+            .await
+            .unwrap();
         r.frame(1_700_000_000_000_001, Arc::new(vec![0xFD, 1, 2, 3]), true);
         r.frame(1_700_000_000_000_002, Arc::new(vec![0xFE, 9]), false);
         r.row(b"0.5,1.25\n".to_vec());
@@ -282,7 +553,9 @@ mod tests {
             Counts {
                 frames_in: 1,
                 frames_out: 1,
-                dropped: 0
+                dropped: 0,
+                segments: 1,
+                deleted: 0,
             }
         );
         let bytes = std::fs::read(&paths.tlog).unwrap();

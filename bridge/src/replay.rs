@@ -15,6 +15,15 @@
 //! the recorded and the replayed values) and `commands.svg` (the copter's and the second
 //! boat's commands, recorded against replayed).
 //!
+//! A rotated recording (`crate::recorder`, segments `bridge-<s>.tlog`, `bridge-<s>.1.tlog`,
+//! ...) replays as a set: `bridge replay` of a segment replays it and every later segment
+//! still on disk, in order, as one recording. From the first segment this is the whole
+//! mission (to the byte, as without rotation); from a later one (the first segments deleted
+//! by `max_total_mb`, or chosen) the replay starts from what that segment carries (the
+//! mission, formation and run in force, a registry rebuilt from its frames and a controller
+//! starting afresh), so its commands match the recorded ones only once the observers have
+//! converged.
+//!
 //! Limits: a frame is taken as the bridge's own when it carries the bridge's system and
 //! component id (`[gcs]`), so a pass-through GCS using the same ids would be misread; a
 //! command the link dropped was never recorded and is not compared (counted as
@@ -73,6 +82,9 @@ pub struct Report {
     pub commands_unrecorded: u64,
     /// Inbound frames ingested.
     pub frames_in: u64,
+    /// Segments of a rotated recording replayed (1 without rotation).
+    #[serde(default)]
+    pub segments: u64,
 }
 
 /// One frame of a tlog.
@@ -117,6 +129,39 @@ fn read_tlog(path: &Path) -> Result<Vec<Entry>> {
         i += 8 + len;
     }
     Ok(out)
+}
+
+/// The control log and the frames of the recording of `tlog`: that segment and the later
+/// ones on disk. The first segment's [`ControlEvent::Segment`] line (when it is a later
+/// segment of a rotated recording) is replaced by the events it carries; the later segments'
+/// header and segment lines are dropped (their events are already in force).
+fn read_recording(tlog: &Path) -> Result<(Vec<Stamped>, Vec<Entry>, u64)> {
+    let (base, first) = Paths::segment_of(tlog);
+    let mut events = Vec::new();
+    let mut entries = Vec::new();
+    let mut segments = 0u64;
+    for index in first..=u32::MAX {
+        let paths = if index == first {
+            Paths::of_tlog(tlog)
+        } else {
+            Paths::segment(&base, index)
+        };
+        if index != first && !paths.tlog.exists() {
+            break;
+        }
+        for e in read_control_log(&paths.control)? {
+            match e.event {
+                ControlEvent::Segment { carried, .. } if index == first => {
+                    events.extend(carried.into_iter().map(|event| Stamped { event, ..e }));
+                }
+                ControlEvent::Header { .. } | ControlEvent::Segment { .. } if index != first => {}
+                _ => events.push(e),
+            }
+        }
+        entries.extend(read_tlog(&paths.tlog)?);
+        segments += 1;
+    }
+    Ok((events, entries, segments))
 }
 
 fn read_control_log(path: &Path) -> Result<Vec<Stamped>> {
@@ -204,10 +249,12 @@ pub fn replay(
     commands_csv: Option<&Path>,
     mut observe: impl FnMut(&controller::experiment::Sample<'_>),
 ) -> Result<Report> {
-    let events = read_control_log(&Paths::of_tlog(tlog).control)?;
+    let (events, entries, segments) = read_recording(tlog)?;
     replay_traced(
         tlog,
         &events,
+        entries,
+        segments,
         profile,
         commands_csv,
         &mut observe,
@@ -220,12 +267,15 @@ pub fn replay(
 fn replay_traced(
     tlog: &Path,
     events: &[Stamped],
+    entries: Vec<Entry>,
+    segments: u64,
     profile: Option<Profile>,
     commands_csv: Option<&Path>,
     observe: &mut dyn FnMut(&controller::experiment::Sample<'_>),
     trace: &mut dyn FnMut(f64, u8, &MavMessage, &MavMessage),
 ) -> Result<Report> {
     let Some(Stamped {
+        frames_in: frames_before,
         event:
             ControlEvent::Header {
                 unix_start_us,
@@ -237,10 +287,10 @@ fn replay_traced(
     else {
         bail!("{}: no header line", Paths::of_tlog(tlog).control.display());
     };
+    let frames_before = *frames_before;
     let cfg: Config = (**config).clone();
     let clock = Clock::replaying(*unix_start_us);
     let ours = (u32::from(cfg.gcs.sysid), cfg.gcs.component);
-    let entries = read_tlog(tlog)?;
     let mut inbound = Vec::new();
     let mut recorded: HashMap<(u64, u8), MavMessage> = HashMap::new();
     for e in entries {
@@ -284,14 +334,16 @@ fn replay_traced(
         commands_identical: 0,
         commands_unrecorded: 0,
         frames_in: 0,
+        segments,
     };
     for ev in &events[1..] {
         // The frames the service had ingested before this event, at their own times.
-        while (next_in as u64) < ev.frames_in {
+        // A later segment's tlog starts after `frames_before` inbound frames.
+        while next_in as u64 + frames_before < ev.frames_in {
             let Some(e) = inbound.get(next_in) else {
                 bail!(
                     "the control log expects {} inbound frames, the tlog has {}",
-                    ev.frames_in,
+                    ev.frames_in.saturating_sub(frames_before),
                     inbound.len()
                 );
             };
@@ -303,6 +355,7 @@ fn replay_traced(
         let now = clock.at_us(ev.t_us);
         match &ev.event {
             ControlEvent::Header { .. } => bail!("a second header line"),
+            ControlEvent::Segment { .. } => bail!("a segment line out of place"),
             ControlEvent::Mission { mission, formation } => {
                 recorded_profile = mission.profile;
                 let mut m = (**mission).clone();
@@ -426,7 +479,7 @@ struct Trace {
 pub fn main(args: &ReplayArgs) -> Result<Report> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let events = read_control_log(&Paths::of_tlog(&args.tlog).control)?;
+    let (events, entries, segments) = read_recording(&args.tlog)?;
     let (cfg, mut mission, formation) = last_mission(&events)?;
     if let Some(p) = args.profile {
         mission.profile = p;
@@ -458,6 +511,8 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
     let report = replay_traced(
         &args.tlog,
         &events,
+        entries,
+        segments,
         args.profile,
         Some(&args.out.join("commands.csv")),
         &mut |s| {

@@ -103,6 +103,121 @@ impl Default for Limits {
     }
 }
 
+/// A bound the checks below put on one field of a request, for the OpenAPI document
+/// (`api::openapi`, [`Limits::bounds`]). `path` is the schema's name, then the way to the
+/// value: a property's name, `[]` for the items of an array, `@kind` for the variant of a
+/// tagged enum whose `kind` it is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bound {
+    pub path: &'static [&'static str],
+    pub minimum: Option<f64>,
+    /// The minimum itself is excluded.
+    pub exclusive_minimum: bool,
+    pub maximum: Option<f64>,
+    /// The fewest and most items of an array.
+    pub items: Option<[usize; 2]>,
+}
+
+impl Bound {
+    fn range(path: &'static [&'static str], lo: f64, hi: f64) -> Self {
+        Self {
+            path,
+            minimum: Some(lo),
+            exclusive_minimum: false,
+            maximum: Some(hi),
+            items: None,
+        }
+    }
+
+    /// |v| <= max (for a point, each component; the checks bound its norm too).
+    fn abs(path: &'static [&'static str], max: f64) -> Self {
+        Self::range(path, -max, max)
+    }
+
+    /// lo < v <= hi.
+    fn above(path: &'static [&'static str], lo: f64, hi: f64) -> Self {
+        Self {
+            exclusive_minimum: true,
+            ..Self::range(path, lo, hi)
+        }
+    }
+
+    fn items(path: &'static [&'static str], fewest: usize, most: usize) -> Self {
+        Self {
+            path,
+            minimum: None,
+            exclusive_minimum: false,
+            maximum: None,
+            items: Some([fewest, most]),
+        }
+    }
+}
+
+impl Limits {
+    /// The bounds of [`formation`], [`mission`], [`sim_faults`] and [`sim_disturbances`] on
+    /// each field, for a fleet of `usv_count` boats (the lengths of the fixed-size arrays
+    /// included). Each is a necessary condition; a few checks span fields (no two offsets
+    /// closer than `min_separation_m`, a point's norm, omega * radius).
+    pub fn bounds(&self, usv_count: usize) -> Vec<Bound> {
+        let [c_lo, c_hi] = self.control_rate_hz;
+        let [t_lo, t_hi] = self.telemetry_rate_hz;
+        let (off, ext) = (self.max_offset_m, self.max_extent_m);
+        vec![
+            Bound::items(&["FormationDef", "usv_offsets"], usv_count, usv_count),
+            Bound::items(&["FormationDef", "usv_offsets", "[]"], 2, 2),
+            Bound::abs(&["FormationDef", "usv_offsets", "[]", "[]"], off),
+            Bound::items(&["FormationDef", "uav_offset"], 2, 2),
+            Bound::abs(&["FormationDef", "uav_offset", "[]"], off),
+            Bound::above(&["FormationDef", "altitude"], 0.0, self.max_altitude_m),
+            Bound::range(&["MissionDef", "control_rate_hz"], c_lo, c_hi),
+            Bound::range(&["MissionDef", "telemetry_rate_hz"], t_lo, t_hi),
+            Bound::items(&["ReferenceDef", "@circle", "centre"], 2, 2),
+            Bound::abs(&["ReferenceDef", "@circle", "centre", "[]"], ext),
+            Bound::range(
+                &["ReferenceDef", "@circle", "radius"],
+                0.0,
+                self.max_radius_m,
+            ),
+            Bound::abs(&["ReferenceDef", "@circle", "omega"], self.max_omega_rad_s),
+            Bound::abs(&["ReferenceDef", "@circle", "phase"], self.max_angle_rad),
+            Bound::items(&["ReferenceDef", "@line", "start"], 2, 2),
+            Bound::abs(&["ReferenceDef", "@line", "start", "[]"], ext),
+            Bound::abs(&["ReferenceDef", "@line", "heading"], self.max_angle_rad),
+            Bound::range(&["ReferenceDef", "@line", "speed"], 0.0, self.max_speed_mps),
+            Bound::items(
+                &["ReferenceDef", "@waypoints", "points"],
+                1,
+                self.max_waypoints,
+            ),
+            Bound::items(&["ReferenceDef", "@waypoints", "points", "[]"], 2, 2),
+            Bound::abs(&["ReferenceDef", "@waypoints", "points", "[]", "[]"], ext),
+            Bound::above(
+                &["ReferenceDef", "@waypoints", "speed"],
+                0.0,
+                self.max_speed_mps,
+            ),
+            Bound::items(&["SimFaults", "uav_efficiency"], 3, 3),
+            Bound::above(&["SimFaults", "uav_efficiency", "[]"], 0.0, 1.0),
+            Bound::items(&["SimFaults", "uav_bias"], 3, 3),
+            Bound::abs(&["SimFaults", "uav_bias", "[]"], self.max_uav_bias_n),
+            Bound::range(&["SimFaults", "onset_s"], 0.0, f64::MAX),
+            Bound::range(
+                &["UsvEfficiency", "index"],
+                0.0,
+                usv_count.saturating_sub(1) as f64,
+            ),
+            Bound::items(&["UsvEfficiency", "efficiency"], 3, 3),
+            Bound::above(&["UsvEfficiency", "efficiency", "[]"], 0.0, 1.0),
+            Bound::items(&["SimDisturbances", "current"], 2, 2),
+            Bound::abs(&["SimDisturbances", "current", "[]"], self.max_current_mps),
+            Bound::items(&["SimDisturbances", "wind"], 3, 3),
+            Bound::abs(&["SimDisturbances", "wind", "[]"], self.max_wind_n),
+            Bound::items(&["SimDisturbances", "usv_force"], 3, 3),
+            Bound::abs(&["SimDisturbances", "usv_force", "[]"], self.max_usv_force),
+        ]
+    }
+}
+
 fn finite(field: &str, v: f64) -> Result<f64, Invalid> {
     if v.is_finite() {
         Ok(v)
@@ -287,7 +402,7 @@ pub fn reference(r: &ReferenceDef, limits: &Limits) -> Result<(), Invalid> {
                 ));
             }
         }
-        ReferenceDef::External => {}
+        ReferenceDef::External {} => {}
     }
     Ok(())
 }

@@ -668,7 +668,7 @@ async fn put_mission_sends_it_and_get_returns_it() {
             points: vec![[0.0, 0.0], [50.0, 0.0], [50.0, 50.0]],
             speed: 2.0,
         },
-        ReferenceDef::External,
+        ReferenceDef::External {},
     ] {
         let mut m = circle();
         m.reference = reference;
@@ -1081,6 +1081,9 @@ async fn unknown_fields_are_refused_naming_them_and_change_nothing() {
     let mut mission = serde_json::to_value(circle()).unwrap();
     mission["control_rate"] = json!(10.0);
     let mission_extra = serde_json::to_string(&mission).unwrap();
+    let mut mission = serde_json::to_value(circle()).unwrap();
+    mission["reference"] = json!({"kind": "external", "radius": 30.0});
+    let external_extra = serde_json::to_string(&mission).unwrap();
     let cases: Vec<(&str, &str, String, &str)> = vec![
         (
             "/api/v1/sim/faults",
@@ -1119,6 +1122,12 @@ async fn unknown_fields_are_refused_naming_them_and_change_nothing() {
             "/api/v1/mission",
             mission_extra,
             "control_rate",
+        ),
+        (
+            "/api/v1/mission",
+            "/api/v1/mission",
+            external_extra,
+            "reference.radius",
         ),
     ];
     for (path, watch, body, field) in cases {

@@ -45,6 +45,7 @@ pub fn bridge_config(plant: &PlantConfig, dir: Option<&std::path::Path>) -> Conf
         serve_api: false,
         recording: bridge::config::RecordingConfig {
             dir: dir.map(|d| d.to_path_buf()),
+            ..Default::default()
         },
         ..Config::default()
     }

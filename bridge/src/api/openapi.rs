@@ -1,15 +1,22 @@
 //! The OpenAPI 3.1 document of the API, generated from the route annotations with utoipa and
 //! served at `GET /api/v1/openapi.json`.
+//!
+//! The served document carries the bounds the validator applies (`minimum`, `maximum`,
+//! `exclusiveMinimum`, `minItems`, `maxItems` of every number and array in the request
+//! schemas): [`document`] writes [`Limits::bounds`] of the configured `[api.limits]` and the
+//! current fleet into the generated schemas, so the document and the checks cannot differ.
 
+use axum::extract::State;
 use axum::Json;
+use serde_json::{json, Value};
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
 use super::error::ErrorBody;
 use super::routes::{self, Accepted};
-use super::ws;
+use super::{ws, AppState};
 use crate::handle;
-use crate::validate::Limits;
+use crate::validate::{Bound, Limits};
 
 /// The document.
 #[derive(OpenApi)]
@@ -71,9 +78,182 @@ impl Modify for BearerAuth {
     }
 }
 
-/// This document.
+/// This document, with the bounds of the configured limits for the current fleet.
 #[utoipa::path(get, path = "/api/v1/openapi.json", tag = "status",
     responses((status = 200, description = "The OpenAPI document")))]
-pub async fn openapi_json() -> Json<utoipa::openapi::OpenApi> {
-    Json(ApiDoc::openapi())
+pub(crate) async fn openapi_json(State(state): State<AppState>) -> Json<Value> {
+    let usv_count = state.handle.formation.borrow().usv_offsets.len();
+    Json(document(&state.settings.limits, usv_count))
+}
+
+/// The document with `limits`' bounds for a fleet of `usv_count` boats written into its
+/// schemas.
+pub fn document(limits: &Limits, usv_count: usize) -> Value {
+    let mut doc = serde_json::to_value(ApiDoc::openapi()).unwrap_or(Value::Null);
+    if let Some(schemas) = doc
+        .pointer_mut("/components/schemas")
+        .and_then(Value::as_object_mut)
+    {
+        for b in limits.bounds(usv_count) {
+            let Some((name, steps)) = b.path.split_first() else {
+                continue;
+            };
+            // Every bound lands somewhere (tests::every_bound_lands_in_the_document).
+            if let Some(schema) = schemas.get_mut(*name) {
+                apply(schema, steps, &b);
+            }
+        }
+    }
+    doc
+}
+
+/// Writes bound `b` at `steps` below `schema` (through `oneOf`/`anyOf` alternatives, such as
+/// those of an `Option`); the number of places written.
+fn apply(schema: &mut Value, steps: &[&str], b: &Bound) -> usize {
+    let alternatives = ["oneOf", "anyOf", "allOf"]
+        .into_iter()
+        .find(|k| schema.get(*k).is_some_and(Value::is_array));
+    if let Some(alts) = alternatives
+        .and_then(|k| schema.get_mut(k))
+        .and_then(Value::as_array_mut)
+    {
+        return match steps.first().and_then(|s| s.strip_prefix('@')) {
+            Some(kind) => alts
+                .iter_mut()
+                .filter(|alt| {
+                    alt.pointer("/properties/kind/enum")
+                        .and_then(Value::as_array)
+                        .is_some_and(|e| e.iter().any(|v| v == kind))
+                })
+                .map(|alt| apply(alt, &steps[1..], b))
+                .sum(),
+            None => alts.iter_mut().map(|alt| apply(alt, steps, b)).sum(),
+        };
+    }
+    let Some((step, rest)) = steps.split_first() else {
+        return write(schema, b);
+    };
+    let next = if *step == "[]" {
+        schema.get_mut("items")
+    } else {
+        schema.get_mut("properties").and_then(|p| p.get_mut(*step))
+    };
+    next.map_or(0, |n| apply(n, rest, b))
+}
+
+fn write(schema: &mut Value, b: &Bound) -> usize {
+    let Some(obj) = schema.as_object_mut() else {
+        return 0;
+    };
+    // `null`, the other alternative of an optional field, takes no bounds.
+    if obj.get("type") == Some(&json!("null")) {
+        return 0;
+    }
+    if let Some(lo) = b.minimum {
+        let key = if b.exclusive_minimum {
+            "exclusiveMinimum"
+        } else {
+            "minimum"
+        };
+        obj.insert(key.into(), json!(lo));
+    }
+    if let Some(hi) = b.maximum {
+        obj.insert("maximum".into(), json!(hi));
+    }
+    if let Some([fewest, most]) = b.items {
+        obj.insert("minItems".into(), json!(fewest));
+        obj.insert("maxItems".into(), json!(most));
+    }
+    1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every number and array below `v`, with its path.
+    fn leaves<'a>(v: &'a Value, path: String, out: &mut Vec<(String, &'a Value)>) {
+        let Some(obj) = v.as_object() else {
+            return;
+        };
+        let types: Vec<&str> = match obj.get("type") {
+            Some(Value::String(t)) => vec![t.as_str()],
+            Some(Value::Array(ts)) => ts.iter().filter_map(Value::as_str).collect(),
+            _ => Vec::new(),
+        };
+        if types
+            .iter()
+            .any(|t| ["number", "integer", "array"].contains(t))
+        {
+            out.push((path.clone(), v));
+        }
+        if let Some(items) = obj.get("items") {
+            leaves(items, format!("{path}[]"), out);
+        }
+        if let Some(props) = obj.get("properties").and_then(Value::as_object) {
+            for (k, p) in props {
+                leaves(p, format!("{path}.{k}"), out);
+            }
+        }
+        for k in ["oneOf", "anyOf", "allOf"] {
+            for (i, alt) in obj
+                .get(k)
+                .and_then(Value::as_array)
+                .into_iter()
+                .flatten()
+                .enumerate()
+            {
+                leaves(alt, format!("{path}/{k}{i}"), out);
+            }
+        }
+    }
+
+    #[test]
+    fn every_request_number_and_array_is_bounded_by_the_limits() {
+        let mut limits = Limits::default();
+        limits.max_offset_m = 123.0;
+        let doc = document(&limits, 4);
+        let mut found = Vec::new();
+        for name in [
+            "MissionDef",
+            "FormationDef",
+            "ReferenceDef",
+            "SimFaults",
+            "UsvEfficiency",
+            "SimDisturbances",
+        ] {
+            let s = &doc["components"]["schemas"][name];
+            assert!(s.is_object(), "{name}");
+            leaves(s, name.into(), &mut found);
+        }
+        assert!(found.len() > 30, "{}", found.len());
+        for (path, v) in &found {
+            let is_array = v.get("items").is_some();
+            if is_array {
+                assert!(
+                    v.get("minItems").is_some() && v.get("maxItems").is_some(),
+                    "{path}: {v}"
+                );
+            } else {
+                let lo = v.get("minimum").or(v.get("exclusiveMinimum"));
+                assert!(lo.is_some() && v.get("maximum").is_some(), "{path}: {v}");
+            }
+        }
+        let offsets = &doc["components"]["schemas"]["FormationDef"]["properties"]["usv_offsets"];
+        assert_eq!(offsets["minItems"], 4);
+        assert_eq!(offsets["items"]["items"]["maximum"], 123.0);
+        assert_eq!(offsets["items"]["items"]["minimum"], -123.0);
+    }
+
+    #[test]
+    fn every_bound_lands_in_the_document() {
+        let limits = Limits::default();
+        let mut doc = serde_json::to_value(ApiDoc::openapi()).unwrap();
+        let schemas = doc["components"]["schemas"].as_object_mut().unwrap();
+        for b in limits.bounds(3) {
+            let (name, steps) = b.path.split_first().unwrap();
+            let n = apply(schemas.get_mut(*name).unwrap(), steps, &b);
+            assert!(n > 0, "{:?}", b.path);
+        }
+    }
 }

@@ -171,7 +171,7 @@ pub fn roles_of(cfg: &Config, mission: &MissionDef) -> Roles {
     Roles {
         usvs: of(VehicleKind::Usv).map(|v| v.sysid).collect(),
         uav: of(VehicleKind::Uav).next_back().map(|v| v.sysid),
-        external_leader: matches!(mission.reference, ReferenceDef::External),
+        external_leader: matches!(mission.reference, ReferenceDef::External {}),
     }
 }
 

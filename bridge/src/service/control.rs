@@ -89,7 +89,7 @@ pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Forma
             speed: *speed,
         },
         // The leader is not commanded: its reference only feeds the (unused) leader loop.
-        ReferenceDef::External => Reference::Hold {
+        ReferenceDef::External {} => Reference::Hold {
             point: Vector2::zeros(),
         },
         ReferenceDef::Waypoints { points, speed } => waypoint_reference(points, *speed, 0.0).1,

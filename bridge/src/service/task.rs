@@ -140,7 +140,9 @@ impl Service {
                 let stamp = clock.unix_start_us() / 1_000_000;
                 let mut header = Vec::new();
                 csv_columns(&roles).write_header(&mut header)?;
-                let r = Recorder::create(&dir.join(format!("bridge-{stamp}")), &header).await?;
+                let base = dir.join(format!("bridge-{stamp}"));
+                let rotation = crate::recorder::Rotation::of(&cfg.recording);
+                let r = Recorder::create(&base, &header, rotation).await?;
                 tracing::info!(tlog = %r.paths().tlog.display(), "recording");
                 Some(r)
             }
