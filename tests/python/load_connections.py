@@ -86,20 +86,25 @@ async def rss_watch(bridge, peak, stop):
 
 
 async def idle_flood(host, port, n, hold_s):
+    """Opens ``n`` connections, 200 at a time (each connect bounded by 2 s), holds them."""
     conns = []
     failed = 0
-    for _ in range(n):
-        try:
-            conns.append(await asyncio.open_connection(host, port))
-        except OSError:
-            failed += 1
+
+    async def one():
+        return await asyncio.wait_for(asyncio.open_connection(host, port), 2.0)
+
+    for start in range(0, n, 200):
+        got = await asyncio.gather(*[one() for _ in range(min(200, n - start))],
+                                   return_exceptions=True)
+        for g in got:
+            if isinstance(g, BaseException):
+                failed += 1
+            else:
+                conns.append(g)
     await asyncio.sleep(hold_s)
-    closed_by_bridge = 0
-    for r, w in conns:
-        if r.at_eof() or w.is_closing() or r._buffer or r._eof:  # noqa: SLF001
-            closed_by_bridge += 1
+    for _, w in conns:
         w.close()
-    return len(conns), failed, closed_by_bridge
+    return len(conns), failed
 
 
 async def ws_abuser(host, port, token, mib):
@@ -152,20 +157,20 @@ async def main(args):
         poller = asyncio.create_task(poll.run())
         await asyncio.sleep(0.5)
         t0 = time.monotonic()
-        held, refused, closed = await idle_flood(host, port, n, args.hold_s)
+        held, refused = await idle_flood(host, port, n, args.hold_s)
         print(f"idle: {held} connections open ({refused} not opened, {n} asked), held "
-              f"{args.hold_s:.0f} s, {closed} closed by the bridge by then, "
-              f"{time.monotonic() - t0:.1f} s")
+              f"{args.hold_s:.0f} s, {time.monotonic() - t0:.1f} s in all; RSS peak "
+              f"{peak[0]:.1f} MB, now {bridge.rss_mb():.1f} MB")
         t0 = time.monotonic()
         results = await asyncio.gather(*[
             ws_abuser(host, port, bridge.token, args.ws_mib) for _ in range(args.ws)])
         statuses = {}
         for s, _ in results:
             statuses[s] = statuses.get(s, 0) + 1
-        most = max(m for _, m in results)
+        most = max((m for _, m in results), default=0.0)
         print(f"websockets: {args.ws} x {args.ws_mib} MiB: handshakes {statuses}, at most "
               f"{most:.0f} MiB written before the bridge closed a socket, "
-              f"{time.monotonic() - t0:.1f} s")
+              f"{time.monotonic() - t0:.1f} s; RSS now {bridge.rss_mb():.1f} MB")
         poll.stop.set()
         await poller
         await asyncio.sleep(1.0)
