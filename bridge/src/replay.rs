@@ -135,7 +135,7 @@ fn read_tlog(path: &Path) -> Result<Vec<Entry>> {
 /// ones on disk. The first segment's [`ControlEvent::Segment`] line (when it is a later
 /// segment of a rotated recording) is replaced by the events it carries; the later segments'
 /// header and segment lines are dropped (their events are already in force).
-fn read_recording(tlog: &Path) -> Result<(Vec<Stamped>, Vec<Entry>, u64)> {
+fn read_recording(tlog: &Path) -> Result<Recording> {
     let (base, first) = Paths::segment_of(tlog);
     let mut events = Vec::new();
     let mut entries = Vec::new();
@@ -161,7 +161,18 @@ fn read_recording(tlog: &Path) -> Result<(Vec<Stamped>, Vec<Entry>, u64)> {
         entries.extend(read_tlog(&paths.tlog)?);
         segments += 1;
     }
-    Ok((events, entries, segments))
+    Ok(Recording {
+        events,
+        entries,
+        segments,
+    })
+}
+
+/// A recording as read: its control log, its frames, the number of segments they came from.
+struct Recording {
+    events: Vec<Stamped>,
+    entries: Vec<Entry>,
+    segments: u64,
 }
 
 fn read_control_log(path: &Path) -> Result<Vec<Stamped>> {
@@ -249,12 +260,9 @@ pub fn replay(
     commands_csv: Option<&Path>,
     mut observe: impl FnMut(&controller::experiment::Sample<'_>),
 ) -> Result<Report> {
-    let (events, entries, segments) = read_recording(tlog)?;
     replay_traced(
         tlog,
-        &events,
-        entries,
-        segments,
+        read_recording(tlog)?,
         profile,
         commands_csv,
         &mut observe,
@@ -266,14 +274,18 @@ pub fn replay(
 /// (t_s, vehicle, recorded, replayed).
 fn replay_traced(
     tlog: &Path,
-    events: &[Stamped],
-    entries: Vec<Entry>,
-    segments: u64,
+    recording: Recording,
     profile: Option<Profile>,
     commands_csv: Option<&Path>,
     observe: &mut dyn FnMut(&controller::experiment::Sample<'_>),
     trace: &mut dyn FnMut(f64, u8, &MavMessage, &MavMessage),
 ) -> Result<Report> {
+    let Recording {
+        events,
+        entries,
+        segments,
+    } = recording;
+    let events = &events[..];
     let Some(Stamped {
         frames_in: frames_before,
         event:
@@ -479,14 +491,14 @@ struct Trace {
 pub fn main(args: &ReplayArgs) -> Result<Report> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let (events, entries, segments) = read_recording(&args.tlog)?;
-    let (cfg, mut mission, formation) = last_mission(&events)?;
+    let recording = read_recording(&args.tlog)?;
+    let (cfg, mut mission, formation) = last_mission(&recording.events)?;
     if let Some(p) = args.profile {
         mission.profile = p;
     }
     let fc = formation_config(&cfg, &mission, &formation);
     let dt = 1.0 / mission.control_rate_hz;
-    let steps = tick_count(&events);
+    let steps = tick_count(&recording.events);
     let info = RunInfo::new("replay", &fc, dt, steps as f64 * dt, None);
     let mut acc = MetricsAccumulator::new(info);
     let mut plots = experiment::plots::PlotRecorder::new(fc.offsets.len(), steps.max(1));
@@ -510,9 +522,7 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
     }
     let report = replay_traced(
         &args.tlog,
-        &events,
-        entries,
-        segments,
+        recording,
         args.profile,
         Some(&args.out.join("commands.csv")),
         &mut |s| {

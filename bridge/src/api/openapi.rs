@@ -210,8 +210,10 @@ mod tests {
 
     #[test]
     fn every_request_number_and_array_is_bounded_by_the_limits() {
-        let mut limits = Limits::default();
-        limits.max_offset_m = 123.0;
+        let limits = Limits {
+            max_offset_m: 123.0,
+            ..Limits::default()
+        };
         let doc = document(&limits, 4);
         let mut found = Vec::new();
         for name in [
