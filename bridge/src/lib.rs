@@ -31,6 +31,8 @@
 //! * [`api`]: the HTTP/WebSocket API and the dashboard.
 //! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
 //!   `plant`).
+//! * [`bench`]: the control path measured end to end against the plant (`bridge bench`,
+//!   feature `plant`), through the service's probe (`service::probe`).
 //!
 //! Feature `plant` (default): the built-in plant (`sitl-plant`) for the embedded default and
 //! `/sim`, and the `experiment` crate for `bridge simulate` and the replay's plots.
@@ -40,6 +42,8 @@
 
 pub mod adapters;
 pub mod api;
+#[cfg(feature = "plant")]
+pub mod bench;
 pub mod config;
 pub mod failsafe;
 pub mod firmware;

@@ -9,6 +9,8 @@
 //!                                # the `experiment` crate, with the `plant` feature)
 //! bridge replay FILE.tlog --out DIR [--profile P]
 //!                                # a recorded mission through the control loop again
+//! bridge bench --out DIR [--quick]
+//!                                # the control path measured end to end: DIR/bench.json
 //! ```
 //!
 //! Logs go to stderr through `tracing`; set `RUST_LOG` (e.g. `RUST_LOG=bridge=debug`) to
@@ -55,6 +57,10 @@ enum Command {
     /// the recorded commands again, or with --profile what the other law would have sent.
     #[cfg(feature = "plant")]
     Replay(bridge::replay::ReplayArgs),
+    /// Measure the bridge's control path against the plant on 127.0.0.1 (tick to send,
+    /// sample age, jitter, ingest, boats on one core, memory): writes DIR/bench.json.
+    #[cfg(feature = "plant")]
+    Bench(bridge::bench::BenchArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -73,6 +79,18 @@ struct ServeArgs {
 fn init_logs() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// The bench's logs: warnings only unless `RUST_LOG` says otherwise (the service's info
+/// lines would be written from the measured tasks).
+#[cfg(feature = "plant")]
+fn init_bench_logs() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
@@ -245,6 +263,33 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        #[cfg(feature = "plant")]
+        Some(Command::Bench(args)) => {
+            init_bench_logs();
+            match bridge::bench::main(&args) {
+                Ok(r) => {
+                    println!(
+                        "tick to send p99 {:.0} / {:.0} / {:.0} us at 50 / 100 / 200 Hz; ingest \
+                         {:.0} frames/s lossless; {} boats at 50 Hz on one core; {:.3} MB per \
+                         vehicle -> {}",
+                        r.control
+                            .first()
+                            .map_or(f64::NAN, |c| c.tick_to_send_us.p99),
+                        r.control.get(1).map_or(f64::NAN, |c| c.tick_to_send_us.p99),
+                        r.control.get(2).map_or(f64::NAN, |c| c.tick_to_send_us.p99),
+                        r.ingest_lossless_fps,
+                        r.vehicles_at_50hz_on_one_core,
+                        r.rss_mb_per_vehicle,
+                        args.out.join("bench.json").display()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Some(Command::Serve(args)) => {
             let mut config = match Config::from_file(&args.config) {
                 Ok(c) => c,

@@ -76,6 +76,17 @@ impl Link {
         events: mpsc::Sender<LinkEvent>,
         shutdown: watch::Receiver<bool>,
     ) -> Self {
+        Self::spawn_probed(id, endpoint, events, shutdown, None)
+    }
+
+    /// [`Link::spawn`], reporting every frame written to `probe` when given (`bridge bench`).
+    pub fn spawn_probed(
+        id: usize,
+        endpoint: Endpoint,
+        events: mpsc::Sender<LinkEvent>,
+        shutdown: watch::Receiver<bool>,
+        probe: Option<Arc<crate::service::probe::Probe>>,
+    ) -> Self {
         let (tx, rx) = mpsc::channel(OUTBOUND_CAPACITY);
         let counters = Arc::new(LinkCounters::default());
         let ctx = transport::Ctx {
@@ -83,6 +94,7 @@ impl Link {
             events,
             counters: counters.clone(),
             shutdown,
+            probe,
         };
         tokio::spawn(transport::run(endpoint.clone(), rx, ctx));
         Self {

@@ -32,6 +32,8 @@ pub struct Ctx {
     pub events: mpsc::Sender<LinkEvent>,
     pub counters: Arc<LinkCounters>,
     pub shutdown: watch::Receiver<bool>,
+    /// The bench's hook: told of every frame whose write returned (none otherwise).
+    pub probe: Option<Arc<crate::service::probe::Probe>>,
 }
 
 impl Ctx {
@@ -138,7 +140,12 @@ async fn session<S: AsyncRead + AsyncWrite + Unpin>(
             out = rx.recv() => match out {
                 Some(bytes) => {
                     match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&bytes)).await {
-                        Ok(Ok(())) => { ctx.counters.frames_out.fetch_add(1, Ordering::Relaxed); }
+                        Ok(Ok(())) => {
+                            if let Some(p) = &ctx.probe {
+                                p.written(ctx.id, &bytes);
+                            }
+                            ctx.counters.frames_out.fetch_add(1, Ordering::Relaxed);
+                        }
                         Ok(Err(e)) => return format!("write: {e}"),
                         Err(_) => return "write timed out".into(),
                     }
@@ -256,6 +263,7 @@ async fn tcp_in(
                     events: ctx.events.clone(),
                     counters: ctx.counters.clone(),
                     shutdown: ctx.shutdown.clone(),
+                    probe: ctx.probe.clone(),
                 };
                 let clients = clients.clone();
                 tokio::spawn(async move {
@@ -353,6 +361,9 @@ async fn udp(
                     }
                 }
                 if sent {
+                    if let Some(p) = &ctx.probe {
+                        p.written(ctx.id, &bytes);
+                    }
                     ctx.counters.frames_out.fetch_add(1, Ordering::Relaxed);
                 } else {
                     ctx.counters.dropped_out.fetch_add(1, Ordering::Relaxed);

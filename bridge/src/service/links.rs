@@ -13,6 +13,8 @@ use tokio::sync::{mpsc, watch};
 use crate::config::Config;
 use crate::link::{codec, Endpoint, Link, LinkEvent};
 
+use super::probe::Probe;
+
 /// What was heard on a link, which decides the version we answer in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 enum Heard {
@@ -47,12 +49,28 @@ impl Links {
         events: &mpsc::Sender<LinkEvent>,
         shutdown: &watch::Receiver<bool>,
     ) -> (Self, Vec<usize>) {
+        Self::spawn_probed(cfg, events, shutdown, None)
+    }
+
+    /// [`Links::spawn`], each link reporting its writes to `probe` when given.
+    pub fn spawn_probed(
+        cfg: &Config,
+        events: &mpsc::Sender<LinkEvent>,
+        shutdown: &watch::Receiver<bool>,
+        probe: Option<Arc<Probe>>,
+    ) -> (Self, Vec<usize>) {
         let mut slots: Vec<Slot> = Vec::new();
         let mut by_endpoint: HashMap<String, usize> = HashMap::new();
         let spawn = |slots: &mut Vec<Slot>, e: &Endpoint| {
             let id = slots.len();
             slots.push(Slot {
-                link: Link::spawn(id, e.clone(), events.clone(), shutdown.clone()),
+                link: Link::spawn_probed(
+                    id,
+                    e.clone(),
+                    events.clone(),
+                    shutdown.clone(),
+                    probe.clone(),
+                ),
                 seq: 0,
                 heard: Heard::Nothing,
             });

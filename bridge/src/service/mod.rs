@@ -9,6 +9,7 @@
 //! * [`control`]: the control loop, sans-IO (`tick(now, registry) -> commands`).
 //! * [`publish`]: status, fault report and telemetry to the clients.
 //! * [`plant`]: the built-in plant behind the service (feature `plant`).
+//! * [`probe`]: the optional measurement hooks of `bridge bench` ([`start_probed`]).
 //! * the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
 //!   the failsafes (`crate::failsafe`) and the recorder task (`crate::recorder`).
 
@@ -16,6 +17,7 @@ pub mod clock;
 pub mod control;
 pub mod links;
 pub mod plant;
+pub mod probe;
 pub mod publish;
 mod task;
 
@@ -26,7 +28,6 @@ pub use task::{StartError, Summary};
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
-#[cfg(feature = "plant")]
 use std::sync::Arc;
 
 use tokio::sync::{broadcast, mpsc, watch};
@@ -45,6 +46,8 @@ pub struct Running {
     pub tlog: Option<PathBuf>,
     /// The controller's CSV, when recording.
     pub csv: Option<PathBuf>,
+    /// The measurement hooks, when started with [`start_probed`].
+    pub probe: Option<Arc<probe::Probe>>,
     shutdown: watch::Sender<bool>,
     task: JoinHandle<Summary>,
 }
@@ -135,8 +138,17 @@ pub fn plant_vehicles(
 /// Starts the service; with `config.plant` set (and no `plant` given) the built-in plant is
 /// spawned in-process first and, if no vehicles are configured, the service connects to
 /// every instance over TCP on 127.0.0.1.
+pub async fn start(config: Config, plant: Option<Plant>) -> Result<Running, StartError> {
+    start_probed(config, plant, None).await
+}
+
+/// [`start`], with the measurement hooks reporting to `observer` when given (`bridge bench`).
 #[cfg_attr(not(feature = "plant"), allow(unused_mut, clippy::clone_on_copy))]
-pub async fn start(mut config: Config, plant: Option<Plant>) -> Result<Running, StartError> {
+pub async fn start_probed(
+    mut config: Config,
+    plant: Option<Plant>,
+    observer: Option<mpsc::UnboundedSender<probe::Observation>>,
+) -> Result<Running, StartError> {
     #[cfg(feature = "plant")]
     let plant = match (plant, config.plant.clone()) {
         (Some(p), _) => Some(p),
@@ -160,6 +172,7 @@ pub async fn start(mut config: Config, plant: Option<Plant>) -> Result<Running, 
         &ev_tx,
         &shutdown_rx,
         telemetry_tx.clone(),
+        observer,
     )
     .await?;
     let p = service.publisher();
@@ -173,6 +186,7 @@ pub async fn start(mut config: Config, plant: Option<Plant>) -> Result<Running, 
     };
     let tlog = service.recording().map(|r| r.tlog.clone());
     let csv = service.recording().map(|r| r.csv.clone());
+    let probe = service.probe();
     drop(ev_tx);
     let task = tokio::spawn(service.run(ev_rx, req_rx, shutdown_rx));
     Ok(Running {
@@ -181,6 +195,7 @@ pub async fn start(mut config: Config, plant: Option<Plant>) -> Result<Running, 
         vehicles: config.vehicles,
         tlog,
         csv,
+        probe,
         shutdown: shutdown_tx,
         task,
     })

@@ -44,6 +44,7 @@ use super::clock::Clock;
 use super::control::{ControlLoop, Tick};
 use super::links::Links;
 use super::plant::Plant;
+use super::probe::{self, Observation, Probe};
 use super::publish::{self, Publisher, View};
 
 /// Why the service could not start.
@@ -105,6 +106,10 @@ pub(super) struct Service {
     commands: Vec<(u8, MavMessage)>,
     /// The CSV row of a step (kept to reuse its storage).
     row: StepRow,
+    /// The measurement hooks (`bridge bench`); none otherwise.
+    probe: Option<Arc<Probe>>,
+    /// The probed commands of the tick under way.
+    probed: Vec<probe::Sent>,
 }
 
 /// A CSV line of the paper's formation is about 2.5 KiB.
@@ -126,10 +131,12 @@ impl Service {
         events: &mpsc::Sender<LinkEvent>,
         shutdown: &watch::Receiver<bool>,
         telemetry: broadcast::Sender<Arc<TelemetryFrame>>,
+        observer: Option<mpsc::UnboundedSender<Observation>>,
     ) -> Result<Self, StartError> {
         let clock = Clock::start();
         let now = clock.now();
-        let (links, link_of) = Links::spawn(&cfg, events, shutdown);
+        let probe = observer.map(|tx| Arc::new(Probe::new(clock, tx)));
+        let (links, link_of) = Links::spawn_probed(&cfg, events, shutdown, probe.clone());
         let mission = cfg.mission.clone();
         let formation = cfg.formation.clone();
         let (registry, roles) = fleet(&cfg, &mission, &link_of);
@@ -170,6 +177,8 @@ impl Service {
             commands: Vec::new(),
             row: StepRow::new(csv_columns(&roles)),
             cfg,
+            probe,
+            probed: Vec::new(),
         };
         let header = ControlEvent::Header {
             unix_start_us: s.clock.unix_start_us(),
@@ -183,6 +192,10 @@ impl Service {
 
     pub fn publisher(&self) -> &Publisher {
         &self.publisher
+    }
+
+    pub fn probe(&self) -> Option<Arc<Probe>> {
+        self.probe.clone()
     }
 
     pub fn recording(&self) -> Option<&crate::recorder::Paths> {
@@ -230,7 +243,7 @@ impl Service {
                         control = self.control_interval();
                     }
                 }
-                _ = control.tick() => self.on_tick(),
+                scheduled = control.tick() => self.on_tick(scheduled),
                 _ = heartbeat.tick() => self.send_heartbeats(),
                 _ = house.tick() => self.housekeeping(),
             }
@@ -299,7 +312,10 @@ impl Service {
         self.links.heard(link, frame.version);
         let gcs = self.links.is_gcs(link);
         if !gcs {
-            self.registry.ingest(&frame, now);
+            let ingested = self.registry.ingest(&frame, now);
+            if let (Some(p), Some(_)) = (&self.probe, ingested) {
+                p.ingest();
+            }
         }
         let raw = Arc::new(std::mem::take(&mut frame.raw));
         if let Some(r) = self.recorder.as_mut() {
@@ -329,20 +345,24 @@ impl Service {
         }
     }
 
-    /// Encodes `msg` from us and sends it on `link` (recorded at `now`).
-    fn send_on(&mut self, link: usize, msg: &MavMessage, now: Instant) {
-        if let Some(raw) = self.links.send(link, msg) {
-            if let Some(r) = self.recorder.as_mut() {
-                r.frame(self.clock.unix_us(now), raw, false);
-            }
+    /// Encodes `msg` from us and sends it on `link` (recorded at `now`); the frame queued.
+    fn send_on(&mut self, link: usize, msg: &MavMessage, now: Instant) -> Option<Arc<Vec<u8>>> {
+        let raw = self.links.send(link, msg)?;
+        if let Some(r) = self.recorder.as_mut() {
+            r.frame(self.clock.unix_us(now), raw.clone(), false);
         }
+        Some(raw)
     }
 
-    /// Sends `msg` to vehicle `sysid`.
-    fn send_to(&mut self, sysid: u8, msg: &MavMessage, now: Instant) {
-        if let Some(link) = self.registry.get(sysid).map(|v| v.link) {
-            self.send_on(link, msg, now);
-        }
+    /// Sends `msg` to vehicle `sysid`; the link and the frame queued.
+    fn send_to(
+        &mut self,
+        sysid: u8,
+        msg: &MavMessage,
+        now: Instant,
+    ) -> Option<(usize, Arc<Vec<u8>>)> {
+        let link = self.registry.get(sysid).map(|v| v.link)?;
+        self.send_on(link, msg, now).map(|raw| (link, raw))
     }
 
     fn send_heartbeats(&mut self) {
@@ -353,8 +373,8 @@ impl Service {
         }
     }
 
-    /// The control tick.
-    fn on_tick(&mut self) {
+    /// The control tick the interval scheduled at `scheduled`.
+    fn on_tick(&mut self, scheduled: Instant) {
         let now = self.clock.now();
         let t_s = self.clock.t_s(now);
         let state = self.run.state();
@@ -387,9 +407,20 @@ impl Service {
             &mut out,
         );
         for (id, msg) in out.drain(..) {
-            self.send_to(id, &msg, now);
+            let sent = self.send_to(id, &msg, now);
+            if let (Some(p), Some((link, raw))) = (&self.probe, sent) {
+                let v = self.registry.get(id);
+                self.probed.push(probe::Sent {
+                    link,
+                    seq: probe::sequence(&raw).unwrap_or_default(),
+                    sample_us: v.and_then(|v| v.local).map(|l| p.us(l.at)),
+                });
+            }
         }
         self.commands = out;
+        if let Some(p) = &self.probe {
+            p.tick(scheduled, now, std::mem::take(&mut self.probed));
+        }
         match tick {
             Tick::Skipped(why) => tracing::debug!(%why, "tick skipped"),
             Tick::Stepped | Tick::Paused => {
