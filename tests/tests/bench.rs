@@ -53,7 +53,8 @@ fn quick_bench_writes_every_figure() {
     let vehicles = number(&v, "vehicles_at_50hz_on_one_core");
     assert!(vehicles >= 0.0 && vehicles.fract() == 0.0, "{vehicles}");
     assert!(number(&v, "rss_mb_per_vehicle").abs() < 1000.0, "{text}");
-    ordered(&v, "loopback_rtt_us", false);
+    assert!(number(&v, "loopback_rtt_us.p50") > 0.0, "{text}");
+    ordered(&v, "loopback_rtt", true);
     // Every rate was measured over ticks that sent the fleet's commands.
     assert_eq!(report.control.len(), 3);
     for r in &report.control {
