@@ -32,6 +32,8 @@
 //! * [`api`]: the HTTP/WebSocket API and the dashboard.
 //! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
 //!   `plant`).
+//! * [`bench`]: the control path measured end to end against the plant (`bridge bench`,
+//!   feature `plant`), through the service's probe (`service::probe`).
 //!
 //! Feature `plant` (default): the built-in plant (`sitl-plant`) for the embedded default and
 //! `/sim`, and the `experiment` crate for `bridge simulate` and the replay's plots.
@@ -41,6 +43,8 @@
 
 pub mod adapters;
 pub mod api;
+#[cfg(feature = "plant")]
+pub mod bench;
 pub mod config;
 pub mod failsafe;
 pub mod firmware;
