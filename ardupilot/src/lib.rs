@@ -12,6 +12,9 @@
 //!   bridge switches to), which need a position estimate, and HEARTBEAT.base_mode.
 //! * [`magic`]: magic numbers of commands and parameters ([`FORCE_ARM_MAGIC`],
 //!   [`GUID_OPTIONS_THRUST`], the autopilot's component id).
+//! * [`signing`]: MAVLink 2 message signing on raw frames ([`signing::SigningKey`],
+//!   [`signing::Signer`], [`signing::Verifier`]); the one stateful part here (the
+//!   timestamps of each signed stream), no I/O.
 //! * [`geo`]: the flat-earth geodetic frame ArduPilot uses ([`LOCATION_SCALING_FACTOR`],
 //!   longitude scaled by cos(latitude)): [`Geo`] points, [`GlobalInt`] integer units, and
 //!   [`GeoFrame`], local NED around an origin.
@@ -22,6 +25,7 @@
 pub mod geo;
 pub mod magic;
 pub mod mode;
+pub mod signing;
 
 pub use geo::{Geo, GeoFrame, GlobalInt, LOCATION_SCALING_FACTOR};
 pub use magic::{AUTOPILOT_COMPONENT, FORCE_ARM_MAGIC, GUID_OPTIONS_THRUST};

@@ -15,6 +15,7 @@ use crate::handle::{
     FormationDef, MissionDef, ReferenceDef, UavActuation, UsvActuation, VehicleKind,
 };
 use crate::link::Endpoint;
+use ardupilot::signing::SigningKey;
 
 /// One vehicle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -24,8 +25,49 @@ pub struct VehicleConfig {
     pub sysid: u8,
     pub kind: VehicleKind,
     /// Endpoint URL (`tcpout://127.0.0.1:5760`, `udpin://127.0.0.1:14550`, ...). Vehicles may
-    /// share one endpoint (frames are routed by system id).
+    /// share one endpoint (frames are routed by system id); a frame counts only for the
+    /// vehicles of the endpoint it came on.
     pub endpoint: Endpoint,
+    /// MAVLink 2 signing key of this vehicle's link, 64 hex digits: what we send is signed
+    /// and only frames signed with it are taken. Never printed, logged, recorded or served.
+    #[serde(default, skip_serializing)]
+    pub signing_key: Option<SigningKey>,
+    /// Or a file holding the key's 64 hex digits (not recorded either).
+    #[serde(default, skip_serializing)]
+    pub signing_key_file: Option<PathBuf>,
+    /// The link id of our signatures on this link (0..=255).
+    #[serde(default)]
+    pub signing_link_id: u8,
+}
+
+impl VehicleConfig {
+    /// A vehicle on `endpoint` whose link does not sign.
+    pub fn new(sysid: u8, kind: VehicleKind, endpoint: Endpoint) -> Self {
+        Self {
+            sysid,
+            kind,
+            endpoint,
+            signing_key: None,
+            signing_key_file: None,
+            signing_link_id: 0,
+        }
+    }
+
+    /// The signing key of this vehicle's link, if it signs (read from `signing_key_file`
+    /// when that is given); the error names the field.
+    pub fn signing(&self, i: usize) -> Result<Option<SigningKey>, ConfigError> {
+        match (&self.signing_key, &self.signing_key_file) {
+            (Some(_), Some(_)) => Err(invalid(
+                &format!("vehicles[{i}].signing_key"),
+                "give signing_key or signing_key_file, not both",
+            )),
+            (Some(k), None) => Ok(Some(k.clone())),
+            (None, Some(path)) => SigningKey::from_file(path)
+                .map(Some)
+                .map_err(|e| invalid(&format!("vehicles[{i}].signing_key_file"), e.to_string())),
+            (None, None) => Ok(None),
+        }
+    }
 }
 
 /// The bridge's own MAVLink identity.
@@ -428,6 +470,16 @@ impl Config {
                     "duplicate system id",
                 ));
             }
+            // Vehicles on one endpoint share its link, so its signing.
+            let signing = (v.signing(i)?, v.signing_link_id);
+            for (j, w) in self.vehicles[..i].iter().enumerate() {
+                if w.endpoint == v.endpoint && (w.signing(j)?, w.signing_link_id) != signing {
+                    return Err(invalid(
+                        &format!("vehicles[{i}].signing_key"),
+                        format!("vehicle {} is on the same endpoint with other signing (key or link id)", w.sysid),
+                    ));
+                }
+            }
         }
         let usvs = self
             .vehicles
@@ -629,6 +681,51 @@ mod tests {
         assert_eq!(
             c.scaling.rover_velocity,
             crate::adapters::RoverVelocityMode::Course
+        );
+    }
+
+    fn one_boat(signing: &str) -> String {
+        format!(
+            "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"tcpout://127.0.0.1:5760\"\n{signing}\n[formation]\nusv_offsets = [[0.0, 0.0]]\n"
+        )
+    }
+
+    #[test]
+    fn signing_keys_are_checked_and_never_serialized() {
+        let hex = "a1".repeat(32);
+        let c = Config::from_toml(
+            &one_boat(&format!("signing_key = \"{hex}\"\nsigning_link_id = 7")),
+            "t",
+        )
+        .unwrap();
+        assert!(c.vehicles[0].signing(0).unwrap().is_some());
+        assert_eq!(c.vehicles[0].signing_link_id, 7);
+        let json = serde_json::to_string(&c).unwrap();
+        assert!(!json.contains(&hex) && !json.contains("signing_key"), "{json}");
+        assert!(!format!("{c:?}").contains(&hex));
+        for (bad, field) in [
+            ("signing_key = \"abcd\"", "signing_key"),
+            (&*format!("signing_key = \"{}zz\"", "0".repeat(62)), "signing_key"),
+            ("signing_key_file = \"/nonexistent/key\"", "vehicles[0].signing_key_file"),
+            (
+                &*format!("signing_key = \"{hex}\"\nsigning_key_file = \"k\""),
+                "vehicles[0].signing_key",
+            ),
+        ] {
+            let e = Config::from_toml(&one_boat(bad), "t").unwrap_err().to_string();
+            assert!(e.contains(field), "{bad}: {e}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("key");
+        std::fs::write(&path, format!("{hex}\n")).unwrap();
+        let c = Config::from_toml(
+            &one_boat(&format!("signing_key_file = {:?}", path.display().to_string())),
+            "t",
+        )
+        .unwrap();
+        assert_eq!(
+            c.vehicles[0].signing(0).unwrap(),
+            Some(SigningKey::from_hex(&hex).unwrap())
         );
     }
 }

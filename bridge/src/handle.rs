@@ -129,6 +129,28 @@ pub struct LinkHealth {
     pub dropped: u64,
     /// Marked lost by the failsafe (stale beyond the configured time).
     pub lost: bool,
+    /// What the vehicle's link refused or dropped (counted per link: vehicles sharing an
+    /// endpoint show the same counts).
+    #[serde(default)]
+    pub refused: LinkRefusals,
+}
+
+/// Frames a vehicle link refused, by reason, and dropped under flood.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, ToSchema)]
+pub struct LinkRefusals {
+    /// Whether the link signs (MAVLink 2 signing configured).
+    pub signed: bool,
+    /// Frames claiming a system id that is not a vehicle of this link.
+    pub foreign: u64,
+    /// Frames with a payload longer than their message's.
+    pub oversize: u64,
+    /// Signing links: unsigned, MAVLink 1, wrongly signed and replayed frames.
+    pub unsigned: u64,
+    pub v1: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
+    /// Admitted frames dropped (oldest first) because the link's queue was full.
+    pub inbox_dropped: u64,
 }
 
 /// One vehicle in GET /status.

@@ -296,6 +296,7 @@ impl Vehicle {
             message_rate_hz: self.rate.rate(now),
             dropped: self.seq.dropped,
             lost: self.lost,
+            refused: Default::default(),
         }
     }
 
@@ -482,6 +483,9 @@ pub struct Registry {
     pub frame: Option<MissionFrame>,
     /// Frames from systems that are not configured vehicles (GCSs, companions, strangers).
     pub foreign_frames: u64,
+    /// Frames of a vehicle's system id from a component other than its autopilot (a
+    /// camera, a gimbal, a GCS-type component): not applied.
+    pub other_component_frames: u64,
 }
 
 impl Registry {
@@ -506,13 +510,20 @@ impl Registry {
     }
 
     /// Applies a frame received on a vehicle link at `now`. Returns the vehicle's sysid when
-    /// it belongs to a configured vehicle.
+    /// it belongs to a configured vehicle and comes from its autopilot component
+    /// (MAV_COMP_ID_AUTOPILOT1); other components' frames are counted, not applied.
     pub fn ingest(&mut self, frame: &Frame, now: Instant) -> Option<u8> {
         let sysid = u8::try_from(frame.header.system_id).ok()?;
         let Some(&i) = self.by_sysid.get(&sysid) else {
             self.foreign_frames += 1;
             return None;
         };
+        // Only the autopilot's telemetry drives control (the link admitted the frame for
+        // its system id; `crate::link::admit`).
+        if frame.header.component_id != ardupilot::AUTOPILOT_COMPONENT {
+            self.other_component_frames += 1;
+            return None;
+        }
         let frame_ref = self.frame;
         let v = &mut self.vehicles[i];
         v.seq.observe(

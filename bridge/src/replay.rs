@@ -32,7 +32,7 @@ use mavlink::{MavlinkVersion, Message};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
-use crate::link::{Decoder, Frame};
+use crate::link::{codec, Decoder, Frame};
 use crate::recorder::{ControlEvent, Paths, Stamped};
 use crate::service::clock::Clock;
 use crate::service::{fleet, formation_config, roles_of, ControlLoop, Tick};
@@ -97,13 +97,13 @@ fn read_tlog(path: &Path) -> Result<Vec<Entry>> {
         b.copy_from_slice(stamp);
         let unix_us = u64::from_be_bytes(b);
         let rest = &bytes[i + 8..];
-        let len = match rest.first() {
-            Some(0xFE) => 8 + usize::from(*rest.get(1).unwrap_or(&0)),
-            Some(0xFD) => {
-                let signed = rest.get(2).is_some_and(|f| f & 1 != 0);
-                12 + usize::from(*rest.get(1).unwrap_or(&0)) + if signed { 13 } else { 0 }
+        let len = match codec::layout(rest) {
+            Ok(l) => l.len,
+            Err(codec::LayoutError::Short) => {
+                tracing::warn!(path = %path.display(), byte = i, "partial last entry ignored");
+                break;
             }
-            _ => bail!("{}: no frame at byte {}", path.display(), i + 8),
+            Err(e) => bail!("{}: no frame at byte {}: {e}", path.display(), i + 8),
         };
         let Some(raw) = rest.get(..len) else {
             tracing::warn!(path = %path.display(), byte = i, "partial last entry ignored");

@@ -6,12 +6,12 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use bridge::link::codec::encode;
-use bridge::link::{Endpoint, Link, LinkEvent};
+use bridge::link::{Endpoint, Inbox, Link, LinkEvent, Policy};
 use mavlink::dialects::ardupilotmega::{MavMessage, HEARTBEAT_DATA};
 use mavlink::{MavHeader, MavlinkVersion};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
-use tokio::sync::{mpsc, watch};
+use tokio::sync::{mpsc, watch, Notify};
 use tokio::time::timeout;
 
 const T: Duration = Duration::from_secs(5);
@@ -30,45 +30,65 @@ fn frame(sys: u32, version: MavlinkVersion) -> Vec<u8> {
     .unwrap()
 }
 
-async fn next_frame(rx: &mut mpsc::Receiver<LinkEvent>) -> bridge::link::Frame {
-    loop {
-        match timeout(T, rx.recv())
-            .await
-            .expect("event in time")
-            .expect("open")
-        {
-            LinkEvent::Frame { frame, .. } => return *frame,
-            _ => continue,
-        }
-    }
+/// What a link hands the service: its connection events and its inbox.
+struct Rx {
+    events: mpsc::Receiver<LinkEvent>,
+    inbox: Arc<Inbox>,
+    ready: Arc<Notify>,
 }
 
-async fn wait_connected(rx: &mut mpsc::Receiver<LinkEvent>) {
+/// Starts a link on `url` that admits every system.
+fn spawn(url: &str, stop: watch::Receiver<bool>) -> (Link, Rx) {
+    let (tx, events) = mpsc::channel(64);
+    let ready = Arc::new(Notify::new());
+    let inbox = Arc::new(Inbox::new(ready.clone()));
+    let link = Link::spawn(
+        0,
+        url.parse().unwrap(),
+        Policy::default(),
+        inbox.clone(),
+        tx,
+        stop,
+    );
+    (
+        link,
+        Rx {
+            events,
+            inbox,
+            ready,
+        },
+    )
+}
+
+async fn next_frame(rx: &mut Rx) -> bridge::link::Frame {
+    frame_within(rx, T).await.expect("frame in time")
+}
+
+async fn wait_connected(rx: &mut Rx) {
     loop {
-        if let LinkEvent::Connected { .. } =
-            timeout(T, rx.recv()).await.expect("in time").expect("open")
+        if let LinkEvent::Connected { .. } = timeout(T, rx.events.recv())
+            .await
+            .expect("in time")
+            .expect("open")
         {
             return;
         }
     }
 }
 
-async fn frame_within(
-    rx: &mut mpsc::Receiver<LinkEvent>,
-    d: Duration,
-) -> Option<bridge::link::Frame> {
+async fn frame_within(rx: &mut Rx, d: Duration) -> Option<bridge::link::Frame> {
     timeout(d, async {
         loop {
-            match rx.recv().await {
-                Some(LinkEvent::Frame { frame, .. }) => return Some(*frame),
-                Some(_) => continue,
-                None => return None,
+            let mut got = Vec::new();
+            rx.inbox.take(1, &mut got);
+            if let Some(f) = got.pop() {
+                return *f;
             }
+            rx.ready.notified().await;
         }
     })
     .await
     .ok()
-    .flatten()
 }
 
 fn free_port() -> u16 {
@@ -83,14 +103,8 @@ fn free_port() -> u16 {
 async fn tcpout_reconnects_and_reads_v1_v2_through_garbage() {
     let server = TcpListener::bind("127.0.0.1:0").await.unwrap();
     let port = server.local_addr().unwrap().port();
-    let (tx, mut rx) = mpsc::channel(64);
     let (_stop, stop_rx) = watch::channel(false);
-    let link = Link::spawn(
-        0,
-        format!("tcpout://127.0.0.1:{port}").parse().unwrap(),
-        tx,
-        stop_rx,
-    );
+    let (link, mut rx) = spawn(&format!("tcpout://127.0.0.1:{port}"), stop_rx);
     let (mut s, _) = timeout(T, server.accept()).await.unwrap().unwrap();
     wait_connected(&mut rx).await;
     let mut bytes = vec![0x00, 0xFE, 0x05, 0x13, 0x37];
@@ -126,10 +140,9 @@ async fn tcpout_reconnects_and_reads_v1_v2_through_garbage() {
 #[tokio::test]
 async fn tcpin_serves_several_clients() {
     let port = free_port();
-    let (tx, mut rx) = mpsc::channel(64);
     let (_stop, stop_rx) = watch::channel(false);
     let ep: Endpoint = format!("tcpin://127.0.0.1:{port}").parse().unwrap();
-    let link = Link::spawn(0, ep, tx, stop_rx);
+    let (link, mut rx) = spawn(&ep.to_string(), stop_rx);
     let connect = || async {
         for _ in 0..50 {
             if let Ok(s) = TcpStream::connect(("127.0.0.1", port)).await {
@@ -165,14 +178,8 @@ async fn udpin_answers_every_peer() {
         let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         s.local_addr().unwrap().port()
     };
-    let (tx, mut rx) = mpsc::channel(64);
     let (_stop, stop_rx) = watch::channel(false);
-    let link = Link::spawn(
-        0,
-        format!("udpin://127.0.0.1:{port}").parse().unwrap(),
-        tx,
-        stop_rx,
-    );
+    let (link, mut rx) = spawn(&format!("udpin://127.0.0.1:{port}"), stop_rx);
     let a = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let b = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     // The server may not be bound yet: resend until heard.

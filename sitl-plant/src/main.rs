@@ -7,7 +7,7 @@
 //!     [--ready-after S] [--physics-hz HZ] [--local-origin ekf|world]
 //!     [--lockstep] [--control-port P] [--wait-for-client] [--gps-fix-after S]
 //!     [--startup-mode-after S] [--rover-sched-loop-rate HZ] [--copter-disarm-delay S]
-//!     [--environment calm|rig]
+//!     [--environment calm|rig] [--signing-key-file INSTANCE=FILE]...
 //! ```
 //!
 //! Command-line options override the configuration file. Prints one line
@@ -18,7 +18,8 @@ use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 
 use clap::Parser;
-use sitl_plant::autopilot::{spawn_plant, LocalOrigin, PlantConfig};
+use ardupilot::signing::SigningKey;
+use sitl_plant::autopilot::{spawn_plant, InstanceSigning, LocalOrigin, PlantConfig};
 
 #[derive(Debug, Parser)]
 #[command(name = "sitl-plant", version, about)]
@@ -87,6 +88,22 @@ struct Args {
     /// boats, wave drift, hulls with little sideways drag, like a real ArduPilot SITL rig).
     #[arg(long, value_parser = parse_sea)]
     environment: Option<Sea>,
+    /// MAVLink 2 signing of instance INSTANCE with the key in FILE (64 hex digits; a file,
+    /// so that the key is not on the command line): it signs what it sends and reads only
+    /// frames signed with it. Repeat for more instances.
+    #[arg(long, value_parser = parse_signing)]
+    signing_key_file: Vec<InstanceSigning>,
+}
+
+fn parse_signing(s: &str) -> Result<InstanceSigning, String> {
+    let (instance, path) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected INSTANCE=FILE, got {s}"))?;
+    let instance = instance
+        .parse()
+        .map_err(|e| format!("instance {instance}: {e}"))?;
+    let key = SigningKey::from_file(std::path::Path::new(path)).map_err(|e| e.to_string())?;
+    Ok(InstanceSigning { instance, key })
 }
 
 /// The `--environment` choice.
@@ -172,6 +189,10 @@ fn config(args: &Args) -> Result<PlantConfig, Box<dyn std::error::Error>> {
     }
     if args.environment == Some(Sea::Rig) {
         cfg = cfg.with_rig_sea();
+    }
+    for s in &args.signing_key_file {
+        cfg.signing.retain(|t| t.instance != s.instance);
+        cfg.signing.push(s.clone());
     }
     cfg.validate()?;
     Ok(cfg)

@@ -19,14 +19,14 @@ async fn a_vehicle_that_refuses_to_arm_stops_the_mission_with_the_reason() {
     let mut cfg = Config {
         origin: Some(Geo::from_int(lat, lon, alt)),
         serve_api: false,
-        vehicles: vec![VehicleConfig {
-            sysid: 7,
-            kind: VehicleKind::Usv,
-            endpoint: Endpoint::TcpOut {
+        vehicles: vec![VehicleConfig::new(
+            7,
+            VehicleKind::Usv,
+            Endpoint::TcpOut {
                 host: "127.0.0.1".into(),
                 port: fake.port,
             },
-        }],
+        )],
         ..Config::default()
     };
     cfg.formation.usv_offsets = vec![[0.0, 0.0]];

@@ -11,16 +11,15 @@ use bridge::service;
 use sitl_plant::autopilot::spawn_plant;
 use tests::{bridge_config, plant_config, start_mission};
 
-/// Frames in a tlog by our own parse of the layout: (total, from `sysid`).
+/// Frames in a tlog by the bridge's frame layout: (total, from `sysid`).
 fn count_frames(path: &Path, sysid: u8) -> (u64, u64) {
     let bytes = std::fs::read(path).expect("tlog");
     let (mut i, mut total, mut ours) = (0usize, 0u64, 0u64);
     while i + 8 < bytes.len() {
         let b = &bytes[i + 8..];
-        let len = match b[0] {
-            0xFE => 8 + usize::from(b[1]),
-            0xFD => 12 + usize::from(b[1]) + if b[2] & 1 != 0 { 13 } else { 0 },
-            other => panic!("not a frame start at {}: {other:#x}", i + 8),
+        let len = match bridge::link::codec::layout(b) {
+            Ok(l) => l.len,
+            Err(e) => panic!("no frame at {}: {e}", i + 8),
         };
         if bridge::link::codec::raw_system_id(b) == Some(sysid) {
             ours += 1;

@@ -4,14 +4,17 @@
 //! The same [`Decoder`] serves streams (TCP, serial: bytes arrive in arbitrary chunks) and
 //! datagrams. A byte that does not start a CRC-valid frame is skipped and counted; a frame
 //! whose CRC is valid but whose payload does not decode (an enum value unknown to the
-//! dialect) is counted too. Nothing here panics on any input.
+//! dialect) is counted too, and so is one whose payload is longer than its message's
+//! longest ([`max_payload_len`]), which is dropped. [`layout`] is the one statement of the
+//! frame lengths. Nothing here panics on any input.
 
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion, Message};
 
 const STX_V1: u8 = 0xFE;
 const STX_V2: u8 = 0xFD;
-const V2_SIGNED: u8 = 0x01;
+const V2_SIGNED: u8 = ardupilot::signing::IFLAG_SIGNED;
+const SIGNATURE_LEN: usize = ardupilot::signing::SIGNATURE_LEN;
 /// Upper bound of the decoder's buffer; older bytes are dropped (and counted) beyond it.
 const MAX_BUFFER: usize = 64 * 1024;
 
@@ -35,6 +38,8 @@ pub struct DecodeStats {
     pub bad_crc: u64,
     /// CRC-valid frames whose payload did not decode.
     pub undecodable: u64,
+    /// CRC-valid frames whose payload is longer than their message's (refused).
+    pub oversize: u64,
     /// Frames decoded.
     pub frames: u64,
 }
@@ -89,6 +94,9 @@ impl Decoder {
                     self.stats.skipped_bytes += 1;
                     self.buf.drain(..1);
                 }
+                Try::Drop(len) => {
+                    self.buf.drain(..len);
+                }
                 Try::Frame(len, frame) => {
                     self.buf.drain(..len);
                     match frame.message {
@@ -103,34 +111,15 @@ impl Decoder {
 
     fn try_frame(&mut self) -> Try {
         let b = &self.buf;
-        let (version, header_len, len) = match b.first() {
-            Some(&STX_V1) => {
-                let Some(&plen) = b.get(1) else {
-                    return Try::NeedMore;
-                };
-                (MavlinkVersion::V1, 6usize, 6 + usize::from(plen) + 2)
-            }
-            Some(&STX_V2) => {
-                let (Some(&plen), Some(&incompat)) = (b.get(1), b.get(2)) else {
-                    return Try::NeedMore;
-                };
-                if incompat & !V2_SIGNED != 0 {
-                    return Try::Skip;
-                }
-                let sig = if incompat & V2_SIGNED != 0 { 13 } else { 0 };
-                (
-                    MavlinkVersion::V2,
-                    10usize,
-                    10 + usize::from(plen) + 2 + sig,
-                )
-            }
-            _ => return Try::Skip,
+        let l = match layout(b) {
+            Ok(l) => l,
+            Err(LayoutError::Short) => return Try::NeedMore,
+            Err(LayoutError::NotAFrame) => return Try::Skip,
         };
-        if b.len() < len {
+        if b.len() < l.len {
             return Try::NeedMore;
         }
-        let plen = usize::from(b[1]);
-        let (seq, sys, comp, id) = match version {
+        let (seq, sys, comp, id) = match l.version {
             MavlinkVersion::V1 => (b[2], b[3], b[4], u32::from(b[5])),
             MavlinkVersion::V2 => (
                 b[4],
@@ -139,20 +128,26 @@ impl Decoder {
                 u32::from(b[7]) | (u32::from(b[8]) << 8) | (u32::from(b[9]) << 16),
             ),
         };
-        let crc_at = header_len + plen;
+        let crc_at = l.header_len + l.payload_len;
         let crc = u16::from_le_bytes([b[crc_at], b[crc_at + 1]]);
         let extra = MavMessage::extra_crc(id);
         if mavlink::calculate_crc(&b[1..crc_at], extra) != crc {
             self.stats.bad_crc += 1;
             return Try::Skip;
         }
-        let payload = &b[header_len..crc_at];
-        let message = MavMessage::parse(version, id, payload).ok();
+        // A CRC-valid frame longer than its message: refused whole (the parser would read
+        // the start and ignore the rest).
+        if max_payload_len(id).is_none_or(|max| l.payload_len > max) {
+            self.stats.oversize += 1;
+            return Try::Drop(l.len);
+        }
+        let payload = &b[l.header_len..crc_at];
+        let message = MavMessage::parse(l.version, id, payload).ok();
         Try::Frame(
-            len,
+            l.len,
             Box::new(Frame {
-                raw: b[..len].to_vec(),
-                version,
+                raw: b[..l.len].to_vec(),
+                version: l.version,
                 header: MavHeader {
                     system_id: u32::from(sys),
                     component_id: comp,
@@ -165,9 +160,85 @@ impl Decoder {
     }
 }
 
+/// Where the parts of one frame are, read from its first three bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    pub version: MavlinkVersion,
+    /// Bytes before the payload, the start byte included (6 in v1, 10 in v2).
+    pub header_len: usize,
+    pub payload_len: usize,
+    /// A MAVLink 2 frame with a signature (13 bytes after the CRC).
+    pub signed: bool,
+    /// The whole frame's length.
+    pub len: usize,
+}
+
+/// Why [`layout`] found no frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum LayoutError {
+    #[error("fewer than the three bytes that give a frame's length")]
+    Short,
+    #[error("not a frame start (or incompatibility flags we do not know)")]
+    NotAFrame,
+}
+
+/// The layout of the frame that starts at `head[0]`: the one statement of MAVLink's frame
+/// lengths (v1: 6 + payload + 2; v2: 10 + payload + 2, + 13 when signed), used by the
+/// decoder, the replay's tlog reader and the tests.
+pub fn layout(head: &[u8]) -> Result<Layout, LayoutError> {
+    let (Some(&stx), Some(&plen)) = (head.first(), head.get(1)) else {
+        return Err(match head.first() {
+            None | Some(&STX_V1) | Some(&STX_V2) => LayoutError::Short,
+            Some(_) => LayoutError::NotAFrame,
+        });
+    };
+    let payload_len = usize::from(plen);
+    match stx {
+        STX_V1 => Ok(Layout {
+            version: MavlinkVersion::V1,
+            header_len: 6,
+            payload_len,
+            signed: false,
+            len: 6 + payload_len + 2,
+        }),
+        STX_V2 => {
+            let incompat = *head.get(2).ok_or(LayoutError::Short)?;
+            if incompat & !V2_SIGNED != 0 {
+                return Err(LayoutError::NotAFrame);
+            }
+            let signed = incompat & V2_SIGNED != 0;
+            let sig = if signed { SIGNATURE_LEN } else { 0 };
+            Ok(Layout {
+                version: MavlinkVersion::V2,
+                header_len: 10,
+                payload_len,
+                signed,
+                len: 10 + payload_len + 2 + sig,
+            })
+        }
+        _ => Err(LayoutError::NotAFrame),
+    }
+}
+
+/// The longest payload message `id` has: the dialect's `MessageData::ENCODED_LEN`
+/// (extensions included); `None` for an id the dialect does not know.
+pub fn max_payload_len(id: u32) -> Option<usize> {
+    // The dialect has no table of lengths by id. A v2 encoding writes every field (the
+    // extensions too) before it cuts trailing zeros from the length it returns, so the
+    // bytes it wrote are those equal in two buffers filled with different bytes beforehand.
+    let message = MavMessage::default_message_from_id(id)?;
+    let mut a = [0xAAu8; 255];
+    let mut b = [0x55u8; 255];
+    message.ser(MavlinkVersion::V2, &mut a);
+    message.ser(MavlinkVersion::V2, &mut b);
+    Some(a.iter().zip(&b).take_while(|(x, y)| x == y).count())
+}
+
 enum Try {
     NeedMore,
     Skip,
+    /// A whole frame refused (counted): its bytes are dropped.
+    Drop(usize),
     Frame(usize, Box<Frame>),
 }
 
@@ -285,6 +356,57 @@ mod tests {
             while d.next_frame().is_some() {}
         }
         assert!(d.pending() <= MAX_BUFFER);
+    }
+
+    #[test]
+    fn payload_limits_are_the_dialects_encoded_lengths() {
+        use mavlink::dialects::ardupilotmega::{COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA};
+        use mavlink::MessageData;
+        assert_eq!(max_payload_len(HEARTBEAT_DATA::ID), Some(HEARTBEAT_DATA::ENCODED_LEN));
+        assert_eq!(
+            max_payload_len(COMMAND_ACK_DATA::ID),
+            Some(COMMAND_ACK_DATA::ENCODED_LEN)
+        );
+        assert_eq!(
+            max_payload_len(LOCAL_POSITION_NED_DATA::ID),
+            Some(LOCAL_POSITION_NED_DATA::ENCODED_LEN)
+        );
+        assert_eq!(max_payload_len(60_000), None);
+    }
+
+    #[test]
+    fn an_oversize_payload_is_refused_and_counted() {
+        // A HEARTBEAT with a 255-byte payload and a valid CRC, then a good frame.
+        let mut f = vec![0xFD, 255, 0, 0, 0, 1, 1, 0, 0, 0];
+        f.extend([0x11u8; 255]);
+        let crc = mavlink::calculate_crc(&f[1..], MavMessage::extra_crc(0));
+        f.extend(crc.to_le_bytes());
+        f.extend(encode(MavlinkVersion::V2, header(1, 1), &heartbeat(3)).unwrap());
+        let mut d = Decoder::new();
+        d.push(&f);
+        let got = d.next_frame().expect("the good frame");
+        assert_eq!(got.message, Some(heartbeat(3)));
+        assert!(d.next_frame().is_none());
+        assert_eq!(d.stats.oversize, 1);
+        assert_eq!(d.stats.skipped_bytes, 0);
+    }
+
+    #[test]
+    fn layout_gives_every_frame_length() {
+        let v1 = encode(MavlinkVersion::V1, header(1, 0), &heartbeat(0)).unwrap();
+        let v2 = encode(MavlinkVersion::V2, header(1, 0), &heartbeat(0)).unwrap();
+        assert_eq!(layout(&v1).map(|l| l.len), Ok(v1.len()));
+        assert_eq!(layout(&v2).map(|l| l.len), Ok(v2.len()));
+        let mut signed = Vec::new();
+        ardupilot::signing::Signer::new(ardupilot::signing::SigningKey::from_bytes([1; 32]), 0)
+            .encode(header(1, 0), &heartbeat(1), &mut signed);
+        let l = layout(&signed).unwrap();
+        assert!(l.signed);
+        assert_eq!(l.len, signed.len());
+        assert_eq!(layout(&[0xFD, 9]), Err(LayoutError::Short));
+        assert_eq!(layout(&[]), Err(LayoutError::Short));
+        assert_eq!(layout(&[0x00]), Err(LayoutError::NotAFrame));
+        assert_eq!(layout(&[0xFD, 9, 0x04]), Err(LayoutError::NotAFrame));
     }
 
     #[test]

@@ -3,35 +3,43 @@
 //! answers only the last peer; docs/design.md).
 //!
 //! A [`Link`] is a task per endpoint ([`endpoint`] parses the URL). It decodes every frame it
-//! receives ([`codec`]) and hands it, raw bytes included, to the service as a
-//! [`LinkEvent`]; what the service sends goes out as already encoded bytes (the service owns
-//! headers and sequence numbers, and records every frame). Links never give up: a TCP client
-//! or serial port reopens with exponential back-off, a server keeps accepting.
+//! receives ([`codec`]), admits only those of its own vehicles ([`admit`]: system id bound
+//! to the link, MAVLink 2 signing when configured) and queues them, raw bytes included, in
+//! its own [`inbox`] for the service; connection changes go to the service as a
+//! [`LinkEvent`]. What the service sends goes out as already encoded bytes (the service owns
+//! headers, sequence numbers and signatures, and records every frame). Links never give up:
+//! a TCP client or serial port reopens with exponential back-off, a server keeps accepting.
 //!
 //! * [`endpoint`]: the URL schemes.
-//! * [`codec`]: frame extraction (v1 + v2, malformed bytes skipped and counted), encoding.
+//! * [`codec`]: frame layout and extraction (v1 + v2, malformed or oversize frames skipped
+//!   and counted), encoding.
+//! * [`admit`]: which frames a link lets through, refusals counted and logged.
+//! * [`inbox`]: the per-link bounded queue to the service.
 //! * [`transport`]: the socket loops.
 
+pub mod admit;
 pub mod codec;
 pub mod endpoint;
+pub mod inbox;
 pub mod transport;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use tokio::sync::{mpsc, watch};
 
+pub use admit::{Admission, Policy, Refusal};
 pub use codec::{Decoder, Frame};
 pub use endpoint::{Endpoint, EndpointError};
+pub use inbox::Inbox;
 
 /// Outbound frames a link buffers while its socket is slow; beyond that they are dropped and
 /// counted.
 pub const OUTBOUND_CAPACITY: usize = 1024;
 
-/// What a link tells the service.
+/// What a link tells the service besides its frames (which are in its [`Inbox`]).
 #[derive(Debug)]
 pub enum LinkEvent {
-    Frame { link: usize, frame: Box<Frame> },
     Connected { link: usize },
     Disconnected { link: usize, reason: String },
 }
@@ -42,8 +50,21 @@ pub struct LinkCounters {
     pub connected: AtomicBool,
     pub bytes_in: AtomicU64,
     pub frames_in: AtomicU64,
-    /// Bytes skipped plus frames with a bad CRC or an undecodable payload.
+    /// Bytes skipped plus frames with a bad CRC, an undecodable or an oversize payload.
     pub malformed: AtomicU64,
+    /// CRC-valid frames with a payload longer than their message's (also in `malformed`).
+    pub oversize: AtomicU64,
+    /// Frames refused for a system id that is not a vehicle of this link.
+    pub foreign: AtomicU64,
+    /// Signing links: frames refused unsigned, MAVLink 1, wrongly signed, replayed (or a
+    /// new stream older than the window).
+    pub unsigned: AtomicU64,
+    pub v1: AtomicU64,
+    pub bad_signature: AtomicU64,
+    pub replayed: AtomicU64,
+    /// Admitted frames dropped, oldest first, because the service had not taken them yet
+    /// (a flood on this link).
+    pub inbox_dropped: AtomicU64,
     pub frames_out: AtomicU64,
     /// Outbound frames dropped (not connected, or the socket too slow).
     pub dropped_out: AtomicU64,
@@ -69,10 +90,13 @@ pub struct Link {
 }
 
 impl Link {
-    /// Starts the task of `endpoint`; its events go to `events` tagged with `id`.
+    /// Starts the task of `endpoint`: what `policy` admits goes to `inbox`, its connection
+    /// events to `events`, tagged with `id`.
     pub fn spawn(
         id: usize,
         endpoint: Endpoint,
+        policy: Policy,
+        inbox: Arc<Inbox>,
         events: mpsc::Sender<LinkEvent>,
         shutdown: watch::Receiver<bool>,
     ) -> Self {
@@ -81,6 +105,8 @@ impl Link {
         let ctx = transport::Ctx {
             id,
             events,
+            admission: Arc::new(Mutex::new(Admission::new(policy))),
+            inbox,
             counters: counters.clone(),
             shutdown,
         };

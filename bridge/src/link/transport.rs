@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::atomic::Ordering;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
@@ -14,7 +14,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::Instant;
 
 use super::codec::Decoder;
-use super::{Endpoint, LinkCounters, LinkEvent};
+use super::{Admission, Endpoint, Inbox, LinkCounters, LinkEvent};
 
 /// First back-off after a failed connect; doubles up to [`BACKOFF_MAX`].
 pub const BACKOFF_MIN: Duration = Duration::from_millis(100);
@@ -30,6 +30,10 @@ const UDP_PEER_EXPIRY: Duration = Duration::from_secs(30);
 pub struct Ctx {
     pub id: usize,
     pub events: mpsc::Sender<LinkEvent>,
+    /// Shared by the sessions of a server link, so a stream's signing timestamps hold
+    /// across its clients.
+    pub admission: Arc<Mutex<Admission>>,
+    pub inbox: Arc<Inbox>,
     pub counters: Arc<LinkCounters>,
     pub shutdown: watch::Receiver<bool>,
 }
@@ -56,30 +60,39 @@ impl Ctx {
         let _ = self.events.send(ev).await;
     }
 
-    /// Decodes what `decoder` holds and forwards the frames; false when the service is gone.
+    /// Decodes what `decoder` holds and queues the admitted frames; false when the service
+    /// is gone.
     async fn forward(&self, decoder: &mut Decoder) -> bool {
+        if self.events.is_closed() {
+            return false;
+        }
         let before = decoder.stats;
-        while let Some(frame) = decoder.next_frame() {
-            self.counters.frames_in.fetch_add(1, Ordering::Relaxed);
-            if self
-                .events
-                .send(LinkEvent::Frame {
-                    link: self.id,
-                    frame: Box::new(frame),
-                })
-                .await
-                .is_err()
-            {
-                return false;
+        {
+            let mut admission = self
+                .admission
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner);
+            while let Some(frame) = decoder.next_frame() {
+                self.counters.frames_in.fetch_add(1, Ordering::Relaxed);
+                if admission.check(self.id, &frame, &self.counters).is_ok() {
+                    self.inbox.push(Box::new(frame), &self.counters);
+                }
             }
         }
         let s = decoder.stats;
+        let oversize = s.oversize - before.oversize;
         let bad = (s.skipped_bytes - before.skipped_bytes)
             + (s.bad_crc - before.bad_crc)
-            + (s.undecodable - before.undecodable);
+            + (s.undecodable - before.undecodable)
+            + oversize;
         if bad > 0 {
             self.counters.malformed.fetch_add(bad, Ordering::Relaxed);
         }
+        if oversize > 0 {
+            self.counters.oversize.fetch_add(oversize, Ordering::Relaxed);
+        }
+        // A flood must not keep this task on the thread the service needs.
+        tokio::task::yield_now().await;
         true
     }
 }
@@ -254,6 +267,8 @@ async fn tcp_in(
                 let mut sub = Ctx {
                     id: ctx.id,
                     events: ctx.events.clone(),
+                    admission: ctx.admission.clone(),
+                    inbox: ctx.inbox.clone(),
                     counters: ctx.counters.clone(),
                     shutdown: ctx.shutdown.clone(),
                 };

@@ -107,7 +107,8 @@ impl Running {
     }
 }
 
-/// The vehicles of a plant: boats `sysid_base + i` on the instance ports, the copter last.
+/// The vehicles of a plant: boats `sysid_base + i` on the instance ports, the copter last,
+/// each with the plant's signing key of its instance (`PlantConfig::signing`).
 #[cfg(feature = "plant")]
 pub fn plant_vehicles(
     cfg: &sitl_plant::autopilot::PlantConfig,
@@ -128,6 +129,10 @@ pub fn plant_vehicles(
                 host: "127.0.0.1".into(),
                 port: *port,
             },
+            // The plant's key for this instance, when it signs.
+            signing_key: cfg.signing_key(i).cloned(),
+            signing_key_file: None,
+            signing_link_id: 0,
         })
         .collect()
 }

@@ -231,7 +231,10 @@ fn vehicle_status(v: &View<'_>) -> Vec<VehicleStatus> {
                 mode,
                 custom_mode: veh.custom_mode.unwrap_or(0),
                 armed: veh.armed,
-                link: veh.link_health(v.now, v.links.is_connected(veh.link)),
+                link: crate::handle::LinkHealth {
+                    refused: v.links.refusals(veh.link),
+                    ..veh.link_health(v.now, v.links.is_connected(veh.link))
+                },
                 position_ned: pos.map(|(p, _)| [p.x, p.y, p.z]),
                 yaw: veh.yaw(),
             }

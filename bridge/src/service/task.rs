@@ -129,7 +129,7 @@ impl Service {
     ) -> Result<Self, StartError> {
         let clock = Clock::start();
         let now = clock.now();
-        let (links, link_of) = Links::spawn(&cfg, events, shutdown);
+        let (links, link_of) = Links::spawn(&cfg, events, shutdown)?;
         let mission = cfg.mission.clone();
         let formation = cfg.formation.clone();
         let (registry, roles) = fleet(&cfg, &mission, &link_of);
@@ -209,20 +209,18 @@ impl Service {
         heartbeat.set_missed_tick_behavior(MissedTickBehavior::Skip);
         let mut house = tokio::time::interval(Duration::from_millis(100));
         house.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let ready = self.links.ready();
+        let mut frames = Vec::new();
         loop {
+            // Frames come last: the timers and requests are ready only now and then, and
+            // a link that floods the service must not hold them back. The links' frames are
+            // taken in turn, a few of each link at a time (`Links::take`), so one link's
+            // flood does not delay another's telemetry.
             tokio::select! {
                 biased;
                 _ = shutdown.changed() => break,
-                Some(ev) = events.recv() => {
-                    self.on_link_event(ev);
-                    // Drain what else is queued, bounded, so a tick sees fresh telemetry.
-                    for _ in 0..256 {
-                        match events.try_recv() {
-                            Ok(ev) => self.on_link_event(ev),
-                            Err(_) => break,
-                        }
-                    }
-                }
+                _ = control.tick() => self.on_tick(),
+                Some(ev) = events.recv() => self.on_link_event(ev),
                 Some((req, reply)) = requests.recv() => {
                     self.on_request(req, reply);
                     if self.mission.control_rate_hz != control_hz {
@@ -230,9 +228,18 @@ impl Service {
                         control = self.control_interval();
                     }
                 }
-                _ = control.tick() => self.on_tick(),
                 _ = heartbeat.tick() => self.send_heartbeats(),
                 _ = house.tick() => self.housekeeping(),
+                _ = ready.notified() => {
+                    let left = self.links.take(&mut frames);
+                    for (link, frame) in frames.drain(..) {
+                        self.on_frame(link, *frame);
+                    }
+                    if left {
+                        // Come back for the rest after the other branches had their turn.
+                        ready.notify_one();
+                    }
+                }
             }
         }
         let mut summary = Summary {
@@ -269,7 +276,6 @@ impl Service {
 
     fn on_link_event(&mut self, ev: LinkEvent) {
         match ev {
-            LinkEvent::Frame { link, frame } => self.on_frame(link, *frame),
             LinkEvent::Connected { link } => {
                 if let Some(e) = self.links.endpoint(link) {
                     tracing::info!(link, endpoint = %e, "link up");

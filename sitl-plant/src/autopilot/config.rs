@@ -4,6 +4,7 @@
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
+use ardupilot::signing::SigningKey;
 use ardupilot::Geo;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -25,6 +26,13 @@ pub enum LocalOrigin {
     Ekf,
     /// The world frame's origin (the geodetic reference `home`) for every vehicle.
     World,
+}
+
+/// The MAVLink 2 signing key of instance `instance` (boats first, the copter last).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct InstanceSigning {
+    pub instance: usize,
+    pub key: SigningKey,
 }
 
 /// A fault on USV `index`, from the configuration.
@@ -124,6 +132,11 @@ pub struct PlantConfig {
     pub environment: EnvironmentConfig,
     pub usv_faults: Vec<UsvFaultSpec>,
     pub uav_faults: UavFaults,
+    /// MAVLink 2 signing: an instance with a key signs what it sends and reads only frames
+    /// signed with it (`autopilot::link`). Never serialized (the key is not printed or
+    /// recorded).
+    #[serde(skip_serializing)]
+    pub signing: Vec<InstanceSigning>,
 }
 
 impl Default for PlantConfig {
@@ -165,6 +178,7 @@ impl Default for PlantConfig {
             environment: EnvironmentConfig::default(),
             usv_faults: Vec::new(),
             uav_faults: UavFaults::default(),
+            signing: Vec::new(),
         }
     }
 }
@@ -180,6 +194,12 @@ pub enum ConfigError {
     NotPositive { field: &'static str, value: f64 },
     #[error("base_port {base} + 10 x {count} instances exceeds 65535")]
     PortRange { base: u16, count: usize },
+    #[error("{field} names instance {index}, but there are {count}")]
+    NoSuchInstance {
+        field: &'static str,
+        index: usize,
+        count: usize,
+    },
     #[error("usv_faults names USV {index}, but there are {count}")]
     NoSuchUsv { index: usize, count: usize },
     #[error("cannot read config file {path}: {message}")]
@@ -191,6 +211,14 @@ pub enum ConfigError {
 pub const RIG_SWAY_DAMPING: f64 = 0.1;
 
 impl PlantConfig {
+    /// The signing key of instance `instance`, if it signs.
+    pub fn signing_key(&self, instance: usize) -> Option<&SigningKey> {
+        self.signing
+            .iter()
+            .find(|s| s.instance == instance)
+            .map(|s| &s.key)
+    }
+
     /// This configuration on the sea of a real ArduPilot SITL rig: waves that roll and pitch
     /// the boats, a mean wave drift force, and hulls with little sideways drag
     /// and no sideways thruster ([`EnvironmentConfig::rig`], [`RIG_SWAY_DAMPING`],
@@ -237,6 +265,13 @@ impl PlantConfig {
         }
         if usize::from(self.sysid_base) + n > 255 {
             return Err(ConfigError::TooManyVehicles(n));
+        }
+        if let Some(s) = self.signing.iter().find(|s| s.instance >= n) {
+            return Err(ConfigError::NoSuchInstance {
+                field: "signing",
+                index: s.instance,
+                count: n,
+            });
         }
         for (field, value) in [
             ("physics_hz", self.physics_hz),

@@ -6,7 +6,13 @@
 //!   dropped. Only I/O errors (including EOF) end a link.
 //! * Writing encodes one message with our header in the version the peer speaks: v2, or v1
 //!   for a peer that has only ever sent v1.
+//! * An instance with a signing key (`PlantConfig::signing`) signs everything it sends
+//!   (MAVLink 2 whatever the peer speaks) and reads only frames signed with its key, newer
+//!   than the last of their stream ([`ardupilot::signing`]); the others are dropped and
+//!   counted. Stricter than ArduPilot, which once signing is set up still takes a few
+//!   messages such as RADIO_STATUS unsigned.
 
+use ardupilot::signing::{Signer, Verifier};
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::error::MessageReadError;
 use mavlink::{AsyncMavlinkReader, MAVLinkMessageRaw, MavHeader, MavlinkReader, MavlinkVersion};
@@ -37,22 +43,30 @@ pub struct Received {
 /// Reads MAVLink messages (v1 or v2) from a byte stream.
 pub struct FrameReader<R> {
     inner: AsyncMavlinkReader<R>,
+    /// Set on a signing instance: only frames it accepts are read.
+    verifier: Option<Verifier>,
     /// Frames with a valid CRC that did not decode (unknown enum values and the like).
     pub undecodable: u64,
+    /// Frames refused by the verifier (unsigned, v1, wrongly signed, replayed).
+    pub refused: u64,
 }
 
 impl<R: AsyncRead + Unpin> FrameReader<R> {
-    pub fn new(source: R) -> Self {
+    pub fn new(source: R, verifier: Option<Verifier>) -> Self {
         Self {
             inner: AsyncMavlinkReader::new(source),
+            verifier,
             undecodable: 0,
+            refused: 0,
         }
     }
 
-    /// The next decodable message; skips garbage. Errors only when the stream fails or ends.
+    /// The next decodable (and, signing, accepted) message; skips garbage. Errors only
+    /// when the stream fails or ends.
     pub async fn next(&mut self) -> Result<Received, LinkError> {
         loop {
             match self.inner.read_any_raw_message::<MavMessage>().await {
+                Ok(raw) if !accepted(self.verifier.as_mut(), &raw) => self.refused += 1,
                 Ok(raw) => match decode_raw(&raw) {
                     Some(received) => return Ok(received),
                     None => self.undecodable += 1,
@@ -65,6 +79,18 @@ impl<R: AsyncRead + Unpin> FrameReader<R> {
             }
         }
     }
+}
+
+/// Whether `verifier` (when signing) accepts `raw`.
+fn accepted(verifier: Option<&mut Verifier>, raw: &MAVLinkMessageRaw) -> bool {
+    let Some(v) = verifier else {
+        return true;
+    };
+    let bytes = match raw {
+        MAVLinkMessageRaw::V1(r) => r.raw_bytes(),
+        MAVLinkMessageRaw::V2(r) => r.raw_bytes(),
+    };
+    v.check(bytes).is_ok()
 }
 
 /// Decodes a CRC-valid raw frame; `None` when its payload does not decode.
@@ -84,12 +110,14 @@ fn decode_raw(raw: &MAVLinkMessageRaw) -> Option<Received> {
         })
 }
 
-/// Decodes every message in one datagram (v1 or v2); garbage is skipped.
-pub fn decode_datagram(bytes: &[u8]) -> Vec<Received> {
+/// Decodes every message in one datagram (v1 or v2) that `verifier` (when signing)
+/// accepts; garbage is skipped.
+pub fn decode_datagram(bytes: &[u8], mut verifier: Option<&mut Verifier>) -> Vec<Received> {
     let mut out = Vec::new();
     let mut reader = MavlinkReader::new(bytes);
     loop {
         match reader.read_any_raw_message::<MavMessage>() {
+            Ok(raw) if !accepted(verifier.as_deref_mut(), &raw) => continue,
             Ok(raw) => out.extend(decode_raw(&raw)),
             Err(MessageReadError::Parse(_)) => continue,
             Err(MessageReadError::Io(_)) => break,
@@ -98,12 +126,14 @@ pub fn decode_datagram(bytes: &[u8]) -> Vec<Received> {
     out
 }
 
-/// Encodes `message` from system `system_id` with sequence `sequence` in `version`.
+/// Encodes `message` from system `system_id` with sequence `sequence` in `version`, or
+/// signed (MAVLink 2) by `signer` when given.
 pub fn encode(
     version: MavlinkVersion,
     system_id: u8,
     sequence: u8,
     message: &MavMessage,
+    signer: Option<&mut Signer>,
     out: &mut Vec<u8>,
 ) -> Result<(), LinkError> {
     let header = MavHeader {
@@ -111,6 +141,10 @@ pub fn encode(
         component_id: AUTOPILOT_COMPONENT,
         sequence,
     };
+    if let Some(signer) = signer {
+        signer.encode(header, message, out);
+        return Ok(());
+    }
     out.clear();
     mavlink::write_versioned_msg(out, version, header, message)
         .map(|_| ())
@@ -167,19 +201,43 @@ mod tests {
         // A v1 start marker claiming 9 bytes, then noise: skipped after its CRC fails.
         let mut bytes = vec![0x00, 0xFE, 0x09, 0x13, 0x01, 0x02, 0x03];
         let mut frame = Vec::new();
-        encode(MavlinkVersion::V1, 7, 0, &heartbeat(), &mut frame).unwrap();
+        encode(MavlinkVersion::V1, 7, 0, &heartbeat(), None, &mut frame).unwrap();
         bytes.extend_from_slice(&frame);
         bytes.extend_from_slice(&[0xAB; 40]);
-        encode(MavlinkVersion::V2, 8, 1, &heartbeat(), &mut frame).unwrap();
+        encode(MavlinkVersion::V2, 8, 1, &heartbeat(), None, &mut frame).unwrap();
         bytes.extend_from_slice(&frame);
-        let mut r = FrameReader::new(&bytes[..]);
+        let mut r = FrameReader::new(&bytes[..], None);
         let a = r.next().await.unwrap();
         assert_eq!((a.header.system_id, a.version), (7, MavlinkVersion::V1));
         let b = r.next().await.unwrap();
         assert_eq!((b.header.system_id, b.version), (8, MavlinkVersion::V2));
         assert!(matches!(r.next().await, Err(LinkError::Closed)));
-        let d = decode_datagram(&bytes);
+        let d = decode_datagram(&bytes, None);
         assert_eq!(d.len(), 2);
+    }
+
+    #[tokio::test]
+    async fn a_signing_reader_takes_only_frames_signed_with_its_key() {
+        use ardupilot::signing::SigningKey;
+        let key = SigningKey::from_bytes([9; 32]);
+        let mut bytes = Vec::new();
+        let mut frame = Vec::new();
+        encode(MavlinkVersion::V2, 7, 0, &heartbeat(), None, &mut frame).unwrap();
+        bytes.extend_from_slice(&frame);
+        let mut other = Signer::new(SigningKey::from_bytes([1; 32]), 0);
+        encode(MavlinkVersion::V2, 7, 1, &heartbeat(), Some(&mut other), &mut frame).unwrap();
+        bytes.extend_from_slice(&frame);
+        let mut ours = Signer::new(key.clone(), 0);
+        encode(MavlinkVersion::V1, 8, 2, &heartbeat(), Some(&mut ours), &mut frame).unwrap();
+        bytes.extend_from_slice(&frame);
+        bytes.extend_from_slice(&frame); // replayed
+        let mut r = FrameReader::new(&bytes[..], Some(Verifier::new(key.clone())));
+        let a = r.next().await.unwrap();
+        assert_eq!((a.header.system_id, a.version), (8, MavlinkVersion::V2));
+        assert!(matches!(r.next().await, Err(LinkError::Closed)));
+        assert_eq!(r.refused, 3);
+        let mut v = Verifier::new(key);
+        assert_eq!(decode_datagram(&bytes, Some(&mut v)).len(), 1);
     }
 
     #[test]
@@ -208,8 +266,8 @@ mod manual_control_tests {
             ..Default::default()
         });
         let mut frame = Vec::new();
-        encode(MavlinkVersion::V2, 255, 0, &msg, &mut frame).unwrap();
-        let mut r = FrameReader::new(&frame[..]);
+        encode(MavlinkVersion::V2, 255, 0, &msg, None, &mut frame).unwrap();
+        let mut r = FrameReader::new(&frame[..], None);
         let got = r.next().await;
         assert!(got.is_ok(), "{got:?} undecodable {}", r.undecodable);
         assert_eq!(got.unwrap().message, msg);

@@ -65,6 +65,6 @@ pub mod telemetry;
 pub mod vehicle;
 
 pub use ardupilot::VehicleKind;
-pub use config::{LocalOrigin, PlantConfig};
+pub use config::{InstanceSigning, LocalOrigin, PlantConfig};
 pub use plant::{Plant, VehicleStatus};
 pub use server::{spawn_plant, PlantClient, PlantError, PlantHandle};

@@ -28,6 +28,7 @@ use super::client::Control;
 use super::clock::{Clock, ClockMode};
 use super::config::PlantConfig;
 use super::link::{decode_datagram, encode, FrameReader, PeerVersion};
+use ardupilot::signing::{Signer, SigningKey, Verifier};
 use super::outbox::{ClientId, Dest};
 use super::plant::{Outgoing, Plant};
 
@@ -140,6 +141,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
             listener,
             v,
             sysid,
+            cfg.signing_key(v).cloned(),
             inbound_tx.clone(),
             tx.clone(),
             client_ids.clone(),
@@ -170,6 +172,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
                 dest,
                 v,
                 sysid,
+                cfg.signing_key(v).cloned(),
                 client,
                 inbound_tx.clone(),
                 tx.subscribe(),
@@ -306,10 +309,12 @@ async fn sim_loop(
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 async fn accept_loop(
     listener: TcpListener,
     vehicle: usize,
     sysid: u8,
+    signing: Option<SigningKey>,
     inbound: mpsc::Sender<Inbound>,
     outbound: broadcast::Sender<Arc<Outgoing>>,
     ids: Arc<AtomicU64>,
@@ -328,6 +333,7 @@ async fn accept_loop(
                             stream,
                             vehicle,
                             sysid,
+                            signing.clone(),
                             client,
                             inbound.clone(),
                             outbound.subscribe(),
@@ -351,17 +357,21 @@ fn wanted(o: &Outgoing, client: ClientId) -> bool {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 async fn serve_client(
     stream: TcpStream,
     vehicle: usize,
     sysid: u8,
+    signing: Option<SigningKey>,
     client: ClientId,
     inbound: mpsc::Sender<Inbound>,
     mut rx: broadcast::Receiver<Arc<Outgoing>>,
     mut shutdown: watch::Receiver<bool>,
 ) {
     let (rd, mut wr) = stream.into_split();
-    let mut reader = FrameReader::new(rd);
+    let mut reader = FrameReader::new(rd, signing.clone().map(Verifier::new));
+    // ArduPilot signs with the channel's number as link id; a client is one channel.
+    let mut signer = signing.map(|k| Signer::new(k, 0));
     let mut version = PeerVersion::default();
     let mut seq: u8 = 0;
     let mut buf = Vec::with_capacity(300);
@@ -378,7 +388,7 @@ async fn serve_client(
                         }
                     }
                     Err(e) => {
-                        tracing::debug!(vehicle, client, error = %e, "client gone");
+                        tracing::debug!(vehicle, client, error = %e, refused = reader.refused, "client gone");
                         break;
                     }
                 }
@@ -395,7 +405,7 @@ async fn serve_client(
                 if !wanted(&o, client) {
                     continue;
                 }
-                if encode(version.reply_version(), sysid, seq, &o.msg, &mut buf).is_err() {
+                if encode(version.reply_version(), sysid, seq, &o.msg, signer.as_mut(), &mut buf).is_err() {
                     continue;
                 }
                 seq = seq.wrapping_add(1);
@@ -414,11 +424,14 @@ async fn udp_loop(
     dest: SocketAddr,
     vehicle: usize,
     sysid: u8,
+    signing: Option<SigningKey>,
     client: ClientId,
     inbound: mpsc::Sender<Inbound>,
     mut rx: broadcast::Receiver<Arc<Outgoing>>,
     mut shutdown: watch::Receiver<bool>,
 ) {
+    let mut verifier = signing.clone().map(Verifier::new);
+    let mut signer = signing.map(|k| Signer::new(k, 0));
     let mut seq: u8 = 0;
     let mut buf = Vec::with_capacity(300);
     let mut datagram = vec![0u8; 65536];
@@ -427,7 +440,7 @@ async fn udp_loop(
             _ = shutdown.changed() => break,
             got = socket.recv_from(&mut datagram) => {
                 let Ok((len, _peer)) = got else { continue };
-                for r in decode_datagram(&datagram[..len]) {
+                for r in decode_datagram(&datagram[..len], verifier.as_mut()) {
                     let m = Inbound { vehicle, client, header: r.header, msg: r.message };
                     if inbound.send(m).await.is_err() {
                         return;
@@ -443,7 +456,7 @@ async fn udp_loop(
                 if !wanted(&o, client) {
                     continue;
                 }
-                if encode(mavlink::MavlinkVersion::V2, sysid, seq, &o.msg, &mut buf).is_ok() {
+                if encode(mavlink::MavlinkVersion::V2, sysid, seq, &o.msg, signer.as_mut(), &mut buf).is_ok() {
                     seq = seq.wrapping_add(1);
                     // Nobody listening on the UDP port is not an error worth stopping for.
                     let _ = socket.send_to(&buf, dest).await;
