@@ -701,25 +701,39 @@ mod tests {
         assert!(c.vehicles[0].signing(0).unwrap().is_some());
         assert_eq!(c.vehicles[0].signing_link_id, 7);
         let json = serde_json::to_string(&c).unwrap();
-        assert!(!json.contains(&hex) && !json.contains("signing_key"), "{json}");
+        assert!(
+            !json.contains(&hex) && !json.contains("signing_key"),
+            "{json}"
+        );
         assert!(!format!("{c:?}").contains(&hex));
         for (bad, field) in [
             ("signing_key = \"abcd\"", "signing_key"),
-            (&*format!("signing_key = \"{}zz\"", "0".repeat(62)), "signing_key"),
-            ("signing_key_file = \"/nonexistent/key\"", "vehicles[0].signing_key_file"),
+            (
+                &*format!("signing_key = \"{}zz\"", "0".repeat(62)),
+                "signing_key",
+            ),
+            (
+                "signing_key_file = \"/nonexistent/key\"",
+                "vehicles[0].signing_key_file",
+            ),
             (
                 &*format!("signing_key = \"{hex}\"\nsigning_key_file = \"k\""),
                 "vehicles[0].signing_key",
             ),
         ] {
-            let e = Config::from_toml(&one_boat(bad), "t").unwrap_err().to_string();
+            let e = Config::from_toml(&one_boat(bad), "t")
+                .unwrap_err()
+                .to_string();
             assert!(e.contains(field), "{bad}: {e}");
         }
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("key");
         std::fs::write(&path, format!("{hex}\n")).unwrap();
         let c = Config::from_toml(
-            &one_boat(&format!("signing_key_file = {:?}", path.display().to_string())),
+            &one_boat(&format!(
+                "signing_key_file = {:?}",
+                path.display().to_string()
+            )),
             "t",
         )
         .unwrap();

@@ -17,8 +17,8 @@
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 
-use clap::Parser;
 use ardupilot::signing::SigningKey;
+use clap::Parser;
 use sitl_plant::autopilot::{spawn_plant, InstanceSigning, LocalOrigin, PlantConfig};
 
 #[derive(Debug, Parser)]

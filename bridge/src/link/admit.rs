@@ -139,7 +139,11 @@ impl Admission {
             .summary_at
             .is_none_or(|t| now.duration_since(t) >= SUMMARY_EVERY)
         {
-            tracing::warn!(link, refused = self.unlogged, "frames refused from further offenders");
+            tracing::warn!(
+                link,
+                refused = self.unlogged,
+                "frames refused from further offenders"
+            );
             self.summary_at = Some(now);
             self.unlogged = 0;
         }
@@ -203,7 +207,11 @@ mod tests {
         let mut signed = Vec::new();
         Signer::new(key, 0).encode(header(1), &heartbeat(), &mut signed);
         let mut forged = Vec::new();
-        Signer::new(SigningKey::from_bytes([4; 32]), 0).encode(header(1), &heartbeat(), &mut forged);
+        Signer::new(SigningKey::from_bytes([4; 32]), 0).encode(
+            header(1),
+            &heartbeat(),
+            &mut forged,
+        );
         let unsigned = encode(MavlinkVersion::V2, header(1), &heartbeat()).unwrap();
         let v1 = encode(MavlinkVersion::V1, header(1), &heartbeat()).unwrap();
         assert_eq!(a.check(0, &frame_of(&signed), &c), Ok(()));

@@ -362,7 +362,10 @@ mod tests {
     fn payload_limits_are_the_dialects_encoded_lengths() {
         use mavlink::dialects::ardupilotmega::{COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA};
         use mavlink::MessageData;
-        assert_eq!(max_payload_len(HEARTBEAT_DATA::ID), Some(HEARTBEAT_DATA::ENCODED_LEN));
+        assert_eq!(
+            max_payload_len(HEARTBEAT_DATA::ID),
+            Some(HEARTBEAT_DATA::ENCODED_LEN)
+        );
         assert_eq!(
             max_payload_len(COMMAND_ACK_DATA::ID),
             Some(COMMAND_ACK_DATA::ENCODED_LEN)

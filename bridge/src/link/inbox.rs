@@ -4,9 +4,11 @@
 //! Per-link queues keep the links apart: a link that floods the service fills only its own
 //! queue, and the service takes at most a few frames of each link in turn
 //! (`crate::service::links::Links::take`), so another link's frame waits behind at most
-//! that many frames of each link, not behind the flood. A full queue drops its oldest frame
-//! (counted as `LinkCounters::inbox_dropped`): the newest sample of the flooding link wins
-//! and memory stays bounded; what is dropped is neither applied nor recorded.
+//! that many frames of each link, not behind the flood. A full queue drops the oldest frame
+//! of the incoming frame's message (else its oldest; counted as
+//! `LinkCounters::inbox_dropped`): the newest sample of each message wins, a flood of one
+//! message evicts only its own, and memory stays bounded; what is dropped is neither
+//! applied nor recorded.
 //!
 //! A `std` mutex guards each queue: the link task and the service task hold it only to push
 //! or pop (no await inside), which is what a channel would do, and a channel cannot drop
@@ -45,7 +47,17 @@ impl Inbox {
         {
             let mut q = self.frames.lock().unwrap_or_else(PoisonError::into_inner);
             if q.len() >= INBOX_CAPACITY {
-                q.pop_front();
+                // The oldest frame of the same message goes (the newest sample of each
+                // message wins, and a flood of one message evicts only its own), else the
+                // oldest of all.
+                match q.iter().position(|f| f.message_id == frame.message_id) {
+                    Some(i) => {
+                        q.remove(i);
+                    }
+                    None => {
+                        q.pop_front();
+                    }
+                }
                 counters.inbox_dropped.fetch_add(1, Ordering::Relaxed);
             }
             q.push_back(frame);
@@ -68,6 +80,10 @@ mod tests {
     use mavlink::{MavHeader, MavlinkVersion};
 
     fn frame(seq: u8) -> Box<Frame> {
+        frame_of(seq, 0)
+    }
+
+    fn frame_of(seq: u8, message_id: u32) -> Box<Frame> {
         Box::new(Frame {
             raw: Vec::new(),
             version: MavlinkVersion::V2,
@@ -76,9 +92,25 @@ mod tests {
                 component_id: 1,
                 sequence: seq,
             },
-            message_id: 0,
+            message_id,
             message: None,
         })
+    }
+
+    #[test]
+    fn a_flood_of_one_message_evicts_only_its_own() {
+        let c = LinkCounters::default();
+        let inbox = Inbox::new(Arc::new(Notify::new()));
+        inbox.push(frame_of(0, 32), &c);
+        for i in 0..2 * INBOX_CAPACITY {
+            inbox.push(frame_of(i as u8, 2), &c);
+        }
+        let mut out = Vec::new();
+        inbox.take(1, &mut out);
+        assert_eq!(
+            out[0].message_id, 32,
+            "the other message survives the flood"
+        );
     }
 
     #[test]

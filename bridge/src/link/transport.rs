@@ -89,7 +89,9 @@ impl Ctx {
             self.counters.malformed.fetch_add(bad, Ordering::Relaxed);
         }
         if oversize > 0 {
-            self.counters.oversize.fetch_add(oversize, Ordering::Relaxed);
+            self.counters
+                .oversize
+                .fetch_add(oversize, Ordering::Relaxed);
         }
         // A flood must not keep this task on the thread the service needs.
         tokio::task::yield_now().await;

@@ -225,10 +225,26 @@ mod tests {
         encode(MavlinkVersion::V2, 7, 0, &heartbeat(), None, &mut frame).unwrap();
         bytes.extend_from_slice(&frame);
         let mut other = Signer::new(SigningKey::from_bytes([1; 32]), 0);
-        encode(MavlinkVersion::V2, 7, 1, &heartbeat(), Some(&mut other), &mut frame).unwrap();
+        encode(
+            MavlinkVersion::V2,
+            7,
+            1,
+            &heartbeat(),
+            Some(&mut other),
+            &mut frame,
+        )
+        .unwrap();
         bytes.extend_from_slice(&frame);
         let mut ours = Signer::new(key.clone(), 0);
-        encode(MavlinkVersion::V1, 8, 2, &heartbeat(), Some(&mut ours), &mut frame).unwrap();
+        encode(
+            MavlinkVersion::V1,
+            8,
+            2,
+            &heartbeat(),
+            Some(&mut ours),
+            &mut frame,
+        )
+        .unwrap();
         bytes.extend_from_slice(&frame);
         bytes.extend_from_slice(&frame); // replayed
         let mut r = FrameReader::new(&bytes[..], Some(Verifier::new(key.clone())));

@@ -28,9 +28,9 @@ use super::client::Control;
 use super::clock::{Clock, ClockMode};
 use super::config::PlantConfig;
 use super::link::{decode_datagram, encode, FrameReader, PeerVersion};
-use ardupilot::signing::{Signer, SigningKey, Verifier};
 use super::outbox::{ClientId, Dest};
 use super::plant::{Outgoing, Plant};
+use ardupilot::signing::{Signer, SigningKey, Verifier};
 
 pub use super::client::{PlantClient, PlantError};
 
