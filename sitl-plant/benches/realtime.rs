@@ -94,7 +94,7 @@ async fn client(
         seq = seq.wrapping_add(1);
     }
     let (rd, _wr) = s.into_split();
-    let mut r = FrameReader::new(rd);
+    let mut r = FrameReader::new(rd, None);
     let mut n = 0u64;
     let mut first = None;
     let mut last = None;

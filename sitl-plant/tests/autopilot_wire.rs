@@ -553,7 +553,7 @@ async fn udp_output_sends_telemetry_and_takes_commands_back() {
             break;
         };
         from = Some(peer);
-        let msgs = sitl_plant::autopilot::link::decode_datagram(&buf[..n]);
+        let msgs = sitl_plant::autopilot::link::decode_datagram(&buf[..n], None);
         if msgs.iter().any(|r| heartbeat(&r.message).is_some()) {
             got_heartbeat = true;
             break;
@@ -582,7 +582,7 @@ async fn udp_output_sends_telemetry_and_takes_commands_back() {
         let Ok(Ok((n, _))) = tokio::time::timeout(T, gcs.recv_from(&mut buf)).await else {
             break;
         };
-        let msgs = sitl_plant::autopilot::link::decode_datagram(&buf[..n]);
+        let msgs = sitl_plant::autopilot::link::decode_datagram(&buf[..n], None);
         if msgs
             .iter()
             .any(|r| matches!(&r.message, MavMessage::COMMAND_ACK(a) if a.result == MavResult::MAV_RESULT_ACCEPTED))

@@ -306,9 +306,10 @@ async fn rogue_frames_on_a_boats_link_are_refused_and_the_formation_holds() {
         truth.all_armed,
         "a vehicle showed disarmed or the mission stopped"
     );
-    // 4 foreign frames per version per burst (sysid 2 and 5), 80 bursts.
-    assert!(after.foreign - before.foreign >= 600, "{after:?}");
-    assert!(after.oversize - before.oversize >= 70, "{after:?}");
+    // 5 foreign frames per version per burst (sysid 2 and 5), 80 bursts; the status
+    // (published every 100 ms) may not count the last bursts yet: 72 of the 80 at least.
+    assert!(after.foreign - before.foreign >= 720, "{after:?}");
+    assert!(after.oversize - before.oversize >= 72, "{after:?}");
     // The bridge's view of boat 2 and the copter never took the forged positions.
     let s = h.status.borrow().clone();
     for v in &s.vehicles {

@@ -67,7 +67,7 @@ impl Client {
         stream.set_nodelay(true).expect("nodelay");
         let (rd, wr) = stream.into_split();
         let mut c = Client {
-            reader: FrameReader::new(rd),
+            reader: FrameReader::new(rd, None),
             writer: wr,
             seq: 0,
             version,
