@@ -686,7 +686,7 @@ mod tests {
 
     fn one_boat(signing: &str) -> String {
         format!(
-            "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"tcpout://127.0.0.1:5760\"\n{signing}\n[formation]\nusv_offsets = [[0.0, 0.0]]\n"
+            "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"tcpout://127.0.0.1:5760\"\n{signing}\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n"
         )
     }
 
