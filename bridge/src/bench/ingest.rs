@@ -126,14 +126,14 @@ pub async fn measure(rates: &[f64], step: Duration) -> Result<Vec<Step>, IngestE
         serve_api: false,
         ..Config::default()
     };
-    cfg.vehicles = vec![VehicleConfig {
-        sysid: SYSID,
-        kind: VehicleKind::Usv,
-        endpoint: Endpoint::UdpIn {
+    cfg.vehicles = vec![VehicleConfig::new(
+        SYSID,
+        VehicleKind::Usv,
+        Endpoint::UdpIn {
             host: "127.0.0.1".into(),
             port,
         },
-    }];
+    )];
     cfg.formation.usv_offsets = vec![[0.0, 0.0]];
     let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<Observation>();
     let running = service::start_probed(cfg, None, Some(tx)).await?;

@@ -34,6 +34,7 @@ use super::impair::{self, Corruptible, Impairer, LinkControl, LinkState};
 use super::link::{decode_datagram, encode, FrameReader, PeerVersion};
 use super::outbox::{ClientId, Dest};
 use super::plant::{Outgoing, Plant};
+use ardupilot::signing::{Signer, SigningKey, Verifier};
 
 pub use super::client::{PlantClient, PlantError};
 
@@ -160,6 +161,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
             v,
             sysid,
             links.clone(),
+            cfg.signing_key(v).cloned(),
             inbound_tx.clone(),
             tx.clone(),
             client_ids.clone(),
@@ -195,6 +197,7 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
                 dest,
                 v,
                 sysid,
+                cfg.signing_key(v).cloned(),
                 client,
                 link,
                 inbound_tx.clone(),
@@ -368,6 +371,7 @@ async fn accept_loop(
     vehicle: usize,
     sysid: u8,
     links: Arc<LinkControl>,
+    signing: Option<SigningKey>,
     inbound: mpsc::Sender<Inbound>,
     outbound: broadcast::Sender<Arc<Outgoing>>,
     ids: Arc<AtomicU64>,
@@ -394,6 +398,7 @@ async fn accept_loop(
                             stream,
                             vehicle,
                             sysid,
+                            signing.clone(),
                             client,
                             link,
                             inbound.clone(),
@@ -423,6 +428,7 @@ async fn serve_client(
     stream: TcpStream,
     vehicle: usize,
     sysid: u8,
+    signing: Option<SigningKey>,
     client: ClientId,
     mut link: Link,
     inbound: mpsc::Sender<Inbound>,
@@ -430,7 +436,9 @@ async fn serve_client(
     mut shutdown: watch::Receiver<bool>,
 ) {
     let (rd, mut wr) = stream.into_split();
-    let mut reader = FrameReader::new(rd);
+    let mut reader = FrameReader::new(rd, signing.clone().map(Verifier::new));
+    // ArduPilot signs with the channel's number as link id; a client is one channel.
+    let mut signer = signing.map(|k| Signer::new(k, 0));
     let mut version = PeerVersion::default();
     let mut seq: u8 = 0;
     let mut buf = Vec::with_capacity(300);
@@ -447,7 +455,7 @@ async fn serve_client(
                         link.up.offer(now, &state, m);
                     }
                     Err(e) => {
-                        tracing::debug!(vehicle, client, error = %e, "client gone");
+                        tracing::debug!(vehicle, client, error = %e, refused = reader.refused, "client gone");
                         break;
                     }
                 }
@@ -465,7 +473,7 @@ async fn serve_client(
                 if !wanted(&o, client) {
                     continue;
                 }
-                if encode(version.reply_version(), sysid, seq, &o.msg, &mut buf).is_err() {
+                if encode(version.reply_version(), sysid, seq, &o.msg, signer.as_mut(), &mut buf).is_err() {
                     continue;
                 }
                 seq = seq.wrapping_add(1);
@@ -493,12 +501,15 @@ async fn udp_loop(
     dest: SocketAddr,
     vehicle: usize,
     sysid: u8,
+    signing: Option<SigningKey>,
     client: ClientId,
     mut link: Link,
     inbound: mpsc::Sender<Inbound>,
     mut rx: broadcast::Receiver<Arc<Outgoing>>,
     mut shutdown: watch::Receiver<bool>,
 ) {
+    let mut verifier = signing.clone().map(Verifier::new);
+    let mut signer = signing.map(|k| Signer::new(k, 0));
     let mut seq: u8 = 0;
     let mut buf = Vec::with_capacity(300);
     let mut datagram = vec![0u8; 65536];
@@ -509,7 +520,7 @@ async fn udp_loop(
                 let Ok((len, _peer)) = got else { continue };
                 let now = tokio::time::Instant::now();
                 let state = link.state.borrow().uplink;
-                for r in decode_datagram(&datagram[..len]) {
+                for r in decode_datagram(&datagram[..len], verifier.as_mut()) {
                     let m = Inbound { vehicle, client, header: r.header, msg: r.message };
                     link.up.offer(now, &state, m);
                 }
@@ -524,7 +535,7 @@ async fn udp_loop(
                 if !wanted(&o, client) {
                     continue;
                 }
-                if encode(mavlink::MavlinkVersion::V2, sysid, seq, &o.msg, &mut buf).is_ok() {
+                if encode(mavlink::MavlinkVersion::V2, sysid, seq, &o.msg, signer.as_mut(), &mut buf).is_ok() {
                     seq = seq.wrapping_add(1);
                     let state = link.state.borrow().downlink;
                     link.down.offer(tokio::time::Instant::now(), &state, buf.clone());
