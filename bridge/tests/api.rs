@@ -1643,14 +1643,50 @@ async fn idle_connections_are_closed_within_the_header_timeout() {
 }
 
 #[tokio::test]
-async fn connections_beyond_the_limit_are_closed_at_once() {
+async fn a_new_connection_displaces_the_oldest_silent_one() {
     use tokio::io::AsyncReadExt;
     let h = Harness::new(true);
     let addr = served_with(&h, |c| c.max_connections = 2).await;
-    let idle_a = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let mut idle_a = tokio::net::TcpStream::connect(addr).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(100)).await;
     let _idle_b = tokio::net::TcpStream::connect(addr).await.unwrap();
     // Let the server accept both before the third arrives.
     tokio::time::sleep(Duration::from_millis(200)).await;
+    let out = raw(
+        addr,
+        &format!("GET /api/v1/status HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"),
+    )
+    .await;
+    assert!(
+        out.starts_with("HTTP/1.1 200"),
+        "the newcomer is served: {out:?}"
+    );
+    let mut buf = [0u8; 16];
+    let n = tokio::time::timeout(Duration::from_secs(2), idle_a.read(&mut buf))
+        .await
+        .expect("the oldest silent connection is closed");
+    assert!(matches!(n, Ok(0) | Err(_)), "{n:?}");
+}
+
+#[tokio::test]
+async fn connections_beyond_the_limit_are_closed_at_once_when_every_one_has_a_request() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let h = Harness::new(true);
+    let addr = served_with(&h, |c| c.max_connections = 2).await;
+    let mut busy = Vec::new();
+    for _ in 0..2 {
+        let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+        s.write_all(format!("GET /api/v1/status HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes())
+            .await
+            .unwrap();
+        let mut buf = [0u8; 64];
+        let n = tokio::time::timeout(Duration::from_secs(5), s.read(&mut buf))
+            .await
+            .expect("a keep-alive request is answered")
+            .unwrap();
+        assert!(buf[..n].starts_with(b"HTTP/1.1 200"), "{:?}", &buf[..n]);
+        busy.push(s);
+    }
     let mut third = tokio::net::TcpStream::connect(addr).await.unwrap();
     let mut buf = [0u8; 16];
     let n = tokio::time::timeout(Duration::from_secs(2), third.read(&mut buf))
@@ -1658,7 +1694,7 @@ async fn connections_beyond_the_limit_are_closed_at_once() {
         .expect("the third connection is closed at once");
     assert!(matches!(n, Ok(0) | Err(_)), "{n:?}");
     // One slot freed: a request is answered again.
-    drop(idle_a);
+    drop(busy.pop());
     let t0 = Instant::now();
     loop {
         let out = raw(

@@ -18,6 +18,7 @@
 //! # let _ = server; Ok(()) }
 //! ```
 
+mod accept;
 #[path = "static.rs"]
 mod assets;
 pub mod auth;
@@ -36,9 +37,6 @@ use std::time::Duration;
 use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
 use axum::{middleware, Router};
-use hyper::server::conn::http1;
-use hyper_util::rt::{TokioIo, TokioTimer};
-use hyper_util::service::TowerToHyperService;
 use serde::{Deserialize, Serialize};
 use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
@@ -229,7 +227,8 @@ pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
 /// HTTP/1.1 only (the dashboard and the WebSocket need nothing else). Each connection must send
 /// a complete request header within `header_timeout_s` of opening or of its previous response
 /// (hyper's header read timeout, which also bounds keep-alive idling); at most
-/// `max_connections` are open at once, a further one is closed as soon as it is accepted.
+/// `max_connections` are open at once: one more closes the oldest connection that has not sent
+/// a request yet, or is closed itself when every open one has (`accept.rs`).
 pub async fn serve(
     handle: BridgeHandle,
     mut cfg: ApiConfig,
@@ -238,48 +237,9 @@ pub async fn serve(
     let addr = listener.local_addr()?;
     let header_timeout =
         Duration::try_from_secs_f64(cfg.header_timeout_s).unwrap_or(Duration::from_secs(10));
-    let connections = Arc::new(Semaphore::new(cfg.max_connections.max(1)));
+    let max_connections = cfg.max_connections;
     cfg.bind = addr;
     let app = router(handle, cfg);
-    let task = tokio::spawn(accept_loop(listener, app, header_timeout, connections));
+    let task = tokio::spawn(accept::run(listener, app, header_timeout, max_connections));
     Ok((addr, task))
-}
-
-async fn accept_loop(
-    listener: TcpListener,
-    app: Router,
-    header_timeout: Duration,
-    connections: Arc<Semaphore>,
-) -> std::io::Result<()> {
-    loop {
-        let stream = match listener.accept().await {
-            Ok((stream, _)) => stream,
-            // Out of file descriptors or a connection reset before accept: keep serving the
-            // connections there are; retrying at once would spin.
-            Err(e) => {
-                tracing::warn!("api: accept failed: {e}");
-                tokio::time::sleep(Duration::from_millis(50)).await;
-                continue;
-            }
-        };
-        let Ok(permit) = connections.clone().try_acquire_owned() else {
-            drop(stream);
-            continue;
-        };
-        let _ = stream.set_nodelay(true);
-        let service = TowerToHyperService::new(app.clone());
-        tokio::spawn(async move {
-            let mut builder = http1::Builder::new();
-            builder
-                .timer(TokioTimer::new())
-                .header_read_timeout(header_timeout);
-            let conn = builder
-                .serve_connection(TokioIo::new(stream), service)
-                .with_upgrades();
-            if let Err(e) = conn.await {
-                tracing::debug!("api: connection ended: {e}");
-            }
-            drop(permit);
-        });
-    }
 }
