@@ -69,8 +69,9 @@ pub struct ApiConfig {
     pub ws_max_message_bytes: usize,
     /// Most telemetry WebSocket clients at once; one more is a JSON 503.
     pub max_ws_clients: usize,
-    /// Most open HTTP connections (WebSockets are counted by `max_ws_clients`); a connection
-    /// beyond it is closed at once, so idle clients cannot exhaust the file descriptors.
+    /// Most open HTTP connections (WebSockets are counted by `max_ws_clients`); one more
+    /// closes the oldest that has not sent a request, so idle clients can neither exhaust the
+    /// file descriptors nor lock real clients out (`accept.rs`).
     pub max_connections: usize,
     /// A connection must send a request's complete header within this time of opening or of
     /// its previous response, else it is closed (s): this is also the keep-alive idle time.
