@@ -67,7 +67,7 @@ async fn a_rotated_recording_replays_as_a_set_and_from_any_segment() {
     let (kept, total) = segments(&first);
     println!("capped: {} segments kept, {total} bytes", kept.len());
     assert!(!first.exists(), "the first segment was deleted by the cap");
-    assert!(kept.len() >= 2, "{kept:?}");
+    assert!(kept.len() >= 3, "{kept:?}");
     // The cap holds up to the segment being written when the cap was last enforced.
     assert!(total <= 300_000 + 3 * 50_000 + 64 * 1024, "{total} bytes");
     for p in &kept {
@@ -83,13 +83,15 @@ async fn a_rotated_recording_replays_as_a_set_and_from_any_segment() {
             .is_some_and(|l| l.contains(r#""event":"segment""#)));
     }
     let from_oldest = replay_of(kept[0].tlog.clone()).await;
-    let last = replay_of(kept[kept.len() - 1].tlog.clone()).await;
-    println!("from the oldest kept segment: {from_oldest:?}\nthe last segment: {last:?}");
+    // The last segment is the one open at shutdown, which may hold only a tick or two; the
+    // one before it is a whole segment.
+    let later = replay_of(kept[kept.len() - 2].tlog.clone()).await;
+    println!("from the oldest kept segment: {from_oldest:?}\nfrom the last but one: {later:?}");
     assert_eq!(from_oldest.segments, kept.len() as u64);
-    assert_eq!(last.segments, 1);
-    assert!(from_oldest.ticks > last.ticks && last.ticks > 0);
+    assert_eq!(later.segments, 2);
+    assert!(from_oldest.ticks > later.ticks && later.ticks > 0);
     // A fresh controller and registry: commands are compared, not expected identical.
-    assert!(from_oldest.commands_compared > 0 && last.commands_compared > 0);
+    assert!(from_oldest.commands_compared > 0 && later.commands_compared > 0);
 
     let whole = dir.path().join("whole");
     let first = record(&whole, |r| r.max_file_mb = Some(0.05)).await;
