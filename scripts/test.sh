@@ -76,7 +76,7 @@ step "bridge without the plant" cargo clippy -p bridge --no-default-features --a
 # Build first so that the Python suite finds the plant and bridge binaries (also when a
 # test suite below fails).
 step "build" cargo build --workspace --bins --locked
-step "cargo test" cargo test --workspace --locked -- --test-threads 2
+step "cargo test" cargo test --workspace --locked --no-fail-fast -- --test-threads 2
 
 # The formation against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs), whenever the
 # binaries are there: ARDUPILOT_SITL_DIR, or the SITL directory beside the repository.
