@@ -5,12 +5,16 @@
 //! new one is newer) and [`predict_usv`] / [`predict_uav`], a measurement carried forward
 //! over its age with its own velocity and turn rate. Sans-IO: every time is passed in.
 //!
-//! The offset between the two clocks is the smallest `arrival - time_boot_ms` seen: every
-//! delay (transport, queueing, a radio's jitter) only adds to it, so the least delayed
-//! sample bounds it best, and jitter cannot bias it the way a mean would. What stays is the
-//! least delay itself, which no one-way measurement sees: a sample is dated that much too
-//! late. A vehicle whose clock jumps back by more than [`REBOOT_BACKSTEP_MS`] has restarted:
-//! the estimate starts again.
+//! The offset between the two clocks is the smallest `arrival - time_boot_ms` seen over the
+//! last [`CLOCK_WINDOW`]: every delay (transport, queueing, a radio's jitter) only adds to
+//! it, so the least delayed sample bounds it best, and jitter cannot bias it the way a mean
+//! would. What stays is the least delay itself, which no one-way measurement sees: a sample
+//! is dated that much too late. The minimum is over a window, not over all time, because a
+//! vehicle's clock need not keep pace with ours: a crystal drifts by tens of ppm, and a
+//! simulator that falls behind under load (ArduPilot SITL, the plant) loses time for good.
+//! An all-time minimum would date every later sample too old by all the time lost so far,
+//! and the prediction would carry it that much too far. A vehicle whose clock jumps back by
+//! more than [`REBOOT_BACKSTEP_MS`] has restarted: the estimate starts again.
 //!
 //! Times are `tokio::time::Instant`s and only their differences are used, so a replay
 //! (`crate::replay`), which rebuilds the arrival times from the tlog's stamps on a clock of
@@ -25,19 +29,29 @@ pub const REBOOT_BACKSTEP_MS: u32 = 10_000;
 /// control anyway.
 pub const MAX_PREDICTION_S: f64 = 0.5;
 
+/// How far back the least delayed sample is looked for: samples older than this (at most
+/// twice this) no longer place the vehicle's clock. Long enough to hold, at the 5-50 Hz of a
+/// position stream, tens of samples of which one came through with the least delay; short
+/// enough that a vehicle clock which lost time is followed within seconds.
+pub const CLOCK_WINDOW: Duration = Duration::from_secs(2);
+
 /// Where a vehicle's `time_boot_ms` = 0 falls on the service's clock.
+///
+/// A minimum over a sliding window kept in two halves: the earliest boot instant implied
+/// (arrival - time_boot_ms) in the current half, which began at `since`, and in the one
+/// before. Their minimum spans between one and two windows, in constant memory.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BootClock {
-    /// The earliest boot instant any sample implied (arrival - time_boot_ms), and the
-    /// vehicle time of the newest sample seen.
-    boot: Option<Instant>,
+    current: Option<(Instant, Instant)>,
+    previous: Option<Instant>,
+    /// The vehicle time of the newest sample seen.
     newest_ms: u32,
 }
 
 impl BootClock {
     /// A sample stamped `boot_ms` that arrived at `arrival`.
     pub fn observe(&mut self, arrival: Instant, boot_ms: u32) {
-        if self.boot.is_some() && boot_ms.saturating_add(REBOOT_BACKSTEP_MS) < self.newest_ms {
+        if self.current.is_some() && boot_ms.saturating_add(REBOOT_BACKSTEP_MS) < self.newest_ms {
             *self = Self::default();
         }
         self.newest_ms = self.newest_ms.max(boot_ms);
@@ -46,13 +60,24 @@ impl BootClock {
         let Some(b) = arrival.checked_sub(Duration::from_millis(u64::from(boot_ms))) else {
             return;
         };
-        self.boot = Some(self.boot.map_or(b, |old| old.min(b)));
+        self.current = Some(match self.current {
+            None => (arrival, b),
+            Some((since, _)) if arrival.saturating_duration_since(since) >= CLOCK_WINDOW => {
+                self.previous = self.current.map(|(_, m)| m);
+                (arrival, b)
+            }
+            Some((since, m)) => (since, m.min(b)),
+        });
     }
 
     /// The service-clock instant of vehicle time `boot_ms`, once the clock is known.
     pub fn instant(&self, boot_ms: u32) -> Option<Instant> {
-        self.boot
-            .map(|b| b + Duration::from_millis(u64::from(boot_ms)))
+        let boot = match (self.current, self.previous) {
+            (Some((_, c)), Some(p)) => c.min(p),
+            (Some((_, c)), None) => c,
+            (None, _) => return None,
+        };
+        Some(boot + Duration::from_millis(u64::from(boot_ms)))
     }
 }
 
@@ -142,6 +167,36 @@ mod tests {
         assert!((age - 0.012).abs() < 1e-9, "{age}");
         // Bounded.
         assert_eq!(s.age_s(&c, t0 + Duration::from_secs(10)), MAX_PREDICTION_S);
+    }
+
+    #[test]
+    fn a_vehicle_clock_that_loses_time_is_followed_within_two_windows() {
+        let t0 = Instant::now() + Duration::from_secs(100);
+        let mut c = BootClock::default();
+        // 20 Hz samples, delayed 10 ms; at 10 s the vehicle loses 0.6 s (a simulator that
+        // stalled and dropped the backlog), and its clock runs 1 % slow throughout.
+        let mut age_at = Vec::new();
+        for k in 0..400u64 {
+            let wall_ms = 50 * k;
+            let lost = if wall_ms >= 10_000 { 600 } else { 0 };
+            let boot_ms = (60_000 + wall_ms - wall_ms / 100 - lost) as u32;
+            let arrival = t0 + Duration::from_millis(wall_ms + 10);
+            c.observe(arrival, boot_ms);
+            let s = SampleTime { boot_ms, arrival };
+            age_at.push((wall_ms, s.age_s(&c, arrival)));
+        }
+        // Right after the loss the sample looks old; two windows later it is dated again
+        // within the 1 %-per-window drift, and the drift never accumulates.
+        let worst_after = |from: u64| {
+            age_at
+                .iter()
+                .filter(|(w, _)| *w >= from)
+                .map(|(_, a)| *a)
+                .fold(0.0f64, f64::max)
+        };
+        assert!(worst_after(10_000) > 0.4, "{}", worst_after(10_000));
+        let settled = 10_000 + 2 * CLOCK_WINDOW.as_millis() as u64;
+        assert!(worst_after(settled) < 0.05, "{}", worst_after(settled));
     }
 
     #[test]

@@ -254,8 +254,14 @@ impl Service {
                         self.on_frame(link, *frame);
                     }
                     if left {
-                        // Come back for the rest after the other branches had their turn.
+                        // Come back for the rest after the other branches had their turn,
+                        // and give the thread back first: a ready `Notify` never makes the
+                        // task wait (it spends no cooperative budget), so under a flood
+                        // this loop would otherwise keep its worker thread for as long as
+                        // the flood lasts, and the tasks queued on that thread (the other
+                        // links, an in-process plant) would wait with it.
                         ready.notify_one();
+                        tokio::task::yield_now().await;
                     }
                 }
             }

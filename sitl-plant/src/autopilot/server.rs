@@ -324,7 +324,17 @@ async fn sim_loop(
                     started = true;
                     clock = Clock::new(clock.mode(), plant.dt());
                 }
+                let dropped = clock.steps_dropped();
                 let steps = clock.steps_due(Instant::now());
+                if clock.steps_dropped() > dropped {
+                    // Simulated time now lags wall time for good: what the vehicles stamp
+                    // (time_boot_ms) falls behind, as ArduPilot SITL's does on a slow host.
+                    tracing::warn!(
+                        lost_s = (clock.steps_dropped() - dropped) as f64 * plant.dt(),
+                        total_lost_s = clock.steps_dropped() as f64 * plant.dt(),
+                        "simulation fell behind wall time; the backlog was dropped"
+                    );
+                }
                 let listening = listening_of(&outbound);
                 for _ in 0..steps {
                     plant.step(&mut out, &|v| listening.get(v).copied().unwrap_or(false));
