@@ -8,15 +8,18 @@
 
 use tokio::time::{Duration, Instant};
 
+use super::ticker::TickSource;
+
 /// Microseconds from the service's start.
 #[derive(Debug, Clone, Copy)]
 pub struct Clock {
     start: Instant,
     unix_start_us: u64,
+    ticks: TickSource,
 }
 
 impl Clock {
-    /// The live clock: starts now.
+    /// The live clock: starts now; the control tick from the wall clock.
     pub fn start() -> Self {
         let unix_start_us = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -24,6 +27,7 @@ impl Clock {
         Self {
             start: Instant::now(),
             unix_start_us,
+            ticks: TickSource::Wall,
         }
     }
 
@@ -32,7 +36,22 @@ impl Clock {
         Self {
             start: Instant::now(),
             unix_start_us,
+            ticks: TickSource::Tokio,
         }
+    }
+
+    /// The same clock with its control ticks from `source` (tokio's timer for a service
+    /// under paused time).
+    pub fn with_ticks(self, source: TickSource) -> Self {
+        Self {
+            ticks: source,
+            ..self
+        }
+    }
+
+    /// Where the control ticks come from.
+    pub fn ticks(&self) -> TickSource {
+        self.ticks
     }
 
     /// Now, in whole microseconds from the start.

@@ -10,6 +10,7 @@
 //! * [`publish`]: status, fault report and telemetry to the clients.
 //! * [`plant`]: the built-in plant behind the service (feature `plant`).
 //! * [`probe`]: the optional measurement hooks of `bridge bench` ([`start_probed`]).
+//! * [`ticker`]: the control tick's schedule (a thread on the wall clock, or tokio's timer).
 //! * the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
 //!   the failsafes (`crate::failsafe`) and the recorder task (`crate::recorder`).
 
@@ -20,6 +21,7 @@ pub mod plant;
 pub mod probe;
 pub mod publish;
 mod task;
+pub mod ticker;
 
 pub use crate::mission::plan::{fleet, roles_of};
 pub use control::{build_formation, formation_config, ControlLoop, Tick};

@@ -46,6 +46,7 @@ use super::links::Links;
 use super::plant::Plant;
 use super::probe::{self, Observation, Probe};
 use super::publish::{self, Publisher, View};
+use super::ticker::Ticker;
 
 /// Why the service could not start.
 #[derive(Debug, thiserror::Error)]
@@ -207,11 +208,9 @@ impl Service {
         self.recorder.as_ref().map(Recorder::paths)
     }
 
-    fn control_interval(&self) -> tokio::time::Interval {
+    fn control_interval(&self) -> Ticker {
         let hz = self.mission.control_rate_hz.clamp(1.0, 200.0);
-        let mut i = tokio::time::interval(Duration::from_secs_f64(1.0 / hz));
-        i.set_missed_tick_behavior(MissedTickBehavior::Skip);
-        i
+        Ticker::new(Duration::from_secs_f64(1.0 / hz), self.clock.ticks())
     }
 
     /// The task: until `shutdown`, routes link events, client requests and the timers.
