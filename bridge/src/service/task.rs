@@ -236,7 +236,14 @@ impl Service {
             tokio::select! {
                 biased;
                 _ = shutdown.changed() => break,
-                scheduled = control.tick() => self.on_tick(scheduled),
+                scheduled = control.tick() => {
+                    if let Some(done) = self.on_tick(scheduled) {
+                        // The link tasks the commands woke are queued on this thread:
+                        // they write the commands before the tick's bookkeeping.
+                        tokio::task::yield_now().await;
+                        self.after_tick(done);
+                    }
+                }
                 Some(ev) = events.recv() => self.on_link_event(ev),
                 Some((req, reply)) = requests.recv() => {
                     self.on_request(req, reply);
@@ -469,8 +476,9 @@ impl Service {
         }
     }
 
-    /// The control tick the interval scheduled at `scheduled`.
-    fn on_tick(&mut self, scheduled: Instant) {
+    /// The control tick the ticker scheduled at `scheduled`: computes and sends the
+    /// commands; what [`Self::after_tick`] records and publishes, when it stepped or paused.
+    fn on_tick(&mut self, scheduled: Instant) -> Option<(Tick, Instant)> {
         let now = self.clock.now();
         let t_s = self.clock.t_s(now);
         let state = self.run.state();
@@ -482,7 +490,7 @@ impl Service {
                 let frame = publish::idle_frame(&self.registry, &self.plan.roles, state, t_s);
                 self.publisher.send_telemetry(frame);
             }
-            return;
+            return None;
         }
         let roles = &self.plan.roles;
         let ids = roles.usvs.iter().chain(roles.uav.iter()).copied();
@@ -518,24 +526,32 @@ impl Service {
             p.tick(scheduled, now, std::mem::take(&mut self.probed));
         }
         match tick {
-            Tick::Skipped(why) => tracing::debug!(%why, "tick skipped"),
-            Tick::Stepped | Tick::Paused => {
-                if tick == Tick::Stepped {
-                    if let Some(r) = self.recorder.as_mut() {
-                        self.row.fill_from_sample(&self.control.sample());
-                        let mut line = Vec::with_capacity(CSV_LINE_BYTES);
-                        if self.row.write_csv(&mut line).is_ok() {
-                            r.row(line);
-                        }
-                    }
-                }
-                if self
-                    .publisher
-                    .telemetry_due(now, self.mission.telemetry_rate_hz)
-                {
-                    self.publisher.send_telemetry(self.control.frame(t_s));
+            Tick::Skipped(why) => {
+                tracing::debug!(%why, "tick skipped");
+                None
+            }
+            Tick::Stepped | Tick::Paused => Some((tick, now)),
+        }
+    }
+
+    /// The bookkeeping of a tick that stepped or paused at `now`: the control log's row and
+    /// the telemetry.
+    fn after_tick(&mut self, (tick, now): (Tick, Instant)) {
+        if tick == Tick::Stepped {
+            if let Some(r) = self.recorder.as_mut() {
+                self.row.fill_from_sample(&self.control.sample());
+                let mut line = Vec::with_capacity(CSV_LINE_BYTES);
+                if self.row.write_csv(&mut line).is_ok() {
+                    r.row(line);
                 }
             }
+        }
+        if self
+            .publisher
+            .telemetry_due(now, self.mission.telemetry_rate_hz)
+        {
+            let t_s = self.clock.t_s(now);
+            self.publisher.send_telemetry(self.control.frame(t_s));
         }
     }
 
