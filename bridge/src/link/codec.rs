@@ -71,6 +71,14 @@ impl Decoder {
         self.buf.len()
     }
 
+    /// Discards the bytes waiting for the rest of a frame (a datagram's incomplete tail);
+    /// how many. The buffer keeps its memory for the next datagram.
+    pub fn discard_pending(&mut self) -> usize {
+        let n = self.buf.len();
+        self.buf.clear();
+        n
+    }
+
     /// The next complete frame, or `None` when more bytes are needed.
     pub fn next_frame(&mut self) -> Option<Frame> {
         loop {

@@ -25,6 +25,14 @@ const CONNECT_TIMEOUT: Duration = Duration::from_secs(3);
 const WRITE_TIMEOUT: Duration = Duration::from_secs(2);
 /// A UDP peer not heard from for this long gets no more frames.
 const UDP_PEER_EXPIRY: Duration = Duration::from_secs(30);
+/// The receive buffer asked for a UDP link's socket (the kernel caps it at
+/// `net.core.rmem_max`). The default (about 208 KiB, some 270 small datagrams) overflows
+/// when the link task waits for a CPU for a few milliseconds at tens of thousands of frames
+/// a second; 4 MiB holds about 5,000 of them.
+const UDP_RECV_BUFFER: usize = 4 << 20;
+/// Datagrams a UDP link takes from its socket before it gives the thread back: one wake-up
+/// and one yield per batch, not per frame.
+const UDP_BATCH: usize = 64;
 
 /// What every loop needs.
 pub struct Ctx {
@@ -62,9 +70,18 @@ impl Ctx {
         let _ = self.events.send(ev).await;
     }
 
+    /// Decodes what `decoder` holds and queues the admitted frames, then gives the thread
+    /// back; false when the service is gone.
+    async fn forward(&self, decoder: &mut Decoder) -> bool {
+        let alive = self.admit(decoder);
+        // A flood must not keep this task on the thread the service needs.
+        tokio::task::yield_now().await;
+        alive
+    }
+
     /// Decodes what `decoder` holds and queues the admitted frames; false when the service
     /// is gone.
-    async fn forward(&self, decoder: &mut Decoder) -> bool {
+    fn admit(&self, decoder: &mut Decoder) -> bool {
         if self.events.is_closed() {
             return false;
         }
@@ -95,8 +112,6 @@ impl Ctx {
                 .oversize
                 .fetch_add(oversize, Ordering::Relaxed);
         }
-        // A flood must not keep this task on the thread the service needs.
-        tokio::task::yield_now().await;
         true
     }
 }
@@ -343,27 +358,42 @@ async fn udp(
         // udpout can always send.
         ctx.set_connected(true, "").await;
     }
+    if let Err(e) = socket2::SockRef::from(&socket).set_recv_buffer_size(UDP_RECV_BUFFER) {
+        tracing::debug!(link = ctx.id, error = %e, "udp receive buffer left at its default");
+    }
     let mut peers: HashMap<SocketAddr, Instant> = HashMap::new();
     let mut datagram = vec![0u8; 65536];
+    let mut decoder = Decoder::new();
     loop {
         tokio::select! {
             _ = ctx.shutdown.changed() => break,
             got = socket.recv_from(&mut datagram) => {
-                let Ok((n, peer)) = got else { continue };
-                ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
-                if server && peers.insert(peer, Instant::now()).is_none() {
-                    tracing::info!(link = ctx.id, %peer, "udp peer");
-                    ctx.set_connected(true, "").await;
+                let mut next = got.ok();
+                let mut taken = 0;
+                while let Some((n, peer)) = next {
+                    ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
+                    if server && peers.insert(peer, Instant::now()).is_none() {
+                        tracing::info!(link = ctx.id, %peer, "udp peer");
+                        ctx.set_connected(true, "").await;
+                    }
+                    // Each datagram on its own: a frame does not continue in the next.
+                    decoder.push(&datagram[..n]);
+                    if !ctx.admit(&mut decoder) {
+                        return Ok(());
+                    }
+                    // Bytes left over are an incomplete frame: malformed in a datagram.
+                    let left = decoder.discard_pending();
+                    if left > 0 {
+                        ctx.counters.malformed.fetch_add(left as u64, Ordering::Relaxed);
+                    }
+                    taken += 1;
+                    next = if taken < UDP_BATCH {
+                        socket.try_recv_from(&mut datagram).ok()
+                    } else {
+                        None
+                    };
                 }
-                let mut decoder = Decoder::new();
-                decoder.push(&datagram[..n]);
-                if !ctx.forward(&mut decoder).await {
-                    break;
-                }
-                // Bytes left over are an incomplete frame: malformed in a datagram.
-                if decoder.pending() > 0 {
-                    ctx.counters.malformed.fetch_add(decoder.pending() as u64, Ordering::Relaxed);
-                }
+                tokio::task::yield_now().await;
             }
             out = rx.recv() => {
                 let Some(bytes) = out else { break };
