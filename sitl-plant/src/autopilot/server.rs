@@ -274,6 +274,7 @@ async fn sim_loop(
     let mut ticker = tokio::time::interval(clock.wake_period());
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut out = Vec::new();
+    let mut lag = LagReport::default();
     let mut started = !wait_for_client;
     let listening_of = |outbound: &[broadcast::Sender<Arc<Outgoing>>]| {
         outbound
@@ -324,17 +325,8 @@ async fn sim_loop(
                     started = true;
                     clock = Clock::new(clock.mode(), plant.dt());
                 }
-                let dropped = clock.steps_dropped();
                 let steps = clock.steps_due(Instant::now());
-                if clock.steps_dropped() > dropped {
-                    // Simulated time now lags wall time for good: what the vehicles stamp
-                    // (time_boot_ms) falls behind, as ArduPilot SITL's does on a slow host.
-                    tracing::warn!(
-                        lost_s = (clock.steps_dropped() - dropped) as f64 * plant.dt(),
-                        total_lost_s = clock.steps_dropped() as f64 * plant.dt(),
-                        "simulation fell behind wall time; the backlog was dropped"
-                    );
-                }
+                lag.report(clock.steps_dropped(), plant.dt());
                 let listening = listening_of(&outbound);
                 for _ in 0..steps {
                     plant.step(&mut out, &|v| listening.get(v).copied().unwrap_or(false));
@@ -342,6 +334,35 @@ async fn sim_loop(
                 publish(&outbound, &mut out);
             }
         }
+    }
+}
+
+/// Tells the operator when the real-time simulation dropped a backlog: simulated time then
+/// lags wall time for good, and what the vehicles stamp (time_boot_ms) falls behind, as
+/// ArduPilot SITL's does on a slow host. At most once per [`LagReport::EVERY`], with the
+/// total.
+#[derive(Debug, Default)]
+struct LagReport {
+    reported_steps: u64,
+    last: Option<Instant>,
+}
+
+impl LagReport {
+    const EVERY: Duration = Duration::from_secs(10);
+
+    fn report(&mut self, steps_dropped: u64, dt: f64) {
+        if steps_dropped <= self.reported_steps
+            || self.last.is_some_and(|t| t.elapsed() < Self::EVERY)
+        {
+            return;
+        }
+        tracing::warn!(
+            lost_s = (steps_dropped - self.reported_steps) as f64 * dt,
+            total_lost_s = steps_dropped as f64 * dt,
+            "simulation fell behind wall time (the host is busy); the backlog was dropped"
+        );
+        self.reported_steps = steps_dropped;
+        self.last = Some(Instant::now());
     }
 }
 
