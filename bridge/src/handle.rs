@@ -129,6 +129,10 @@ pub struct LinkHealth {
     pub dropped: u64,
     /// Marked lost by the failsafe (stale beyond the configured time).
     pub lost: bool,
+    /// The link's round trip (ms), median of the vehicle's last TIMESYNC answers (None:
+    /// none yet).
+    #[serde(default)]
+    pub rtt_ms: Option<f64>,
     /// What the vehicle's link refused or dropped (counted per link: vehicles sharing an
     /// endpoint show the same counts).
     #[serde(default)]

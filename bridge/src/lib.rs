@@ -9,6 +9,7 @@
 //!   URLs), frame codec (v1 + v2, malformed input skipped and counted).
 //! * [`registry`]: vehicles by system id, latest telemetry, link health.
 //! * [`vehicle_time`]: a vehicle's clock on ours; samples predicted to the control tick.
+//! * [`timesync`]: a link's round trip and lead from MAVLink TIMESYNC.
 //! * [`frames`]: NED <-> altitude up; the geodetic mission frame (the `ardupilot` crate's).
 //! * [`firmware`]: the autopilots' modes and parameter bits (the `ardupilot` crate's, for
 //!   the bridge's vehicle kinds).
@@ -62,5 +63,6 @@ pub mod service;
 #[cfg(feature = "plant")]
 pub mod sim;
 pub mod streams;
+pub mod timesync;
 pub mod validate;
 pub mod vehicle_time;

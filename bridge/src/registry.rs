@@ -36,6 +36,7 @@ use tokio::time::{Duration, Instant};
 use crate::frames::{ne_to_body, Geo, MissionFrame};
 use crate::handle::{LinkHealth, VehicleKind};
 use crate::link::Frame;
+use crate::timesync::RoundTrip;
 use crate::vehicle_time::{BootClock, SampleTime};
 use mavlink::Message;
 
@@ -151,6 +152,8 @@ pub struct Vehicle {
     pub last_frame: Option<Instant>,
     /// The vehicle's time_boot_ms on the service's clock.
     pub boot_clock: BootClock,
+    /// The link's round trip, from the vehicle's TIMESYNC answers.
+    pub round_trip: RoundTrip,
     /// Vehicle time and arrival of the kept LOCAL_POSITION_NED, GLOBAL_POSITION_INT and
     /// ATTITUDE.
     pub local_time: Option<SampleTime>,
@@ -209,6 +212,7 @@ impl Vehicle {
             last_position: None,
             last_frame: None,
             boot_clock: BootClock::default(),
+            round_trip: RoundTrip::default(),
             local_time: None,
             global_time: None,
             attitude_time: None,
@@ -348,6 +352,7 @@ impl Vehicle {
             message_rate_hz: self.rate.rate(now),
             dropped: self.seq.dropped,
             lost: self.lost,
+            rtt_ms: self.round_trip.rtt_s().map(|s| s * 1000.0),
             refused: Default::default(),
         }
     }
@@ -562,6 +567,9 @@ pub struct Registry {
     /// Frames of a vehicle's system id from a component other than its autopilot (a
     /// camera, a gimbal, a GCS-type component): not applied.
     pub other_component_frames: u64,
+    /// The instant our TIMESYNC requests' ts1 counts from (the service clock's start); none:
+    /// answers are not read.
+    pub timesync_epoch: Option<Instant>,
 }
 
 impl Registry {
@@ -612,6 +620,14 @@ impl Registry {
             v.last_frame = Some(now);
             v.msg_rates.entry(msg.message_id()).or_default().tick(now);
             v.apply(msg, now, frame_ref.as_ref());
+            if let (MavMessage::TIMESYNC(t), Some(epoch)) = (msg, self.timesync_epoch) {
+                if let Err(e) = v
+                    .round_trip
+                    .observe(t, v.our_sysid, epoch, now, &v.boot_clock)
+                {
+                    tracing::trace!(sysid, error = %e, "TIMESYNC not counted");
+                }
+            }
         }
         // With no configured origin, the first EKF origin (GPS_GLOBAL_ORIGIN) of any vehicle,
         // or failing that its first global position with a fix, is the mission origin.

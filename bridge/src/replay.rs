@@ -319,6 +319,7 @@ fn replay_traced(
     }
     let mission0 = cfg.mission.clone();
     let (mut registry, _) = fleet(&cfg, &mission0, &[]);
+    registry.timesync_epoch = Some(clock.at_us(0));
     let mut control: Option<ControlLoop> = None;
     let mut recorded_profile = mission0.profile;
     let mut next_in = 0usize;

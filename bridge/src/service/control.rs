@@ -8,7 +8,9 @@
 //! their age on the vehicle's own clock (`crate::vehicle_time`): a sample that waited 50 ms
 //! in a radio's queue is as old to the controller as it is, not as young as its arrival.
 //! With a `time_scale` other than 1 the vehicles' clocks do not run at ours and the age is
-//! taken from the arrival.
+//! taken from the arrival. Each sample is carried further by its link's lead
+//! (`crate::timesync`, from the vehicle's TIMESYNC answers): the command computed now takes
+//! effect only when it reaches the vehicle.
 //!
 //! [`ControlLoop::tick`] takes the time and the registry and returns the commands; it reads
 //! no clock and does no I/O, so the live service and a replay of a recorded mission
@@ -20,8 +22,9 @@ use controller::status::FormationStatus;
 use controller::types::{FormationCommand, FormationMeasurement, UavMeasurement};
 use controller::Formation;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use nalgebra::Vector2;
-use tokio::time::Instant;
+use nalgebra::{Vector2, Vector3};
+use std::collections::VecDeque;
+use tokio::time::{Duration, Instant};
 
 use crate::config::Config;
 use crate::handle::{
@@ -30,7 +33,7 @@ use crate::handle::{
 use crate::mission::plan::Roles;
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
-use crate::vehicle_time::{predict_uav, predict_usv, SampleTime};
+use crate::vehicle_time::{predict_uav, predict_usv, SampleTime, MAX_PREDICTION_S};
 
 /// The leader's acceleration estimate: a low-pass filtered finite difference of its
 /// measured velocity, updated when a new LOCAL_POSITION_NED sample arrives.
@@ -212,6 +215,11 @@ pub struct ControlLoop {
     /// The control pause of a stale sample: since when, and why.
     paused: Option<(Instant, String)>,
     ticks: u64,
+    /// The UAV's forces sent over the last [`MAX_PREDICTION_S`] (when, force): what acts on
+    /// the copter between a sample and the command's effect.
+    uav_sent: VecDeque<(Instant, Vector3<f64>)>,
+    /// Each boat's tau sent over the last [`MAX_PREDICTION_S`] (when, tau), likewise.
+    usv_sent: Vec<VecDeque<(Instant, Vector3<f64>)>>,
 }
 
 impl ControlLoop {
@@ -251,6 +259,8 @@ impl ControlLoop {
             waypoint: None,
             paused: None,
             ticks: 0,
+            uav_sent: VecDeque::new(),
+            usv_sent: vec![VecDeque::new(); n],
             roles,
         })
     }
@@ -292,6 +302,10 @@ impl ControlLoop {
         }
         self.last_tick = None;
         self.paused = None;
+        self.uav_sent.clear();
+        for h in &mut self.usv_sent {
+            h.clear();
+        }
         self.yaw_hold = self
             .roles
             .uav
@@ -311,15 +325,23 @@ impl ControlLoop {
             .map_err(|e| e.to_string())
     }
 
-    /// The age (simulated s) at `now` of a sample taken at `t`: 0 when unknown.
+    /// How far (simulated s) a sample taken at `t` is carried forward at `now`: its age, plus
+    /// the link's lead (`crate::timesync`: the uplink delay of the command and what the boot
+    /// clock cannot see of the downlink), so the law computes for the state the vehicle will
+    /// be in when the command reaches it. At most [`MAX_PREDICTION_S`]; 0 when unknown.
     fn age(&self, v: &Vehicle, t: Option<SampleTime>, now: Instant) -> f64 {
         let Some(t) = t else { return 0.0 };
-        let wall = if self.time_scale == 1.0 {
-            t.age_s(&v.boot_clock, now)
+        let (wall, lead) = if self.time_scale == 1.0 {
+            (t.age_s(&v.boot_clock, now), v.round_trip.lead_s())
         } else {
-            t.age_s(&Default::default(), now)
+            // Dated by its arrival: the lead measured against the vehicle's clock does not
+            // apply; half the round trip stands for the uplink.
+            (
+                t.age_s(&Default::default(), now),
+                v.round_trip.rtt_s().map(|r| r / 2.0),
+            )
         };
-        wall * self.time_scale
+        (wall + lead.unwrap_or(0.0)).min(MAX_PREDICTION_S) * self.time_scale
     }
 
     /// When the vehicle took a sample: on its own clock when known, else its arrival.
@@ -359,6 +381,11 @@ impl ControlLoop {
                 }
                 let (dt_p, dt_yaw) = self.ages(v, now);
                 m = predict_usv(&m, dt_p, dt_yaw);
+                // Only where the command is the force (in `velocity` the autopilot's loops
+                // decide what acts), and on the vehicles' own clock.
+                if self.time_scale == 1.0 && matches!(self.usv, UsvProfile::Force { .. }) {
+                    m = self.usv_forced(i, &m, now, dt_p);
+                }
             }
             self.m.usvs[i] = m;
         }
@@ -370,12 +397,96 @@ impl ControlLoop {
                 Some(v) => {
                     let (dt_p, dt_yaw) = self.ages(v, now);
                     let rate = v.attitude.map_or(0.0, |a| a.yaw_rate);
-                    predict_uav(&m, dt_p, rate, dt_yaw)
+                    let mut q = predict_uav(&m, dt_p, rate, dt_yaw);
+                    if self.time_scale == 1.0 && self.uav.thrust_is_thrust() {
+                        let (dv, dp) = self.uav_forced(now, dt_p);
+                        q.v += dv;
+                        q.p += dp;
+                    }
+                    q
                 }
                 None => m,
             };
         }
         Ok(())
+    }
+
+    /// What the forces sent over the last `horizon_s` add to the copter's velocity and
+    /// position by the time the command computed at `now` takes effect (eq 10's model as
+    /// the law knows it: m dv/dt = rhohat ⊙ F + chat + dhat - m g e3, with the estimates of
+    /// the last step). A sample `horizon_s` old (lead included) shows the copter before the
+    /// forces sent since `now - horizon_s` took effect; each held until the next. With no
+    /// force sent before the horizon began, the part before the first is not counted.
+    fn uav_forced(&self, now: Instant, horizon_s: f64) -> (Vector3<f64>, Vector3<f64>) {
+        uav_forced(
+            &self.uav_sent,
+            &self.formation.status().uav,
+            &self.formation.config().uav_model,
+            now,
+            horizon_s,
+        )
+    }
+
+    /// A boat's measurement `m` (already carried forward `horizon_s` with its velocity) with
+    /// what the tau sent to it over the last `horizon_s` adds by the time the command
+    /// computed at `now` takes effect, as the law's model has it (M dnu/dt = tau - D nu,
+    /// eq 1 without the Coriolis terms): body velocity, ground velocity, position and
+    /// heading.
+    fn usv_forced(
+        &self,
+        i: usize,
+        m: &controller::types::UsvMeasurement,
+        now: Instant,
+        horizon_s: f64,
+    ) -> controller::types::UsvMeasurement {
+        let mut out = *m;
+        let Some(sent) = self.usv_sent.get(i) else {
+            return out;
+        };
+        let Some(start) = now.checked_sub(Duration::from_secs_f64(horizon_s.max(0.0))) else {
+            return out;
+        };
+        let model = &self.formation.config().usv_model;
+        if model.mass.iter().any(|&x| x <= 0.0) {
+            return out;
+        }
+        let (mut nu, mut dp_body, mut dpsi) = (m.nu, Vector2::zeros(), 0.0);
+        for (k, (at, tau)) in sent.iter().enumerate() {
+            let until = sent.get(k + 1).map_or(now, |(t, _)| *t).min(now);
+            let from = (*at).max(start);
+            if until <= from {
+                continue;
+            }
+            let dt = (until - from).as_secs_f64();
+            let dnu = (tau - model.damping.component_mul(&nu)).component_div(&model.mass) * dt;
+            if !dnu.iter().all(|x| x.is_finite()) {
+                continue;
+            }
+            nu += dnu;
+            // The part of the velocity the constant-velocity prediction did not carry.
+            let left = now
+                .saturating_duration_since(from + (until - from) / 2)
+                .as_secs_f64();
+            dp_body += Vector2::new(dnu.x, dnu.y) * left;
+            dpsi += dnu.z * left;
+        }
+        let psi = m.eta.z;
+        let (c, sn) = (psi.cos(), psi.sin());
+        let rot = |b: Vector2<f64>| Vector2::new(c * b.x - sn * b.y, sn * b.x + c * b.y);
+        let dv_ne = rot(Vector2::new(nu.x - m.nu.x, nu.y - m.nu.y));
+        let dp_ne = rot(dp_body);
+        out.nu = nu;
+        out.vel_ne += dv_ne;
+        out.eta.x += dp_ne.x;
+        out.eta.y += dp_ne.y;
+        out.eta.z += dpsi;
+        out
+    }
+
+    /// A force sent to the copter at `now`; those older than the longest prediction go
+    /// (but the one in force at its start stays).
+    fn sent_uav(&mut self, now: Instant, force: Vector3<f64>) {
+        remember(&mut self.uav_sent, now, force);
     }
 
     /// The control tick at `now`: the commands (vehicle, message) go to `out`. `stale` is
@@ -427,11 +538,15 @@ impl ControlLoop {
             if self.roles.commands(id) {
                 let psi = self.m.usvs[i].eta.z;
                 out.push((id, self.usv.command(id, boot_ms, &self.cmd.usvs[i], psi)));
+                if let Some(h) = self.usv_sent.get_mut(i) {
+                    remember(h, now, self.cmd.usvs[i].tau);
+                }
             }
         }
         if let Some(id) = self.roles.uav {
             let yaw = self.yaw_hold.unwrap_or(self.m.uav.yaw);
             out.push((id, self.uav.command(id, boot_ms, &self.cmd.uav, yaw)));
+            self.sent_uav(now, self.cmd.uav.force);
         }
         Tick::Stepped
     }
@@ -447,15 +562,19 @@ impl ControlLoop {
         }
         // The next step after the pause takes the nominal period, not the gap.
         self.last_tick = None;
-        for &id in &self.roles.usvs {
+        for (i, &id) in self.roles.usvs.iter().enumerate() {
             if self.roles.commands(id) {
                 out.push((id, self.usv.neutral(id, boot_ms)));
+                if let Some(h) = self.usv_sent.get_mut(i) {
+                    remember(h, now, Vector3::zeros());
+                }
             }
         }
         if let Some(id) = self.roles.uav {
             let yaw = self.yaw_hold.unwrap_or(self.m.uav.yaw);
             let hold = self.formation.uav_hold_force();
             out.push((id, self.uav.neutral(id, boot_ms, &hold, yaw)));
+            self.sent_uav(now, hold);
         }
     }
 
@@ -518,6 +637,56 @@ impl ControlLoop {
     }
 }
 
+/// [`ControlLoop::uav_forced`] on the forces `sent`, the estimates of `u` and `model`.
+fn uav_forced(
+    sent: &VecDeque<(Instant, Vector3<f64>)>,
+    u: &controller::status::UavStatus,
+    model: &controller::config::UavModel,
+    now: Instant,
+    horizon_s: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let (mut dv, mut dp) = (Vector3::zeros(), Vector3::zeros());
+    let Some(start) = now.checked_sub(Duration::from_secs_f64(horizon_s.max(0.0))) else {
+        return (dv, dp);
+    };
+    // Before the first step there are no estimates (rhohat 0), and so no model.
+    if model.mass <= 0.0 || u.rho_hat.iter().any(|&r| r <= 0.0) {
+        return (dv, dp);
+    }
+    let acc = |f: &Vector3<f64>| {
+        (u.rho_hat.component_mul(f) + u.c_hat + u.d_hat) / model.mass
+            - Vector3::new(0.0, 0.0, model.g)
+    };
+    for (k, (at, f)) in sent.iter().enumerate() {
+        let until = sent.get(k + 1).map_or(now, |(t, _)| *t).min(now);
+        let from = (*at).max(start);
+        if until <= from {
+            continue;
+        }
+        let dt = (until - from).as_secs_f64();
+        let mid = from + (until - from) / 2;
+        let a = acc(f);
+        if a.iter().all(|x| x.is_finite()) {
+            dv += a * dt;
+            dp += a * dt * now.saturating_duration_since(mid).as_secs_f64();
+        }
+    }
+    (dv, dp)
+}
+
+/// `value` sent at `now` into `sent`; those older than the longest prediction go (but the
+/// one in force at its start stays).
+fn remember(sent: &mut VecDeque<(Instant, Vector3<f64>)>, now: Instant, value: Vector3<f64>) {
+    sent.push_back((now, value));
+    let horizon = Duration::from_secs_f64(MAX_PREDICTION_S);
+    while sent
+        .get(1)
+        .is_some_and(|(t, _)| now.saturating_duration_since(*t) > horizon)
+    {
+        sent.pop_front();
+    }
+}
+
 fn v3(v: nalgebra::Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
@@ -525,6 +694,42 @@ fn v3(v: nalgebra::Vector3<f64>) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn forces_sent_within_the_horizon_carry_the_copter() {
+        let model = controller::config::UavModel { mass: 2.0, g: 9.8 };
+        let mut u = controller::status::UavStatus::default();
+        let t0 = Instant::now();
+        let now = t0 + Duration::from_millis(100);
+        let mut sent = VecDeque::new();
+        remember(&mut sent, t0, Vector3::new(1.0, 0.0, 0.0));
+        // No step yet, no estimates: nothing is added.
+        assert_eq!(
+            uav_forced(&sent, &u, &model, now, 0.1),
+            (Vector3::zeros(), Vector3::zeros())
+        );
+        u.rho_hat = Vector3::new(0.5, 0.5, 0.8);
+        u.c_hat = Vector3::new(0.0, 0.0, 0.4);
+        let hover = Vector3::new(0.0, 0.0, (2.0 * 9.8 - 0.4) / 0.8);
+        sent.clear();
+        // 2 m/s^2 north (4 N at efficiency 0.5 on 2 kg) for 50 ms, then the hover.
+        remember(&mut sent, t0, hover + Vector3::new(8.0, 0.0, 0.0));
+        remember(&mut sent, t0 + Duration::from_millis(50), hover);
+        let (dv, dp) = uav_forced(&sent, &u, &model, now, 0.1);
+        assert!((dv - Vector3::new(0.1, 0.0, 0.0)).norm() < 1e-9, "{dv}");
+        // Its velocity change acts for the 75 ms left from the middle of the push.
+        assert!((dp - Vector3::new(0.0075, 0.0, 0.0)).norm() < 1e-9, "{dp}");
+        // A horizon that begins after the push sees only the hover: nothing.
+        let (dv, dp) = uav_forced(&sent, &u, &model, now, 0.04);
+        assert!(dv.norm() < 1e-9 && dp.norm() < 1e-9, "{dv} {dp}");
+        // Older forces than the longest prediction are dropped, but the one in force stays.
+        remember(&mut sent, t0 + Duration::from_secs(2), hover);
+        let kept: Vec<Instant> = sent.iter().map(|(t, _)| *t).collect();
+        assert_eq!(
+            kept,
+            [t0 + Duration::from_millis(50), t0 + Duration::from_secs(2)]
+        );
+    }
 
     #[test]
     fn waypoints_are_lines_in_time_then_hold() {

@@ -141,7 +141,8 @@ impl Service {
         let (links, link_of) = Links::spawn_probed(&cfg, events, shutdown, probe.clone())?;
         let mission = cfg.mission.clone();
         let formation = cfg.formation.clone();
-        let (registry, roles) = fleet(&cfg, &mission, &link_of);
+        let (mut registry, roles) = fleet(&cfg, &mission, &link_of);
+        registry.timesync_epoch = Some(clock.at_us(0));
         let control = ControlLoop::new(&cfg, &mission, &formation, roles.clone())
             .map_err(StartError::Controller)?;
         let recorder = match &cfg.recording.dir {
@@ -462,11 +463,18 @@ impl Service {
         self.send_on(link, msg, now).map(|raw| (link, raw))
     }
 
+    /// Our heartbeat on every vehicle link, and a TIMESYNC request to every vehicle (its
+    /// answer is the link's round trip, `crate::timesync`).
     fn send_heartbeats(&mut self) {
         let now = self.clock.now();
         let hb = mavmsg::gcs_heartbeat();
         for link in self.links.vehicle_links() {
             self.send_on(link, &hb, now);
+        }
+        let epoch = self.clock.at_us(0);
+        let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
+        for sysid in ids {
+            self.send_to(sysid, &crate::timesync::request(sysid, epoch, now), now);
         }
     }
 

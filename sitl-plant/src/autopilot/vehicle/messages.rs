@@ -3,7 +3,10 @@
 //! (SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET, decoded in `autopilot::setpoint`),
 //! MANUAL_CONTROL (the `force` profile) in Rover MANUAL only, the parameter protocol
 //! (PARAM_SET / PARAM_REQUEST_READ / PARAM_REQUEST_LIST, each answered by PARAM_VALUE) and
-//! REQUEST_DATA_STREAM. Messages for another system are ignored.
+//! REQUEST_DATA_STREAM, and TIMESYNC requests (answered as ArduPilot's
+//! `GCS_MAVLINK::handle_timesync` does: tc1 = the vehicle's time since boot in ns, the clock
+//! of its `time_boot_ms`, taken on arrival; ts1 echoed; to the requester only, so the answer
+//! goes back through the link's impairment). Messages for another system are ignored.
 
 // SET_MODE and REQUEST_DATA_STREAM are deprecated in MAVLink but ArduPilot and pymavlink
 // still use them: the emulator must speak them.
@@ -11,7 +14,7 @@
 
 use ardupilot::VehicleKind;
 use mavlink::dialects::ardupilotmega::{
-    MavCmd, MavMessage, MavModeFlag, MavResult, MavSeverity, PARAM_VALUE_DATA,
+    MavCmd, MavMessage, MavModeFlag, MavResult, MavSeverity, PARAM_VALUE_DATA, TIMESYNC_DATA,
 };
 use mavlink::MavHeader;
 
@@ -130,6 +133,18 @@ impl Autopilot {
                 for &id in telemetry::stream_group(rs.req_stream_id as u8) {
                     self.streams.set(id, interval, t);
                 }
+            }
+            // An answer (tc1 != 0) is for whoever asked; the autopilot asks nobody.
+            MavMessage::TIMESYNC(ts) if ts.tc1 == 0 => {
+                out.push(Action::Send {
+                    dest: Dest::Client(client),
+                    msg: MavMessage::TIMESYNC(TIMESYNC_DATA {
+                        tc1: (t.max(0.0) * 1e9) as i64,
+                        ts1: ts.ts1,
+                        target_system: header.system_id.min(255) as u8,
+                        target_component: header.component_id,
+                    }),
+                });
             }
             _ => {}
         }

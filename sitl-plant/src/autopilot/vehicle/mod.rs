@@ -429,7 +429,7 @@ mod tests {
     use ardupilot::FORCE_ARM_MAGIC;
     use mavlink::dialects::ardupilotmega::{
         MavCmd, MavFrame, MavMessage, PositionTargetTypemask, COMMAND_LONG_DATA,
-        SET_POSITION_TARGET_LOCAL_NED_DATA,
+        SET_POSITION_TARGET_LOCAL_NED_DATA, TIMESYNC_DATA,
     };
     use mavlink::MavHeader;
 
@@ -559,5 +559,63 @@ mod tests {
             cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_SERVO, 1.0, 1500.0),
             MavResult::MAV_RESULT_UNSUPPORTED
         );
+    }
+
+    #[test]
+    fn timesync_requests_are_answered_with_the_boot_clock_to_the_asker() {
+        let (mut ap, kin) = ready(VehicleKind::Rover);
+        let req = MavMessage::TIMESYNC(TIMESYNC_DATA {
+            tc1: 0,
+            ts1: 123_456_789,
+            target_system: ap.sysid,
+            target_component: 1,
+        });
+        let mut out = Vec::new();
+        ap.handle(12.5, &kin, 7, &gcs(), &req, &mut out);
+        let answers: Vec<_> = out
+            .iter()
+            .filter_map(|a| match a {
+                Action::Send {
+                    dest,
+                    msg: MavMessage::TIMESYNC(t),
+                } => Some((*dest, t.clone())),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(answers.len(), 1, "{out:?}");
+        let (dest, t) = answers[0].clone();
+        assert_eq!(dest, Dest::Client(7));
+        // tc1 on the clock of time_boot_ms (12.5 s), ts1 echoed, to the requester.
+        assert_eq!((t.tc1, t.ts1), (12_500_000_000, 123_456_789));
+        assert_eq!(
+            (t.target_system, t.target_component),
+            (gcs().system_id as u8, gcs().component_id)
+        );
+        // An answer (someone else's) and a request for another system: no reply.
+        for other in [
+            TIMESYNC_DATA {
+                tc1: 5,
+                ts1: 1,
+                target_system: ap.sysid,
+                target_component: 1,
+            },
+            TIMESYNC_DATA {
+                tc1: 0,
+                ts1: 1,
+                target_system: ap.sysid + 1,
+                target_component: 1,
+            },
+        ] {
+            let mut out = Vec::new();
+            ap.handle(
+                13.0,
+                &kin,
+                7,
+                &gcs(),
+                &MavMessage::TIMESYNC(other),
+                &mut out,
+            );
+            assert!(out.is_empty(), "{out:?}");
+        }
     }
 }
