@@ -76,9 +76,9 @@ async fn twenty_percent_loss_holds_the_formation() {
     fly_through(0.2, 0.0, 0.0).await;
 }
 
-/// The target, 20 % loss and 50 +- 30 ms each way: not met (the formation is not
-/// held and the efficiency estimates alarm; docs/reliability.md, "Lossy links"), so not in
-/// CI. `cargo test -p tests --test lossy -- --ignored`.
+/// The target, 20 % loss and 50 +- 30 ms each way: not met (held, then the copter
+/// leaves its funnel on z and the z estimates alarm; docs/reliability.md, "Lossy links"),
+/// so not in CI. `cargo test -p tests --test lossy -- --ignored`.
 #[ignore]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twenty_percent_loss_and_jitter_hold_the_formation() {

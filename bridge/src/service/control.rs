@@ -443,30 +443,18 @@ impl ControlLoop {
         let Some(sent) = self.usv_sent.get(i) else {
             return out;
         };
-        let Some(start) = now.checked_sub(Duration::from_secs_f64(horizon_s.max(0.0))) else {
-            return out;
-        };
         let model = &self.formation.config().usv_model;
         if model.mass.iter().any(|&x| x <= 0.0) {
             return out;
         }
         let (mut nu, mut dp_body, mut dpsi) = (m.nu, Vector2::zeros(), 0.0);
-        for (k, (at, tau)) in sent.iter().enumerate() {
-            let until = sent.get(k + 1).map_or(now, |(t, _)| *t).min(now);
-            let from = (*at).max(start);
-            if until <= from {
-                continue;
-            }
-            let dt = (until - from).as_secs_f64();
+        for (dt, left, tau) in held(sent, now, horizon_s) {
             let dnu = (tau - model.damping.component_mul(&nu)).component_div(&model.mass) * dt;
             if !dnu.iter().all(|x| x.is_finite()) {
                 continue;
             }
             nu += dnu;
             // The part of the velocity the constant-velocity prediction did not carry.
-            let left = now
-                .saturating_duration_since(from + (until - from) / 2)
-                .as_secs_f64();
             dp_body += Vector2::new(dnu.x, dnu.y) * left;
             dpsi += dnu.z * left;
         }
@@ -646,9 +634,6 @@ fn uav_forced(
     horizon_s: f64,
 ) -> (Vector3<f64>, Vector3<f64>) {
     let (mut dv, mut dp) = (Vector3::zeros(), Vector3::zeros());
-    let Some(start) = now.checked_sub(Duration::from_secs_f64(horizon_s.max(0.0))) else {
-        return (dv, dp);
-    };
     // Before the first step there are no estimates (rhohat 0), and so no model.
     if model.mass <= 0.0 || u.rho_hat.iter().any(|&r| r <= 0.0) {
         return (dv, dp);
@@ -657,21 +642,39 @@ fn uav_forced(
         (u.rho_hat.component_mul(f) + u.c_hat + u.d_hat) / model.mass
             - Vector3::new(0.0, 0.0, model.g)
     };
-    for (k, (at, f)) in sent.iter().enumerate() {
-        let until = sent.get(k + 1).map_or(now, |(t, _)| *t).min(now);
-        let from = (*at).max(start);
-        if until <= from {
-            continue;
-        }
-        let dt = (until - from).as_secs_f64();
-        let mid = from + (until - from) / 2;
+    for (dt, left, f) in held(sent, now, horizon_s) {
         let a = acc(f);
         if a.iter().all(|x| x.is_finite()) {
             dv += a * dt;
-            dp += a * dt * now.saturating_duration_since(mid).as_secs_f64();
+            dp += a * dt * left;
         }
     }
     (dv, dp)
+}
+
+/// The values `sent` held over the last `horizon_s` before `now`, each until the next:
+/// (how long it was held inside the horizon (s), from the middle of that to `now` (s), the
+/// value).
+fn held(
+    sent: &VecDeque<(Instant, Vector3<f64>)>,
+    now: Instant,
+    horizon_s: f64,
+) -> impl Iterator<Item = (f64, f64, &Vector3<f64>)> {
+    let start = now.checked_sub(Duration::from_secs_f64(
+        horizon_s.clamp(0.0, MAX_PREDICTION_S),
+    ));
+    sent.iter().enumerate().filter_map(move |(k, (at, value))| {
+        let until = sent.get(k + 1).map_or(now, |(t, _)| *t).min(now);
+        let from = (*at).max(start?);
+        (until > from).then(|| {
+            let mid = from + (until - from) / 2;
+            (
+                (until - from).as_secs_f64(),
+                now.saturating_duration_since(mid).as_secs_f64(),
+                value,
+            )
+        })
+    })
 }
 
 /// `value` sent at `now` into `sent`; those older than the longest prediction go (but the
