@@ -1712,3 +1712,58 @@ async fn connections_beyond_the_limit_are_closed_at_once_when_every_one_has_a_re
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
 }
+
+#[tokio::test]
+async fn telemetry_without_the_upgrade_is_a_json_426() {
+    let h = Harness::new(true);
+    let addr = served_with(&h, |_| {}).await;
+    let head = format!("GET /api/v1/telemetry?token={TOKEN} HTTP/1.1\r\nHost: {addr}\r\n");
+    let upgrade = "Upgrade: websocket\r\nConnection: Upgrade\r\n";
+    let key = "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n";
+    // (extra headers, status, the field named, a header the answer must carry)
+    let cases = [
+        ("Connection: close\r\n".to_string(), 426, "Upgrade", "upgrade: websocket"),
+        (
+            "Upgrade: websocket\r\nConnection: close\r\n".into(),
+            426,
+            "Upgrade",
+            "upgrade: websocket",
+        ),
+        (
+            format!("{upgrade}Sec-WebSocket-Version: 8\r\n{key}"),
+            426,
+            "Sec-WebSocket-Version",
+            "sec-websocket-version: 13",
+        ),
+        (
+            format!("{upgrade}Sec-WebSocket-Version: 13\r\n"),
+            400,
+            "Sec-WebSocket-Key",
+            "content-type: application/json",
+        ),
+    ];
+    for (extra, want, field, must_carry) in cases {
+        let out = raw(addr, &format!("{head}{extra}\r\n")).await;
+        assert!(out.starts_with(&format!("HTTP/1.1 {want}")), "{extra}: {out}");
+        let (headers, body) = out.split_once("\r\n\r\n").unwrap();
+        let headers = headers.to_ascii_lowercase();
+        assert!(headers.contains("content-type: application/json"), "{out}");
+        assert!(headers.contains(must_carry), "{extra}: {out}");
+        let body: Value = serde_json::from_str(body).unwrap_or_else(|e| panic!("{e}: {out}"));
+        assert_eq!(body["field"], field, "{out}");
+        assert!(body["error"].as_str().is_some_and(|e| !e.is_empty()), "{out}");
+    }
+    // Without the token the token is what is missing, whatever the handshake.
+    let out = raw(
+        addr,
+        &format!("GET /api/v1/telemetry HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"),
+    )
+    .await;
+    assert!(out.starts_with("HTTP/1.1 401"), "{out}");
+    // The document lists both answers.
+    let doc = h.get("/api/v1/openapi.json").await;
+    let responses = &doc["paths"]["/api/v1/telemetry"]["get"]["responses"];
+    for status in ["400", "426"] {
+        assert!(responses[status].is_object(), "{status}: {responses}");
+    }
+}

@@ -1,5 +1,5 @@
 """Starts the bridge binary (``BRIDGE_BIN``, default ``target/debug/bridge``) with its
-embedded default (the built-in plant) on 127.0.0.1 port 0, in a temporary directory (its
+embedded default (the built-in plant) on 127.0.0.1 port 0 (or with other arguments), in a temporary directory (its
 recording goes there), and reads the API's address from its output. Every wait is bounded.
 """
 
@@ -28,14 +28,16 @@ def raise_nofile():
 class Bridge:
     """A running bridge: ``base`` (http://127.0.0.1:PORT), ``token``, ``pid``."""
 
-    def __init__(self, binary=BRIDGE_BIN, timeout_s=60.0, env=None):
+    def __init__(self, binary=BRIDGE_BIN, timeout_s=60.0, env=None, args=None):
+        """`args`: the command line after the binary (default the embedded default on
+        127.0.0.1 port 0)."""
         self.dir = tempfile.TemporaryDirectory(prefix="bridge-")
         self.token = secrets.token_hex(16)
         child_env = dict(os.environ, BRIDGE_API_TOKEN=self.token, **(env or {}))
         # The child inherits the raised descriptor limit.
         raise_nofile()
         self.proc = subprocess.Popen(
-            [str(binary), "--bind", "127.0.0.1:0"], cwd=self.dir.name, env=child_env,
+            [str(binary), *(args or ["--bind", "127.0.0.1:0"])], cwd=self.dir.name, env=child_env,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.pid = self.proc.pid
         self.base = None

@@ -37,9 +37,10 @@ def api_schema(bridge):
     return schemathesis.openapi.from_url(f"{bridge.base}/api/v1/openapi.json")
 
 
-# The WebSocket needs an upgrade, which generated GETs do not ask for (tests/api.rs and
-# the browser test cover it).
-schema = schemathesis.pytest.from_fixture("api_schema").exclude(path="/api/v1/telemetry")
+# The telemetry WebSocket is included: generated GETs do not ask for the upgrade, and its
+# JSON 426 (or 401/422) must be as the document says; the stream itself is tested in
+# bridge/tests/api.rs and the browser test.
+schema = schemathesis.pytest.from_fixture("api_schema")
 
 
 @schema.parametrize()

@@ -4,7 +4,9 @@
 //! -> 422 naming the field; missing or wrong token -> 401; a request the mission state machine
 //! refuses in its current state -> 409; the built-in plant is not in this process -> 404; the
 //! service is gone -> 503; a body over the limit -> 413; a `Host` that is not this server ->
-//! 421; a WebSocket from a foreign `Origin` -> 403. A refused call changes nothing.
+//! 421; a WebSocket from a foreign `Origin` -> 403; a request to the WebSocket route that is not
+//! a WebSocket handshake -> 426 (with `Upgrade: websocket`), a malformed handshake -> 400. A
+//! refused call changes nothing.
 
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -87,6 +89,17 @@ impl ApiError {
         )
     }
 
+    /// 426: a plain request (or another WebSocket version) on the WebSocket route; `header`
+    /// names what the client must send.
+    pub fn upgrade_required(header: &str, error: impl Into<String>) -> Self {
+        Self::new(StatusCode::UPGRADE_REQUIRED, error, Some(header.into()))
+    }
+
+    /// 400: a WebSocket handshake without the header `header`.
+    pub fn bad_handshake(header: &str, error: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, error, Some(header.into()))
+    }
+
     /// 503: too many telemetry WebSocket clients (`[api] max_ws_clients`).
     pub fn busy(error: impl Into<String>) -> Self {
         Self::new(StatusCode::SERVICE_UNAVAILABLE, error, None)
@@ -142,13 +155,27 @@ impl From<crate::validate::Invalid> for ApiError {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        let unauthorized = self.status == StatusCode::UNAUTHORIZED;
-        let mut response = (self.status, Json(self.body)).into_response();
-        if unauthorized {
-            response.headers_mut().insert(
+        let status = self.status;
+        let version_refused = self.body.field.as_deref() == Some("Sec-WebSocket-Version");
+        let mut response = (status, Json(self.body)).into_response();
+        let headers = response.headers_mut();
+        if status == StatusCode::UNAUTHORIZED {
+            headers.insert(
                 header::WWW_AUTHENTICATE,
                 HeaderValue::from_static("Bearer realm=\"bridge\""),
             );
+        }
+        // RFC 9110 15.5.22: a 426 names the protocol to upgrade to; RFC 6455 4.4: a refused
+        // version lists the versions spoken.
+        if status == StatusCode::UPGRADE_REQUIRED {
+            headers.insert(header::UPGRADE, HeaderValue::from_static("websocket"));
+            headers.insert(header::CONNECTION, HeaderValue::from_static("Upgrade"));
+            if version_refused {
+                headers.insert(
+                    header::SEC_WEBSOCKET_VERSION,
+                    HeaderValue::from_static("13"),
+                );
+            }
         }
         response
     }

@@ -14,10 +14,16 @@
 //! 401. What a client sends is bounded (`[api] ws_max_message_bytes`, 64 KiB: it only ever
 //! sends pings and close frames): a larger message closes its socket. At most
 //! `[api] max_ws_clients` are connected at once (503).
+//!
+//! A request that is not a WebSocket handshake gets the API's JSON error like every other
+//! route ([`upgrade_refused`]): 426 Upgrade Required (with `Upgrade: websocket`) when it does
+//! not ask for the upgrade or asks for another WebSocket version, 400 when it asks but the
+//! handshake is malformed.
 
 use std::sync::Arc;
 use std::time::Duration;
 
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
 use axum::http::HeaderMap;
@@ -62,16 +68,21 @@ fn admit(headers: &HeaderMap, query_token: Option<&str>, token: &str) -> Result<
     responses(
         (status = 101, description = "WebSocket of JSON TelemetryFrame messages",
             body = TelemetryFrame),
+        (status = 400, description = "A malformed WebSocket handshake (no Sec-WebSocket-Key)",
+            body = ErrorBody),
         (status = 401, description = "No valid token (`?token=` or Bearer)",
             body = ErrorBody),
         (status = 403, description = "A foreign or null Origin", body = ErrorBody),
         (status = 422, description = "rate_hz out of range", body = ErrorBody),
+        (status = 426, description = "Not a WebSocket handshake (no `Connection: Upgrade` and \
+            `Upgrade: websocket`), or a WebSocket version other than 13",
+            body = ErrorBody),
         (status = 503, description = "Too many WebSocket clients", body = ErrorBody)))]
 pub async fn telemetry(
     State(state): State<AppState>,
     headers: HeaderMap,
     params: Result<Query<TelemetryParams>, axum::extract::rejection::QueryRejection>,
-    ws: WebSocketUpgrade,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Response {
     let settings = &state.settings;
     let params = match params {
@@ -93,6 +104,10 @@ pub async fn telemetry(
             .into_response()
         }
     };
+    let ws = match ws {
+        Ok(ws) => ws,
+        Err(rejection) => return upgrade_refused(&rejection).into_response(),
+    };
     let Ok(permit) = settings.ws_clients.clone().try_acquire_owned() else {
         return ApiError::busy("too many telemetry WebSocket clients ([api] max_ws_clients)")
             .into_response();
@@ -105,6 +120,33 @@ pub async fn telemetry(
             stream(socket, rx, rate, send_timeout).await;
             drop(permit);
         })
+}
+
+/// The JSON error for a request the WebSocket handshake refuses. 426 (RFC 9110 15.5.22:
+/// "might be willing to do so after the client upgrades") for a plain request and for a
+/// version other than 13 (RFC 6455 4.2.2 answers that with 426 too): the client reached the
+/// right resource with the wrong protocol, and the status says what to do. 400 for a
+/// handshake that asks for the upgrade but lacks its key: a broken client, not a protocol
+/// choice.
+fn upgrade_refused(rejection: &WebSocketUpgradeRejection) -> ApiError {
+    use WebSocketUpgradeRejection as R;
+    match rejection {
+        R::WebSocketKeyHeaderMissing(_) => ApiError::bad_handshake(
+            "Sec-WebSocket-Key",
+            "the WebSocket handshake has no Sec-WebSocket-Key header",
+        ),
+        R::InvalidWebSocketVersionHeader(_) => ApiError::upgrade_required(
+            "Sec-WebSocket-Version",
+            "only WebSocket version 13 is spoken (Sec-WebSocket-Version: 13)",
+        ),
+        // No `Connection: upgrade`, no `Upgrade: websocket`, an HTTP/2 or HTTP/1.0 request
+        // that cannot be upgraded, or a future rejection of the extractor.
+        _ => ApiError::upgrade_required(
+            "Upgrade",
+            "this route is a WebSocket: send `Connection: Upgrade` and `Upgrade: websocket` \
+             (the telemetry JSON frames are streamed, not answered)",
+        ),
+    }
 }
 
 async fn stream(
