@@ -1722,7 +1722,12 @@ async fn telemetry_without_the_upgrade_is_a_json_426() {
     let key = "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n";
     // (extra headers, status, the field named, a header the answer must carry)
     let cases = [
-        ("Connection: close\r\n".to_string(), 426, "Upgrade", "upgrade: websocket"),
+        (
+            "Connection: close\r\n".to_string(),
+            426,
+            "Upgrade",
+            "upgrade: websocket",
+        ),
         (
             "Upgrade: websocket\r\nConnection: close\r\n".into(),
             426,
@@ -1744,14 +1749,20 @@ async fn telemetry_without_the_upgrade_is_a_json_426() {
     ];
     for (extra, want, field, must_carry) in cases {
         let out = raw(addr, &format!("{head}{extra}\r\n")).await;
-        assert!(out.starts_with(&format!("HTTP/1.1 {want}")), "{extra}: {out}");
+        assert!(
+            out.starts_with(&format!("HTTP/1.1 {want}")),
+            "{extra}: {out}"
+        );
         let (headers, body) = out.split_once("\r\n\r\n").unwrap();
         let headers = headers.to_ascii_lowercase();
         assert!(headers.contains("content-type: application/json"), "{out}");
         assert!(headers.contains(must_carry), "{extra}: {out}");
         let body: Value = serde_json::from_str(body).unwrap_or_else(|e| panic!("{e}: {out}"));
         assert_eq!(body["field"], field, "{out}");
-        assert!(body["error"].as_str().is_some_and(|e| !e.is_empty()), "{out}");
+        assert!(
+            body["error"].as_str().is_some_and(|e| !e.is_empty()),
+            "{out}"
+        );
     }
     // Without the token the token is what is missing, whatever the handshake.
     let out = raw(

@@ -22,7 +22,7 @@ use bridge::link::codec::{encode, Decoder};
 use mavlink::dialects::ardupilotmega::SET_MODE_DATA;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult};
 use mavlink::{MavConnection, MavHeader, MavlinkVersion};
-use sitl_plant::autopilot::{spawn_plant, PlantHandle};
+use sitl_plant::autopilot::spawn_plant;
 use tests::{bridge_config, plant_config, start_mission, wait_state, wait_status};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
@@ -230,20 +230,6 @@ async fn a_disarm_straight_to_a_plant_port_holds_naming_the_vehicle() {
     running.shutdown().await;
 }
 
-/// The copter's truth in the plant: [north, east, altitude] (m).
-async fn copter_truth(plant: &PlantHandle) -> Option<[f64; 3]> {
-    plant
-        .with_plant(|p| {
-            p.world
-                .uav
-                .as_ref()
-                .map(|u| [u.state.p.x, u.state.p.y, u.state.p.z])
-        })
-        .await
-        .ok()
-        .flatten()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_efficiency_fault_holds_the_copter_inside_its_envelope() {
     let pc = plant_config();
@@ -254,46 +240,22 @@ async fn an_efficiency_fault_holds_the_copter_inside_its_envelope() {
     let running = start_mission(cfg, Some(plant.clone())).await;
     let h = running.handle.clone();
     tokio::time::sleep(Duration::from_secs(2)).await;
-    let before = copter_truth(&plant).await.expect("copter");
     h.request(Request::SimFaults(SimFaults {
         uav_efficiency: Some([0.01, 0.01, 0.01]),
         ..SimFaults::default()
     }))
     .await
     .expect("fault");
-    let t0 = Instant::now();
     // The copter's truth at 10 Hz for 20 s: the highest it went, and where it ends.
-    let mut top = before[2];
-    let mut last = before;
-    let mut held_after = None;
-    let mut settled = 0;
-    for _ in 0..200 {
-        tokio::time::sleep(Duration::from_millis(100)).await;
-        let p = copter_truth(&plant).await.expect("copter");
-        top = top.max(p[2]);
-        let moved =
-            ((p[0] - last[0]).powi(2) + (p[1] - last[1]).powi(2) + (p[2] - last[2]).powi(2)).sqrt();
-        last = p;
-        if held_after.is_none() && h.status.borrow().state == MissionState::Holding {
-            held_after = Some(t0.elapsed());
-        }
-        // Landed (on the ground) or holding still (under 5 cm per 0.1 s for 2 s).
-        settled = if p[2] < 0.05 || moved < 0.05 {
-            settled + 1
-        } else {
-            0
-        };
-        if held_after.is_some() && settled >= 20 {
-            break;
-        }
-    }
+    let track = tests::copter::follow(&h, &plant, Duration::from_secs(20)).await;
     let s = h.status.borrow().clone();
     let why = s.reason.clone().unwrap_or_default();
     let raised = tests::alarm_ids(&h);
-    let away = (last[0] - before[0]).hypot(last[1] - before[1]);
+    let (before, last, top, away) = (track.first, track.last, track.top_m, track.moved_m());
     println!(
-        "efficiency 0.01: held after {held_after:?} ({why}); alarms {raised:?}; copter from \
-         {before:.2?} to {last:.2?}: {away:.2} m away, top {top:.2} m (ceiling {ceiling} m)"
+        "efficiency 0.01: held after {:?} ({why}); alarms {raised:?}; copter from \
+         {before:.2?} to {last:.2?}: {away:.2} m away, top {top:.2} m (ceiling {ceiling} m)",
+        track.held_after
     );
     assert_eq!(s.state, MissionState::Holding, "{why}");
     assert!(why.contains("vehicle 5"), "{why}");
@@ -302,7 +264,7 @@ async fn an_efficiency_fault_holds_the_copter_inside_its_envelope() {
         "alarms {raised:?}"
     );
     assert!(
-        settled >= 20,
+        track.settled,
         "the copter neither landed nor held still: {last:?}"
     );
     assert!(away < 10.0, "{away:.2} m from where it was");
@@ -323,7 +285,7 @@ async fn a_start_while_the_stop_still_lands_the_copter_picks_it_up() {
     h.request(Request::Stop).await.expect("stop");
     tokio::time::sleep(Duration::from_secs(3)).await;
     let (mode, armed) = vehicle(&h, 5);
-    let up = copter_truth(&plant).await.expect("copter")[2];
+    let up = tests::copter::truth(&plant).await.expect("copter")[2];
     println!("3 s after the stop: copter {mode}, armed {armed}, at {up:.2} m");
     assert!(
         armed && up > 0.3,
