@@ -8,7 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -p bridge --locked
-bin=target/release/bridge
+bin="${CARGO_TARGET_DIR:-target}/release/bridge"   # where cargo put it
 out=out/replay
 rm -rf "$out" && mkdir -p "$out"
 "$bin" serve --config config/paper.toml --bind 127.0.0.1:0 >"$out/serve.txt" 2>"$out/serve.log" &

@@ -96,7 +96,11 @@ impl Publisher {
         if now < self.next_telemetry {
             return false;
         }
-        self.next_telemetry = now + Duration::from_secs_f64(1.0 / rate_hz);
+        self.next_telemetry = next_telemetry_after(
+            self.next_telemetry,
+            now,
+            Duration::from_secs_f64(1.0 / rate_hz),
+        );
         true
     }
 
@@ -288,5 +292,56 @@ pub fn idle_frame(reg: &Registry, roles: &Roles, state: MissionState, t_s: f64) 
         state,
         usvs,
         uav,
+    }
+}
+
+/// The telemetry instant after `due`, found due at `now`: on the rate's own grid, so a frame
+/// sent one control tick late does not push every later one back (counted from `now`, the
+/// rate falls by up to a control tick per period: 9.5 frames/s for 10 Hz at 100 Hz); a loop
+/// that fell a whole period behind starts the grid afresh instead of sending a burst.
+fn next_telemetry_after(due: Instant, now: Instant, period: Duration) -> Instant {
+    let next = due + period;
+    if next <= now {
+        now + period
+    } else {
+        next
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Frames scheduled from control ticks `tick` apart over `span`, at `rate_hz`.
+    fn frames(tick: Duration, span: Duration, rate_hz: f64) -> usize {
+        let period = Duration::from_secs_f64(1.0 / rate_hz);
+        let t0 = Instant::now();
+        let (mut due, mut now, mut n) = (t0, t0, 0);
+        while now < t0 + span {
+            if now >= due {
+                due = next_telemetry_after(due, now, period);
+                n += 1;
+            }
+            now += tick;
+        }
+        n
+    }
+
+    #[test]
+    fn telemetry_keeps_its_rate_when_the_ticks_do_not_divide_the_period() {
+        // 7 ms ticks: a schedule counted from the late tick would send every 105 ms (95).
+        let n = frames(Duration::from_millis(7), Duration::from_secs(10), 10.0);
+        assert!((99..=101).contains(&n), "{n} frames in 10 s at 10 Hz");
+        let n = frames(Duration::from_millis(10), Duration::from_secs(10), 20.0);
+        assert!((199..=201).contains(&n), "{n} frames in 10 s at 20 Hz");
+    }
+
+    #[test]
+    fn a_stalled_loop_does_not_burst_telemetry() {
+        let period = Duration::from_millis(100);
+        let t0 = Instant::now();
+        let late = t0 + Duration::from_secs(2);
+        let next = next_telemetry_after(t0, late, period);
+        assert_eq!(next, late + period);
     }
 }
