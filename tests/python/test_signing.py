@@ -19,10 +19,8 @@ Every wait is bounded; the processes are stopped whatever happens.
 """
 
 import json
-import os
 import secrets
 import socket
-import subprocess
 import tempfile
 import time
 import urllib.request
@@ -33,9 +31,9 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav2
 
 from bridge_proc import Bridge, wait_http
+from plant_proc import running_plant
 
 REPO = Path(__file__).resolve().parents[2]
-PLANT_BIN = Path(os.environ.get("SITL_PLANT_BIN", REPO / "target" / "debug" / "sitl-plant"))
 ROVER_HOLD = 4
 BRIDGE_LINK_ID = 7
 
@@ -107,45 +105,33 @@ def keys():
 @pytest.fixture(scope="module")
 def signed_plant(keys):
     """One boat signing with the vehicle key; its TCP port."""
-    if not PLANT_BIN.exists():
-        pytest.fail(f"{PLANT_BIN} not found: run `cargo build -p sitl-plant` first")
     _, (_, path), _ = keys
     base = free_port()
-    proc = subprocess.Popen(
-        [str(PLANT_BIN), "--usvs", "1", "--no-uav", "--base-port", str(base),
-         "--ready-after", "1", "--startup-mode-after", "0.5",
-         "--signing-key-file", f"0={path}"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    args = ["--usvs", "1", "--no-uav", "--base-port", str(base),
+            "--ready-after", "1", "--startup-mode-after", "0.5",
+            "--signing-key-file", f"0={path}"]
     try:
-        deadline = time.monotonic() + 20
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"plant exited: {proc.stderr.read()}")
-            try:
-                socket.create_connection(("127.0.0.1", base), timeout=1).close()
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    pytest.fail("plant did not start listening")
-                time.sleep(0.1)
-        yield base
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
+        with running_plant(args, base):
+            yield base
+    except RuntimeError as e:
+        pytest.fail(str(e))
+
+
+def three_ground_stations(keys, port):
+    """Connections to the plant at ``port`` as systems 255, 254 and 253: signing with the
+    vehicle's key (link 1), with another key (link 2), and not signing."""
+    _, (key, _), (other, _) = keys
+    good = v2_connection(f"tcp:127.0.0.1:{port}", 255, 190)
+    wrong = v2_connection(f"tcp:127.0.0.1:{port}", 254, 190)
+    unsigned = v2_connection(f"tcp:127.0.0.1:{port}", 253, 190)
+    good.setup_signing(key, sign_outgoing=True, link_id=1)
+    wrong.setup_signing(other, sign_outgoing=True, link_id=2)
+    return good, wrong, unsigned
 
 
 def test_pymavlink_verifies_the_plants_signed_frames(keys, signed_plant):
-    _, (key, _), (other, _) = keys
-    good = v2_connection(f"tcp:127.0.0.1:{signed_plant}", 255, 190)
-    wrong = v2_connection(f"tcp:127.0.0.1:{signed_plant}", 254, 190)
-    keyless = v2_connection(f"tcp:127.0.0.1:{signed_plant}", 253, 190)
+    good, wrong, keyless = three_ground_stations(keys, signed_plant)
     try:
-        good.setup_signing(key, sign_outgoing=True, link_id=1)
-        wrong.setup_signing(other, sign_outgoing=True, link_id=2)
         seen_good = drain(good, 3.0)
         seen_wrong = drain(wrong, 0.5)
         seen_keyless = drain(keyless, 0.5)
@@ -170,13 +156,8 @@ def test_pymavlink_verifies_the_plants_signed_frames(keys, signed_plant):
 
 
 def test_the_plant_obeys_only_commands_signed_with_its_key(keys, signed_plant):
-    _, (key, _), (other, _) = keys
-    good = v2_connection(f"tcp:127.0.0.1:{signed_plant}", 255, 190)
-    wrong = v2_connection(f"tcp:127.0.0.1:{signed_plant}", 254, 190)
-    unsigned = v2_connection(f"tcp:127.0.0.1:{signed_plant}", 253, 190)
+    good, wrong, unsigned = three_ground_stations(keys, signed_plant)
     try:
-        good.setup_signing(key, sign_outgoing=True, link_id=1)
-        wrong.setup_signing(other, sign_outgoing=True, link_id=2)
         hb = wait_for(good, "HEARTBEAT", 10)
         assert hb is not None, "no heartbeat"
         # Past the start-up mode (applied 0.5 s after start), which would undo a change.

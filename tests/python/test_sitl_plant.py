@@ -14,15 +14,13 @@ at the end whatever happens.
 import os
 import random
 import socket
-import subprocess
 import time
-from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
 
-REPO = Path(__file__).resolve().parents[2]
-BIN = Path(os.environ.get("SITL_PLANT_BIN", REPO / "target" / "debug" / "sitl-plant"))
+from plant_proc import running_plant
+
 USVS = 2
 READY_AFTER_S = 3.0
 GUIDED_ROVER = 15
@@ -51,35 +49,16 @@ def free_base_port(count):
 
 @pytest.fixture(scope="module")
 def plant():
-    if not BIN.exists():
-        pytest.fail(f"{BIN} not found: run `cargo build -p sitl-plant` first")
     count = USVS + 1
     base = free_base_port(count)
-    proc = subprocess.Popen(
-        [str(BIN), "--usvs", str(USVS), "--uav", "--base-port", str(base),
-         "--ready-after", str(READY_AFTER_S)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ports = [base + 10 * i for i in range(count)]
+    args = ["--usvs", str(USVS), "--uav", "--base-port", str(base),
+            "--ready-after", str(READY_AFTER_S)]
     try:
-        ports = [base + 10 * i for i in range(count)]
-        deadline = time.monotonic() + 20
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"plant exited: {proc.stderr.read()}")
-            try:
-                socket.create_connection(("127.0.0.1", ports[-1]), timeout=1).close()
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    pytest.fail("plant did not start listening")
-                time.sleep(0.1)
-        yield ports
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
+        with running_plant(args, ports[-1]):
+            yield ports
+    except RuntimeError as e:
+        pytest.fail(str(e))
 
 
 def connect(port):
