@@ -134,6 +134,7 @@ impl Drop for WallTicker {
 /// The thread: fires tick 0 at once, then each tick at its time; a tick whose time passed
 /// while the thread was descheduled is skipped, not fired late in a burst.
 fn run(shared: &Shared, start: std::time::Instant, period: Duration) {
+    exact_timer_slack();
     let mut k: u64 = 0;
     loop {
         let due = start + offset(period, k);
@@ -152,6 +153,16 @@ fn run(shared: &Shared, start: std::time::Instant, period: Duration) {
         shared.fired.store(k, Ordering::Release);
         shared.due.notify_one();
         k = next_tick(k, start.elapsed(), period);
+    }
+}
+
+/// Asks Linux to wake this thread's timed sleeps within 1 us of their time instead of the
+/// default slack of 50 us, which the kernel may add to coalesce wake-ups. Best effort.
+fn exact_timer_slack() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: PR_SET_TIMERSLACK takes one integer argument and touches no memory of ours.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0);
     }
 }
 
