@@ -187,16 +187,17 @@ pub async fn spawn_plant(cfg: PlantConfig) -> Result<PlantHandle, PlantError> {
             udp_local.push(socket.local_addr().unwrap_or(bind_addr));
             let sysid = plant.autopilot(v).map_or(0, |a| a.sysid);
             let client = client_ids.fetch_add(1, Ordering::Relaxed);
-            let link = Link {
-                state: links.subscribe(v).ok_or(PlantError::Stopped)?,
-                up: Impairer::new(links.rng(v, false, UDP_ORDINAL)),
-                down: Impairer::new(links.rng(v, true, UDP_ORDINAL)),
-            };
+            let link = Link::new(
+                links.subscribe(v).ok_or(PlantError::Stopped)?,
+                Impairer::new(links.rng(v, false, UDP_ORDINAL)),
+                Impairer::new(links.rng(v, true, UDP_ORDINAL)),
+                sysid,
+                cfg.signing_key(v).cloned(),
+            );
             tasks.push(tokio::spawn(udp_loop(
                 socket,
                 dest,
                 v,
-                sysid,
                 cfg.signing_key(v).cloned(),
                 client,
                 link,
@@ -366,14 +367,63 @@ impl LagReport {
     }
 }
 
-/// One connection's view of its vehicle's link: the settings and a queue per direction.
+/// One connection's view of its vehicle's link: the settings, a queue per direction, and
+/// what frames the vehicle's messages on it (its system id, its next sequence number, its
+/// signer).
 struct Link {
     state: watch::Receiver<LinkState>,
     up: Impairer<Inbound>,
     down: Impairer<Vec<u8>>,
+    sysid: u8,
+    seq: u8,
+    signer: Option<Signer>,
+    buf: Vec<u8>,
 }
 
 impl Link {
+    /// A link of vehicle `v`'s system `sysid` whose queues draw from `up` and `down`, signing
+    /// with `signing` when given (ArduPilot signs with the channel's number as link id; a
+    /// client is one channel).
+    fn new(
+        state: watch::Receiver<LinkState>,
+        up: Impairer<Inbound>,
+        down: Impairer<Vec<u8>>,
+        sysid: u8,
+        signing: Option<SigningKey>,
+    ) -> Self {
+        Self {
+            state,
+            up,
+            down,
+            sysid,
+            seq: 0,
+            signer: signing.map(|k| Signer::new(k, 0)),
+            buf: Vec::with_capacity(300),
+        }
+    }
+
+    /// Frames `msg` as the vehicle's next frame in `version` (MAVLink 2 and signed when the
+    /// link signs) and queues it on the downlink as the impairment has it; a message that
+    /// cannot be encoded is skipped.
+    fn send_down(&mut self, version: mavlink::MavlinkVersion, msg: &MavMessage) {
+        if encode(
+            version,
+            self.sysid,
+            self.seq,
+            msg,
+            self.signer.as_mut(),
+            &mut self.buf,
+        )
+        .is_err()
+        {
+            return;
+        }
+        self.seq = self.seq.wrapping_add(1);
+        let state = self.state.borrow().downlink;
+        self.down
+            .offer(tokio::time::Instant::now(), &state, self.buf.clone());
+    }
+
     /// Hands the uplink frames due at `now` to the simulation task; false once it is gone.
     async fn deliver_up(
         &mut self,
@@ -419,16 +469,17 @@ async fn accept_loop(
                         let client = ids.fetch_add(1, Ordering::Relaxed);
                         tracing::debug!(vehicle, client, %peer, "client connected");
                         let Some(state) = links.subscribe(vehicle) else { break };
-                        let link = Link {
+                        let link = Link::new(
                             state,
-                            up: Impairer::new(links.rng(vehicle, false, ordinal)),
-                            down: Impairer::new(links.rng(vehicle, true, ordinal)),
-                        };
+                            Impairer::new(links.rng(vehicle, false, ordinal)),
+                            Impairer::new(links.rng(vehicle, true, ordinal)),
+                            sysid,
+                            signing.clone(),
+                        );
                         ordinal += 1;
                         tokio::spawn(serve_client(
                             stream,
                             vehicle,
-                            sysid,
                             signing.clone(),
                             client,
                             link,
@@ -458,7 +509,6 @@ fn wanted(o: &Outgoing, client: ClientId) -> bool {
 async fn serve_client(
     stream: TcpStream,
     vehicle: usize,
-    sysid: u8,
     signing: Option<SigningKey>,
     client: ClientId,
     mut link: Link,
@@ -467,12 +517,8 @@ async fn serve_client(
     mut shutdown: watch::Receiver<bool>,
 ) {
     let (rd, mut wr) = stream.into_split();
-    let mut reader = FrameReader::new(rd, signing.clone().map(Verifier::new));
-    // ArduPilot signs with the channel's number as link id; a client is one channel.
-    let mut signer = signing.map(|k| Signer::new(k, 0));
+    let mut reader = FrameReader::new(rd, signing.map(Verifier::new));
     let mut version = PeerVersion::default();
-    let mut seq: u8 = 0;
-    let mut buf = Vec::with_capacity(300);
     loop {
         tokio::select! {
             _ = shutdown.changed() => break,
@@ -501,15 +547,9 @@ async fn serve_client(
                     }
                     Err(broadcast::error::RecvError::Closed) => break,
                 };
-                if !wanted(&o, client) {
-                    continue;
+                if wanted(&o, client) {
+                    link.send_down(version.reply_version(), &o.msg);
                 }
-                if encode(version.reply_version(), sysid, seq, &o.msg, signer.as_mut(), &mut buf).is_err() {
-                    continue;
-                }
-                seq = seq.wrapping_add(1);
-                let state = link.state.borrow().downlink;
-                link.down.offer(tokio::time::Instant::now(), &state, buf.clone());
             }
         }
         // What is due now, both ways.
@@ -531,7 +571,6 @@ async fn udp_loop(
     socket: UdpSocket,
     dest: SocketAddr,
     vehicle: usize,
-    sysid: u8,
     signing: Option<SigningKey>,
     client: ClientId,
     mut link: Link,
@@ -539,10 +578,7 @@ async fn udp_loop(
     mut rx: broadcast::Receiver<Arc<Outgoing>>,
     mut shutdown: watch::Receiver<bool>,
 ) {
-    let mut verifier = signing.clone().map(Verifier::new);
-    let mut signer = signing.map(|k| Signer::new(k, 0));
-    let mut seq: u8 = 0;
-    let mut buf = Vec::with_capacity(300);
+    let mut verifier = signing.map(Verifier::new);
     let mut datagram = vec![0u8; 65536];
     loop {
         tokio::select! {
@@ -563,13 +599,8 @@ async fn udp_loop(
                     Err(broadcast::error::RecvError::Lagged(_)) => continue,
                     Err(broadcast::error::RecvError::Closed) => break,
                 };
-                if !wanted(&o, client) {
-                    continue;
-                }
-                if encode(mavlink::MavlinkVersion::V2, sysid, seq, &o.msg, signer.as_mut(), &mut buf).is_ok() {
-                    seq = seq.wrapping_add(1);
-                    let state = link.state.borrow().downlink;
-                    link.down.offer(tokio::time::Instant::now(), &state, buf.clone());
+                if wanted(&o, client) {
+                    link.send_down(mavlink::MavlinkVersion::V2, &o.msg);
                 }
             }
         }
