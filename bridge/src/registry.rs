@@ -70,6 +70,8 @@ pub struct RateMeter {
     window_start: Option<Instant>,
     count: u64,
     pub rate_hz: f64,
+    /// Every arrival since the meter began, for rates over windows of the caller's choice.
+    pub total: u64,
 }
 
 impl Default for RateMeter {
@@ -78,6 +80,7 @@ impl Default for RateMeter {
             window_start: None,
             count: 0,
             rate_hz: 0.0,
+            total: 0,
         }
     }
 }
@@ -86,6 +89,7 @@ impl RateMeter {
     pub fn tick(&mut self, now: Instant) {
         let start = *self.window_start.get_or_insert(now);
         self.count += 1;
+        self.total += 1;
         let dt = now.duration_since(start).as_secs_f64();
         if dt >= 1.0 {
             self.rate_hz = self.count as f64 / dt;
@@ -175,6 +179,9 @@ pub struct Vehicle {
     pub ekf_flags: Option<EkfStatusFlags>,
     /// EXTENDED_SYS_STATE landed state (the copter).
     pub landed: Option<MavLandedState>,
+    /// When `landed` was received: a 1 Hz stream, so the state it tells can be a second or
+    /// more older than the position (or older still when frames are lost).
+    pub landed_at: Option<Instant>,
     pub last_text: Option<(Instant, String)>,
     /// The last "PreArm:" / "Arm:" STATUSTEXT: why the autopilot refuses to arm.
     pub prearm: Option<(Instant, String)>,
@@ -226,6 +233,7 @@ impl Vehicle {
             gps_fix: None,
             ekf_flags: None,
             landed: None,
+            landed_at: None,
             last_text: None,
             prearm: None,
             text_chunks: None,
@@ -286,9 +294,9 @@ impl Vehicle {
         self.local.map(|l| -l.p.z)
     }
 
-    /// The measured arrival rate of message `id` (Hz).
-    pub fn rate_of(&self, id: u32, now: Instant) -> f64 {
-        self.msg_rates.get(&id).map_or(0.0, |r| r.rate(now))
+    /// Every message `id` received so far.
+    pub fn arrivals_of(&self, id: u32) -> u64 {
+        self.msg_rates.get(&id).map_or(0, |r| r.total)
     }
 
     /// Yaw from ATTITUDE (rad).
@@ -444,7 +452,10 @@ impl Vehicle {
             }
             MavMessage::GPS_RAW_INT(g) => self.gps_fix = Some(g.fix_type),
             MavMessage::EKF_STATUS_REPORT(e) => self.ekf_flags = Some(e.flags),
-            MavMessage::EXTENDED_SYS_STATE(e) => self.landed = Some(e.landed_state),
+            MavMessage::EXTENDED_SYS_STATE(e) => {
+                self.landed = Some(e.landed_state);
+                self.landed_at = Some(now);
+            }
             MavMessage::ATTITUDE(a) => {
                 if !Self::newer(
                     &mut self.boot_clock,

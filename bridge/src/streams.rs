@@ -8,7 +8,10 @@
 //! by asking again at 0.8 x the refused rate, down to 1 Hz. An accepted stream is then
 //! measured: if less than half of the accepted rate arrives, it is asked for again with a
 //! back-off (2 s doubling to 30 s), so a vehicle that resets its streams gets them back
-//! without a request storm. [`Streams::accepted`] is what the rest of the service plans with
+//! without a request storm. The rate is judged over a window of at least [`SETTLE`] and at
+//! least [`JUDGED_ARRIVALS`] periods: over one second, a 1 Hz stream on a link that loses a
+//! fifth of its frames reads 0 or 0.5 Hz a third of the time and would be asked again and
+//! again for nothing. [`Streams::accepted`] is what the rest of the service plans with
 //! (the freshness limit of the control tick). [`Negotiation`] does it for every vehicle, and
 //! asks for each one's EKF origin until it has it.
 
@@ -26,8 +29,11 @@ const MIN_HZ: f64 = 1.0;
 const REFUSAL_STEP: f64 = 0.8;
 /// An answer is awaited this long before the request counts as lost.
 const ACK_WAIT: Duration = Duration::from_secs(1);
-/// After acceptance, the rate is measured after this long (the meter's window is 1 s).
+/// After acceptance, the rate is judged over at least this long (a stream takes a moment to
+/// start).
 const SETTLE: Duration = Duration::from_secs(3);
+/// A stream's rate is judged over at least this many of its periods.
+const JUDGED_ARRIVALS: f64 = 5.0;
 const BACKOFF_MIN: Duration = Duration::from_secs(2);
 const BACKOFF_MAX: Duration = Duration::from_secs(30);
 
@@ -54,6 +60,8 @@ pub struct Stream {
     pub ask_hz: f64,
     pub state: StreamState,
     next: Option<Instant>,
+    /// Accepted: when its current window began, and the arrivals counted then.
+    window: Option<(Instant, u64)>,
     backoff: Duration,
     /// Requests sent, for the status and the tests (a storm shows here).
     pub requests: u32,
@@ -78,6 +86,7 @@ impl Streams {
                     ask_hz: hz,
                     state: StreamState::ToAsk,
                     next: None,
+                    window: None,
                     backoff: BACKOFF_MIN,
                     requests: 0,
                 })
@@ -110,7 +119,8 @@ impl Streams {
             match v.ack_since(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, sent) {
                 Some(MavResult::MAV_RESULT_ACCEPTED) => {
                     s.state = StreamState::Accepted { hz };
-                    s.next = Some(now + SETTLE);
+                    s.window = Some((now, v.arrivals_of(s.id)));
+                    s.next = Some(now + judged_over(hz));
                 }
                 Some(result) => {
                     let lower = hz * REFUSAL_STEP;
@@ -153,7 +163,16 @@ impl Streams {
                     return Some((s.id, s.ask_hz));
                 }
                 StreamState::Accepted { hz } => {
-                    let measured = v.rate_of(s.id, now);
+                    let (from, count) = s.window.unwrap_or((now, v.arrivals_of(s.id)));
+                    let span = now.duration_since(from);
+                    if span < judged_over(hz) {
+                        s.window = Some((from, count));
+                        s.next = Some(from + judged_over(hz));
+                        continue;
+                    }
+                    let arrived = v.arrivals_of(s.id).saturating_sub(count);
+                    let measured = arrived as f64 / span.as_secs_f64();
+                    s.window = Some((now, v.arrivals_of(s.id)));
                     if measured < 0.5 * hz {
                         tracing::info!(
                             sysid = v.sysid,
@@ -167,7 +186,7 @@ impl Streams {
                         s.backoff = (s.backoff * 2).min(BACKOFF_MAX);
                     } else {
                         s.backoff = BACKOFF_MIN;
-                        s.next = Some(now + SETTLE);
+                        s.next = Some(now + judged_over(hz));
                     }
                 }
                 StreamState::Asked { .. } | StreamState::Refused => {}
@@ -191,6 +210,11 @@ impl Streams {
     pub fn requests(&self) -> u32 {
         self.streams.iter().map(|s| s.requests).sum()
     }
+}
+
+/// The window a stream accepted at `hz` is judged over.
+fn judged_over(hz: f64) -> Duration {
+    SETTLE.max(Duration::from_secs_f64(JUDGED_ARRIVALS / hz.max(MIN_HZ)))
 }
 
 /// The streams every vehicle is asked for: (message id, Hz).
@@ -366,6 +390,32 @@ mod tests {
             assert_eq!(quiet.poll(&v, Instant::now()), None);
         }
         assert_eq!(quiet.requests(), before);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_slow_stream_on_a_lossy_link_is_not_asked_again() {
+        let mut v = Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into());
+        let mut s = Streams::new(&[(LOCAL, 1.0)]);
+        s.poll(&v, Instant::now());
+        tokio::time::advance(Duration::from_millis(10)).await;
+        ack(&mut v, MavResult::MAV_RESULT_ACCEPTED);
+        s.poll(&v, Instant::now());
+        let before = s.requests();
+        // 1 Hz with a fifth of the frames lost, two in a row (0.33 Hz over those 3 s).
+        for k in 0..1200u32 {
+            tokio::time::advance(Duration::from_millis(100)).await;
+            let second = k / 10;
+            if k % 10 == 0 && !matches!(second % 10, 3 | 4) {
+                v.msg_rates.entry(LOCAL).or_default().tick(Instant::now());
+            }
+            assert_eq!(
+                s.poll(&v, Instant::now()),
+                None,
+                "asked again at {k} x 0.1 s"
+            );
+        }
+        assert_eq!(s.requests(), before);
+        assert_eq!(s.accepted(LOCAL), Some(1.0));
     }
 
     #[tokio::test(start_paused = true)]

@@ -34,6 +34,18 @@ pub fn plant_config() -> PlantConfig {
     }
 }
 
+/// Sends the bridge's and the plant's logs to the test's captured output (`RUST_LOG`, else
+/// `info`): libtest shows them only for a test that fails, so a failure in CI comes with
+/// what the service did. Once per test binary; later calls do nothing.
+pub fn capture_logs() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_test_writer()
+        .try_init();
+}
+
 /// A bridge configuration for `plant` (vehicles filled in by the service from the plant's
 /// ports unless given), no API, recording into `dir`.
 pub fn bridge_config(plant: &PlantConfig, dir: Option<&std::path::Path>) -> Config {
@@ -145,6 +157,7 @@ pub async fn start_when_ready(
 /// Starts the service on `cfg` (and `plant`), then the mission as [`start_when_ready`]
 /// does (10 s for telemetry, 20 s to run); panics with the status when it does not run.
 pub async fn start_mission(cfg: Config, plant: Option<Arc<PlantHandle>>) -> service::Running {
+    capture_logs();
     let running = service::start(cfg, plant).await.expect("service");
     let h = running.handle.clone();
     start_when_ready(&h, Duration::from_secs(10), Duration::from_secs(20))

@@ -13,7 +13,8 @@
 //!   HEARTBEAT; refused arming is retried with exponential back-off and the autopilot's
 //!   PreArm reason is kept for the report.
 //! * `Takeoff`: MAV_CMD_NAV_TAKEOFF (22, param7 = altitude above home), confirmed from a
-//!   position received after the command, armed. A copter already in the air when the step
+//!   position received after the command, armed, at the altitude (the climb confirms it
+//!   even when its COMMAND_ACK was lost). A copter already in the air when the step
 //!   begins (a start while an earlier stop still lands it) is not asked (ArduCopter refuses
 //!   "already flying"): the step is done and the law climbs it to the formation altitude.
 //! * `Slow`: wait until the vehicle's ground speed is below a bound (a boat stopping in HOLD
@@ -39,6 +40,9 @@ use crate::registry::Vehicle;
 
 /// How often a mode or arming undone by the vehicle is done again before the job fails.
 pub const MAX_REDO: u32 = 5;
+
+/// A copter this high above its origin after a takeoff was sent is climbing on it.
+const CLIMBING_M: f64 = 1.0;
 
 /// One preparation step.
 #[derive(Debug, Clone, PartialEq)]
@@ -458,12 +462,17 @@ fn poll_step(
             if p.sends == 0 && v.armed && airborne(v) {
                 return Poll::Done;
             }
-            // Only a position received after the command counts (and only while armed).
-            let sent_at = p.last_sent.unwrap_or(p.started);
-            let fresh = v.last_position.is_some_and(|at| at > sent_at);
-            if let (Some(h), true) = (height, fresh && p.accepted) {
-                if h >= target - 0.5 && v.armed {
+            // Only a position received after the first command counts (and only while armed).
+            // The climb itself confirms the takeoff: its COMMAND_ACK can be lost, and the
+            // command sent again is then refused "already flying".
+            let fresh = p.sends > 0 && v.last_position.is_some_and(|at| at > p.started);
+            if let (Some(h), true) = (height, fresh && v.armed) {
+                if h >= target - 0.5 {
                     return Poll::Done;
+                }
+                if h >= CLIMBING_M.min(0.5 * target) {
+                    // Climbing on a command whose answer was lost: wait for the climb.
+                    p.accepted = true;
                 }
             }
             if timed_out(p, now, t.takeoff_s) {
@@ -696,8 +705,8 @@ mod tests {
         assert!(
             matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_NAV_TAKEOFF, params } if params[6] == 5.0)
         );
-        // A height from before the command, or before the ack, confirms nothing: an altitude
-        // read the moment the copter armed is not a climb.
+        // A height from before the command confirms nothing: an altitude read the moment the
+        // copter armed is not a climb.
         assert_eq!(
             job.poll(&v, Some(9.0), Instant::now(), &t(), &mut out),
             Poll::Busy
@@ -715,6 +724,51 @@ mod tests {
             Poll::Busy,
             "3 m is not 5 m"
         );
+        assert_eq!(
+            job.poll(&v, Some(4.6), Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_takeoff_whose_ack_is_lost_is_confirmed_by_the_climb() {
+        let mut v = vehicle();
+        v.armed = true;
+        let mut job = Job::new(5, vec![Step::Takeoff { altitude: 5.0 }]);
+        let mut out = Vec::new();
+        job.poll(&v, Some(0.0), Instant::now(), &t(), &mut out);
+        assert_eq!(out.len(), 1, "{out:?}");
+        // No COMMAND_ACK arrives; after ack_s the command is sent again and refused, the
+        // copter being in the air on the first one.
+        tokio::time::advance(Duration::from_millis(1100)).await;
+        v.last_position = Some(Instant::now());
+        out.clear();
+        job.poll(&v, Some(0.4), Instant::now(), &t(), &mut out);
+        assert_eq!(out.len(), 1, "sent again: {out:?}");
+        tokio::time::advance(Duration::from_millis(50)).await;
+        v.acks.insert(
+            MavCmd::MAV_CMD_NAV_TAKEOFF as u32,
+            Ack {
+                at: Instant::now(),
+                result: MavResult::MAV_RESULT_FAILED,
+            },
+        );
+        v.last_position = Some(Instant::now());
+        out.clear();
+        assert_eq!(
+            job.poll(&v, Some(1.5), Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        // Climbing: nothing more is sent while it climbs (within the takeoff's time-out).
+        for _ in 0..15 {
+            tokio::time::advance(Duration::from_millis(500)).await;
+            v.last_position = Some(Instant::now());
+            assert_eq!(
+                job.poll(&v, Some(2.0), Instant::now(), &t(), &mut out),
+                Poll::Busy
+            );
+        }
+        assert!(out.is_empty(), "sent while climbing: {out:?}");
         assert_eq!(
             job.poll(&v, Some(4.6), Instant::now(), &t(), &mut out),
             Poll::Done

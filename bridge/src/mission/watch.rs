@@ -4,8 +4,9 @@
 //! switch, a firmware failsafe), disarms or lands makes the mission hold with the reason and
 //! an alarm: the controller must not go on steering a formation that has lost a member.
 //!
-//! Only heartbeats received after the watch began count, so a heartbeat still in flight from
-//! before the vehicle was prepared cannot raise it.
+//! Only heartbeats and landed states received after the watch began count, so a report
+//! still in flight from before the vehicle was prepared cannot raise it (the landed state
+//! comes at 1 Hz: the last one before the watch can be from the ground, before the takeoff).
 
 use mavlink::dialects::ardupilotmega::MavLandedState;
 use tokio::time::Instant;
@@ -51,7 +52,8 @@ pub fn check(e: &Expect, v: &Vehicle, since: Instant) -> Option<Violation> {
             format!("left {} for {}", e.mode.name, mode_name(v.kind, m)),
         ));
     }
-    if e.airborne && v.landed == Some(MavLandedState::MAV_LANDED_STATE_ON_GROUND) {
+    let landed_since = v.landed_at.is_some_and(|t| t > since);
+    if e.airborne && landed_since && v.landed == Some(MavLandedState::MAV_LANDED_STATE_ON_GROUND) {
         return Some(violation("landed", "landed".into()));
     }
     None
@@ -95,12 +97,18 @@ mod tests {
         c.custom_mode = Some(4);
         c.armed = true;
         c.last_heartbeat = Some(Instant::now());
-        c.landed = Some(MavLandedState::MAV_LANDED_STATE_IN_AIR);
         let e = Expect {
             sysid: 5,
             mode: COPTER_GUIDED,
             airborne: true,
         };
+        // On the ground as last told before the watch began (before the takeoff): not
+        // landed, only a report received since counts.
+        c.landed = Some(MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+        c.landed_at = Some(since);
+        assert_eq!(check(&e, &c, since), None);
+        c.landed = Some(MavLandedState::MAV_LANDED_STATE_IN_AIR);
+        c.landed_at = Some(Instant::now());
         assert_eq!(check(&e, &c, since), None);
         c.landed = Some(MavLandedState::MAV_LANDED_STATE_ON_GROUND);
         assert_eq!(check(&e, &c, since).unwrap().id, "vehicle.5.landed");
