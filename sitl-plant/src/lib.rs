@@ -11,6 +11,8 @@
 //! * [`usv`]: the USV 3-DOF model (kinematics with current, eq 6 dynamics), one simulated boat.
 //! * [`uav`]: the UAV point mass (eq 10 with rho and c faults), force or attitude input with a
 //!   first-order attitude lag, ground contact.
+//! * [`rotors`]: how the UAV's rotors apply the faulted force (the bias only while the
+//!   motors run, a rotor's net thrust within [0, its maximum]).
 //! * [`world`]: N USVs + an optional UAV on one clock; measurements for the controller and the
 //!   `controller::experiment::FormationPlant` implementation.
 //! * [`scenario`]: the paper's experiment, its initial-error variant, and an N-boat fleet.
@@ -20,6 +22,7 @@
 pub mod autopilot;
 pub mod environment;
 pub mod rk4;
+pub mod rotors;
 pub mod scenario;
 pub mod uav;
 pub mod usv;

@@ -4,7 +4,9 @@
 //! * Eq. (10) with the spec's fault model: m dv/dt = rho ⊙ F + c + d_w(t) - n ⊙ v - m g e3,
 //!   dp/dt = v, altitude up: p = [north, east, altitude], v = [vn, ve, climb].
 //! * F is the force vector [north, east, up] (N). Gravity compensation is the controller's job.
-//! * rho (efficiency per axis, 0 < rho <= 1) and c (bias per axis, N) are faults with onsets.
+//! * rho (efficiency per axis, 0 < rho <= 1) and c (bias per axis, N) are faults with onsets,
+//!   applied by the rotors ([`crate::rotors`]): c only while the motors run, and under an
+//!   attitude input the net force along the body up axis within [0, thrust max].
 //! * Input [`UavInput::Force`] applies F directly (the offline experiment, eq 13).
 //!   [`UavInput::Attitude`] is tracked by a first-order lag of time constant `attitude_tau_s`
 //!   on roll, pitch, yaw and thrust (extra RK4 states); F follows from the lagged attitude.
@@ -19,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::environment::{EnvSample, Environment, Fault};
 use crate::rk4::rk4_stages;
+use crate::rotors::Rotors;
 
 /// Point-mass and attitude-loop parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -189,6 +192,9 @@ pub struct UavSim {
     /// The held input.
     pub input: UavInput,
     pub faults: UavFaults,
+    /// Whether the motors run and how much they can push (the autopilot's arming).
+    #[serde(default)]
+    pub rotors: Rotors,
 }
 
 impl UavSim {
@@ -199,6 +205,7 @@ impl UavSim {
             state,
             input: UavInput::default(),
             faults: UavFaults::default(),
+            rotors: Rotors::default(),
         }
     }
 
@@ -213,12 +220,23 @@ impl UavSim {
         }
     }
 
-    /// The force actually applied at time t: rho(t) ⊙ F + c(t).
+    /// The force actually applied at time t: rho(t) ⊙ F + c(t), as the rotors apply it
+    /// ([`Rotors::applied`]; the body up axis is the lagged attitude's under an attitude
+    /// input).
     pub fn applied_force(&self, t: f64, state: &UavState) -> Vector3<f64> {
-        self.faults
-            .rho_at(t)
-            .component_mul(&self.commanded_force(state))
-            + self.faults.bias_at(t)
+        let body_up = match self.input {
+            UavInput::Force(_) => None,
+            UavInput::Attitude { .. } => {
+                let a = state.attitude;
+                Some(attitude_force(a.x, a.y, a.z, 1.0))
+            }
+        };
+        self.rotors.applied(
+            &self.commanded_force(state),
+            &self.faults.rho_at(t),
+            &self.faults.bias_at(t),
+            body_up.as_ref(),
+        )
     }
 
     /// Eq. (10): d/dt of the full state at time t under the held input.
@@ -514,6 +532,37 @@ mod tests {
         }
         assert_eq!(uav.state.p.z, 0.0);
         assert_eq!(uav.state.v.z, 0.0);
+    }
+
+    #[test]
+    fn stopped_motors_apply_no_bias_force() {
+        let mut params = UavParams::paper();
+        params.ground = true;
+        let mut uav = UavSim::new(params, UavState::default());
+        uav.faults.bias = Fault::new(Vector3::new(20.0, 20.0, 20.0), 0.0);
+        uav.input = UavInput::Attitude {
+            roll: 0.0,
+            pitch: 0.0,
+            yaw: 0.0,
+            thrust: 0.0,
+        };
+        uav.rotors.running = false;
+        let env = Environment::calm();
+        let s = uav.state;
+        assert_eq!(uav.applied_force(0.0, &s), Vector3::zeros());
+        // Disarmed on the pad with a bias twice the weight: it stays there.
+        for i in 0..400 {
+            uav.step(i as f64 * 0.005, 0.005, &env);
+        }
+        assert!(uav.on_ground() && uav.state.p == Vector3::zeros());
+        // In the air, stopped: it falls as if healthy and unpowered.
+        uav.state = UavState::new(Vector3::new(0.0, 0.0, 50.0), Vector3::zeros());
+        let a = uav.acceleration(0.0, &env);
+        assert!((a - Vector3::new(0.0, 0.0, -9.8)).norm() < 1e-12, "{a}");
+        // Running (armed), the same bias lifts it off.
+        uav.rotors.running = true;
+        let a = uav.acceleration(0.0, &env);
+        assert!((a - Vector3::new(20.0, 20.0, 10.2)).norm() < 1e-12, "{a}");
     }
 
     #[test]

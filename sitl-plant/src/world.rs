@@ -90,6 +90,13 @@ impl World {
         Ok(())
     }
 
+    /// Whether the UAV's motors run from now on (the bias of its actuators applies only then).
+    pub fn set_uav_motors(&mut self, running: bool) -> Result<(), PlantError> {
+        let uav = self.uav.as_mut().ok_or(PlantError::NoUav)?;
+        uav.rotors.running = running;
+        Ok(())
+    }
+
     /// What the controller reads of USV i now (eta, nu, vel_ne = R1 nu + V_c, and acc_ne from
     /// the dynamics at the current state and held input).
     pub fn usv_measurement(&self, i: usize) -> Option<UsvMeasurement> {

@@ -7,7 +7,7 @@
 //! * [`Request`]: what the command asks, decoded from the parameters the way ArduPilot reads
 //!   them (DO_SET_MODE param1 needs MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and param2 is the custom
 //!   mode; ARM_DISARM param2 = 21196 forces; SET_MESSAGE_INTERVAL -1 stops, 0 restores the
-//!   default).
+//!   default; DO_FLIGHTTERMINATION param1 > 0.5 terminates).
 //! * [`ack`]: the COMMAND_ACK every command is answered with, to the client that asked.
 //!
 //! The vehicle state machine executes a [`Request`] and picks the result.
@@ -81,6 +81,9 @@ impl Command {
             MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => Request::AutopilotCapabilities,
             MavCmd::MAV_CMD_GET_HOME_POSITION => Request::HomePosition,
             MavCmd::MAV_CMD_DO_CHANGE_SPEED => Request::ChangeSpeed { speed: p[1] },
+            MavCmd::MAV_CMD_DO_FLIGHTTERMINATION => Request::FlightTermination {
+                terminate: p[0] > 0.5,
+            },
             other => Request::Unsupported(other),
         }
     }
@@ -121,6 +124,10 @@ pub enum Request {
     /// DO_CHANGE_SPEED param2 (m/s).
     ChangeSpeed {
         speed: f32,
+    },
+    /// DO_FLIGHTTERMINATION: param1 > 0.5 terminates.
+    FlightTermination {
+        terminate: bool,
     },
     Unsupported(MavCmd),
 }
@@ -168,6 +175,14 @@ mod tests {
         assert_eq!(
             long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 2.0, 0.0).request(),
             Request::ArmInvalid
+        );
+        assert_eq!(
+            long(MavCmd::MAV_CMD_DO_FLIGHTTERMINATION, 1.0, 0.0).request(),
+            Request::FlightTermination { terminate: true }
+        );
+        assert_eq!(
+            long(MavCmd::MAV_CMD_DO_FLIGHTTERMINATION, 0.0, 0.0).request(),
+            Request::FlightTermination { terminate: false }
         );
         assert_eq!(
             long(MavCmd::MAV_CMD_DO_SET_SERVO, 1.0, 1500.0).request(),

@@ -381,6 +381,8 @@ impl PlantConfig {
             let p = Vector3::new(self.uav_start.x, self.uav_start.y, 0.0);
             let mut sim = UavSim::new(params, UavState::new(p, Vector3::zeros()));
             sim.faults = self.uav_faults;
+            // The rotors push at most what the autopilot's full throttle commands.
+            sim.rotors.thrust_max = Some(self.uav_thrust_max_n);
             sim
         });
         World::new(usvs, uav, Environment::new(&self.environment, self.seed))

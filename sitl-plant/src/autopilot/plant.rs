@@ -324,7 +324,11 @@ impl Plant {
                             yaw_rate_max: 1.5,
                         };
                         let input = ctrl.step(&uav.measurement(), &uav.params, d, &lim, dt);
+                        // Armed, ArduCopter's motors spin (at MOT_SPIN_ARM on the ground);
+                        // disarmed (or terminated) they stop, and their bias with them.
+                        let running = ap.armed;
                         let _ = self.world.set_uav_input(input);
+                        let _ = self.world.set_uav_motors(running);
                     }
                 }
                 _ => {}

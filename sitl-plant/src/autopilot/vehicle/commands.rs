@@ -14,6 +14,9 @@
 //!   ap_message for mavlink id (<id>)".
 //! * Copter takeoff (22, param7 = altitude above home) needs GUIDED or LOITER, armed, landed.
 //!   Rover answers 22 with UNSUPPORTED.
+//! * Flight termination (DO_FLIGHTTERMINATION, param1 > 0.5) without the advanced failsafe,
+//!   as ArduCopter's `handle_flight_termination`: disarms at once, flying or not (the motors
+//!   stop); param1 <= 0.5 is FAILED.
 
 // GET_MESSAGE_INTERVAL, REQUEST_AUTOPILOT_CAPABILITIES and GET_HOME_POSITION are deprecated in
 // MAVLink but ground stations still send them and ArduPilot answers them.
@@ -60,6 +63,14 @@ impl Autopilot {
             }
             Request::Arm { force } => self.arm(kin, force, out),
             Request::Disarm { force } => self.disarm_request(kin, force, out),
+            Request::FlightTermination { terminate: true } => {
+                if self.armed {
+                    say(out, MavSeverity::MAV_SEVERITY_CRITICAL, "Disarming motors");
+                }
+                self.disarm();
+                MAV_RESULT_ACCEPTED
+            }
+            Request::FlightTermination { terminate: false } => MAV_RESULT_FAILED,
             Request::ArmInvalid => {
                 say(
                     out,
