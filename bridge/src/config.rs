@@ -219,7 +219,8 @@ pub enum UavBreach {
     Land,
 }
 
-/// The geofence every vehicle must stay in while the mission runs.
+/// The geofence every vehicle must stay in while the mission runs, and what the copter does
+/// when it is beyond it while the mission holds (`mission::fence`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GeofenceConfig {
@@ -228,6 +229,18 @@ pub struct GeofenceConfig {
     pub radius_m: f64,
     /// Height (m) above the vehicle's own origin (the copter's take-off point).
     pub ceiling_m: f64,
+    /// The copter beyond the fence while the mission holds: RTL or LAND (ArduPilot's
+    /// FENCE_ACTION 1 "RTL or Land", its default, and 2 "Always Land").
+    pub action: FenceAction,
+    /// Beyond the fence by more than this (m), the copter lands whatever `action` says
+    /// (ArduCopter's AC_FENCE_GIVE_UP_DISTANCE, 100 m).
+    pub give_up_m: f64,
+    /// Beyond the fence by more than this (m), the last resort: flight termination
+    /// (MAV_CMD_DO_FLIGHTTERMINATION; ArduCopter disarms, the motors stop and the copter
+    /// falls), as ArduPilot's advanced failsafe does on a fence breach (AFS_GEOFENCE). Absent
+    /// (the default): never; it drops the vehicle, so only whoever owns the airspace below
+    /// should turn it on. 0 terminates at the fence.
+    pub terminate_beyond_m: Option<f64>,
 }
 
 impl Default for GeofenceConfig {
@@ -236,8 +249,22 @@ impl Default for GeofenceConfig {
             enabled: true,
             radius_m: 500.0,
             ceiling_m: 30.0,
+            action: FenceAction::default(),
+            give_up_m: 100.0,
+            terminate_beyond_m: None,
         }
     }
+}
+
+/// What the copter does beyond the geofence while the mission holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FenceAction {
+    /// RTL: back to its launch point at its altitude, and land there.
+    #[default]
+    Rtl,
+    /// LAND where it is.
+    Land,
 }
 
 /// Actuator scalings shared with the autopilots.
@@ -618,6 +645,17 @@ impl Config {
         ] {
             if !pos(v) {
                 return Err(invalid(name, "must be > 0"));
+            }
+        }
+        if !pos(self.geofence.give_up_m) {
+            return Err(invalid("geofence.give_up_m", "must be > 0"));
+        }
+        if let Some(t) = self.geofence.terminate_beyond_m {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(invalid(
+                    "geofence.terminate_beyond_m",
+                    "must be finite and >= 0",
+                ));
             }
         }
         if self.geofence.enabled && self.formation.altitude >= self.geofence.ceiling_m {

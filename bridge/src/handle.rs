@@ -350,7 +350,8 @@ pub struct UsvEfficiency {
 pub struct SimDisturbances {
     /// Ocean current (north, east, m/s).
     pub current: Option<[f64; 2]>,
-    /// Constant wind force on the UAV (north, east, up, N).
+    /// Constant wind force on the UAV (north, east, up, N; up at most
+    /// `[api.limits] max_updraft_n`, below the copter's weight).
     pub wind: Option<[f64; 3]>,
     /// Constant USV body force disturbance (surge N, sway N, yaw N m).
     pub usv_force: Option<[f64; 3]>,

@@ -73,6 +73,13 @@ pub struct Limits {
     pub max_current_mps: f64,
     /// Largest simulated wind force on the UAV per axis (N).
     pub max_wind_n: f64,
+    /// Largest upward simulated wind force on the UAV (N; `wind[2]`, up): default 4.9, half
+    /// the built-in copter's weight (1 kg, 9.8 m/s^2). The plant's wind is a force whatever
+    /// the copter's speed; one at or beyond the weight would lift a copter with its motors
+    /// stopped without end, faster and faster, where a real updraft only carries it at the
+    /// air's own speed. Below the weight, a copter whose motors stop comes down (at 0.5 g at
+    /// least with the default). Downward the ground ends any push, so `max_wind_n` bounds it.
+    pub max_updraft_n: f64,
     /// Largest simulated USV body force disturbance per axis (N, N m).
     pub max_usv_force: f64,
     /// Largest |angle| of a reference (a circle's `phase`, a line's `heading`, rad); default
@@ -102,6 +109,7 @@ impl Default for Limits {
             max_uav_bias_n: 50.0,
             max_current_mps: 3.0,
             max_wind_n: 50.0,
+            max_updraft_n: 4.9,
             max_usv_force: 500.0,
             max_angle_rad: 2.0 * std::f64::consts::PI * 1000.0,
             max_link_delay_ms: 10_000.0,
@@ -219,6 +227,11 @@ impl Limits {
             Bound::abs(&["SimDisturbances", "current", "[]"], self.max_current_mps),
             Bound::items(&["SimDisturbances", "wind"], 3, 3),
             Bound::abs(&["SimDisturbances", "wind", "[]"], self.max_wind_n),
+            Bound::range(
+                &["SimDisturbances", "wind", "[2]"],
+                -self.max_wind_n,
+                self.max_updraft_n.min(self.max_wind_n),
+            ),
             Bound::items(&["SimDisturbances", "usv_force"], 3, 3),
             Bound::abs(&["SimDisturbances", "usv_force", "[]"], self.max_usv_force),
         ]
@@ -473,6 +486,15 @@ pub fn sim_disturbances(d: &SimDisturbances, limits: &Limits) -> Result<(), Inva
         for (k, v) in w.iter().enumerate() {
             at_most(&format!("wind[{k}]"), *v, limits.max_wind_n, "N")?;
         }
+        if w[2] > limits.max_updraft_n {
+            return Err(Invalid::new(
+                "wind[2]",
+                format!(
+                    "{} N up is beyond {} N: an updraft at or beyond the copter's weight lifts it with its motors stopped",
+                    w[2], limits.max_updraft_n
+                ),
+            ));
+        }
     }
     if let Some(f) = d.usv_force {
         for (k, v) in f.iter().enumerate() {
@@ -617,6 +639,28 @@ mod tests {
                 ..SimFaults::default()
             };
             assert_eq!(sim_faults(&f, 4, &l).is_ok(), ok, "{rho}");
+        }
+    }
+
+    #[test]
+    fn the_updraft_stays_below_the_weight() {
+        let l = Limits::default();
+        for (wind, ok) in [
+            ([20.0, 20.0, -20.0], true),
+            ([20.0, 20.0, 4.9], true),
+            ([0.0, 0.0, 5.0], false),
+            ([0.0, 0.0, 20.0], false),
+            ([0.0, 0.0, -50.0], true),
+        ] {
+            let d = SimDisturbances {
+                wind: Some(wind),
+                ..SimDisturbances::default()
+            };
+            let got = sim_disturbances(&d, &l).map_err(|e| e.field);
+            assert_eq!(got.is_ok(), ok, "{wind:?}");
+            if !ok {
+                assert_eq!(got, Err("wind[2]".into()));
+            }
         }
     }
 

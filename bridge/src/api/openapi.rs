@@ -135,12 +135,37 @@ fn apply(schema: &mut Value, steps: &[&str], b: &Bound) -> usize {
     let Some((step, rest)) = steps.split_first() else {
         return write(schema, b);
     };
+    if let Some(k) = item_index(step) {
+        return prefix_item(schema, k).map_or(0, |n| apply(n, rest, b));
+    }
     let next = if *step == "[]" {
         schema.get_mut("items")
     } else {
         schema.get_mut("properties").and_then(|p| p.get_mut(*step))
     };
     next.map_or(0, |n| apply(n, rest, b))
+}
+
+/// `[k]`: the k-th item of a fixed-size array.
+fn item_index(step: &str) -> Option<usize> {
+    step.strip_prefix('[')?.strip_suffix(']')?.parse().ok()
+}
+
+/// The schema of item `k` of an array (OpenAPI 3.1's `prefixItems`), made from `items`
+/// for every position up to `k` when not there yet: once `prefixItems` exists, `items`
+/// only covers the positions after it, so each earlier position keeps the bounds `items`
+/// had (the `[]` bounds come first in [`Limits::bounds`]).
+fn prefix_item(schema: &mut Value, k: usize) -> Option<&mut Value> {
+    let items = schema.get("items")?.clone();
+    let obj = schema.as_object_mut()?;
+    let prefix = obj
+        .entry("prefixItems")
+        .or_insert_with(|| Value::Array(Vec::new()))
+        .as_array_mut()?;
+    while prefix.len() <= k {
+        prefix.push(items.clone());
+    }
+    prefix.get_mut(k)
 }
 
 fn write(schema: &mut Value, b: &Bound) -> usize {
@@ -243,6 +268,18 @@ mod tests {
                 assert!(lo.is_some() && v.get("maximum").is_some(), "{path}: {v}");
             }
         }
+        // The updraft's own bound on wind[2] (prefixItems), the other axes keep theirs.
+        let wind = &doc["components"]["schemas"]["SimDisturbances"]["properties"]["wind"];
+        let wind = wind
+            .get("oneOf")
+            .or(wind.get("anyOf"))
+            .and_then(|alts| alts.as_array()?.iter().find(|a| a.get("items").is_some()))
+            .unwrap_or(wind);
+        let prefix = wind["prefixItems"].as_array().expect("wind prefixItems");
+        assert_eq!(prefix.len(), 3, "{wind}");
+        assert_eq!(prefix[0]["maximum"], limits.max_wind_n);
+        assert_eq!(prefix[2]["maximum"], limits.max_updraft_n);
+        assert_eq!(prefix[2]["minimum"], -limits.max_wind_n);
         let offsets = &doc["components"]["schemas"]["FormationDef"]["properties"]["usv_offsets"];
         assert_eq!(offsets["minItems"], 4);
         assert_eq!(offsets["items"]["items"]["maximum"], 123.0);

@@ -174,8 +174,8 @@ fn members<'a>(
 
 fn geofence(roles: &Roles, reg: &Registry, fence: &GeofenceConfig) -> Option<Violation> {
     for v in members(roles, reg) {
-        if let Some((p, _)) = v.position_ned(reg.frame.as_ref()) {
-            let r = p.x.hypot(p.y);
+        let (r, h) = crate::mission::fence::position(v, reg.frame.as_ref());
+        if let Some(r) = r {
             if r > fence.radius_m {
                 return Some(violation(
                     v.sysid,
@@ -187,7 +187,7 @@ fn geofence(roles: &Roles, reg: &Registry, fence: &GeofenceConfig) -> Option<Vio
                 ));
             }
         }
-        if let Some(h) = v.height().filter(|h| *h > fence.ceiling_m) {
+        if let Some(h) = h.filter(|h| *h > fence.ceiling_m) {
             return Some(violation(
                 v.sysid,
                 "ceiling",

@@ -2,10 +2,12 @@
 //! ([`plan`]: the vehicles' roles and, from their profiles, the steps that prepare, hold and
 //! stop each one), the preparation steps themselves ([`prepare`]: each confirmed, timed out
 //! and explained), what a vehicle must stay while the mission runs ([`watch`]), the flight
-//! envelope it must stay in ([`envelope`]: geofence, divergence guard) and the run that ties
+//! envelope it must stay in ([`envelope`]: geofence, divergence guard), the escalation of a
+//! copter that goes on leaving the geofence while held ([`fence`]) and the run that ties
 //! them together ([`run`]).
 
 pub mod envelope;
+pub mod fence;
 pub mod plan;
 pub mod prepare;
 pub mod run;

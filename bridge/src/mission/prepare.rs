@@ -63,6 +63,9 @@ pub enum Step {
     Disarm,
     /// Wait until the vehicle disarms itself (after landing).
     Disarmed,
+    /// Flight termination (MAV_CMD_DO_FLIGHTTERMINATION), until the vehicle reports
+    /// disarmed: the last rung of the geofence's escalation (`mission::fence`).
+    Terminate,
 }
 
 /// What a step wants sent.
@@ -137,6 +140,7 @@ fn step_name(s: &Step) -> String {
         Step::Slow { speed } => format!("slowing below {speed:.1} m/s"),
         Step::Disarm => "disarming".into(),
         Step::Disarmed => "landing (until disarmed)".into(),
+        Step::Terminate => "flight termination".into(),
     }
 }
 
@@ -184,7 +188,7 @@ impl Job {
             }
         }
         if let Some(at) = self.armed {
-            let disarming = matches!(next, Step::Disarm | Step::Disarmed);
+            let disarming = matches!(next, Step::Disarm | Step::Disarmed | Step::Terminate);
             if hb > at && !v.armed && !disarming {
                 return Some((Step::Arm, "disarmed itself".into()));
             }
@@ -237,7 +241,7 @@ impl Job {
                     match step {
                         Step::Mode(m) => self.mode = Some((m, v.last_heartbeat.unwrap_or(now))),
                         Step::Arm => self.armed = Some(v.last_heartbeat.unwrap_or(now)),
-                        Step::Disarm | Step::Disarmed => self.armed = None,
+                        Step::Disarm | Step::Disarmed | Step::Terminate => self.armed = None,
                         _ => {}
                     }
                     self.steps.pop_front();
@@ -516,6 +520,28 @@ fn poll_step(
                 return Poll::Failed(format!("still armed after {:.0} s", t.land_s));
             }
             Poll::Busy
+        }
+        Step::Terminate => {
+            if !v.armed && fresh_heartbeat {
+                return Poll::Done;
+            }
+            if timed_out(p, now, t.mode_s) {
+                return with_reason(format!("still armed after {:.0} s", t.mode_s), p);
+            }
+            let params = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            match command_step(
+                MavCmd::MAV_CMD_DO_FLIGHTTERMINATION,
+                params,
+                p,
+                v,
+                now,
+                t,
+                false,
+                out,
+            ) {
+                Some(verdict) => verdict,
+                None => Poll::Busy,
+            }
         }
     }
 }

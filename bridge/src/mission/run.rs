@@ -5,7 +5,8 @@
 //! takes `now`; what must be sent comes back as [`Out`]s.
 //!
 //! A hold on an envelope breach puts the vehicles in their breach modes (boats HOLD, the
-//! copter `failsafe.uav_breach`); every other hold in their hold modes (LOITER).
+//! copter `failsafe.uav_breach`); every other hold in their hold modes (LOITER). While held,
+//! a copter that goes on leaving the geofence is escalated ([`fence`](super::fence)).
 
 use tokio::time::Instant;
 
@@ -14,6 +15,7 @@ use controller::status::FormationStatus;
 use crate::config::{FailsafeConfig, GeofenceConfig, TimeoutConfig};
 use crate::handle::{Alarm, MissionState};
 use crate::mission::envelope::Guard;
+use crate::mission::fence::{self, Escalation};
 use crate::mission::plan::Plan;
 use crate::mission::prepare::{Job, Out, Poll};
 use crate::mission::state::{self, Event};
@@ -57,6 +59,10 @@ pub struct MissionRun {
     breach: bool,
     /// A vehicle taken over from outside: the hold leaves it as it is (its pilot has it).
     hands_off: Option<u8>,
+    /// The vehicle the current hold left to its pilot: not escalated either.
+    left_alone: Option<u8>,
+    /// The copter's rung of the geofence's escalation in the current hold.
+    fence: Escalation,
 }
 
 impl MissionRun {
@@ -73,6 +79,8 @@ impl MissionRun {
             guard: Guard::new(0, 0),
             breach: false,
             hands_off: None,
+            left_alone: None,
+            fence: Escalation::default(),
         }
     }
 
@@ -128,6 +136,7 @@ impl MissionRun {
                 self.since = now;
                 if entering_hold {
                     self.breach = breach;
+                    self.fence = Escalation::default();
                     self.start_hold_jobs(plan, reg);
                 }
                 if event == Event::Stop {
@@ -159,6 +168,7 @@ impl MissionRun {
     fn start_hold_jobs(&mut self, plan: &Plan, reg: &Registry) {
         let breach = self.breach;
         let hands_off = self.hands_off.take();
+        self.left_alone = hands_off;
         self.jobs = reg
             .vehicles
             .iter()
@@ -280,7 +290,8 @@ impl MissionRun {
 
     /// While running: a breach of the flight envelope (`envelope`) holds the mission at
     /// once, the vehicles to their breach modes, with an alarm naming the vehicle and the
-    /// bound. True when it held.
+    /// bound. While holding: the copter past the geofence climbs the escalation
+    /// ([`fence`](super::fence)). True when it held or escalated.
     #[allow(clippy::too_many_arguments)] // one call per housekeeping tick; a struct would only rename them
     pub fn guard(
         &mut self,
@@ -292,10 +303,13 @@ impl MissionRun {
         now: Instant,
         t_s: f64,
     ) -> bool {
+        let (fence, fs) = limits;
+        if self.state == MissionState::Holding {
+            return self.escalate(reg, fence, plan, t_s);
+        }
         if self.state != MissionState::Running {
             return false;
         }
-        let (fence, fs) = limits;
         let Some(w) = self
             .guard
             .check(&plan.roles, reg, status, ticks, fence, fs, now)
@@ -305,6 +319,44 @@ impl MissionRun {
         tracing::warn!(alarm = %w.id, reason = %w.message, "flight envelope breached");
         let why = self.raise(w, t_s);
         self.transition_to(Event::Failsafe, Some(why), now, plan, reg, true)
+    }
+
+    /// Holding: the copter (armed, not lost, not left to its pilot) past the geofence goes
+    /// up the escalation; its job is replaced by the rung's. True when it climbed.
+    fn escalate(&mut self, reg: &Registry, fence: &GeofenceConfig, plan: &Plan, t_s: f64) -> bool {
+        let Some(sysid) = plan.roles.uav.filter(|id| Some(*id) != self.left_alone) else {
+            return false;
+        };
+        if !fence.enabled {
+            return false;
+        }
+        let Some(v) = reg.get(sysid).filter(|v| v.armed && !v.lost) else {
+            return false;
+        };
+        let Some(out) = fence::outside(v, reg.frame.as_ref(), fence) else {
+            return false;
+        };
+        let Some((rung, below)) = self.fence.climb(out.by_m, fence) else {
+            return false;
+        };
+        let part = if out.above { "ceiling" } else { "radius" };
+        let w = Violation {
+            sysid,
+            id: format!("vehicle.{sysid}.fence"),
+            message: format!(
+                "vehicle {sysid}: {:.1} m beyond the geofence {part} while held: {}",
+                out.by_m,
+                rung.describe(fence)
+            ),
+        };
+        tracing::warn!(alarm = %w.id, reason = %w.message, "geofence escalation");
+        self.raise(w, t_s);
+        let steps = rung.steps(below, fence);
+        if !steps.is_empty() {
+            self.jobs.retain(|j| j.sysid != sysid);
+            self.jobs.push(Job::new(sysid, steps));
+        }
+        true
     }
 
     /// Advances the jobs; what they send goes to `out`. A failed preparation stops the
