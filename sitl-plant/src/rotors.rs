@@ -90,10 +90,7 @@ mod tests {
             running: true,
             ..stopped
         };
-        assert_eq!(
-            running.applied(&Vector3::zeros(), &rho, &bias, None),
-            bias
-        );
+        assert_eq!(running.applied(&Vector3::zeros(), &rho, &bias, None), bias);
     }
 
     #[test]

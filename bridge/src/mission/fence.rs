@@ -38,7 +38,11 @@ pub fn position(v: &Vehicle, frame: Option<&MissionFrame>) -> (Option<f64>, Opti
 }
 
 /// Where `v` is past `fence`, or none inside it (or its position unknown).
-pub fn outside(v: &Vehicle, frame: Option<&MissionFrame>, fence: &GeofenceConfig) -> Option<Outside> {
+pub fn outside(
+    v: &Vehicle,
+    frame: Option<&MissionFrame>,
+    fence: &GeofenceConfig,
+) -> Option<Outside> {
     let (r, h) = position(v, frame);
     let radial = r.map_or(f64::NEG_INFINITY, |r| r - fence.radius_m);
     let up = h.map_or(f64::NEG_INFINITY, |h| h - fence.ceiling_m);
@@ -159,7 +163,10 @@ mod tests {
         };
         let mut e = Escalation::default();
         assert_eq!(e.climb(0.5, &fence), Some((Rung::Terminate, Rung::Hold)));
-        assert_eq!(Rung::Terminate.steps(Rung::Hold, &fence), vec![Step::Terminate]);
+        assert_eq!(
+            Rung::Terminate.steps(Rung::Hold, &fence),
+            vec![Step::Terminate]
+        );
     }
 
     #[test]
