@@ -615,6 +615,28 @@ mod tests {
     }
 
     #[tokio::test(start_paused = true)]
+    async fn termination_is_sent_until_the_vehicle_reports_disarmed() {
+        let mut v = vehicle();
+        v.armed = true;
+        let mut job = Job::new(3, vec![Step::Terminate]);
+        let mut out = Vec::new();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert!(
+            matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_DO_FLIGHTTERMINATION, params } if params[0] == 1.0)
+        );
+        v.armed = false;
+        tokio::time::advance(Duration::from_millis(10)).await;
+        v.last_heartbeat = Some(Instant::now());
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+    }
+
+    #[tokio::test(start_paused = true)]
     async fn unacknowledged_commands_are_retried_then_reported() {
         let mut v = vehicle();
         v.custom_mode = Some(0);

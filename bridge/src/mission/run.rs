@@ -426,3 +426,96 @@ impl MissionRun {
         &self.vehicle_alarms
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::adapters::RoverVelocityMode;
+    use crate::config::StopConfig;
+    use crate::firmware;
+    use crate::handle::VehicleKind;
+    use crate::mission::plan::Roles;
+    use crate::mission::prepare::Step;
+    use crate::profile::{UavProfile, UsvProfile};
+    use crate::registry::{LocalSample, Vehicle};
+    use nalgebra::Vector3;
+
+    fn plan() -> Plan {
+        Plan {
+            roles: Roles {
+                usvs: vec![1],
+                uav: Some(5),
+                external_leader: false,
+            },
+            usv: UsvProfile::Velocity {
+                mode: RoverVelocityMode::TurnRate,
+            },
+            uav: UavProfile::Attitude { thrust_max_n: 20.0 },
+            stop: StopConfig::default(),
+            altitude: 5.0,
+            uav_breach: crate::config::UavBreach::Loiter,
+        }
+    }
+
+    fn at_height(reg: &mut Registry, h: f64) {
+        let c = reg.get_mut(5).expect("the copter");
+        c.armed = true;
+        c.local = Some(LocalSample {
+            at: Instant::now(),
+            p: Vector3::new(0.0, 0.0, -h),
+            v: Vector3::zeros(),
+        });
+    }
+
+    fn copter_job(run: &MissionRun) -> Option<Step> {
+        run.jobs
+            .iter()
+            .find(|j| j.sysid == 5)
+            .and_then(|j| j.current().cloned())
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_held_copter_leaving_the_fence_goes_rtl_then_land_and_never_back() {
+        let (plan, fs) = (plan(), FailsafeConfig::default());
+        let fence = GeofenceConfig::default();
+        let mut reg = Registry::new(None);
+        reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "a".into()));
+        reg.add(Vehicle::new(5, VehicleKind::Uav, None, 0, "a".into()));
+        let now = Instant::now();
+        let mut run = MissionRun::new(now);
+        let status = FormationStatus::default();
+        let tick = |run: &mut MissionRun, reg: &Registry| {
+            run.guard(reg, &status, 0, (&fence, &fs), &plan, now, 0.0)
+        };
+        assert!(run.transition(Event::Start, None, now, &plan, &reg));
+        assert!(run.transition(Event::Failsafe, None, now, &plan, &reg));
+        assert_eq!(run.state(), MissionState::Holding);
+        assert_eq!(copter_job(&run), Some(Step::Mode(firmware::COPTER_LOITER)));
+        // Inside the fence: the hold stands.
+        at_height(&mut reg, 20.0);
+        assert!(!tick(&mut run, &reg));
+        // Past the ceiling: RTL, with the alarm.
+        at_height(&mut reg, fence.ceiling_m + 1.0);
+        assert!(tick(&mut run, &reg));
+        assert_eq!(copter_job(&run), Some(Step::Mode(firmware::COPTER_RTL)));
+        let alarm = run
+            .vehicle_alarms()
+            .iter()
+            .find(|a| a.id == "vehicle.5.fence");
+        assert!(
+            alarm.is_some_and(|a| a.message.contains("RTL")),
+            "{alarm:?}"
+        );
+        assert!(!tick(&mut run, &reg));
+        // Past the give-up distance: LAND; termination is not configured, so no farther.
+        at_height(&mut reg, fence.ceiling_m + fence.give_up_m + 1.0);
+        assert!(tick(&mut run, &reg));
+        assert_eq!(copter_job(&run), Some(Step::Mode(firmware::COPTER_LAND)));
+        at_height(&mut reg, 1e4);
+        assert!(!tick(&mut run, &reg));
+        // Back inside: still LAND.
+        at_height(&mut reg, 10.0);
+        assert!(!tick(&mut run, &reg));
+        assert_eq!(copter_job(&run), Some(Step::Mode(firmware::COPTER_LAND)));
+    }
+}
