@@ -67,6 +67,9 @@ pub enum Step {
     Disarm,
     /// Wait until the vehicle disarms itself (after landing).
     Disarmed,
+    /// Flight termination (MAV_CMD_DO_FLIGHTTERMINATION), until the vehicle reports
+    /// disarmed: the last rung of the geofence's escalation (`mission::fence`).
+    Terminate,
 }
 
 /// What a step wants sent.
@@ -141,6 +144,7 @@ fn step_name(s: &Step) -> String {
         Step::Slow { speed } => format!("slowing below {speed:.1} m/s"),
         Step::Disarm => "disarming".into(),
         Step::Disarmed => "landing (until disarmed)".into(),
+        Step::Terminate => "flight termination".into(),
     }
 }
 
@@ -188,7 +192,7 @@ impl Job {
             }
         }
         if let Some(at) = self.armed {
-            let disarming = matches!(next, Step::Disarm | Step::Disarmed);
+            let disarming = matches!(next, Step::Disarm | Step::Disarmed | Step::Terminate);
             if hb > at && !v.armed && !disarming {
                 return Some((Step::Arm, "disarmed itself".into()));
             }
@@ -241,7 +245,7 @@ impl Job {
                     match step {
                         Step::Mode(m) => self.mode = Some((m, v.last_heartbeat.unwrap_or(now))),
                         Step::Arm => self.armed = Some(v.last_heartbeat.unwrap_or(now)),
-                        Step::Disarm | Step::Disarmed => self.armed = None,
+                        Step::Disarm | Step::Disarmed | Step::Terminate => self.armed = None,
                         _ => {}
                     }
                     self.steps.pop_front();
@@ -526,6 +530,28 @@ fn poll_step(
             }
             Poll::Busy
         }
+        Step::Terminate => {
+            if !v.armed && fresh_heartbeat {
+                return Poll::Done;
+            }
+            if timed_out(p, now, t.mode_s) {
+                return with_reason(format!("still armed after {:.0} s", t.mode_s), p);
+            }
+            let params = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            match command_step(
+                MavCmd::MAV_CMD_DO_FLIGHTTERMINATION,
+                params,
+                p,
+                v,
+                now,
+                t,
+                false,
+                out,
+            ) {
+                Some(verdict) => verdict,
+                None => Poll::Busy,
+            }
+        }
     }
 }
 
@@ -595,6 +621,28 @@ mod tests {
             Poll::Done
         );
         assert!(job.is_done());
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn termination_is_sent_until_the_vehicle_reports_disarmed() {
+        let mut v = vehicle();
+        v.armed = true;
+        let mut job = Job::new(3, vec![Step::Terminate]);
+        let mut out = Vec::new();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert!(
+            matches!(out[0], Out::Command { cmd: MavCmd::MAV_CMD_DO_FLIGHTTERMINATION, params } if params[0] == 1.0)
+        );
+        v.armed = false;
+        tokio::time::advance(Duration::from_millis(10)).await;
+        v.last_heartbeat = Some(Instant::now());
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
     }
 
     #[tokio::test(start_paused = true)]
