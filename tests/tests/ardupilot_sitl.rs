@@ -274,6 +274,7 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
         .map(|i| FORMATION.base_port + 10 * i + 2)
         .collect();
 
+    tests::capture_logs();
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
     let referee = Referee::start(&referee_ports, &sysids, Duration::from_secs(30));
@@ -431,6 +432,7 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
     let mul = env_secs("ARDUPILOT_SITL_MOTOR_MUL", 0.7) as f32;
     let phase_s = env_secs("ARDUPILOT_SITL_PHASE_S", 45.0);
     let uav_port = ATTITUDE.base_port + 10 * 4 + 3;
+    tests::capture_logs();
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
     let t_start = start_when_positioned(&h).await;

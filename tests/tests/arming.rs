@@ -31,6 +31,7 @@ async fn a_vehicle_that_refuses_to_arm_stops_the_mission_with_the_reason() {
     };
     cfg.formation.usv_offsets = vec![[0.0, 0.0]];
     cfg.timeouts.arm_s = 4.0;
+    tests::capture_logs();
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
     wait_status(&h, Duration::from_secs(10), |s| {

@@ -217,6 +217,7 @@ async fn run(chromium: &Path, driver: &Path) {
     cfg.plant = Some(tests::plant_config());
     cfg.recording.dir = None;
     cfg.serve_api = false;
+    tests::capture_logs();
     let service = bridge::service::start(cfg, None)
         .await
         .expect("the service starts with the built-in plant");

@@ -27,6 +27,7 @@ async fn a_gcs_sees_every_vehicle_and_reaches_the_one_it_targets() {
     let mut cfg = bridge_config(&pc, None);
     cfg.vehicles = service::plant_vehicles(&pc, plant.tcp_ports());
     cfg.gcs.passthrough = vec![format!("tcpin://127.0.0.1:{gcs_port}").parse().unwrap()];
+    tests::capture_logs();
     let running = service::start(cfg, Some(plant)).await.expect("service");
     let mut gcs = None;
     for _ in 0..50 {
