@@ -11,7 +11,7 @@ use controller::metrics::{Metrics, MetricsAccumulator, RunInfo};
 use controller::reference::Reference;
 use controller::{Formation, FormationConfig};
 use rayon::prelude::*;
-use sitl_plant::{PaperScenario, World};
+use sitl_plant::{LoopWorld, PaperScenario, World};
 
 use crate::args::ScenarioArg;
 use crate::csv::TimeseriesWriter;
@@ -133,7 +133,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Flight> {
 /// returns the random scenario's draw.
 pub fn run_metrics(spec: &RunSpec) -> Result<(Metrics, Option<ScenarioDraw>)> {
     let Flight {
-        mut plant,
+        plant,
         mut formation,
         info,
         steps,
@@ -141,6 +141,7 @@ pub fn run_metrics(spec: &RunSpec) -> Result<(Metrics, Option<ScenarioDraw>)> {
         ..
     } = prepare(spec)?;
     let mut acc = MetricsAccumulator::new(info);
+    let mut plant = LoopWorld::new(plant);
     experiment::run(&mut plant, &mut formation, spec.dt, steps, |s| acc.push(s));
     Ok((acc.finish(), draw))
 }
@@ -148,7 +149,7 @@ pub fn run_metrics(spec: &RunSpec) -> Result<(Metrics, Option<ScenarioDraw>)> {
 /// Runs one experiment and writes its outputs into `spec.out`.
 pub fn run_one(spec: &RunSpec) -> Result<Metrics> {
     let Flight {
-        mut plant,
+        plant,
         mut formation,
         info,
         reference,
@@ -163,6 +164,7 @@ pub fn run_one(spec: &RunSpec) -> Result<Metrics> {
         .with_context(|| format!("creating {}", csv_path.display()))?;
     let mut acc = MetricsAccumulator::new(info);
     let mut recorder = PlotRecorder::new(n, steps);
+    let mut plant = LoopWorld::new(plant);
     // The observer cannot return an error: keep the first and stop writing.
     let mut io_error = None;
     experiment::run(&mut plant, &mut formation, spec.dt, steps, |s| {

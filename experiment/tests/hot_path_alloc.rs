@@ -1,7 +1,7 @@
 //! The hot path allocates nothing: a counting global allocator (this test binary's own)
 //! counts the allocations made on this thread while the closed loop runs (measure, control
-//! step, metrics push, plant step), in every case and profile, saturation on and off, on the
-//! paper and on random scenarios.
+//! step, metrics push, plant step, on the `LoopWorld` the runs fly), in every case and
+//! profile, saturation on and off, on the paper and on random scenarios.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -13,6 +13,7 @@ use controller::{Profile, UavCase};
 use experiment::args::ScenarioArg;
 use experiment::run::{prepare, Flight};
 use experiment::RunSpec;
+use sitl_plant::LoopWorld;
 
 struct Counting;
 
@@ -90,11 +91,13 @@ fn closed_loop_steps_allocate_nothing() {
                 for saturation in [false, true] {
                     let spec = spec(scenario, case, profile, saturation);
                     let Flight {
-                        mut plant,
+                        plant,
                         mut formation,
                         info,
                         ..
                     } = prepare(&spec).expect("a valid run");
+                    // The plant as the runs fly it (`experiment::run::run_metrics`).
+                    let mut plant = LoopWorld::new(plant);
                     let n = plant.usv_count();
                     let mut acc = MetricsAccumulator::new(info);
                     let mut m = FormationMeasurement {

@@ -13,12 +13,15 @@
 //!   first-order attitude lag, ground contact.
 //! * [`world`]: N USVs + an optional UAV on one clock; measurements for the controller and the
 //!   `controller::experiment::FormationPlant` implementation.
+//! * [`loop_world`]: a world owned by one offline closed loop, which evaluates the environment
+//!   and the headings' sin_cos once per step for the measurement and the next step.
 //! * [`scenario`]: the paper's experiment, its initial-error variant, and an N-boat fleet.
 //!
 //! Frames: x north, y east, yaw from north to east; the UAV's vertical axis is altitude up.
 
 pub mod autopilot;
 pub mod environment;
+pub mod loop_world;
 pub mod rk4;
 pub mod scenario;
 pub mod uav;
@@ -28,6 +31,7 @@ pub mod world;
 pub use environment::{
     Environment, EnvironmentConfig, Fault, Signal2, Signal3, Sinusoid, WaveSpec,
 };
+pub use loop_world::LoopWorld;
 pub use scenario::{FleetLayout, FleetScenario, PaperScenario};
 pub use uav::{UavFaults, UavInput, UavParams, UavSim, UavState};
 pub use usv::{UsvFaults, UsvParams, UsvSim, UsvState};

@@ -20,7 +20,11 @@ use crate::rk4::rk4_stages;
 
 /// R1(psi) = [[cos, -sin], [sin, cos]]: body (surge, sway) to inertial (north, east).
 pub fn r1(psi: f64) -> Matrix2<f64> {
-    let (s, c) = psi.sin_cos();
+    r1_of(psi.sin_cos())
+}
+
+/// R1 from (sin psi, cos psi).
+fn r1_of((s, c): (f64, f64)) -> Matrix2<f64> {
     Matrix2::new(c, -s, s, c)
 }
 
@@ -186,9 +190,22 @@ impl UsvSim {
     /// [`Self::step`] with the environment sampled at the RK4 stage times
     /// ([`Environment::stage_samples`]).
     pub fn step_sampled(&mut self, t: f64, dt: f64, env: &[EnvSample; 3]) {
+        self.step_rotated(t, dt, env, self.state.eta.z.sin_cos());
+    }
+
+    /// [`Self::step_sampled`] with `sin_cos` = (sin psi, cos psi) of the current state given:
+    /// RK4's first stage evaluates the derivative at the current state itself, so its R1 is
+    /// built from these instead of a sin_cos of its own (the same values).
+    pub fn step_rotated(&mut self, t: f64, dt: f64, env: &[EnvSample; 3], sin_cos: (f64, f64)) {
         let x = self.state.to_vector();
         let next = rk4_stages(t, &x, dt, |k, ts, xs| {
-            self.derivative_sampled(ts, &UsvState::from_vector(xs), &env[k])
+            let state = UsvState::from_vector(xs);
+            let sc = if k == 0 {
+                sin_cos
+            } else {
+                state.eta.z.sin_cos()
+            };
+            self.derivative_rotated(ts, &state, &env[k], &r1_of(sc))
                 .to_vector()
         });
         self.state = UsvState::from_vector(&next);
@@ -226,8 +243,18 @@ impl UsvSim {
         env: &EnvSample,
         current_rate: &Vector2<f64>,
     ) -> UsvMeasurement {
-        let (s, c) = self.state.eta.z.sin_cos();
-        let rot = Matrix2::new(c, -s, s, c);
+        self.measurement_rotated(t, env, current_rate, self.state.eta.z.sin_cos())
+    }
+
+    /// [`Self::measurement_sampled`] with (sin psi, cos psi) of the current state given.
+    pub fn measurement_rotated(
+        &self,
+        t: f64,
+        env: &EnvSample,
+        current_rate: &Vector2<f64>,
+        (s, c): (f64, f64),
+    ) -> UsvMeasurement {
+        let rot = r1_of((s, c));
         let uv = Vector2::new(self.state.nu.x, self.state.nu.y);
         let d = self.derivative_rotated(t, &self.state, env, &rot);
         let dr1 = Matrix2::new(-s, -c, c, -s);

@@ -11,7 +11,7 @@ use controller::types::{FormationCommand, FormationMeasurement, UavMeasurement, 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::environment::Environment;
+use crate::environment::{EnvSample, Environment};
 use crate::uav::{UavInput, UavSim};
 use crate::usv::{UsvDisturbanceTruth, UsvSim};
 
@@ -61,15 +61,57 @@ impl World {
 
     /// Integrates every vehicle over dt with the held inputs and advances the clock.
     pub fn step(&mut self, dt: f64) {
+        let now = self.env.sample(self.t);
+        self.step_from(dt, now, |_, usv| usv.state.eta.z.sin_cos());
+    }
+
+    /// [`World::step`] from `now`, the environment sampled at `self.t`, and USV i's
+    /// (sin psi, cos psi) at `self.t` given by `sin_cos(i, usv)`; returns the environment
+    /// sampled at the new time (the values of [`Environment::stage_samples`]).
+    pub(crate) fn step_from(
+        &mut self,
+        dt: f64,
+        now: EnvSample,
+        mut sin_cos: impl FnMut(usize, &UsvSim) -> (f64, f64),
+    ) -> EnvSample {
         let t = self.t;
-        let env = self.env.stage_samples(t, dt);
-        for usv in &mut self.usvs {
-            usv.step_sampled(t, dt, &env);
+        let env = [now, self.env.sample(t + 0.5 * dt), self.env.sample(t + dt)];
+        for (i, usv) in self.usvs.iter_mut().enumerate() {
+            let sc = sin_cos(i, usv);
+            usv.step_rotated(t, dt, &env, sc);
         }
         if let Some(uav) = &mut self.uav {
             uav.step_sampled(t, dt, &env);
         }
         self.t = t + dt;
+        env[2]
+    }
+
+    /// Holds `cmd` (each USV's tau, the UAV force); USVs without a command keep theirs.
+    pub(crate) fn hold(&mut self, cmd: &FormationCommand) {
+        for (usv, c) in self.usvs.iter_mut().zip(&cmd.usvs) {
+            usv.tau = c.tau;
+        }
+        if let Some(uav) = &mut self.uav {
+            uav.input = UavInput::Force(cmd.uav.force);
+        }
+    }
+
+    /// [`FormationPlant::measure`] from `now`, the environment sampled at `self.t`, and USV
+    /// i's (sin psi, cos psi) given by `sin_cos(i, usv)`.
+    pub(crate) fn measure_from(
+        &self,
+        now: &EnvSample,
+        sin_cos: impl Fn(usize, &UsvSim) -> (f64, f64),
+        out: &mut FormationMeasurement,
+    ) {
+        out.t = self.t;
+        out.usvs.resize(self.usvs.len(), UsvMeasurement::default());
+        let current_rate = self.env.current_rate_at(self.t);
+        for (i, (m, usv)) in out.usvs.iter_mut().zip(&self.usvs).enumerate() {
+            *m = usv.measurement_rotated(self.t, now, &current_rate, sin_cos(i, usv));
+        }
+        out.uav = self.uav_measurement().unwrap_or_default();
     }
 
     /// Holds tau = [tau_u, tau_v, tau_r] on USV i from now on.
@@ -152,26 +194,15 @@ impl FormationPlant for World {
     /// as [`World::usv_measurement`]. Reuses `out`'s storage; it only reallocates when its
     /// USV count differs from the world's.
     fn measure(&self, out: &mut FormationMeasurement) {
-        out.t = self.t;
-        out.usvs.resize(self.usvs.len(), UsvMeasurement::default());
         // The environment once for every boat (its sinusoids cost more than a boat).
-        let env = self.env.sample(self.t);
-        let current_rate = self.env.current_rate_at(self.t);
-        for (m, usv) in out.usvs.iter_mut().zip(&self.usvs) {
-            *m = usv.measurement_sampled(self.t, &env, &current_rate);
-        }
-        out.uav = self.uav_measurement().unwrap_or_default();
+        let now = self.env.sample(self.t);
+        self.measure_from(&now, |_, usv| usv.state.eta.z.sin_cos(), out);
     }
 
     /// Sets each USV's tau from `cmd.usvs[i].tau` and the UAV force from `cmd.uav.force`, then
     /// integrates over dt. USVs without a command keep their previous input.
     fn step(&mut self, dt: f64, cmd: &FormationCommand) {
-        for (usv, c) in self.usvs.iter_mut().zip(&cmd.usvs) {
-            usv.tau = c.tau;
-        }
-        if let Some(uav) = &mut self.uav {
-            uav.input = UavInput::Force(cmd.uav.force);
-        }
+        self.hold(cmd);
         World::step(self, dt);
     }
 
