@@ -70,8 +70,6 @@ pub struct RateMeter {
     window_start: Option<Instant>,
     count: u64,
     pub rate_hz: f64,
-    /// Every arrival since the meter began, for rates over windows of the caller's choice.
-    pub total: u64,
 }
 
 impl Default for RateMeter {
@@ -80,7 +78,6 @@ impl Default for RateMeter {
             window_start: None,
             count: 0,
             rate_hz: 0.0,
-            total: 0,
         }
     }
 }
@@ -89,7 +86,6 @@ impl RateMeter {
     pub fn tick(&mut self, now: Instant) {
         let start = *self.window_start.get_or_insert(now);
         self.count += 1;
-        self.total += 1;
         let dt = now.duration_since(start).as_secs_f64();
         if dt >= 1.0 {
             self.rate_hz = self.count as f64 / dt;
@@ -187,8 +183,9 @@ pub struct Vehicle {
     pub prearm: Option<(Instant, String)>,
     /// A STATUSTEXT being reassembled from its chunks (id, text so far).
     text_chunks: Option<(u16, String)>,
-    /// Arrival rate of each message id.
-    pub msg_rates: HashMap<u32, RateMeter>,
+    /// Frames received of each message id (the stream check takes its rates over windows
+    /// of its own from these counts).
+    pub arrivals: HashMap<u32, u64>,
     pub acks: HashMap<u32, Ack>,
     pub params: HashMap<String, (Instant, f32)>,
     pub seq: SequenceTracker,
@@ -237,7 +234,7 @@ impl Vehicle {
             last_text: None,
             prearm: None,
             text_chunks: None,
-            msg_rates: HashMap::new(),
+            arrivals: HashMap::new(),
             acks: HashMap::new(),
             params: HashMap::new(),
             seq: SequenceTracker::default(),
@@ -296,7 +293,7 @@ impl Vehicle {
 
     /// Every message `id` received so far.
     pub fn arrivals_of(&self, id: u32) -> u64 {
-        self.msg_rates.get(&id).map_or(0, |r| r.total)
+        self.arrivals.get(&id).copied().unwrap_or(0)
     }
 
     /// Yaw from ATTITUDE (rad).
@@ -629,7 +626,7 @@ impl Registry {
         v.rate.tick(now);
         if let Some(msg) = &frame.message {
             v.last_frame = Some(now);
-            v.msg_rates.entry(msg.message_id()).or_default().tick(now);
+            *v.arrivals.entry(msg.message_id()).or_default() += 1;
             v.apply(msg, now, frame_ref.as_ref());
             if let (MavMessage::TIMESYNC(t), Some(epoch)) = (msg, self.timesync_epoch) {
                 if let Err(e) = v

@@ -163,16 +163,16 @@ impl Streams {
                     return Some((s.id, s.ask_hz));
                 }
                 StreamState::Accepted { hz } => {
-                    let (from, count) = s.window.unwrap_or((now, v.arrivals_of(s.id)));
+                    let total = v.arrivals_of(s.id);
+                    let (from, count) = s.window.unwrap_or((now, total));
                     let span = now.duration_since(from);
                     if span < judged_over(hz) {
                         s.window = Some((from, count));
                         s.next = Some(from + judged_over(hz));
                         continue;
                     }
-                    let arrived = v.arrivals_of(s.id).saturating_sub(count);
-                    let measured = arrived as f64 / span.as_secs_f64();
-                    s.window = Some((now, v.arrivals_of(s.id)));
+                    let measured = total.saturating_sub(count) as f64 / span.as_secs_f64();
+                    s.window = Some((now, total));
                     if measured < 0.5 * hz {
                         tracing::info!(
                             sysid = v.sysid,
@@ -386,7 +386,7 @@ mod tests {
         let before = quiet.requests();
         for _ in 0..600 {
             tokio::time::advance(Duration::from_millis(40)).await;
-            v.msg_rates.entry(LOCAL).or_default().tick(Instant::now());
+            *v.arrivals.entry(LOCAL).or_default() += 1;
             assert_eq!(quiet.poll(&v, Instant::now()), None);
         }
         assert_eq!(quiet.requests(), before);
@@ -406,7 +406,7 @@ mod tests {
             tokio::time::advance(Duration::from_millis(100)).await;
             let second = k / 10;
             if k % 10 == 0 && !matches!(second % 10, 3 | 4) {
-                v.msg_rates.entry(LOCAL).or_default().tick(Instant::now());
+                *v.arrivals.entry(LOCAL).or_default() += 1;
             }
             assert_eq!(
                 s.poll(&v, Instant::now()),

@@ -335,11 +335,12 @@ impl Environment {
     /// the dynamics; evaluating it three times per step instead of four times per vehicle
     /// halved the plant's share of the 30-s run (docs/performance.md).
     pub fn stage_samples(&self, t: f64, dt: f64) -> [EnvSample; 3] {
-        [
-            self.sample(t),
-            self.sample(t + 0.5 * dt),
-            self.sample(t + dt),
-        ]
+        self.stage_samples_from(self.sample(t), t, dt)
+    }
+
+    /// [`Environment::stage_samples`] with the sample at `t` already taken (`now`).
+    pub fn stage_samples_from(&self, now: EnvSample, t: f64, dt: f64) -> [EnvSample; 3] {
+        [now, self.sample(t + 0.5 * dt), self.sample(t + dt)]
     }
 }
 

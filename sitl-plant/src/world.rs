@@ -75,7 +75,7 @@ impl World {
         mut sin_cos: impl FnMut(usize, &UsvSim) -> (f64, f64),
     ) -> EnvSample {
         let t = self.t;
-        let env = [now, self.env.sample(t + 0.5 * dt), self.env.sample(t + dt)];
+        let env = self.env.stage_samples_from(now, t, dt);
         for (i, usv) in self.usvs.iter_mut().enumerate() {
             let sc = sin_cos(i, usv);
             usv.step_rotated(t, dt, &env, sc);
