@@ -15,10 +15,13 @@
 //!   and counted), encoding.
 //! * [`admit`]: which frames a link lets through, refusals counted and logged.
 //! * [`inbox`]: the per-link bounded queue to the service.
+//! * [`direct`]: the write side a client link shares with its senders, so a frame is on
+//!   the socket when [`Link::send`] returns.
 //! * [`transport`]: the socket loops.
 
 pub mod admit;
 pub mod codec;
+pub mod direct;
 pub mod endpoint;
 pub mod inbox;
 pub mod transport;
@@ -30,6 +33,7 @@ use tokio::sync::{mpsc, watch};
 
 pub use admit::{Admission, Policy, Refusal};
 pub use codec::{Decoder, Frame};
+pub use direct::Direct;
 pub use endpoint::{Endpoint, EndpointError};
 pub use inbox::Inbox;
 
@@ -86,6 +90,7 @@ pub struct Link {
     pub id: usize,
     pub endpoint: Endpoint,
     tx: mpsc::Sender<Arc<Vec<u8>>>,
+    direct: Arc<Direct>,
     pub counters: Arc<LinkCounters>,
 }
 
@@ -104,6 +109,7 @@ impl Link {
     ) -> Self {
         let (tx, rx) = mpsc::channel(OUTBOUND_CAPACITY);
         let counters = Arc::new(LinkCounters::default());
+        let direct = Arc::new(Direct::new(id, counters.clone(), probe.clone()));
         let ctx = transport::Ctx {
             id,
             events,
@@ -112,22 +118,30 @@ impl Link {
             counters: counters.clone(),
             shutdown,
             probe,
+            direct: direct.clone(),
         };
         tokio::spawn(transport::run(endpoint.clone(), rx, ctx));
         Self {
             id,
             endpoint,
             tx,
+            direct,
             counters,
         }
     }
 
-    /// Queues an encoded frame; false (and counted) when it had to be dropped.
+    /// Sends an encoded frame: written at once on a client link's socket ([`direct`]),
+    /// else queued for the link's task; false (and counted) when it had to be dropped.
     pub fn send(&self, frame: Arc<Vec<u8>>) -> bool {
         if !self.counters.is_connected() {
             self.counters.dropped_out.fetch_add(1, Ordering::Relaxed);
             return false;
         }
+        let frame = match self.direct.write(frame) {
+            direct::Outcome::Written | direct::Outcome::Queued => return true,
+            direct::Outcome::Dropped => return false,
+            direct::Outcome::Detached(frame) => frame,
+        };
         match self.tx.try_send(frame) {
             Ok(()) => true,
             Err(_) => {

@@ -1,6 +1,9 @@
 //! The socket loops behind [`super::Link`]: TCP client with reconnect and exponential
 //! back-off, TCP server with any number of clients, UDP in (answers every peer heard from),
 //! UDP out, serial (reopened with back-off). Every loop ends when the service shuts down.
+//!
+//! A TCP client and UDP out attach their socket to the link's [`Direct`] while connected:
+//! the senders write on it themselves and the loop only writes what had to wait.
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -14,7 +17,8 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::Instant;
 
 use super::codec::Decoder;
-use super::{Admission, Endpoint, Inbox, LinkCounters, LinkEvent};
+use super::direct::Socket;
+use super::{Admission, Direct, Endpoint, Inbox, LinkCounters, LinkEvent};
 
 /// First back-off after a failed connect; doubles up to [`BACKOFF_MAX`].
 pub const BACKOFF_MIN: Duration = Duration::from_millis(100);
@@ -46,6 +50,8 @@ pub struct Ctx {
     pub shutdown: watch::Receiver<bool>,
     /// The bench's hook: told of every frame whose write returned (none otherwise).
     pub probe: Option<Arc<crate::service::probe::Probe>>,
+    /// The write side shared with the senders (client links only attach to it).
+    pub direct: Arc<Direct>,
 }
 
 impl Ctx {
@@ -186,6 +192,53 @@ async fn session<S: AsyncRead + AsyncWrite + Unpin>(
     }
 }
 
+/// A TCP client's session: as [`session`], with the write half attached to the link's
+/// [`Direct`] (by the caller, before the link is reported connected, so no sender's frame
+/// can pass one queued earlier); this loop writes only what waited for the socket, and
+/// detaches it when the session ends.
+async fn tcp_session(
+    mut rd: tokio::net::tcp::OwnedReadHalf,
+    rx: &mut mpsc::Receiver<Arc<Vec<u8>>>,
+    ctx: &mut Ctx,
+) -> String {
+    let direct = ctx.direct.clone();
+    let mut decoder = Decoder::new();
+    let mut buf = vec![0u8; 4096];
+    let why = loop {
+        tokio::select! {
+            _ = ctx.shutdown.changed() => break "shutdown".to_string(),
+            n = rd.read(&mut buf) => match n {
+                Ok(0) => break "closed by peer".into(),
+                Ok(n) => {
+                    ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
+                    decoder.push(&buf[..n]);
+                    if !ctx.forward(&mut decoder).await {
+                        break "service gone".into();
+                    }
+                }
+                Err(e) => break format!("read: {e}"),
+            },
+            out = rx.recv() => match out {
+                Some(bytes) => {
+                    if let super::direct::Outcome::Detached(_) = direct.write(bytes) {
+                        break "write side detached".into();
+                    }
+                }
+                None => break "service gone".into(),
+            },
+            _ = direct.frames_waiting() => {
+                match tokio::time::timeout(WRITE_TIMEOUT, direct.flush()).await {
+                    Ok(Ok(())) => {}
+                    Ok(Err(e)) => break format!("write: {e}"),
+                    Err(_) => break "write timed out".into(),
+                }
+            }
+        }
+    };
+    direct.detach();
+    why
+}
+
 fn drain(rx: &mut mpsc::Receiver<Arc<Vec<u8>>>, counters: &LinkCounters) {
     while rx.try_recv().is_ok() {
         counters.dropped_out.fetch_add(1, Ordering::Relaxed);
@@ -236,11 +289,13 @@ async fn tcp_out(
             Ok(Ok(stream)) => {
                 let _ = stream.set_nodelay(true);
                 drain(&mut rx, &ctx.counters);
+                let (rd, wr) = stream.into_split();
+                ctx.direct.attach(Socket::Tcp(Arc::new(wr)));
                 ctx.set_connected(true, "").await;
                 failures.succeeded();
                 tracing::info!(link = ctx.id, %endpoint, "connected");
                 let began = Instant::now();
-                let why = session(stream, &mut rx, ctx).await;
+                let why = tcp_session(rd, &mut rx, ctx).await;
                 if ctx.stopping() {
                     tracing::debug!(link = ctx.id, %endpoint, reason = %why, "closed at shutdown");
                 } else {
@@ -296,6 +351,7 @@ async fn tcp_in(
                     counters: ctx.counters.clone(),
                     shutdown: ctx.shutdown.clone(),
                     probe: ctx.probe.clone(),
+                    direct: ctx.direct.clone(),
                 };
                 let clients = clients.clone();
                 tokio::spawn(async move {
@@ -354,8 +410,13 @@ async fn udp(
             .map_err(|e| format!("bind {local}: {e}"))?;
         (s, Some(target))
     };
-    if target.is_some() {
-        // udpout can always send.
+    let socket = Arc::new(socket);
+    if let Some(target) = target {
+        // udpout can always send, and its senders write on the socket themselves.
+        ctx.direct.attach(Socket::Udp {
+            socket: socket.clone(),
+            target,
+        });
         ctx.set_connected(true, "").await;
     }
     if let Err(e) = socket2::SockRef::from(&socket).set_recv_buffer_size(UDP_RECV_BUFFER) {
@@ -395,17 +456,24 @@ async fn udp(
                 }
                 tokio::task::yield_now().await;
             }
+            _ = ctx.direct.frames_waiting() => {
+                // A datagram that fails is dropped by the flush; only the wait can fail here.
+                if let Err(e) = ctx.direct.flush().await {
+                    tracing::debug!(link = ctx.id, error = %e, "udp socket not writable");
+                }
+            }
             out = rx.recv() => {
                 let Some(bytes) = out else { break };
+                if target.is_some() {
+                    // Written (or dropped, and counted) through the shared write side.
+                    ctx.direct.write(bytes);
+                    continue;
+                }
+                let now = Instant::now();
+                peers.retain(|_, seen| now.duration_since(*seen) < UDP_PEER_EXPIRY);
                 let mut sent = false;
-                if let Some(t) = target {
-                    sent = socket.send_to(&bytes, t).await.is_ok();
-                } else {
-                    let now = Instant::now();
-                    peers.retain(|_, seen| now.duration_since(*seen) < UDP_PEER_EXPIRY);
-                    for p in peers.keys() {
-                        sent |= socket.send_to(&bytes, p).await.is_ok();
-                    }
+                for p in peers.keys() {
+                    sent |= socket.send_to(&bytes, p).await.is_ok();
                 }
                 if sent {
                     if let Some(p) = &ctx.probe {
@@ -418,6 +486,7 @@ async fn udp(
             }
         }
     }
+    ctx.direct.detach();
     Ok(())
 }
 
