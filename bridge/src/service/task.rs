@@ -110,6 +110,8 @@ pub(super) struct Service {
     background: tokio::runtime::Handle,
     /// The commands of one tick (kept to reuse its storage).
     commands: Vec<(u8, MavMessage)>,
+    /// The frames of one tick's commands, recorded once all are sent (storage reused).
+    sent: Vec<Arc<Vec<u8>>>,
     /// The CSV row of a step (kept to reuse its storage).
     row: StepRow,
     /// Pass-through frames refused (a write from a GCS not allowed to command).
@@ -187,6 +189,7 @@ impl Service {
             plant,
             background: tokio::runtime::Handle::current(),
             commands: Vec::new(),
+            sent: Vec::new(),
             row: StepRow::new(csv_columns(&roles)),
             gcs_refused: 0,
             cfg,
@@ -508,12 +511,9 @@ impl Service {
         let ids = roles.usvs.iter().chain(roles.uav.iter()).copied();
         let stale =
             failsafe::stale_sample(&self.registry, ids, &self.streams, &self.cfg.failsafe, now);
-        self.record_event(
-            now,
-            ControlEvent::Tick {
-                stale: stale.clone(),
-            },
-        );
+        let event = ControlEvent::Tick {
+            stale: stale.clone(),
+        };
         let mut out = std::mem::take(&mut self.commands);
         let tick = self.control.tick(
             now,
@@ -522,9 +522,17 @@ impl Service {
             stale,
             &mut out,
         );
+        // Every command on its way before any is recorded: a record can wake the recorder
+        // task on another thread, which the commands need not wait for.
+        let mut sent = std::mem::take(&mut self.sent);
         for (id, msg) in out.drain(..) {
-            let sent = self.send_to(id, &msg, now);
-            if let (Some(p), Some((link, raw))) = (&self.probe, sent) {
+            let Some(link) = self.registry.get(id).map(|v| v.link) else {
+                continue;
+            };
+            let Some(raw) = self.links.send(link, &msg) else {
+                continue;
+            };
+            if let Some(p) = &self.probe {
                 let v = self.registry.get(id);
                 self.probed.push(probe::Sent {
                     link,
@@ -532,8 +540,18 @@ impl Service {
                     sample_us: v.and_then(|v| v.local).map(|l| p.us(l.at)),
                 });
             }
+            sent.push(raw);
         }
         self.commands = out;
+        self.record_event(now, event);
+        if let Some(r) = self.recorder.as_mut() {
+            let unix_us = self.clock.unix_us(now);
+            for raw in sent.drain(..) {
+                r.frame(unix_us, raw, false);
+            }
+        }
+        sent.clear();
+        self.sent = sent;
         if let Some(p) = &self.probe {
             p.tick(scheduled, now, std::mem::take(&mut self.probed));
         }
