@@ -11,7 +11,6 @@
 //! * [`plant`]: the built-in plant behind the service (feature `plant`).
 //! * [`probe`]: the optional measurement hooks of `bridge bench` ([`start_probed`]).
 //! * [`ticker`]: the control tick's schedule (a thread on the wall clock, or tokio's timer).
-//! * [`thread`]: the mission task's own thread.
 //! * the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
 //!   the failsafes (`crate::failsafe`) and the recorder task (`crate::recorder`).
 
@@ -22,7 +21,6 @@ pub mod plant;
 pub mod probe;
 pub mod publish;
 mod task;
-mod thread;
 pub mod ticker;
 
 pub use crate::mission::plan::{fleet, roles_of};
@@ -197,7 +195,7 @@ pub async fn start_probed(
     let csv = service.recording().map(|r| r.csv.clone());
     let probe = service.probe();
     drop(ev_tx);
-    let task = thread::spawn(service.run(ev_rx, req_rx, shutdown_rx)).map_err(StartError::Thread)?;
+    let task = tokio::spawn(service.run(ev_rx, req_rx, shutdown_rx));
     Ok(Running {
         handle,
         plant,

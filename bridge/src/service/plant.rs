@@ -8,11 +8,10 @@ pub type Plant = std::sync::Arc<sitl_plant::autopilot::PlantHandle>;
 #[cfg(not(feature = "plant"))]
 pub type Plant = std::convert::Infallible;
 
-/// A request to the plant: checked by `f` here, applied in a task of its own on `runtime`
-/// (the mission task never waits for the plant), answered on `reply`.
+/// A request to the plant: checked by `f` here, applied in a task of its own (the mission
+/// task never waits for the plant), answered on `reply`.
 #[cfg(feature = "plant")]
 pub fn sim_request<F, Fut>(
-    runtime: &tokio::runtime::Handle,
     plant: Option<&Plant>,
     reply: tokio::sync::oneshot::Sender<Result<(), crate::handle::RequestError>>,
     f: F,
@@ -30,7 +29,7 @@ pub fn sim_request<F, Fut>(
             let _ = reply.send(Err(e));
         }
         Ok(fut) => {
-            runtime.spawn(async move {
+            tokio::spawn(async move {
                 let _ = reply.send(fut.await);
             });
         }

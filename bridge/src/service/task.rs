@@ -13,7 +13,7 @@
 //! One task, so a tick always sees one consistent registry and nothing is shared by locks.
 //! Every time comes from the one [`Clock`]. Nothing here waits on I/O: the links and the
 //! recorder are their own tasks, and a request to the built-in plant is answered from a task
-//! of its own on the shared runtime; this task runs on a thread of its own (`super::thread`).
+//! of its own.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -60,8 +60,6 @@ pub enum StartError {
     Controller(String),
     #[error("recording: {0}")]
     Recording(#[from] std::io::Error),
-    #[error("mission thread: {0}")]
-    Thread(std::io::Error),
 }
 
 /// What the service did, when it stops.
@@ -105,9 +103,6 @@ pub(super) struct Service {
     /// Inbound frames recorded so far (the control log's position in the tlog).
     frames_in: u64,
     plant: Option<Plant>,
-    /// The runtime the service was started on, for work the mission task starts but must
-    /// not run on its own thread (`service::thread`).
-    background: tokio::runtime::Handle,
     /// The commands of one tick (kept to reuse its storage).
     commands: Vec<(u8, MavMessage)>,
     /// The frames of one tick's commands, recorded once all are sent (storage reused).
@@ -187,7 +182,6 @@ impl Service {
             recorder,
             frames_in: 0,
             plant,
-            background: tokio::runtime::Handle::current(),
             commands: Vec::new(),
             sent: Vec::new(),
             row: StepRow::new(csv_columns(&roles)),
@@ -248,8 +242,9 @@ impl Service {
                 _ = shutdown.changed() => break,
                 scheduled = control.tick() => {
                     if let Some(done) = self.on_tick(scheduled) {
-                        // The commands are on their sockets (client links) or with their
-                        // link tasks on the shared runtime: the bookkeeping comes after.
+                        // The link tasks the commands woke are queued on this thread:
+                        // they write the commands before the tick's bookkeeping.
+                        tokio::task::yield_now().await;
                         self.after_tick(done);
                     }
                 }
@@ -269,11 +264,12 @@ impl Service {
                         self.on_frame(link, *frame);
                     }
                     if left {
-                        // Come back for the rest after the other branches had their turn
-                        // (`biased`: the tick and the requests are looked at first), and
-                        // let this thread's timers be polled: a ready `Notify` never makes
-                        // the task wait (it spends no cooperative budget), so under a
-                        // flood the loop would otherwise not give the runtime a turn.
+                        // Come back for the rest after the other branches had their turn,
+                        // and give the thread back first: a ready `Notify` never makes the
+                        // task wait (it spends no cooperative budget), so under a flood
+                        // this loop would otherwise keep its worker thread for as long as
+                        // the flood lasts, and the tasks queued on that thread (the other
+                        // links, an in-process plant) would wait with it.
                         ready.notify_one();
                         tokio::task::yield_now().await;
                     }
@@ -720,7 +716,7 @@ impl Service {
                 let usvs = self.plan.roles.usvs.len();
                 let uav = self.plan.roles.uav.is_some();
                 let limits = self.cfg.api.limits.clone();
-                super::plant::sim_request(&self.background, self.plant.as_ref(), reply, move |plant| {
+                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
                     validate::sim_faults(&f, usvs, &limits)?;
                     crate::sim::check_targets(&f, uav)?;
                     Ok(async move { crate::sim::apply_faults(&plant, f).await })
@@ -730,7 +726,7 @@ impl Service {
             #[cfg(feature = "plant")]
             Request::SimDisturbances(d) => {
                 let limits = self.cfg.api.limits.clone();
-                super::plant::sim_request(&self.background, self.plant.as_ref(), reply, move |plant| {
+                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
                     validate::sim_disturbances(&d, &limits)?;
                     Ok(async move { crate::sim::apply_disturbances(&plant, d).await })
                 });
@@ -740,7 +736,7 @@ impl Service {
             Request::SimLink(l) => {
                 let sysids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
                 let limits = self.cfg.api.limits.clone();
-                super::plant::sim_request(&self.background, self.plant.as_ref(), reply, move |plant| {
+                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
                     validate::sim_link(&l, &sysids, &limits)?;
                     Ok(async move { crate::sim::apply_link(&plant, &l) })
                 });
