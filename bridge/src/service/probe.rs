@@ -11,6 +11,7 @@
 //! commands to their writes is the observer's job (`crate::bench`), off the service's path.
 
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 use tokio::sync::mpsc;
 use tokio::time::Instant;
@@ -55,6 +56,11 @@ pub fn sequence(frame: &[u8]) -> Option<u8> {
 pub struct Probe {
     clock: Clock,
     tx: mpsc::UnboundedSender<Observation>,
+    /// Writes stamped since the last tick's report. Sent with the next tick, not each on
+    /// its own: a channel send can wake the observer's task on another thread (a system
+    /// call), and a write made on the mission task would then delay the commands after it
+    /// — the probe would lengthen the very tick-to-send it measures.
+    writes: Mutex<Vec<Observation>>,
     ingested: AtomicU64,
 }
 
@@ -63,21 +69,30 @@ impl Probe {
         Self {
             clock,
             tx,
+            writes: Mutex::new(Vec::new()),
             ingested: AtomicU64::new(0),
         }
     }
 
-    /// A frame's write returned on `link`: stamped first, then reported.
+    /// A frame's write returned on `link`: stamped now, reported with the next tick.
     pub fn written(&self, link: usize, frame: &[u8]) {
         let at_us = self.clock.us(self.clock.now());
         if let Some(seq) = sequence(frame) {
-            // The observer gone (the bench finished) is no error of the link.
-            let _ = self.tx.send(Observation::Written { link, seq, at_us });
+            self.writes
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .push(Observation::Written { link, seq, at_us });
         }
     }
 
-    /// A tick scheduled at `scheduled`, begun at `start`, sent `sent`.
+    /// A tick scheduled at `scheduled`, begun at `start`, sent `sent`; reported after the
+    /// writes stamped since the last one.
     pub fn tick(&self, scheduled: Instant, start: Instant, sent: Vec<Sent>) {
+        let writes = std::mem::take(&mut *self.writes.lock().unwrap_or_else(PoisonError::into_inner));
+        // The observer gone (the bench finished) is no error of the service.
+        for w in writes {
+            let _ = self.tx.send(w);
+        }
         let _ = self.tx.send(Observation::Tick {
             scheduled_us: self.clock.us(scheduled),
             start_us: self.clock.us(start),
