@@ -242,8 +242,10 @@ impl Service {
                 _ = shutdown.changed() => break,
                 scheduled = control.tick() => {
                     if let Some(done) = self.on_tick(scheduled) {
-                        // The link tasks the commands woke are queued on this thread:
-                        // they write the commands before the tick's bookkeeping.
+                        // Client links wrote their commands already (`link::direct`);
+                        // the link tasks of servers and serial ports the commands woke are
+                        // queued on this thread: they write theirs before the tick's
+                        // bookkeeping.
                         tokio::task::yield_now().await;
                         self.after_tick(done);
                     }
