@@ -279,7 +279,10 @@ mod tests {
             .unwrap()
             .unwrap();
         for (i, chunk) in got.chunks(1000).enumerate() {
-            assert!(chunk.iter().all(|&b| b == (i % 251) as u8), "frame {i} torn");
+            assert!(
+                chunk.iter().all(|&b| b == (i % 251) as u8),
+                "frame {i} torn"
+            );
         }
         assert_eq!(LinkCounters::get(&counters.frames_out), sent as u64);
         // Nothing waits any more: the next frame goes straight out.

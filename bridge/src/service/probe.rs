@@ -88,7 +88,8 @@ impl Probe {
     /// A tick scheduled at `scheduled`, begun at `start`, sent `sent`; reported after the
     /// writes stamped since the last one.
     pub fn tick(&self, scheduled: Instant, start: Instant, sent: Vec<Sent>) {
-        let writes = std::mem::take(&mut *self.writes.lock().unwrap_or_else(PoisonError::into_inner));
+        let writes =
+            std::mem::take(&mut *self.writes.lock().unwrap_or_else(PoisonError::into_inner));
         // The observer gone (the bench finished) is no error of the service.
         for w in writes {
             let _ = self.tx.send(w);
