@@ -137,33 +137,27 @@ impl Direct {
             a.pending.push_back(frame);
             return Outcome::Queued;
         }
-        match a.socket.try_write(&frame) {
+        // The bytes of the frame the socket took: all (written), some or none (it waits).
+        let head = match a.socket.try_write(&frame) {
             Ok(n) if n == frame.len() => {
                 drop(guard);
                 self.written(&frame);
-                Outcome::Written
+                return Outcome::Written;
             }
-            Ok(n) => {
-                a.head = n;
-                a.pending.push_back(frame);
-                drop(guard);
-                self.waiting.notify_one();
-                Outcome::Queued
-            }
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
-                a.head = 0;
-                a.pending.push_back(frame);
-                drop(guard);
-                self.waiting.notify_one();
-                Outcome::Queued
-            }
+            Ok(n) => n,
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => 0,
             Err(e) => {
                 drop(guard);
                 tracing::debug!(link = self.link, error = %e, "direct write failed");
                 self.counters.dropped_out.fetch_add(1, Ordering::Relaxed);
-                Outcome::Dropped
+                return Outcome::Dropped;
             }
-        }
+        };
+        a.head = head;
+        a.pending.push_back(frame);
+        drop(guard);
+        self.waiting.notify_one();
+        Outcome::Queued
     }
 
     /// Completes until frames wait for the socket (for the link task's `select!`).

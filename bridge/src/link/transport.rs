@@ -149,6 +149,29 @@ async fn pause(d: Duration, shutdown: &mut watch::Receiver<bool>) -> bool {
     }
 }
 
+/// What a session's read `n` means: its bytes decoded and forwarded (none: the session goes
+/// on), or why the session ends.
+async fn received(
+    ctx: &Ctx,
+    decoder: &mut Decoder,
+    n: std::io::Result<usize>,
+    buf: &[u8],
+) -> Option<String> {
+    match n {
+        Ok(0) => Some("closed by peer".into()),
+        Ok(n) => {
+            ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
+            decoder.push(&buf[..n]);
+            if ctx.forward(decoder).await {
+                None
+            } else {
+                Some("service gone".into())
+            }
+        }
+        Err(e) => Some(format!("read: {e}")),
+    }
+}
+
 /// One connected byte stream: reads frames, writes what the service sends. Returns why it
 /// ended.
 async fn session<S: AsyncRead + AsyncWrite + Unpin>(
@@ -162,17 +185,11 @@ async fn session<S: AsyncRead + AsyncWrite + Unpin>(
     loop {
         tokio::select! {
             _ = ctx.shutdown.changed() => return "shutdown".into(),
-            n = rd.read(&mut buf) => match n {
-                Ok(0) => return "closed by peer".into(),
-                Ok(n) => {
-                    ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
-                    decoder.push(&buf[..n]);
-                    if !ctx.forward(&mut decoder).await {
-                        return "service gone".into();
-                    }
+            n = rd.read(&mut buf) => {
+                if let Some(why) = received(ctx, &mut decoder, n, &buf).await {
+                    return why;
                 }
-                Err(e) => return format!("read: {e}"),
-            },
+            }
             out = rx.recv() => match out {
                 Some(bytes) => {
                     match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&bytes)).await {
@@ -207,17 +224,11 @@ async fn tcp_session(
     let why = loop {
         tokio::select! {
             _ = ctx.shutdown.changed() => break "shutdown".to_string(),
-            n = rd.read(&mut buf) => match n {
-                Ok(0) => break "closed by peer".into(),
-                Ok(n) => {
-                    ctx.counters.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
-                    decoder.push(&buf[..n]);
-                    if !ctx.forward(&mut decoder).await {
-                        break "service gone".into();
-                    }
+            n = rd.read(&mut buf) => {
+                if let Some(why) = received(ctx, &mut decoder, n, &buf).await {
+                    break why;
                 }
-                Err(e) => break format!("read: {e}"),
-            },
+            }
             out = rx.recv() => match out {
                 Some(bytes) => {
                     if let super::direct::Outcome::Detached(_) = direct.write(bytes) {

@@ -5,8 +5,9 @@
 //! With a probe, the mission task reports every control tick that sent commands
 //! ([`Observation::Tick`]: its scheduled and actual start, and per command the link, the
 //! frame's sequence number and the arrival of the vehicle's LOCAL_POSITION_NED sample the
-//! tick used), the link tasks report every frame whose socket write returned
-//! ([`Observation::Written`]), and the task counts the frames the registry ingested. Every
+//! tick used), every frame whose socket write returned is reported by whoever wrote it (the
+//! mission task for a client link's direct write, `crate::link::direct`, else the link's
+//! task; [`Observation::Written`]), and the task counts the frames the registry ingested. Every
 //! time is the service's one [`Clock`], in microseconds from its start; matching a tick's
 //! commands to their writes is the observer's job (`crate::bench`), off the service's path.
 

@@ -457,10 +457,15 @@ impl Service {
     /// Encodes `msg` from us and sends it on `link` (recorded at `now`); the frame queued.
     fn send_on(&mut self, link: usize, msg: &MavMessage, now: Instant) -> Option<Arc<Vec<u8>>> {
         let raw = self.links.send(link, msg)?;
-        if let Some(r) = self.recorder.as_mut() {
-            r.frame(self.clock.unix_us(now), raw.clone(), false);
-        }
+        self.record_sent(now, raw.clone());
         Some(raw)
+    }
+
+    /// A frame we sent at `now`, to the recording.
+    fn record_sent(&mut self, now: Instant, raw: Arc<Vec<u8>>) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.frame(self.clock.unix_us(now), raw, false);
+        }
     }
 
     /// Sends `msg` to vehicle `sysid`; the link and the frame queued.
@@ -524,31 +529,27 @@ impl Service {
         // task on another thread, which the commands need not wait for.
         let mut sent = std::mem::take(&mut self.sent);
         for (id, msg) in out.drain(..) {
-            let Some(link) = self.registry.get(id).map(|v| v.link) else {
+            let Some(v) = self.registry.get(id) else {
                 continue;
             };
+            let (link, sample_at) = (v.link, v.local.map(|l| l.at));
             let Some(raw) = self.links.send(link, &msg) else {
                 continue;
             };
             if let Some(p) = &self.probe {
-                let v = self.registry.get(id);
                 self.probed.push(probe::Sent {
                     link,
                     seq: probe::sequence(&raw).unwrap_or_default(),
-                    sample_us: v.and_then(|v| v.local).map(|l| p.us(l.at)),
+                    sample_us: sample_at.map(|at| p.us(at)),
                 });
             }
             sent.push(raw);
         }
         self.commands = out;
         self.record_event(now, event);
-        if let Some(r) = self.recorder.as_mut() {
-            let unix_us = self.clock.unix_us(now);
-            for raw in sent.drain(..) {
-                r.frame(unix_us, raw, false);
-            }
+        for raw in sent.drain(..) {
+            self.record_sent(now, raw);
         }
-        sent.clear();
         self.sent = sent;
         if let Some(p) = &self.probe {
             p.tick(scheduled, now, std::mem::take(&mut self.probed));
