@@ -357,7 +357,8 @@ pub struct RecordingConfig {
     pub max_total_mb: Option<f64>,
 }
 
-/// Controller parameters beyond the mission definition (all optional: the paper's values).
+/// Controller parameters beyond the mission definition (all optional: the paper's values,
+/// but for `rho_regressor`, which is the bridge's own unless set).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {
@@ -376,6 +377,10 @@ pub struct ControllerConfig {
     /// Time constant of the low-pass filter on the finite difference of the leader's
     /// velocity that feeds the followers' d^2 p_d/dt^2 (eq 17) (s); 0 = use zero.
     pub acc_filter_s: f64,
+    /// What the velocity error multiplies in the efficiency estimate's law (eq 48):
+    /// `feedforward` unless set (the force less its feedback on the error, so that noise on
+    /// the velocity is not read as lost efficiency), or `force` (the paper's).
+    pub rho_regressor: Option<controller::config::RhoRegressor>,
 }
 
 /// The whole configuration.
@@ -824,6 +829,21 @@ mod tests {
             c.scaling.rover_velocity,
             crate::adapters::RoverVelocityMode::Course
         );
+    }
+
+    #[test]
+    fn the_efficiency_regressor_is_feedforward_unless_set() {
+        use controller::config::RhoRegressor;
+        let formation = |text: &str| {
+            let c = Config::from_toml(text, "t").unwrap();
+            crate::service::control::formation_config(&c, &c.mission, &c.formation).rho_regressor
+        };
+        assert_eq!(formation("[plant]\n"), RhoRegressor::Feedforward);
+        let paper = "[plant]\n[controller]\nrho_regressor = \"force\"\n";
+        assert_eq!(formation(paper), RhoRegressor::Force);
+        let typo = "[plant]\n[controller]\nrho_regressor = \"forse\"\n";
+        let e = Config::from_toml(typo, "t").unwrap_err().to_string();
+        assert!(e.contains("rho_regressor") || e.contains("forse"), "{e}");
     }
 
     fn one_boat(signing: &str) -> String {

@@ -276,11 +276,28 @@ impl Vehicle {
         if !self.has_fix() {
             return None;
         }
-        if let (Some(l), Some(o)) = (self.local, self.origin_in(frame)) {
-            return Some((l.p + o, l.v));
+        if let Some(p) = self.local_in(frame) {
+            return Some(p);
         }
         // The global fallback has no own height: above the mission origin.
         self.global.map(|g| (frame.to_ned(&g.geo), g.v))
+    }
+
+    /// When the sample [`Self::position_ned`] reads was taken: LOCAL_POSITION_NED's when it
+    /// reads that one (the vehicle's origin known), else GLOBAL_POSITION_INT's.
+    pub fn position_time(&self, frame: Option<&MissionFrame>) -> Option<SampleTime> {
+        if self.local_in(frame?).is_some() {
+            self.local_time
+        } else {
+            self.global_time
+        }
+    }
+
+    /// The local position and velocity in the mission frame, where the vehicle's origin in
+    /// it is known.
+    fn local_in(&self, frame: &MissionFrame) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let (l, o) = (self.local?, self.origin_in(frame)?);
+        Some((l.p + o, l.v))
     }
 
     /// Height above the vehicle's own origin (m, up), from its latest position.
@@ -833,6 +850,43 @@ mod tests {
             fix_type: fix,
             ..Default::default()
         })
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn the_position_is_dated_by_the_message_it_is_read_from() {
+        let origin = Geo::from_int(-353_632_610, 1_491_652_300, 584_000);
+        let mut reg = Registry::new(Some(MissionFrame::new(origin)));
+        reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into()));
+        let t0 = Instant::now();
+        let mut g = global(-353_632_610, 1_491_652_300, 584_000);
+        if let MavMessage::GLOBAL_POSITION_INT(d) = &mut g {
+            d.time_boot_ms = 1_000;
+        }
+        reg.ingest(&frame(1, 0, g), t0);
+        // 100 ms later: too far apart to estimate the local origin from the pair.
+        let lp = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            time_boot_ms: 1_100,
+            x: 3.0,
+            ..Default::default()
+        });
+        reg.ingest(&frame(1, 1, lp), t0 + Duration::from_millis(100));
+        let (v, f) = (reg.get(1).unwrap(), reg.frame.as_ref());
+        // The local origin unknown: the position is GLOBAL_POSITION_INT's, and so its time.
+        let (p, _) = v.position_ned(f).unwrap();
+        assert!(p.x.abs() < 0.02, "{p}");
+        assert_eq!(v.position_time(f).map(|t| t.boot_ms), Some(1_000));
+        let og = MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
+            latitude: -353_632_610,
+            longitude: 1_491_652_300,
+            altitude: 584_000,
+            time_usec: 0,
+        });
+        reg.ingest(&frame(1, 2, og), t0 + Duration::from_millis(110));
+        let (v, f) = (reg.get(1).unwrap(), reg.frame.as_ref());
+        let (p, _) = v.position_ned(f).unwrap();
+        assert!((p.x - 3.0).abs() < 0.02, "{p}");
+        assert_eq!(v.position_time(f).map(|t| t.boot_ms), Some(1_100));
+        assert_eq!(v.position_time(None), None);
     }
 
     #[tokio::test(start_paused = true)]

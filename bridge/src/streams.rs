@@ -11,8 +11,10 @@
 //! without a request storm. The rate is judged over a window of at least [`SETTLE`] and at
 //! least [`JUDGED_ARRIVALS`] periods: over one second, a 1 Hz stream on a link that loses a
 //! fifth of its frames reads 0 or 0.5 Hz a third of the time and would be asked again and
-//! again for nothing. [`Streams::accepted`] is what the rest of the service plans with
-//! (the freshness limit of the control tick). [`Negotiation`] does it for every vehicle, and
+//! again for nothing; over five periods still one window in 17 (2 or fewer of 5 arrive with
+//! probability 0.058), over ten one in 160 (4 or fewer of 10: 0.0064).
+//! [`Streams::accepted`] is what the rest of the service plans with (the freshness limit of
+//! the control tick). [`Negotiation`] does it for every vehicle, and
 //! asks for each one's EKF origin until it has it.
 
 use std::collections::HashMap;
@@ -32,8 +34,9 @@ const ACK_WAIT: Duration = Duration::from_secs(1);
 /// After acceptance, the rate is judged over at least this long (a stream takes a moment to
 /// start).
 const SETTLE: Duration = Duration::from_secs(3);
-/// A stream's rate is judged over at least this many of its periods.
-const JUDGED_ARRIVALS: f64 = 5.0;
+/// A stream's rate is judged over at least this many of its periods: a 1 Hz stream that
+/// stops is asked again after 10 s.
+const JUDGED_ARRIVALS: f64 = 10.0;
 const BACKOFF_MIN: Duration = Duration::from_secs(2);
 const BACKOFF_MAX: Duration = Duration::from_secs(30);
 
@@ -401,11 +404,11 @@ mod tests {
         ack(&mut v, MavResult::MAV_RESULT_ACCEPTED);
         s.poll(&v, Instant::now());
         let before = s.requests();
-        // 1 Hz with a fifth of the frames lost, two in a row (0.33 Hz over those 3 s).
+        // 1 Hz with three of every ten frames lost in a row (0.4 Hz over 5 s of them).
         for k in 0..1200u32 {
             tokio::time::advance(Duration::from_millis(100)).await;
             let second = k / 10;
-            if k % 10 == 0 && !matches!(second % 10, 3 | 4) {
+            if k % 10 == 0 && !matches!(second % 10, 1..=3) {
                 *v.arrivals.entry(LOCAL).or_default() += 1;
             }
             assert_eq!(

@@ -382,6 +382,29 @@ pub struct FormationConfig {
     /// How fast a new formation is approached during a mission.
     #[serde(default)]
     pub slew: FormationSlew,
+    /// What s multiplies in eq 48 (Cases 1 and 2; Case 3 keeps the force).
+    #[serde(default)]
+    pub rho_regressor: RhoRegressor,
+}
+
+/// The regressor of eq 48, d(rhohat)/dt = G_rho s ⊙ (regressor) - S_rho (rhohat - rho_0).
+///
+/// Eq 45's force answers s itself (its -k2 m s / rhohat term), so wherever s is noisy
+/// (measured velocity, a delayed sample carried forward) s ⊙ F has a mean of about
+/// -G_rho k2 m Var(s) / rhohat per axis with no fault at all: on an axis with little other
+/// force (the lateral axes of a hover) rhohat falls until the leak holds it.
+/// `Feedforward` takes that term out. Lyapunov's derivative of eq 45's analysis then keeps
+/// rhotilde s (F - regressor) = -k2 m s^2 rhotilde / rhohat, which with the law's own
+/// -k2 m s^2 is -k2 m (rho / rhohat) s^2 <= 0 (rhohat stays in [rho_min, rho_max] > 0):
+/// the same bound with the gain k2 scaled by rho / rhohat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RhoRegressor {
+    /// The applied force F, as the paper writes eq 48.
+    #[default]
+    Force,
+    /// F + k2 m s / rhohat: the applied force less its feedback on s.
+    Feedforward,
 }
 
 /// Rate limits of a formation change (m/s): offsets (each Delta_i and the UAV's horizontal
@@ -434,6 +457,7 @@ impl FormationConfig {
             centre_of: CentreOf::All,
             saturation: false,
             slew: FormationSlew::default(),
+            rho_regressor: RhoRegressor::Force,
         }
     }
 }

@@ -2,13 +2,14 @@
 //! bridge flies the full law (`Config::fly_full_law`) through them. Real plant, real sockets
 //! on 127.0.0.1, every wait bounded.
 //!
-//! * 20 % loss on every link, both ways, from before the bridge connects (and, `#[ignore]`d
-//!   because it does not hold yet, 20 % loss with 50 +- 30 ms delay, uniform jitter): the
-//!   mission prepares and runs, the formation is held (every boat
-//!   below 0.1 m, the UAV inside its funnel, no re-anchor or clip), then stays held for the
-//!   window (`BRIDGE_TEST_LOSSY_S`, 30 s unless set; docs/reliability.md has a 120 s run),
-//!   no vehicle is ever marked lost and no fault-estimate alarm (`uav.*`) is raised.
-//!   BRIDGE_TEST_LINK_LOSS, BRIDGE_TEST_LINK_DELAY_MS, BRIDGE_TEST_LINK_JITTER_MS change the
+//! * 20 % loss on every link, both ways, from before the bridge connects, alone and with
+//!   50 +- 30 ms of delay (uniform jitter): the mission prepares and runs, the formation is
+//!   held (every boat below 0.1 m, the UAV inside its funnel, no re-anchor or clip), then
+//!   stays held for the window (`BRIDGE_TEST_LOSSY_S`, 30 s unless set;
+//!   docs/reliability.md has 120 s and 600 s runs), no vehicle is ever marked lost and no
+//!   fault-estimate alarm (`uav.*`) is raised.
+//!   BRIDGE_TEST_LINK_LOSS, BRIDGE_TEST_LINK_DELAY_MS, BRIDGE_TEST_LINK_JITTER_MS and
+//!   BRIDGE_TEST_LINK_DIRECTION (`both`, the default, `uplink` or `downlink`) change the
 //!   impairment for experiments; BRIDGE_TEST_RECORD records the run.
 //! * A 5 s cut of boat 2's link (both ways): lost within the stale time, the mission holds;
 //!   when the cut ends the boat is back, the operator resumes, and the formation is held
@@ -20,9 +21,12 @@ use std::time::Duration;
 
 use bridge::handle::{BridgeHandle, MissionState, Request};
 use bridge::service;
-use sitl_plant::autopilot::impair::{AllVehicles, LinkChange, LinkTarget};
+use sitl_plant::autopilot::impair::{AllVehicles, Direction, LinkChange, LinkTarget};
 use sitl_plant::autopilot::spawn_plant;
-use tests::{bridge_config, plant_config, start_mission, steady_state, wait_held, wait_state};
+use tests::{
+    bridge_config, plant_config, start_mission, start_mission_within, steady_state, wait_held,
+    wait_state,
+};
 
 /// What a watcher saw while the formation flew: vehicles marked lost, alarms raised.
 #[derive(Debug, Default)]
@@ -62,6 +66,13 @@ fn watch(
     })
 }
 
+/// How long the lossy start may take to bring every vehicle's first position and attitude.
+/// A stream request and its answer both arrive with probability 0.8 x 0.8 = 0.64 here; one
+/// request is in flight per vehicle, an unanswered one holds the next for 1 s and is asked
+/// again after a back-off of 2, 4, 8 s; so a vehicle's last stream can start after 10 s
+/// (docs/reliability.md, "Starting through the loss").
+const LOSSY_TELEMETRY: Duration = Duration::from_secs(20);
+
 fn window() -> Duration {
     let s = std::env::var("BRIDGE_TEST_LOSSY_S")
         .ok()
@@ -76,10 +87,7 @@ async fn twenty_percent_loss_holds_the_formation() {
     fly_through(0.2, 0.0, 0.0).await;
 }
 
-/// The issue's target, 20 % loss and 50 +- 30 ms each way: not met (held, then the copter
-/// leaves its funnel on z and the z estimates alarm; docs/reliability.md, "Lossy links"),
-/// so not in CI. `cargo test -p tests --test lossy -- --ignored`.
-#[ignore]
+/// 20 % loss and 50 +- 30 ms each way (uniform jitter): held, nobody lost, no false alarm.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twenty_percent_loss_and_jitter_hold_the_formation() {
     fly_through(0.2, 50.0, 30.0).await;
@@ -96,7 +104,17 @@ async fn fly_through(loss: f64, delay_ms: f64, jitter_ms: f64) {
             .and_then(|v| v.parse::<f64>().ok())
             .unwrap_or(default)
     };
+    // A misspelt direction must not run the experiment both ways unnoticed.
+    let direction = match std::env::var("BRIDGE_TEST_LINK_DIRECTION").as_deref() {
+        Err(_) | Ok("both") => Direction::Both,
+        Ok("uplink") => Direction::Uplink,
+        Ok("downlink") => Direction::Downlink,
+        Ok(other) => {
+            panic!("BRIDGE_TEST_LINK_DIRECTION: {other:?} is not both, uplink or downlink")
+        }
+    };
     let lossy = LinkChange {
+        direction,
         loss: Some(env("BRIDGE_TEST_LINK_LOSS", loss)),
         delay_ms: Some(env("BRIDGE_TEST_LINK_DELAY_MS", delay_ms)),
         jitter_ms: Some(env("BRIDGE_TEST_LINK_JITTER_MS", jitter_ms)),
@@ -110,7 +128,7 @@ async fn fly_through(loss: f64, delay_ms: f64, jitter_ms: f64) {
     cfg.vehicles = service::plant_vehicles(&pc, plant.tcp_ports());
     cfg.fly_full_law();
     let stale_s = cfg.failsafe.stale_s;
-    let running = start_mission(cfg, Some(plant)).await;
+    let running = start_mission_within(cfg, Some(plant), LOSSY_TELEMETRY).await;
     let h = running.handle.clone();
     let window = window();
     let (stop, stopped) = tokio::sync::oneshot::channel();
@@ -121,6 +139,7 @@ async fn fly_through(loss: f64, delay_ms: f64, jitter_ms: f64) {
         Err(_) => None,
     };
     let status = h.status.borrow().clone();
+    let rho_hat = h.faults.borrow().uav.rho_hat;
     let _ = stop.send(());
     let seen = watcher.await.expect("watcher");
     let dropped: Vec<(u8, u64)> = status
@@ -141,7 +160,8 @@ async fn fly_through(loss: f64, delay_ms: f64, jitter_ms: f64) {
     println!(
         "{lossy:?}: held from t = {:.1} s; the next {:.0} s ({} frames): USV max \
          {:.4?} m, RMS {:.4?} m, UAV max |e| {:.4?} m in funnel {:?} m, {} re-anchors, {} \
-         clips, {} violations; frames lost by sequence gaps {dropped:?}; stale time {stale_s} s",
+         clips, {} violations; rhohat at the end {rho_hat:.4?}; frames lost by sequence gaps \
+         {dropped:?}; stale time {stale_s} s",
         f.since_s,
         window.as_secs_f64(),
         st.frames,
@@ -179,6 +199,7 @@ async fn a_five_second_cut_holds_then_resumes() {
     cfg.vehicles = service::plant_vehicles(&pc, plant.tcp_ports());
     cfg.fly_full_law();
     let stale_s = cfg.failsafe.stale_s;
+    let stream_hz = cfg.streams.position_hz;
     let running = start_mission(cfg, Some(plant.clone())).await;
     let h = running.handle.clone();
     wait_held(&h, 0.1, Duration::from_secs(2), Duration::from_secs(40))
@@ -203,10 +224,29 @@ async fn a_five_second_cut_holds_then_resumes() {
     let reason = s.reason.clone().unwrap_or_default();
     println!("lost after {lost_after:.2} s (stale time {stale_s} s): {reason}");
     assert!(reason.contains("vehicle 2 lost"), "{reason}");
+    // The stale time runs from the last frame received, which can land just before
+    // `cut_at` is taken: so the bound from `cut_at` allows one position period, and the
+    // exact bound is checked on the boat's own frame ages in the status that held.
+    let period_s = 1.0 / stream_hz;
     assert!(
-        lost_after >= stale_s,
-        "lost after {lost_after} s, before the stale time"
+        lost_after >= stale_s - period_s,
+        "lost after {lost_after} s, more than one frame period before the stale time"
     );
+    let boat = s
+        .vehicles
+        .iter()
+        .find(|v| v.sysid == 2)
+        .expect("vehicle 2 in the status");
+    for (what, age) in [
+        ("heartbeat", boat.link.heartbeat_age_s),
+        ("position", boat.link.position_age_s),
+    ] {
+        let age = age.unwrap_or_else(|| panic!("no {what} age"));
+        assert!(
+            age >= stale_s,
+            "lost with its last {what} {age} s old, before the stale time"
+        );
+    }
     assert!(
         lost_after <= stale_s + 1.0,
         "lost only after {lost_after} s"

@@ -16,7 +16,7 @@
 //! no clock and does no I/O, so the live service and a replay of a recorded mission
 //! (`crate::replay`) run the same code.
 
-use controller::config::FormationConfig;
+use controller::config::{FormationConfig, RhoRegressor};
 use controller::reference::Reference;
 use controller::status::FormationStatus;
 use controller::types::{FormationCommand, FormationMeasurement, UavMeasurement};
@@ -27,12 +27,14 @@ use std::collections::VecDeque;
 use tokio::time::{Duration, Instant};
 
 use crate::config::Config;
+use crate::frames::MissionFrame;
 use crate::handle::{
     FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavFrame, UsvFrame,
 };
 use crate::mission::plan::Roles;
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
+use crate::service::model_error::ModelError;
 use crate::vehicle_time::{predict_uav, predict_usv, SampleTime, MAX_PREDICTION_S};
 
 /// The leader's acceleration estimate: a low-pass filtered finite difference of its
@@ -133,6 +135,7 @@ pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Forma
     if let Some(t) = c.follower_target {
         fc.follower_target = t;
     }
+    fc.rho_regressor = c.rho_regressor.unwrap_or(RhoRegressor::Feedforward);
     fc
 }
 
@@ -220,6 +223,8 @@ pub struct ControlLoop {
     uav_sent: VecDeque<(Instant, Vector3<f64>)>,
     /// Each boat's tau sent over the last [`MAX_PREDICTION_S`] (when, tau), likewise.
     usv_sent: Vec<VecDeque<(Instant, Vector3<f64>)>>,
+    /// What the copter's model misses, from its samples: added to the forces' prediction.
+    uav_model_error: ModelError,
 }
 
 impl ControlLoop {
@@ -261,6 +266,7 @@ impl ControlLoop {
             ticks: 0,
             uav_sent: VecDeque::new(),
             usv_sent: vec![VecDeque::new(); n],
+            uav_model_error: ModelError::default(),
             roles,
         })
     }
@@ -303,6 +309,7 @@ impl ControlLoop {
         self.last_tick = None;
         self.paused = None;
         self.uav_sent.clear();
+        self.uav_model_error.reset();
         for h in &mut self.usv_sent {
             h.clear();
         }
@@ -352,15 +359,11 @@ impl ControlLoop {
         }
     }
 
-    /// The ages (position, attitude) of a vehicle's samples at `now`.
-    fn ages(&self, v: &Vehicle, now: Instant) -> (f64, f64) {
-        let position = if v.local.is_some() {
-            v.local_time
-        } else {
-            v.global_time
-        };
+    /// The ages (position, attitude) of a vehicle's samples at `now`, its position read in
+    /// `frame`.
+    fn ages(&self, v: &Vehicle, frame: Option<&MissionFrame>, now: Instant) -> (f64, f64) {
         (
-            self.age(v, position, now),
+            self.age(v, v.position_time(frame), now),
             self.age(v, v.attitude_time, now),
         )
     }
@@ -368,18 +371,19 @@ impl ControlLoop {
     /// One consistent snapshot of the formation into `self.m`, each sample carried forward to
     /// `now`, or why there is none.
     fn snapshot(&mut self, reg: &Registry, now: Instant) -> Result<(), String> {
+        let frame = reg.frame.as_ref();
         for (i, &id) in self.roles.usvs.iter().enumerate() {
             let mut m = reg
                 .snapshot_usv(id)
                 .ok_or_else(|| format!("no measurement of USV {id}"))?;
             if let Some(v) = reg.get(id) {
-                if let (Some(_), Some(t)) = (v.local, v.local_time) {
+                if let Some(t) = v.position_time(frame) {
                     let at = self.taken(v, t);
                     let f = &mut self.acc[i];
                     f.update(at, m.vel_ne, self.acc_tau_s, self.time_scale);
                     m.acc_ne = f.acc;
                 }
-                let (dt_p, dt_yaw) = self.ages(v, now);
+                let (dt_p, dt_yaw) = self.ages(v, frame, now);
                 m = predict_usv(&m, dt_p, dt_yaw);
                 // Only where the command is the force (in `velocity` the autopilot's loops
                 // decide what acts), and on the vehicles' own clock.
@@ -395,13 +399,15 @@ impl ControlLoop {
                 .ok_or_else(|| format!("no measurement of UAV {id}"))?;
             self.m.uav = match reg.get(id) {
                 Some(v) => {
-                    let (dt_p, dt_yaw) = self.ages(v, now);
+                    let (dt_p, dt_yaw) = self.ages(v, frame, now);
                     let rate = v.attitude.map_or(0.0, |a| a.yaw_rate);
                     let mut q = predict_uav(&m, dt_p, rate, dt_yaw);
                     if self.time_scale == 1.0 && self.uav.thrust_is_thrust() {
+                        self.observe_uav_model(v, frame, &m);
                         let (dv, dp) = self.uav_forced(now, dt_p);
-                        q.v += dv;
-                        q.p += dp;
+                        let miss = self.uav_model_error.acc();
+                        q.v += dv + miss * dt_p;
+                        q.p += dp + miss * (0.5 * dt_p * dt_p);
                     }
                     q
                 }
@@ -425,6 +431,24 @@ impl ControlLoop {
             now,
             horizon_s,
         )
+    }
+
+    /// The copter's sample `m` (as measured, not carried forward) against what the model
+    /// made of the forces that acted since its previous sample (`ModelError`). The forces
+    /// that acted up to a sample were sent until one lead before it was taken.
+    fn observe_uav_model(&mut self, v: &Vehicle, frame: Option<&MissionFrame>, m: &UavMeasurement) {
+        let Some(t) = v.position_time(frame) else {
+            return;
+        };
+        let at = self.taken(v, t);
+        let lead = v.round_trip.lead_s().unwrap_or(0.0);
+        let sent = &self.uav_sent;
+        let u = &self.formation.status().uav;
+        let model = &self.formation.config().uav_model;
+        self.uav_model_error.update(t.boot_ms, m.v, |dt| {
+            let to = before(at, lead)?;
+            modelled_dv(sent, u, model, before(to, dt)?, to)
+        });
     }
 
     /// A boat's measurement `m` (already carried forward `horizon_s` with its velocity) with
@@ -625,6 +649,12 @@ impl ControlLoop {
     }
 }
 
+/// Whether the law's model of the copter is there: a mass, and estimates (before the
+/// first step rhohat is 0).
+fn modelled(u: &controller::status::UavStatus, model: &controller::config::UavModel) -> bool {
+    model.mass > 0.0 && u.rho_hat.iter().all(|&r| r > 0.0)
+}
+
 /// [`ControlLoop::uav_forced`] on the forces `sent`, the estimates of `u` and `model`.
 fn uav_forced(
     sent: &VecDeque<(Instant, Vector3<f64>)>,
@@ -634,8 +664,7 @@ fn uav_forced(
     horizon_s: f64,
 ) -> (Vector3<f64>, Vector3<f64>) {
     let (mut dv, mut dp) = (Vector3::zeros(), Vector3::zeros());
-    // Before the first step there are no estimates (rhohat 0), and so no model.
-    if model.mass <= 0.0 || u.rho_hat.iter().any(|&r| r <= 0.0) {
+    if !modelled(u, model) {
         return (dv, dp);
     }
     let acc = |f: &Vector3<f64>| {
@@ -652,6 +681,23 @@ fn uav_forced(
     (dv, dp)
 }
 
+/// The copter's velocity change from `from` to `to` (send times) on the forces `sent`
+/// then, the estimates of `u` and `model` (None: the force in effect at `from` is not
+/// known, or there are no estimates yet).
+fn modelled_dv(
+    sent: &VecDeque<(Instant, Vector3<f64>)>,
+    u: &controller::status::UavStatus,
+    model: &controller::config::UavModel,
+    from: Instant,
+    to: Instant,
+) -> Option<Vector3<f64>> {
+    let known = sent.front().is_some_and(|(t, _)| *t <= from);
+    (known && modelled(u, model)).then(|| {
+        let h = to.saturating_duration_since(from).as_secs_f64();
+        uav_forced(sent, u, model, to, h).0
+    })
+}
+
 /// The values `sent` held over the last `horizon_s` before `now`, each until the next:
 /// (how long it was held inside the horizon (s), from the middle of that to `now` (s), the
 /// value).
@@ -660,9 +706,7 @@ fn held(
     now: Instant,
     horizon_s: f64,
 ) -> impl Iterator<Item = (f64, f64, &Vector3<f64>)> {
-    let start = now.checked_sub(Duration::from_secs_f64(
-        horizon_s.clamp(0.0, MAX_PREDICTION_S),
-    ));
+    let start = before(now, horizon_s.clamp(0.0, MAX_PREDICTION_S));
     sent.iter().enumerate().filter_map(move |(k, (at, value))| {
         let until = sent.get(k + 1).map_or(now, |(t, _)| *t).min(now);
         let from = (*at).max(start?);
@@ -675,6 +719,14 @@ fn held(
             )
         })
     })
+}
+
+/// The instant `s` seconds before `t`, if `s` is a time and the clock goes back that far.
+fn before(t: Instant, s: f64) -> Option<Instant> {
+    if !(s.is_finite() && s >= 0.0) {
+        return None;
+    }
+    t.checked_sub(Duration::from_secs_f64(s))
 }
 
 /// `value` sent at `now` into `sent`; those older than the longest prediction go (but the
@@ -732,6 +784,25 @@ mod tests {
             kept,
             [t0 + Duration::from_millis(50), t0 + Duration::from_secs(2)]
         );
+    }
+
+    #[test]
+    fn the_modelled_velocity_change_needs_the_force_in_effect_and_estimates() {
+        let model = controller::config::UavModel { mass: 2.0, g: 9.8 };
+        let mut u = controller::status::UavStatus::default();
+        let t0 = Instant::now();
+        let ms = |k: u64| t0 + Duration::from_millis(k);
+        let mut sent = VecDeque::new();
+        remember(&mut sent, t0, Vector3::new(4.0, 0.0, 2.0 * 9.8));
+        // No estimates yet.
+        assert_eq!(modelled_dv(&sent, &u, &model, ms(10), ms(20)), None);
+        u.rho_hat = Vector3::repeat(1.0);
+        // 4 N north on 2 kg for 10 ms, the weight balanced.
+        let dv = modelled_dv(&sent, &u, &model, ms(10), ms(20)).expect("known");
+        assert!((dv - Vector3::new(0.02, 0.0, 0.0)).norm() < 1e-12, "{dv}");
+        // An interval that begins before the first force sent is not known.
+        let before_first = t0.checked_sub(Duration::from_millis(5)).expect("clock");
+        assert_eq!(modelled_dv(&sent, &u, &model, before_first, ms(20)), None);
     }
 
     #[test]

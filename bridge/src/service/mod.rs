@@ -17,6 +17,7 @@
 pub mod clock;
 pub mod control;
 pub mod links;
+mod model_error;
 pub mod plant;
 pub mod probe;
 pub mod publish;

@@ -37,7 +37,8 @@ impl FaultEstimates {
     /// [rho_min, rho_max];
     /// eq 49: d(chat)/dt = G_c s - S_c chat;
     /// eq 50: d(dhat)/dt = G_d s - S_d dhat.
-    /// `s` is the velocity error (eq 44) or Case 3's sliding variable, `force` the applied F.
+    /// `s` is the velocity error (eq 44) or Case 3's sliding variable, `force` the regressor
+    /// of eq 48: the applied F, or what [`crate::config::RhoRegressor`] makes of it.
     pub fn update(
         &mut self,
         dt: f64,

@@ -116,8 +116,15 @@ pub struct UavController {
 impl UavController {
     pub fn new(c: &FormationConfig) -> Self {
         let law = match c.case {
-            UavCase::Case1 => Law::Ppc(PpcLaw::new(c.uav_gains, c.uav_model, true)),
-            UavCase::Case2 => Law::Ppc(PpcLaw::new(c.uav_gains, c.uav_model, false)),
+            UavCase::Case1 => {
+                Law::Ppc(PpcLaw::new(c.uav_gains, c.uav_model, true, c.rho_regressor))
+            }
+            UavCase::Case2 => Law::Ppc(PpcLaw::new(
+                c.uav_gains,
+                c.uav_model,
+                false,
+                c.rho_regressor,
+            )),
             UavCase::Case3 => Law::Smc(SmcLaw::new(c.smc_gains, c.uav_gains, c.uav_model)),
         };
         let improved = c.profile == Profile::Improved;
@@ -271,7 +278,7 @@ impl UavController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{FormationConfig, Profile};
+    use crate::config::{FormationConfig, Profile, RhoRegressor};
 
     /// A point mass (m dv/dt = F - m g e3, z up, no fault) whose target jumps 5 m in x at
     /// t = 4 s, long after the funnel shrank to p_inf: the error is far outside the funnel
@@ -303,6 +310,56 @@ mod tests {
             m.v += a * dt;
         }
         (st.clips, st.reanchors, (m.p - target.p).norm(), finite)
+    }
+
+    /// A point mass hovering on its target (no fault, rho = 1) whose measured velocity
+    /// carries white noise of `sigma` m/s on every axis (seeded), 60 s at 100 Hz: rhohat
+    /// after, and the drift eq 48's bias predicts on a lateral axis, G_rho k2 m sigma^2 T.
+    fn hover_with_velocity_noise(regressor: RhoRegressor, sigma: f64) -> (Vector3<f64>, f64) {
+        let mut cfg = FormationConfig::paper(Profile::Improved, UavCase::Case1);
+        cfg.rho_regressor = regressor;
+        let mut c = UavController::new(&cfg);
+        let (mass, g, dt, steps) = (cfg.uav_model.mass, cfg.uav_model.g, 0.01, 6000);
+        let target = UavTarget {
+            p: Vector3::new(0.0, 0.0, 5.0),
+            ..Default::default()
+        };
+        let (mut p, mut v) = (target.p, Vector3::zeros());
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
+        let mut normal = || sitl_plant::autopilot::impair::standard_normal(&mut rng);
+        let (mut out, mut st) = (UavCommand::default(), UavStatus::default());
+        for k in 0..steps {
+            let noise = Vector3::new(normal(), normal(), normal()) * sigma;
+            let m = UavMeasurement {
+                p,
+                v: v + noise,
+                ..Default::default()
+            };
+            c.step(dt, f64::from(k) * dt, &m, &target, &mut out, &mut st);
+            let a = out.force / mass - Vector3::new(0.0, 0.0, g);
+            p += v * dt;
+            v += a * dt;
+        }
+        let t = f64::from(steps) * dt;
+        let predicted = cfg.uav_gains.g_rho * cfg.uav_gains.k2.x * mass * sigma * sigma * t;
+        (c.estimates().rho_hat, predicted)
+    }
+
+    /// Eq 48 with the force as its regressor reads velocity noise as lost efficiency (the
+    /// bias of [`RhoRegressor`]); the feedforward regressor does not.
+    #[test]
+    fn velocity_noise_drives_rhohat_down_unless_the_regressor_is_feedforward() {
+        let sigma = 0.05;
+        let (force, predicted) = hover_with_velocity_noise(RhoRegressor::Force, sigma);
+        // 0.05 * 8 * 1 * 0.0025 * 60 = 0.06 over the run (the leak takes off a little).
+        let lost = 1.0 - force.x.min(force.y);
+        assert!(
+            lost > 0.5 * predicted && lost < 1.5 * predicted,
+            "rhohat {force} lost {lost}, predicted {predicted}"
+        );
+        let (ff, _) = hover_with_velocity_noise(RhoRegressor::Feedforward, sigma);
+        let moved = (ff - Vector3::repeat(1.0)).amax();
+        assert!(moved < 0.1 * predicted, "rhohat {ff}: moved {moved}");
     }
 
     #[test]

@@ -7,7 +7,7 @@ use super::adaptive::FaultEstimates;
 use super::filter::CommandFilter;
 use super::transform::transform;
 use super::{Envelope, LawInput, LawOutput};
-use crate::config::{UavGains, UavModel};
+use crate::config::{RhoRegressor, UavGains, UavModel};
 
 /// Eqs 41-45 with the adaptive laws of eqs 48-50.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -18,16 +18,20 @@ pub struct PpcLaw {
     pub estimates: FaultEstimates,
     /// Case 2 holds the estimates at rhohat = 1, chat = dhat = 0.
     pub adapt: bool,
+    /// What s multiplies in eq 48.
+    #[serde(default)]
+    pub rho_regressor: RhoRegressor,
 }
 
 impl PpcLaw {
-    pub fn new(gains: UavGains, model: UavModel, adapt: bool) -> Self {
+    pub fn new(gains: UavGains, model: UavModel, adapt: bool, rho_regressor: RhoRegressor) -> Self {
         Self {
             filter: CommandFilter::new(gains.tau_f),
             gains,
             model,
             estimates: FaultEstimates::default(),
             adapt,
+            rho_regressor,
         }
     }
 
@@ -72,8 +76,20 @@ impl PpcLaw {
     ) {
         self.filter.advance(dt, &out.alpha);
         if self.adapt && !freeze {
+            let regressor = self.regressor(&out.s, applied);
             self.estimates
-                .update(dt, &out.s, applied, &self.gains, rho_0);
+                .update(dt, &out.s, &regressor, &self.gains, rho_0);
+        }
+    }
+
+    /// What s multiplies in eq 48 ([`RhoRegressor`]), from the applied force.
+    fn regressor(&self, s: &Vector3<f64>, applied: &Vector3<f64>) -> Vector3<f64> {
+        match self.rho_regressor {
+            RhoRegressor::Force => *applied,
+            RhoRegressor::Feedforward => {
+                let feedback = self.gains.k2.component_mul(s) * self.model.mass;
+                applied + feedback.component_div(&self.estimates.rho_hat)
+            }
         }
     }
 }
@@ -84,7 +100,25 @@ mod tests {
     use crate::config::FunnelParams;
 
     fn law() -> PpcLaw {
-        PpcLaw::new(UavGains::default(), UavModel::default(), true)
+        PpcLaw::new(
+            UavGains::default(),
+            UavModel::default(),
+            true,
+            RhoRegressor::Force,
+        )
+    }
+
+    #[test]
+    fn the_feedforward_regressor_is_the_force_less_its_feedback_on_s() {
+        let mut l = law();
+        l.estimates.rho_hat = Vector3::new(0.5, 1.0, 2.0);
+        let s = Vector3::new(0.1, -0.2, 0.3);
+        let applied = Vector3::new(1.0, 2.0, 9.8);
+        assert_eq!(l.regressor(&s, &applied), applied);
+        l.rho_regressor = RhoRegressor::Feedforward;
+        // k2 = [8, 8, 4], m = 1: + [0.8 / 0.5, -1.6 / 1, 1.2 / 2].
+        let want = applied + Vector3::new(1.6, -1.6, 0.6);
+        assert!((l.regressor(&s, &applied) - want).norm() < 1e-12);
     }
 
     fn input(e: Vector3<f64>, v: Vector3<f64>) -> LawInput {

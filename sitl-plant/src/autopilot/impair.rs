@@ -487,7 +487,7 @@ impl<T: Corruptible + Clone> Impairer<T> {
 }
 
 /// A standard normal draw (Box-Muller).
-fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+pub fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1 = 1.0 - rng.gen::<f64>();
     let u2 = rng.gen::<f64>();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
