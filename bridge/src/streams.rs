@@ -5,7 +5,10 @@
 //! per vehicle (COMMAND_ACK carries no message id; ArduPilot answers in order, so one at a
 //! time attributes each answer). A refusal (ArduPilot Rover: DENIED and "Requested rate for
 //! message ID 32 too fast. Increase SCHED_LOOP_RATE" above 0.8 x its 50 Hz loop) is answered
-//! by asking again at 0.8 x the refused rate, down to 1 Hz. An accepted stream is then
+//! by asking again at 0.8 x the refused rate, down to 1 Hz. A request without an answer is
+//! sent again at once, up to [`RETRIES_AT_ONCE`] times in a row, then with the back-off; one
+//! whose frames arrive at the rate asked counts as accepted without its answer (on a lossy
+//! link the answer is lost as often as the request). An accepted stream is then
 //! measured: if less than half of the accepted rate arrives, it is asked for again with a
 //! back-off (2 s doubling to 30 s), so a vehicle that resets its streams gets them back
 //! without a request storm. The rate is judged over a window of at least [`SETTLE`] and at
@@ -37,6 +40,11 @@ const SETTLE: Duration = Duration::from_secs(3);
 /// A stream's rate is judged over at least this many of its periods: a 1 Hz stream that
 /// stops is asked again after 10 s.
 const JUDGED_ARRIVALS: f64 = 10.0;
+/// A request that got no answer is sent again at once this many times in a row, then with
+/// the back-off: on a lossy link most are lost once or twice (a fifth lost each way loses
+/// 36 % of the round trips), while an autopilot that never answers is not asked every
+/// second for ever.
+const RETRIES_AT_ONCE: u32 = 3;
 const BACKOFF_MIN: Duration = Duration::from_secs(2);
 const BACKOFF_MAX: Duration = Duration::from_secs(30);
 
@@ -45,8 +53,8 @@ const BACKOFF_MAX: Duration = Duration::from_secs(30);
 pub enum StreamState {
     /// Not asked yet, or to be asked again at `next`.
     ToAsk,
-    /// Asked at `hz` at `sent`, no answer yet.
-    Asked { hz: f64, sent: Instant },
+    /// Asked at `hz` at `sent` (when `count` of its frames had arrived), no answer yet.
+    Asked { hz: f64, sent: Instant, count: u64 },
     /// The autopilot accepted `hz`.
     Accepted { hz: f64 },
     /// Refused even at the lowest rate.
@@ -66,6 +74,8 @@ pub struct Stream {
     /// Accepted: when its current window began, and the arrivals counted then.
     window: Option<(Instant, u64)>,
     backoff: Duration,
+    /// Requests in a row that got no answer.
+    unanswered: u32,
     /// Requests sent, for the status and the tests (a storm shows here).
     pub requests: u32,
 }
@@ -91,6 +101,7 @@ impl Streams {
                     next: None,
                     window: None,
                     backoff: BACKOFF_MIN,
+                    unanswered: 0,
                     requests: 0,
                 })
                 .collect(),
@@ -104,6 +115,7 @@ impl Streams {
             s.state = StreamState::ToAsk;
             s.next = None;
             s.backoff = BACKOFF_MIN;
+            s.unanswered = 0;
         }
     }
 
@@ -116,14 +128,25 @@ impl Streams {
             .iter_mut()
             .find(|s| matches!(s.state, StreamState::Asked { .. }))
         {
-            let StreamState::Asked { hz, sent } = s.state else {
+            let StreamState::Asked { hz, sent, count } = s.state else {
                 return None;
             };
-            match v.ack_since(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, sent) {
-                Some(MavResult::MAV_RESULT_ACCEPTED) => {
-                    s.state = StreamState::Accepted { hz };
-                    s.window = Some((now, v.arrivals_of(s.id)));
-                    s.next = Some(now + judged_over(hz));
+            let answer = v.ack_since(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, sent);
+            if answer.is_some() {
+                s.unanswered = 0;
+            }
+            match answer {
+                Some(MavResult::MAV_RESULT_ACCEPTED) => s.accept(hz, v, now),
+                None if now.duration_since(sent) > ACK_WAIT
+                    && arrived_at_rate(
+                        v.arrivals_of(s.id).saturating_sub(count),
+                        hz,
+                        now - sent,
+                    ) =>
+                {
+                    // The answer was lost, the stream was not: it arrives at the rate asked.
+                    s.unanswered = 0;
+                    s.accept(hz, v, now);
                 }
                 Some(result) => {
                     let lower = hz * REFUSAL_STEP;
@@ -145,8 +168,13 @@ impl Streams {
                 }
                 None if now.duration_since(sent) > ACK_WAIT => {
                     s.state = StreamState::ToAsk;
-                    s.next = Some(now + s.backoff);
-                    s.backoff = (s.backoff * 2).min(BACKOFF_MAX);
+                    s.unanswered += 1;
+                    if s.unanswered > RETRIES_AT_ONCE {
+                        s.next = Some(now + s.backoff);
+                        s.backoff = (s.backoff * 2).min(BACKOFF_MAX);
+                    } else {
+                        s.next = None;
+                    }
                 }
                 None => return None,
             }
@@ -161,6 +189,7 @@ impl Streams {
                     s.state = StreamState::Asked {
                         hz: s.ask_hz,
                         sent: now,
+                        count: v.arrivals_of(s.id),
                     };
                     s.requests += 1;
                     return Some((s.id, s.ask_hz));
@@ -213,6 +242,21 @@ impl Streams {
     pub fn requests(&self) -> u32 {
         self.streams.iter().map(|s| s.requests).sum()
     }
+}
+
+impl Stream {
+    fn accept(&mut self, hz: f64, v: &Vehicle, now: Instant) {
+        self.state = StreamState::Accepted { hz };
+        self.window = Some((now, v.arrivals_of(self.id)));
+        self.next = Some(now + judged_over(hz));
+    }
+}
+
+/// Whether `arrived` frames over `span` are the stream asked at `hz`: at least half its rate,
+/// and at least [`JUDGED_ARRIVALS`] frames (a slow stream is not judged so soon; one that
+/// was already streaming at a lower default rate does not pass for the one asked).
+fn arrived_at_rate(arrived: u64, hz: f64, span: Duration) -> bool {
+    arrived as f64 >= JUDGED_ARRIVALS.max(0.5 * hz * span.as_secs_f64())
 }
 
 /// The window a stream accepted at `hz` is judged over.
@@ -421,16 +465,137 @@ mod tests {
         assert_eq!(s.accepted(LOCAL), Some(1.0));
     }
 
+    /// One start-up of the negotiation over a link that loses `loss` of the frames each way
+    /// (requests, answers, stream frames alike) and delays each 20-80 ms: the time until
+    /// LOCAL_POSITION_NED and ATTITUDE are accepted, and until every stream is, at a 10 ms
+    /// poll (the housekeeping runs at 10 Hz; finer here so the figures are the protocol's).
+    fn lossy_start(seed: u64, loss: f64) -> (Duration, Duration) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let wanted = wanted(&StreamConfig::default());
+        let mut s = Streams::new(&wanted);
+        let mut v = Vehicle::new(1, VehicleKind::Uav, Some(0), 0, "x".into());
+        let t0 = Instant::now();
+        let step = Duration::from_millis(10);
+        // Answers in flight (arrival, result) and the streams running (id, Hz, phase).
+        let mut answers: Vec<Instant> = Vec::new();
+        let mut running: HashMap<u32, (f64, f64)> = HashMap::new();
+        let (mut control, mut all) = (None, None);
+        for k in 0..20_000u32 {
+            let now = t0 + step * k;
+            answers.retain(|at| {
+                if *at <= now {
+                    v.acks.insert(
+                        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL as u32,
+                        Ack {
+                            at: *at,
+                            result: MavResult::MAV_RESULT_ACCEPTED,
+                        },
+                    );
+                }
+                *at > now
+            });
+            for (id, (hz, phase)) in running.iter_mut() {
+                *phase += *hz * step.as_secs_f64();
+                while *phase >= 1.0 {
+                    *phase -= 1.0;
+                    if !rng.gen_bool(loss) {
+                        *v.arrivals.entry(*id).or_default() += 1;
+                    }
+                }
+            }
+            if let Some((id, hz)) = s.poll(&v, now) {
+                if !rng.gen_bool(loss) {
+                    running.insert(id, (hz, 0.0));
+                    if !rng.gen_bool(loss) {
+                        let delay = rng.gen_range(40..160);
+                        answers.push(now + Duration::from_millis(delay));
+                    }
+                }
+            }
+            let accepted = |id| s.accepted(id).is_some();
+            if control.is_none() && accepted(LOCAL) && accepted(30) {
+                control = Some(now - t0);
+            }
+            if all.is_none() && wanted.iter().all(|(id, _)| accepted(*id)) {
+                all = Some(now - t0);
+            }
+            if control.is_some() && all.is_some() {
+                break;
+            }
+        }
+        let never = step * 20_000;
+        (control.unwrap_or(never), all.unwrap_or(never))
+    }
+
+    #[test]
+    fn the_streams_start_through_a_fifth_lost_each_way() {
+        let mut control = Vec::new();
+        let mut all = Vec::new();
+        for seed in 0..1000 {
+            let (c, a) = lossy_start(seed, 0.2);
+            control.push(c.as_secs_f64());
+            all.push(a.as_secs_f64());
+        }
+        control.sort_by(f64::total_cmp);
+        all.sort_by(f64::total_cmp);
+        let pct = |v: &[f64], p: usize| v[(v.len() * p / 100).min(v.len() - 1)];
+        println!(
+            "position and attitude accepted: p50 {:.2} s, p99 {:.2} s, max {:.2} s; \
+             every stream: p50 {:.2} s, p99 {:.2} s, max {:.2} s",
+            pct(&control, 50),
+            pct(&control, 99),
+            control[control.len() - 1],
+            pct(&all, 50),
+            pct(&all, 99),
+            all[all.len() - 1]
+        );
+        assert!(pct(&control, 99) <= 6.0, "p99 {:.2} s", pct(&control, 99));
+    }
+
     #[tokio::test(start_paused = true)]
-    async fn an_unanswered_request_is_retried_later() {
+    async fn an_unanswered_request_is_retried_at_once_then_later() {
         let v = Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into());
         let mut s = Streams::new(&[(LOCAL, 25.0), (30, 25.0)]);
         assert_eq!(s.poll(&v, Instant::now()), Some((LOCAL, 25.0)));
         // One in flight: nothing else is sent meanwhile.
         assert_eq!(s.poll(&v, Instant::now()), None);
+        for _ in 0..RETRIES_AT_ONCE {
+            tokio::time::advance(Duration::from_millis(1100)).await;
+            // Given up, and asked again at once.
+            assert_eq!(s.poll(&v, Instant::now()), None);
+            assert_eq!(s.poll(&v, Instant::now()), Some((LOCAL, 25.0)));
+        }
         tokio::time::advance(Duration::from_millis(1100)).await;
-        // Given up; the next stream goes first, the lost one after its back-off.
+        // Unanswered once more: the next stream goes first, the lost one after its back-off.
         assert_eq!(s.poll(&v, Instant::now()), None);
         assert_eq!(s.poll(&v, Instant::now()), Some((30, 25.0)));
+        assert_eq!(s.requests(), RETRIES_AT_ONCE + 2);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_stream_that_arrives_at_its_rate_needs_no_answer() {
+        let mut v = Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into());
+        let mut s = Streams::new(&[(LOCAL, 25.0)]);
+        // Already streaming at a default 4 Hz: not taken for the 25 Hz asked.
+        for _ in 0..40 {
+            tokio::time::advance(Duration::from_millis(250)).await;
+            *v.arrivals.entry(LOCAL).or_default() += 1;
+        }
+        assert_eq!(s.poll(&v, Instant::now()), Some((LOCAL, 25.0)));
+        for _ in 0..5 {
+            tokio::time::advance(Duration::from_millis(250)).await;
+            *v.arrivals.entry(LOCAL).or_default() += 1;
+        }
+        assert_eq!(s.poll(&v, Instant::now()), None);
+        assert_eq!(s.accepted(LOCAL), None);
+        // Asked again; the answer is lost but the frames come at 25 Hz.
+        assert_eq!(s.poll(&v, Instant::now()), Some((LOCAL, 25.0)));
+        for _ in 0..28 {
+            tokio::time::advance(Duration::from_millis(40)).await;
+            *v.arrivals.entry(LOCAL).or_default() += 1;
+        }
+        assert_eq!(s.poll(&v, Instant::now()), None);
+        assert_eq!(s.accepted(LOCAL), Some(25.0));
     }
 }

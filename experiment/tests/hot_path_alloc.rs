@@ -1,10 +1,7 @@
-//! The hot path allocates nothing: a counting global allocator (this test binary's own)
-//! counts the allocations made on this thread while the closed loop runs (measure, control
-//! step, metrics push, plant step, on the `LoopWorld` the runs fly), in every case and
-//! profile, saturation on and off, on the paper and on random scenarios.
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+//! The hot path allocates nothing: `allocation_counter` (this test binary's global
+//! allocator) counts the allocations made on this thread while the closed loop runs
+//! (measure, control step, metrics push, plant step, on the `LoopWorld` the runs fly), in
+//! every case and profile, saturation on and off, on the paper and on random scenarios.
 
 use controller::experiment::{FormationPlant, Sample};
 use controller::metrics::MetricsAccumulator;
@@ -15,52 +12,9 @@ use experiment::run::{prepare, Flight};
 use experiment::RunSpec;
 use sitl_plant::LoopWorld;
 
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    // `try_with`: the allocator may run while this thread's locals are being torn down.
-    let _ = COUNTING.try_with(|on| {
-        if on.get() {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        }
-    });
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged; the counter is a
-// thread-local Cell with a const initialiser (no allocation, no destructor).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        System.alloc(layout)
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        System.alloc_zeroed(layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        System.realloc(ptr, layout, new_size)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
-
-#[global_allocator]
-static ALLOC: Counting = Counting;
-
 /// Allocations made on this thread by `f`.
 fn allocations(f: impl FnOnce()) -> u64 {
-    COUNT.with(|c| c.set(0));
-    COUNTING.with(|on| on.set(true));
-    f();
-    COUNTING.with(|on| on.set(false));
-    COUNT.with(|c| c.get())
+    allocation_counter::measure(f).count_total
 }
 
 const DT: f64 = 0.005;

@@ -133,12 +133,13 @@ pub async fn wait_state(
 
 /// Waits (at most `telemetry`) until every vehicle has a position and a yaw, starts the
 /// mission (panics if the request is refused) and waits (at most `running`) until it runs;
-/// the last status either way.
+/// the last status either way. Prints how long each took.
 pub async fn start_when_ready(
     handle: &BridgeHandle,
     telemetry: Duration,
     running: Duration,
 ) -> Result<Arc<Status>, Arc<Status>> {
+    let began = tokio::time::Instant::now();
     wait_status(handle, telemetry, |s| {
         // The first status, before the service has published, lists no vehicle.
         !s.vehicles.is_empty()
@@ -147,11 +148,18 @@ pub async fn start_when_ready(
                 .all(|v| v.position_ned.is_some() && v.yaw.is_some())
     })
     .await?;
+    let ready = began.elapsed();
     handle
         .request(bridge::handle::Request::Start)
         .await
         .expect("start");
-    wait_state(handle, MissionState::Running, running).await
+    let run = wait_state(handle, MissionState::Running, running).await;
+    println!(
+        "every position and yaw after {:.2} s, running {:.2} s after the start",
+        ready.as_secs_f64(),
+        (began.elapsed() - ready).as_secs_f64()
+    );
+    run
 }
 
 /// Starts the service on `cfg` (and `plant`), then the mission as [`start_when_ready`]
