@@ -381,6 +381,11 @@ pub struct ControllerConfig {
     /// `feedforward` unless set (the force less its feedback on the error, so that noise on
     /// the velocity is not read as lost efficiency), or `force` (the paper's).
     pub rho_regressor: Option<controller::config::RhoRegressor>,
+    /// The least |regressor| (N) for which eq 48 adapts an axis: unless set, a fifth of the
+    /// copter's weight (`uav_model`), so that the lateral axes of a hover, which command
+    /// only the answers to noise, are not read as losing efficiency; 0 (the paper's):
+    /// always.
+    pub rho_excitation_n: Option<f64>,
 }
 
 /// The whole configuration.
@@ -693,6 +698,16 @@ impl Config {
         if !(self.stop.shutdown_wait_s.is_finite() && self.stop.shutdown_wait_s >= 0.0) {
             return Err(invalid("stop.shutdown_wait_s", "must be >= 0 (s)"));
         }
+        if self
+            .controller
+            .rho_excitation_n
+            .is_some_and(|f| !(f.is_finite() && (0.0..=1000.0).contains(&f)))
+        {
+            return Err(invalid(
+                "controller.rho_excitation_n",
+                "must be 0..=1000 (N)",
+            ));
+        }
         if let Some(sl) = self.controller.slew {
             if !pos(sl.offset_m_s) || !pos(sl.altitude_m_s) {
                 return Err(invalid("controller.slew", "rates must be > 0 (m/s)"));
@@ -844,6 +859,26 @@ mod tests {
         let typo = "[plant]\n[controller]\nrho_regressor = \"forse\"\n";
         let e = Config::from_toml(typo, "t").unwrap_err().to_string();
         assert!(e.contains("rho_regressor") || e.contains("forse"), "{e}");
+    }
+
+    #[test]
+    fn the_efficiency_excitation_is_a_fifth_of_the_weight_unless_set() {
+        let excitation = |text: &str| {
+            Config::from_toml(text, "t").map(|c| {
+                crate::service::control::formation_config(&c, &c.mission, &c.formation)
+                    .rho_excitation_n
+            })
+        };
+        // The built-in model: 1 kg, g = 9.8.
+        let default = excitation("[plant]\n").unwrap();
+        assert!((default - 0.2 * 9.8).abs() < 1e-12, "{default}");
+        let paper = "[plant]\n[controller]\nrho_excitation_n = 0.0\n";
+        assert_eq!(excitation(paper).unwrap(), 0.0);
+        for bad in ["-1.0", "nan", "inf", "1e9"] {
+            let text = format!("[plant]\n[controller]\nrho_excitation_n = {bad}\n");
+            let e = excitation(&text).unwrap_err().to_string();
+            assert!(e.contains("controller.rho_excitation_n"), "{bad}: {e}");
+        }
     }
 
     fn one_boat(signing: &str) -> String {

@@ -385,6 +385,10 @@ pub struct FormationConfig {
     /// What s multiplies in eq 48 (Cases 1 and 2; Case 3 keeps the force).
     #[serde(default)]
     pub rho_regressor: RhoRegressor,
+    /// The least |regressor| (N) for which eq 48 adapts an axis (Cases 1 and 2); 0, the
+    /// paper's: always. See [`RhoRegressor`] for why an unexcited axis drifts.
+    #[serde(default)]
+    pub rho_excitation_n: f64,
 }
 
 /// The regressor of eq 48, d(rhohat)/dt = G_rho s ⊙ (regressor) - S_rho (rhohat - rho_0).
@@ -397,6 +401,17 @@ pub struct FormationConfig {
 /// rhotilde s (F - regressor) = -k2 m s^2 rhotilde / rhohat, which with the law's own
 /// -k2 m s^2 is -k2 m (rho / rhohat) s^2 <= 0 (rhohat stays in [rho_min, rho_max] > 0):
 /// the same bound with the gain k2 scaled by rho / rhohat.
+///
+/// What `Feedforward` keeps still answers the errors: eq 45's -r z / rhohat and the filtered
+/// reference's m dalpha_f/dt / rhohat (eq 41's -K1 Psi^-1 z inside). Where that is all an
+/// axis commands (the lateral axes of a hover), the regressor is feedback of the same noise
+/// as s and their product still has a negative mean, which drives rhohat down slowly and
+/// faster as it falls (a smaller rhohat, a stiffer loop). With
+/// [`FormationConfig::rho_excitation_n`] an axis whose |regressor| is below that force is
+/// not adapted (the leak still acts): its efficiency is not identifiable from noise.
+/// Lyapunov's derivative then keeps s rhotilde (regressor) on such an axis, at most
+/// |s| |rhotilde| rho_excitation_n with rhotilde bounded by the projection: s is
+/// ultimately bounded, as with a dead zone, instead of converging.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RhoRegressor {
@@ -458,6 +473,7 @@ impl FormationConfig {
             saturation: false,
             slew: FormationSlew::default(),
             rho_regressor: RhoRegressor::Force,
+            rho_excitation_n: 0.0,
         }
     }
 }

@@ -73,6 +73,12 @@ pub fn build_formation(
     Formation::new(formation_config(cfg, m, f)).map_err(|e| e.to_string())
 }
 
+/// The bridge's least excitation of eq 48, as a fraction of the copter's weight: well above
+/// what noise makes of a hover's lateral regressor (some 0.4 N on the 1 kg model under 20 %
+/// loss and 50 +- 30 ms), well below its vertical one (the weight); a lateral manoeuvre of
+/// 0.2 g or more is adapted.
+pub const RHO_EXCITATION_OF_WEIGHT: f64 = 0.2;
+
 /// The controller's configuration for a mission and formation: the paper's for the
 /// mission's profile and case, with the mission's reference, the formation and what
 /// `[controller]` overrides.
@@ -136,6 +142,9 @@ pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Forma
         fc.follower_target = t;
     }
     fc.rho_regressor = c.rho_regressor.unwrap_or(RhoRegressor::Feedforward);
+    fc.rho_excitation_n = c
+        .rho_excitation_n
+        .unwrap_or(RHO_EXCITATION_OF_WEIGHT * fc.uav_model.mass * fc.uav_model.g);
     fc
 }
 

@@ -115,16 +115,14 @@ pub struct UavController {
 
 impl UavController {
     pub fn new(c: &FormationConfig) -> Self {
+        let ppc = |adapt| {
+            let mut l = PpcLaw::new(c.uav_gains, c.uav_model, adapt, c.rho_regressor);
+            l.rho_excitation_n = c.rho_excitation_n;
+            Law::Ppc(l)
+        };
         let law = match c.case {
-            UavCase::Case1 => {
-                Law::Ppc(PpcLaw::new(c.uav_gains, c.uav_model, true, c.rho_regressor))
-            }
-            UavCase::Case2 => Law::Ppc(PpcLaw::new(
-                c.uav_gains,
-                c.uav_model,
-                false,
-                c.rho_regressor,
-            )),
+            UavCase::Case1 => ppc(true),
+            UavCase::Case2 => ppc(false),
             UavCase::Case3 => Law::Smc(SmcLaw::new(c.smc_gains, c.uav_gains, c.uav_model)),
         };
         let improved = c.profile == Profile::Improved;

@@ -21,6 +21,9 @@ pub struct PpcLaw {
     /// What s multiplies in eq 48.
     #[serde(default)]
     pub rho_regressor: RhoRegressor,
+    /// An axis whose |regressor| is below this (N) is not adapted by eq 48.
+    #[serde(default)]
+    pub rho_excitation_n: f64,
 }
 
 impl PpcLaw {
@@ -32,6 +35,7 @@ impl PpcLaw {
             estimates: FaultEstimates::default(),
             adapt,
             rho_regressor,
+            rho_excitation_n: 0.0,
         }
     }
 
@@ -82,15 +86,23 @@ impl PpcLaw {
         }
     }
 
-    /// What s multiplies in eq 48 ([`RhoRegressor`]), from the applied force.
+    /// What s multiplies in eq 48 ([`RhoRegressor`]), from the applied force; zero on an
+    /// axis below [`Self::rho_excitation_n`].
     fn regressor(&self, s: &Vector3<f64>, applied: &Vector3<f64>) -> Vector3<f64> {
-        match self.rho_regressor {
+        let r = match self.rho_regressor {
             RhoRegressor::Force => *applied,
             RhoRegressor::Feedforward => {
                 let feedback = self.gains.k2.component_mul(s) * self.model.mass;
                 applied + feedback.component_div(&self.estimates.rho_hat)
             }
-        }
+        };
+        r.map(|x| {
+            if x.abs() < self.rho_excitation_n {
+                0.0
+            } else {
+                x
+            }
+        })
     }
 }
 
@@ -119,6 +131,30 @@ mod tests {
         // k2 = [8, 8, 4], m = 1: + [0.8 / 0.5, -1.6 / 1, 1.2 / 2].
         let want = applied + Vector3::new(1.6, -1.6, 0.6);
         assert!((l.regressor(&s, &applied) - want).norm() < 1e-12);
+    }
+
+    #[test]
+    fn an_axis_below_the_excitation_is_not_adapted() {
+        let mut l = law();
+        l.rho_regressor = RhoRegressor::Feedforward;
+        l.rho_excitation_n = 1.0;
+        // x: 0.5 - 0.8 = -0.3 N, below 1 N; y: 2 + 1.6 = 3.6 N; z: 9.8 - 1.2 = 8.6 N.
+        let s = Vector3::new(-0.1, 0.2, -0.3);
+        let applied = Vector3::new(0.5, 2.0, 9.8);
+        let r = l.regressor(&s, &applied);
+        assert_eq!(r.x, 0.0);
+        assert!(
+            (r.y - 3.6).abs() < 1e-12 && (r.z - 8.6).abs() < 1e-12,
+            "{r:?}"
+        );
+        // Through the adaptive law: rhohat_x only leaks (it is at rho_0, so it stays).
+        let x = input(Vector3::zeros(), Vector3::zeros());
+        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let out = l.control(&x, &env, 1.0);
+        let before = l.estimates.rho_hat;
+        l.advance(0.01, &LawOutput { s, ..out }, &applied, 1.0, false);
+        assert_eq!(l.estimates.rho_hat.x, before.x);
+        assert!(l.estimates.rho_hat.y != before.y && l.estimates.rho_hat.z != before.z);
     }
 
     fn input(e: Vector3<f64>, v: Vector3<f64>) -> LawInput {
