@@ -358,7 +358,7 @@ pub struct RecordingConfig {
 }
 
 /// Controller parameters beyond the mission definition (all optional: the paper's values,
-/// but for `rho_regressor`, which is the bridge's own unless set).
+/// but for `rho_regressor` and `rho_excitation_n`, which are the bridge's own unless set).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {

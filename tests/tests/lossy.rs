@@ -68,9 +68,10 @@ fn watch(
 
 /// How long the lossy start may take to bring every vehicle's first position and attitude.
 /// A stream request and its answer both arrive with probability 0.8 x 0.8 = 0.64 here; one
-/// request is in flight per vehicle, an unanswered one holds the next for 1 s and is asked
-/// again after a back-off of 2, 4, 8 s; so a vehicle's last stream can start after 10 s
-/// (docs/reliability.md, "Starting through the loss").
+/// request is in flight per vehicle, and an unanswered one holds the next for 1 s (three
+/// times in a row, then with a back-off of 2, 4, 8 s). The streams' own test puts the p99
+/// of position and attitude at about 4.3 s; 20 s leaves room for a loaded CI machine
+/// (docs/reliability.md, "The first telemetry through the loss").
 const LOSSY_TELEMETRY: Duration = Duration::from_secs(20);
 
 fn window() -> Duration {

@@ -27,7 +27,6 @@ use std::collections::VecDeque;
 use tokio::time::{Duration, Instant};
 
 use crate::config::Config;
-use crate::frames::MissionFrame;
 use crate::handle::{
     FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavFrame, UsvFrame,
 };
@@ -368,11 +367,11 @@ impl ControlLoop {
         }
     }
 
-    /// The ages (position, attitude) of a vehicle's samples at `now`, its position read in
-    /// `frame`.
-    fn ages(&self, v: &Vehicle, frame: Option<&MissionFrame>, now: Instant) -> (f64, f64) {
+    /// The ages (position, attitude) of a vehicle's samples at `now`, its position taken at
+    /// `position` ([`Vehicle::position_time`]).
+    fn ages(&self, v: &Vehicle, position: Option<SampleTime>, now: Instant) -> (f64, f64) {
         (
-            self.age(v, v.position_time(frame), now),
+            self.age(v, position, now),
             self.age(v, v.attitude_time, now),
         )
     }
@@ -386,13 +385,14 @@ impl ControlLoop {
                 .snapshot_usv(id)
                 .ok_or_else(|| format!("no measurement of USV {id}"))?;
             if let Some(v) = reg.get(id) {
-                if let Some(t) = v.position_time(frame) {
+                let position = v.position_time(frame);
+                if let Some(t) = position {
                     let at = self.taken(v, t);
                     let f = &mut self.acc[i];
                     f.update(at, m.vel_ne, self.acc_tau_s, self.time_scale);
                     m.acc_ne = f.acc;
                 }
-                let (dt_p, dt_yaw) = self.ages(v, frame, now);
+                let (dt_p, dt_yaw) = self.ages(v, position, now);
                 m = predict_usv(&m, dt_p, dt_yaw);
                 // Only where the command is the force (in `velocity` the autopilot's loops
                 // decide what acts), and on the vehicles' own clock.
@@ -408,11 +408,14 @@ impl ControlLoop {
                 .ok_or_else(|| format!("no measurement of UAV {id}"))?;
             self.m.uav = match reg.get(id) {
                 Some(v) => {
-                    let (dt_p, dt_yaw) = self.ages(v, frame, now);
+                    let position = v.position_time(frame);
+                    let (dt_p, dt_yaw) = self.ages(v, position, now);
                     let rate = v.attitude.map_or(0.0, |a| a.yaw_rate);
                     let mut q = predict_uav(&m, dt_p, rate, dt_yaw);
                     if self.time_scale == 1.0 && self.uav.thrust_is_thrust() {
-                        self.observe_uav_model(v, frame, &m);
+                        if let Some(t) = position {
+                            self.observe_uav_model(v, t, &m);
+                        }
                         let (dv, dp) = self.uav_forced(now, dt_p);
                         let miss = self.uav_model_error.acc();
                         q.v += dv + miss * dt_p;
@@ -442,13 +445,10 @@ impl ControlLoop {
         )
     }
 
-    /// The copter's sample `m` (as measured, not carried forward) against what the model
-    /// made of the forces that acted since its previous sample (`ModelError`). The forces
-    /// that acted up to a sample were sent until one lead before it was taken.
-    fn observe_uav_model(&mut self, v: &Vehicle, frame: Option<&MissionFrame>, m: &UavMeasurement) {
-        let Some(t) = v.position_time(frame) else {
-            return;
-        };
+    /// The copter's sample `m` (as measured, not carried forward, taken at `t`) against what
+    /// the model made of the forces that acted since its previous sample (`ModelError`). The
+    /// forces that acted up to a sample were sent until one lead before it was taken.
+    fn observe_uav_model(&mut self, v: &Vehicle, t: SampleTime, m: &UavMeasurement) {
         let at = self.taken(v, t);
         let lead = v.round_trip.lead_s().unwrap_or(0.0);
         let sent = &self.uav_sent;
