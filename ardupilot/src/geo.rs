@@ -1,4 +1,4 @@
-//! The geodetic frame ArduPilot uses: flat earth around an origin.
+//! The geodetic plane ArduPilot uses: flat earth around an origin.
 //!
 //! ArduPilot converts between locations and local metres with `LOCATION_SCALING_FACTOR`
 //! (1e-7 degree of latitude = 0.011131884502145034 m) and scales longitude by
@@ -8,7 +8,7 @@
 //!
 //! * [`Geo`]: a point in degrees and metres above mean sea level.
 //! * [`GlobalInt`]: the same in MAVLink's integer units (degE7, mm).
-//! * [`GeoFrame`]: local NED (m) around an origin, to and from either.
+//! * [`GeoPlane`]: local NED (m) around an origin, to and from either.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -60,14 +60,14 @@ pub struct GlobalInt {
 
 /// Local NED (x north, y east, z down, metres) around a geodetic origin.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GeoFrame {
+pub struct GeoPlane {
     origin: Geo,
     /// cos(latitude of the origin), kept off zero so that the poles do not divide by it.
     lon_scale: f64,
 }
 
-impl GeoFrame {
-    /// The frame whose NED (0, 0, 0) is `origin`.
+impl GeoPlane {
+    /// The plane whose NED (0, 0, 0) is `origin`.
     pub fn new(origin: Geo) -> Self {
         Self {
             origin,
@@ -80,7 +80,7 @@ impl GeoFrame {
         self.origin
     }
 
-    /// A geodetic point in the frame, NED (m).
+    /// A geodetic point in the plane, NED (m).
     pub fn to_ned(&self, g: &Geo) -> Vector3<f64> {
         let dlat_e7 = (g.lat_deg - self.origin.lat_deg) * 1e7;
         let dlon_e7 = (g.lon_deg - self.origin.lon_deg) * 1e7;
@@ -112,7 +112,7 @@ impl GeoFrame {
         }
     }
 
-    /// MAVLink integers in the frame, NED (m).
+    /// MAVLink integers in the plane, NED (m).
     pub fn global_int_to_ned(&self, g: &GlobalInt) -> Vector3<f64> {
         let dlat = f64::from(g.lat) - self.origin.lat_deg * 1e7;
         let dlon = f64::from(g.lon) - self.origin.lon_deg * 1e7;
@@ -136,7 +136,7 @@ mod tests {
 
     #[test]
     fn geodetic_round_trip_and_scale() {
-        let f = GeoFrame::new(CMAC);
+        let f = GeoPlane::new(CMAC);
         assert!(f.to_ned(&CMAC).norm() < 1e-9);
         let p = Vector3::new(12.5, -7.25, -5.0);
         let back = f.to_ned(&f.to_geo(&p));
@@ -173,7 +173,7 @@ mod tests {
 
     #[test]
     fn integer_round_trip_agrees_with_the_float_path() {
-        let f = GeoFrame::new(CMAC);
+        let f = GeoPlane::new(CMAC);
         let p = Vector3::new(12.5, -7.25, -3.0);
         let g = f.to_global_int(&p);
         let back = f.global_int_to_ned(&g);

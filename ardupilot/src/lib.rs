@@ -15,9 +15,9 @@
 //! * [`signing`]: MAVLink 2 message signing on raw frames ([`signing::SigningKey`],
 //!   [`signing::Signer`], [`signing::Verifier`]); the one stateful part here (the
 //!   timestamps of each signed stream), no I/O.
-//! * [`geo`]: the flat-earth geodetic frame ArduPilot uses ([`LOCATION_SCALING_FACTOR`],
+//! * [`geo`]: the flat-earth geodetic plane ArduPilot uses ([`LOCATION_SCALING_FACTOR`],
 //!   longitude scaled by cos(latitude)): [`Geo`] points, [`GlobalInt`] integer units, and
-//!   [`GeoFrame`], local NED around an origin.
+//!   [`GeoPlane`], local NED around an origin.
 //!
 //! Message ids are not listed here: use the dialect's `X_DATA::ID`
 //! ([`mavlink::MessageData`]).
@@ -27,6 +27,6 @@ pub mod magic;
 pub mod mode;
 pub mod signing;
 
-pub use geo::{Geo, GeoFrame, GlobalInt, LOCATION_SCALING_FACTOR};
+pub use geo::{Geo, GeoPlane, GlobalInt, LOCATION_SCALING_FACTOR};
 pub use magic::{AUTOPILOT_COMPONENT, FORCE_ARM_MAGIC, GUID_OPTIONS_THRUST};
 pub use mode::{base_mode, mode_name, requires_position, Mode, VehicleKind};

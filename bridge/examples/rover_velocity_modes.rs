@@ -6,7 +6,7 @@
 //! adapter into `sitl_plant::autopilot::Plant::handle` (the same GUIDED setpoint parsing
 //! and Rover speed/steering loops the MAVLink tests reach over TCP); the measurement from
 //! the plant's state as the bridge's registry builds it (ground velocity rotated into the
-//! body frame), with the true acceleration in place of the bridge's filtered one. What the
+//! body axes), with the true acceleration in place of the bridge's filtered one. What the
 //! sockets add (latency, the stream's sampling) is measured by `tests/tests/mission.rs`.
 //!
 //! ```text
@@ -18,7 +18,7 @@
 
 use bridge::adapters::{self, RoverVelocityMode};
 use bridge::config::Config;
-use bridge::handle::UsvActuation;
+use bridge::model::UsvActuation;
 use controller::types::{FormationCommand, FormationMeasurement, UsvMeasurement};
 use controller::Profile;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, COMMAND_LONG_DATA};
@@ -97,7 +97,7 @@ fn run(mode: RoverVelocityMode, profile: Profile) -> Outcome {
             .map(|v| {
                 let s = plant.status(v).expect("boat");
                 let vel = Vector2::new(s.velocity.x, s.velocity.y);
-                let body = bridge::frames::ne_to_body(s.yaw, &vel);
+                let body = bridge::geo::ne_to_body(s.yaw, &vel);
                 let u = &plant.world.usvs[v];
                 UsvMeasurement {
                     eta: Vector3::new(s.position.x, s.position.y, s.yaw),

@@ -91,8 +91,8 @@ pub fn usv_speed_course(
         psi
     };
     let mut vx = speed;
-    if crate::frames::wrap_pi(course - psi).abs() > std::f64::consts::FRAC_PI_2 {
-        course = crate::frames::wrap_pi(course + std::f64::consts::PI);
+    if crate::geo::wrap_pi(course - psi).abs() > std::f64::consts::FRAC_PI_2 {
+        course = crate::geo::wrap_pi(course + std::f64::consts::PI);
         vx = -speed;
     }
     let v = Vector3::new(vx, 0.0, 0.0);
@@ -146,7 +146,7 @@ pub fn usv_velocity_command(
 
 /// UAV `velocity`: alpha_f, altitude up.
 pub fn uav_velocity(target: u8, time_boot_ms: u32, v_up: &Vector3<f64>) -> MavMessage {
-    let v = crate::frames::up_to_ned(v_up);
+    let v = crate::geo::up_to_ned(v_up);
     velocity_target(target, time_boot_ms, v, 0.0, 0.0, MASK_VELOCITY)
 }
 

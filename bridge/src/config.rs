@@ -10,11 +10,11 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::api::ApiConfig;
-use crate::frames::Geo;
-use crate::handle::{
+use crate::geo::Geo;
+use crate::link::Endpoint;
+use crate::model::{
     FormationDef, MissionDef, ReferenceDef, UavActuation, UsvActuation, VehicleKind,
 };
-use crate::link::Endpoint;
 use ardupilot::signing::SigningKey;
 
 /// One vehicle.
@@ -225,7 +225,7 @@ pub enum UavBreach {
 #[serde(default, deny_unknown_fields)]
 pub struct GeofenceConfig {
     pub enabled: bool,
-    /// Horizontal distance (m) from the mission frame's origin.
+    /// Horizontal distance (m) from the mission plane's origin.
     pub radius_m: f64,
     /// Height (m) above the vehicle's own origin (the copter's take-off point).
     pub ceiling_m: f64,
@@ -393,7 +393,7 @@ pub struct ControllerConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct Config {
     pub vehicles: Vec<VehicleConfig>,
-    /// The mission frame's origin; none: the first fix of any vehicle.
+    /// The mission plane's origin; none: the first fix of any vehicle.
     pub origin: Option<Geo>,
     pub mission: MissionDef,
     pub formation: FormationDef,

@@ -85,7 +85,7 @@ pub fn check(reg: &mut Registry, now: Instant, stale: Duration) -> Vec<Change> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::handle::VehicleKind;
+    use crate::model::VehicleKind;
     use crate::registry::Vehicle;
 
     #[tokio::test(start_paused = true)]

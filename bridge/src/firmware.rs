@@ -9,7 +9,7 @@ pub use ardupilot::mode::{
     ROVER_LOITER, ROVER_MANUAL, ROVER_RTL,
 };
 
-use crate::handle::VehicleKind;
+use crate::model::VehicleKind;
 
 /// The firmware a vehicle of the bridge's kind runs: a boat is a Rover, the UAV a Copter.
 impl From<VehicleKind> for ardupilot::VehicleKind {

@@ -10,7 +10,7 @@
 //! * [`registry`]: vehicles by system id, latest telemetry, link health.
 //! * [`vehicle_time`]: a vehicle's clock on ours; samples predicted to the control tick.
 //! * [`timesync`]: a link's round trip and lead from MAVLink TIMESYNC.
-//! * [`frames`]: NED <-> altitude up; the geodetic mission frame (the `ardupilot` crate's).
+//! * [`geo`]: NED <-> altitude up; the geodetic mission plane (the `ardupilot` crate's).
 //! * [`firmware`]: the autopilots' modes and parameter bits (the `ardupilot` crate's, for
 //!   the bridge's vehicle kinds).
 //! * [`mavmsg`]: the GCS's messages (heartbeat, commands, stream requests, parameters).
@@ -49,11 +49,11 @@ pub mod bench;
 pub mod config;
 pub mod failsafe;
 pub mod firmware;
-pub mod frames;
-pub mod handle;
+pub mod geo;
 pub mod link;
 pub mod mavmsg;
 pub mod mission;
+pub mod model;
 pub mod profile;
 pub mod recorder;
 pub mod registry;

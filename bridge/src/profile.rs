@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::adapters::{self, RoverVelocityMode};
 use crate::config::ScalingConfig;
 use crate::firmware::{self, Mode};
-use crate::handle::{MissionDef, UavActuation, UsvActuation, UsvCommandFrame};
+use crate::model::{MissionDef, UavActuation, UsvActuation, UsvCommandTelemetry};
 
 /// How the boats are flown.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -81,21 +81,21 @@ impl UsvProfile {
     }
 
     /// The command as the telemetry shows it.
-    pub fn telemetry(&self, c: &UsvCommand) -> UsvCommandFrame {
+    pub fn telemetry(&self, c: &UsvCommand) -> UsvCommandTelemetry {
         match self {
             Self::Velocity {
                 mode: RoverVelocityMode::TurnRate,
-            } => UsvCommandFrame::SpeedTurnRate {
+            } => UsvCommandTelemetry::SpeedTurnRate {
                 speed: c.speed,
                 turn_rate: c.turn_rate,
                 psi_r: c.psi_d,
             },
-            Self::Velocity { .. } => UsvCommandFrame::Velocity {
+            Self::Velocity { .. } => UsvCommandTelemetry::Velocity {
                 u: c.v_body.x,
                 v: c.v_body.y,
                 psi_d: c.psi_d,
             },
-            Self::Force { .. } => UsvCommandFrame::Force {
+            Self::Force { .. } => UsvCommandTelemetry::Force {
                 tau_u: c.tau.x,
                 tau_v: c.tau.y,
                 tau_r: c.tau.z,

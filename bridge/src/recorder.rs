@@ -41,8 +41,8 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 use crate::config::{Config, RecordingConfig};
-use crate::handle::{FormationDef, MissionDef};
 use crate::mission::plan::Roles;
+use crate::model::{FormationDef, MissionDef};
 
 /// Records the channel holds before the service drops them (about 10 s of a 5-vehicle
 /// mission at 100 Hz).

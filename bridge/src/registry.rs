@@ -7,7 +7,7 @@
 //! A position counts only when the vehicle has one: ArduPilot sends GLOBAL_POSITION_INT
 //! with lat = lon = 0 before its GPS fix, a boat's altitude there is not its altitude, and its
 //! EKF reports "constant position mode" until it uses GPS. So a vehicle is placed in the
-//! mission frame by its LOCAL_POSITION_NED plus the horizontal position of its EKF origin
+//! mission plane by its LOCAL_POSITION_NED plus the horizontal position of its EKF origin
 //! (GPS_GLOBAL_ORIGIN), only while its EKF (when it reports one) has an absolute horizontal
 //! position; GLOBAL_POSITION_INT is a fallback only with a 3D GPS fix and never at (0, 0).
 //! Heights are each vehicle's own: up from its EKF origin (the copter's take-off point, the
@@ -33,9 +33,9 @@ use mavlink::dialects::ardupilotmega::{
 use nalgebra::{Vector2, Vector3};
 use tokio::time::{Duration, Instant};
 
-use crate::frames::{ne_to_body, Geo, MissionFrame};
-use crate::handle::{LinkHealth, VehicleKind};
+use crate::geo::{ne_to_body, Geo, MissionPlane};
 use crate::link::Frame;
+use crate::model::{LinkHealth, VehicleKind};
 use crate::timesync::RoundTrip;
 use crate::vehicle_time::{BootClock, SampleTime};
 use mavlink::Message;
@@ -163,7 +163,7 @@ pub struct Vehicle {
     pub global: Option<GlobalSample>,
     /// GPS_GLOBAL_ORIGIN: where the vehicle's LOCAL_POSITION_NED has its origin.
     pub gps_origin: Option<Geo>,
-    /// Mission-frame NED position of the local origin, estimated from GLOBAL - LOCAL while
+    /// Mission-plane NED position of the local origin, estimated from GLOBAL - LOCAL while
     /// no GPS_GLOBAL_ORIGIN is known.
     origin_estimate: Option<Vector3<f64>>,
     pub attitude: Option<AttitudeSample>,
@@ -244,11 +244,11 @@ impl Vehicle {
         }
     }
 
-    /// Mission-frame position of this vehicle's local origin, if known: north and east, and
+    /// Mission-plane position of this vehicle's local origin, if known: north and east, and
     /// down 0 (heights are the vehicle's own, see the module doc).
-    pub fn origin_in(&self, frame: &MissionFrame) -> Option<Vector3<f64>> {
+    pub fn origin_in(&self, plane: &MissionPlane) -> Option<Vector3<f64>> {
         self.gps_origin
-            .map(|g| frame.to_ned(&g))
+            .map(|g| plane.to_ned(&g))
             .or(self.origin_estimate)
             .map(|o| Vector3::new(o.x, o.y, 0.0))
     }
@@ -266,37 +266,37 @@ impl Vehicle {
         gps && ekf
     }
 
-    /// Position (NED, mission frame; down from the vehicle's own origin) and velocity (NED),
+    /// Position (NED, mission plane; down from the vehicle's own origin) and velocity (NED),
     /// if the vehicle has one.
     pub fn position_ned(
         &self,
-        frame: Option<&MissionFrame>,
+        plane: Option<&MissionPlane>,
     ) -> Option<(Vector3<f64>, Vector3<f64>)> {
-        let frame = frame?;
+        let plane = plane?;
         if !self.has_fix() {
             return None;
         }
-        if let Some(p) = self.local_in(frame) {
+        if let Some(p) = self.local_in(plane) {
             return Some(p);
         }
         // The global fallback has no own height: above the mission origin.
-        self.global.map(|g| (frame.to_ned(&g.geo), g.v))
+        self.global.map(|g| (plane.to_ned(&g.geo), g.v))
     }
 
     /// When the sample [`Self::position_ned`] reads was taken: LOCAL_POSITION_NED's when it
     /// reads that one (the vehicle's origin known), else GLOBAL_POSITION_INT's.
-    pub fn position_time(&self, frame: Option<&MissionFrame>) -> Option<SampleTime> {
-        if self.local_in(frame?).is_some() {
+    pub fn position_time(&self, plane: Option<&MissionPlane>) -> Option<SampleTime> {
+        if self.local_in(plane?).is_some() {
             self.local_time
         } else {
             self.global_time
         }
     }
 
-    /// The local position and velocity in the mission frame, where the vehicle's origin in
+    /// The local position and velocity in the mission plane, where the vehicle's origin in
     /// it is known.
-    fn local_in(&self, frame: &MissionFrame) -> Option<(Vector3<f64>, Vector3<f64>)> {
-        let (l, o) = (self.local?, self.origin_in(frame)?);
+    fn local_in(&self, plane: &MissionPlane) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let (l, o) = (self.local?, self.origin_in(plane)?);
         Some((l.p + o, l.v))
     }
 
@@ -379,8 +379,8 @@ impl Vehicle {
         }
     }
 
-    fn update_origin_estimate(&mut self, frame: Option<&MissionFrame>) {
-        let (Some(frame), Some(l), Some(g)) = (frame, self.local, self.global) else {
+    fn update_origin_estimate(&mut self, plane: Option<&MissionPlane>) {
+        let (Some(plane), Some(l), Some(g)) = (plane, self.local, self.global) else {
             return;
         };
         // Only from samples taken together (the autopilot sends both in the same burst).
@@ -390,7 +390,7 @@ impl Vehicle {
             g.at - l.at
         };
         if dt <= Duration::from_millis(50) && valid_global(&g.geo) && self.has_fix() {
-            let est = frame.to_ned(&g.geo) - l.p;
+            let est = plane.to_ned(&g.geo) - l.p;
             self.origin_estimate = Some(match self.origin_estimate {
                 // Smooth the integer rounding of the global position.
                 Some(prev) => prev + (est - prev) * 0.05,
@@ -400,7 +400,7 @@ impl Vehicle {
     }
 
     /// Applies one decoded message received at `now`.
-    fn apply(&mut self, msg: &MavMessage, now: Instant, frame: Option<&MissionFrame>) {
+    fn apply(&mut self, msg: &MavMessage, now: Instant, plane: Option<&MissionPlane>) {
         match msg {
             MavMessage::HEARTBEAT(h) => {
                 // Only autopilot heartbeats (a GCS or companion on the same id is not the vehicle).
@@ -429,10 +429,10 @@ impl Vehicle {
                     p: Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)),
                     v: Vector3::new(f64::from(p.vx), f64::from(p.vy), f64::from(p.vz)),
                 });
-                if self.origin_in_any(frame) && self.has_fix() {
+                if self.origin_in_any(plane) && self.has_fix() {
                     self.last_position = Some(now);
                 }
-                self.update_origin_estimate(frame);
+                self.update_origin_estimate(plane);
             }
             MavMessage::GLOBAL_POSITION_INT(g) => {
                 let geo = Geo::from_int(g.lat, g.lon, g.alt);
@@ -453,10 +453,10 @@ impl Vehicle {
                     geo,
                     v: Vector3::new(f64::from(g.vx), f64::from(g.vy), f64::from(g.vz)) * 0.01,
                 });
-                if frame.is_some() && self.local.is_none() && self.has_fix() {
+                if plane.is_some() && self.local.is_none() && self.has_fix() {
                     self.last_position = Some(now);
                 }
-                self.update_origin_estimate(frame);
+                self.update_origin_estimate(plane);
             }
             MavMessage::GPS_GLOBAL_ORIGIN(o) => {
                 let geo = Geo::from_int(o.latitude, o.longitude, o.altitude);
@@ -546,8 +546,8 @@ impl Vehicle {
         }
     }
 
-    fn origin_in_any(&self, frame: Option<&MissionFrame>) -> bool {
-        frame.is_some_and(|f| self.origin_in(f).is_some())
+    fn origin_in_any(&self, plane: Option<&MissionPlane>) -> bool {
+        plane.is_some_and(|f| self.origin_in(f).is_some())
     }
 
     /// The ack of `cmd` received after `since`, if any.
@@ -581,12 +581,12 @@ fn valid_global(g: &Geo) -> bool {
     g.lat_deg.is_finite() && g.lon_deg.is_finite() && !(g.lat_deg == 0.0 && g.lon_deg == 0.0)
 }
 
-/// All vehicles, and the mission frame.
+/// All vehicles, and the mission plane.
 #[derive(Debug, Default)]
 pub struct Registry {
     pub vehicles: Vec<Vehicle>,
     by_sysid: HashMap<u8, usize>,
-    pub frame: Option<MissionFrame>,
+    pub plane: Option<MissionPlane>,
     /// Frames from systems that are not configured vehicles (GCSs, companions, strangers).
     pub foreign_frames: u64,
     /// Frames of a vehicle's system id from a component other than its autopilot (a
@@ -598,9 +598,9 @@ pub struct Registry {
 }
 
 impl Registry {
-    pub fn new(frame: Option<MissionFrame>) -> Self {
+    pub fn new(plane: Option<MissionPlane>) -> Self {
         Self {
-            frame,
+            plane,
             ..Default::default()
         }
     }
@@ -633,7 +633,7 @@ impl Registry {
             self.other_component_frames += 1;
             return None;
         }
-        let frame_ref = self.frame;
+        let plane_ref = self.plane;
         let v = &mut self.vehicles[i];
         v.seq.observe(
             frame.header.system_id,
@@ -644,7 +644,7 @@ impl Registry {
         if let Some(msg) = &frame.message {
             v.last_frame = Some(now);
             *v.arrivals.entry(msg.message_id()).or_default() += 1;
-            v.apply(msg, now, frame_ref.as_ref());
+            v.apply(msg, now, plane_ref.as_ref());
             if let (MavMessage::TIMESYNC(t), Some(epoch)) = (msg, self.timesync_epoch) {
                 if let Err(e) = v
                     .round_trip
@@ -656,7 +656,7 @@ impl Registry {
         }
         // With no configured origin, the first EKF origin (GPS_GLOBAL_ORIGIN) of any vehicle,
         // or failing that its first global position with a fix, is the mission origin.
-        if self.frame.is_none() {
+        if self.plane.is_none() {
             let v = &self.vehicles[i];
             let origin = match &frame.message {
                 Some(MavMessage::GPS_GLOBAL_ORIGIN(_)) => v.gps_origin,
@@ -666,7 +666,7 @@ impl Registry {
                 _ => None,
             };
             if let Some(o) = origin {
-                self.frame = Some(MissionFrame::new(o));
+                self.plane = Some(MissionPlane::new(o));
                 tracing::info!(
                     sysid,
                     lat = o.lat_deg,
@@ -682,7 +682,7 @@ impl Registry {
     /// zero; the service filters it).
     pub fn snapshot_usv(&self, sysid: u8) -> Option<controller::types::UsvMeasurement> {
         let v = self.get(sysid)?;
-        let (p, vel) = v.position_ned(self.frame.as_ref())?;
+        let (p, vel) = v.position_ned(self.plane.as_ref())?;
         let att = v.attitude?;
         let vel_ne = Vector2::new(vel.x, vel.y);
         // Only ground velocity is measured: nu = R1(psi)^T v_ground (the current included).
@@ -698,11 +698,11 @@ impl Registry {
     /// The controller's view of the UAV (altitude up).
     pub fn snapshot_uav(&self, sysid: u8) -> Option<controller::types::UavMeasurement> {
         let v = self.get(sysid)?;
-        let (p, vel) = v.position_ned(self.frame.as_ref())?;
+        let (p, vel) = v.position_ned(self.plane.as_ref())?;
         let yaw = v.yaw()?;
         Some(controller::types::UavMeasurement {
-            p: crate::frames::ned_to_up(&p),
-            v: crate::frames::ned_to_up(&vel),
+            p: crate::geo::ned_to_up(&p),
+            v: crate::geo::ned_to_up(&vel),
             yaw,
         })
     }
@@ -773,7 +773,7 @@ mod tests {
     #[tokio::test(start_paused = true)]
     async fn vehicle_state_origin_and_staleness() {
         let origin = Geo::from_int(-353_632_610, 1_491_652_300, 584_000);
-        let mut reg = Registry::new(Some(MissionFrame::new(origin)));
+        let mut reg = Registry::new(Some(MissionPlane::new(origin)));
         reg.add(Vehicle::new(
             2,
             VehicleKind::Usv,
@@ -803,7 +803,7 @@ mod tests {
             .unwrap()
             .contains("position"));
         // The vehicle's EKF origin is 1 m north, 2 m east of the mission origin.
-        let f = MissionFrame::new(origin);
+        let f = MissionPlane::new(origin);
         let o = f.to_geo(&Vector3::new(1.0, 2.0, 0.0));
         let og = MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
             latitude: (o.lat_deg * 1e7).round() as i32,
@@ -822,7 +822,7 @@ mod tests {
         reg.ingest(&frame(2, 3, lp), now);
         let v = reg.get(2).unwrap();
         assert_eq!(v.seq.dropped, 1);
-        let (p, vel) = v.position_ned(reg.frame.as_ref()).unwrap();
+        let (p, vel) = v.position_ned(reg.plane.as_ref()).unwrap();
         assert!((p - Vector3::new(4.0, 1.0, 0.0)).norm() < 0.02, "{p}");
         assert_eq!(vel.x, 0.5);
         assert!(v.staleness(now, Duration::from_secs(3)).is_none());
@@ -855,7 +855,7 @@ mod tests {
     #[tokio::test(start_paused = true)]
     async fn the_position_is_dated_by_the_message_it_is_read_from() {
         let origin = Geo::from_int(-353_632_610, 1_491_652_300, 584_000);
-        let mut reg = Registry::new(Some(MissionFrame::new(origin)));
+        let mut reg = Registry::new(Some(MissionPlane::new(origin)));
         reg.add(Vehicle::new(1, VehicleKind::Usv, Some(0), 0, "x".into()));
         let t0 = Instant::now();
         let mut g = global(-353_632_610, 1_491_652_300, 584_000);
@@ -870,7 +870,7 @@ mod tests {
             ..Default::default()
         });
         reg.ingest(&frame(1, 1, lp), t0 + Duration::from_millis(100));
-        let (v, f) = (reg.get(1).unwrap(), reg.frame.as_ref());
+        let (v, f) = (reg.get(1).unwrap(), reg.plane.as_ref());
         // The local origin unknown: the position is GLOBAL_POSITION_INT's, and so its time.
         let (p, _) = v.position_ned(f).unwrap();
         assert!(p.x.abs() < 0.02, "{p}");
@@ -882,7 +882,7 @@ mod tests {
             time_usec: 0,
         });
         reg.ingest(&frame(1, 2, og), t0 + Duration::from_millis(110));
-        let (v, f) = (reg.get(1).unwrap(), reg.frame.as_ref());
+        let (v, f) = (reg.get(1).unwrap(), reg.plane.as_ref());
         let (p, _) = v.position_ned(f).unwrap();
         assert!((p.x - 3.0).abs() < 0.02, "{p}");
         assert_eq!(v.position_time(f).map(|t| t.boot_ms), Some(1_100));
@@ -899,7 +899,7 @@ mod tests {
             &frame(1, 1, global(-353_632_610, 1_491_652_300, 584_000)),
             now,
         );
-        assert!(reg.frame.is_some());
+        assert!(reg.plane.is_some());
         let lp = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             x: 2.0,
             y: 3.0,
@@ -908,8 +908,8 @@ mod tests {
         });
         reg.ingest(&frame(1, 2, lp), now);
         let v = reg.get(1).unwrap();
-        let (p, _) = v.position_ned(reg.frame.as_ref()).unwrap();
-        // The vehicle is at the origin; its local frame says (2, 3): origin at (-2, -3).
+        let (p, _) = v.position_ned(reg.plane.as_ref()).unwrap();
+        // The vehicle is at the origin; its local NED says (2, 3): origin at (-2, -3).
         // Its height is its own (1.5 m above its origin), whatever the global altitude.
         assert!(p.xy().norm() < 1e-6, "{p}");
         assert_eq!(p.z, -1.5);
@@ -925,7 +925,7 @@ mod tests {
         let now = Instant::now();
         // ArduPilot before its GPS fix: lat = lon = 0 (alt 0 on the copter).
         reg.ingest(&frame(1, 0, global(0, 0, 0)), now);
-        assert!(reg.frame.is_none(), "lat = lon = 0 is not a fix");
+        assert!(reg.plane.is_none(), "lat = lon = 0 is not a fix");
         assert!(reg.get(1).unwrap().global.is_none());
         // A position, but the GPS says no fix: no origin from it.
         reg.ingest(&frame(1, 1, gps(GpsFixType::GPS_FIX_TYPE_NO_FIX)), now);
@@ -933,8 +933,8 @@ mod tests {
             &frame(1, 2, global(-353_632_610, 1_491_652_300, 584_000)),
             now,
         );
-        assert!(reg.frame.is_none());
-        // The EKF origin sets the mission frame; the EKF in constant position mode (not yet
+        assert!(reg.plane.is_none());
+        // The EKF origin sets the mission plane; the EKF in constant position mode (not yet
         // using GPS) still gives no position.
         let og = MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
             latitude: -353_632_610,
@@ -943,7 +943,7 @@ mod tests {
             time_usec: 0,
         });
         reg.ingest(&frame(1, 3, og), now);
-        assert!(reg.frame.is_some());
+        assert!(reg.plane.is_some());
         reg.ingest(&frame(1, 4, gps(GpsFixType::GPS_FIX_TYPE_3D_FIX)), now);
         let ekf = |flags| {
             MavMessage::EKF_STATUS_REPORT(
@@ -967,7 +967,7 @@ mod tests {
         });
         reg.ingest(&frame(1, 6, lp.clone()), now);
         let v = reg.get(1).unwrap();
-        assert!(v.position_ned(reg.frame.as_ref()).is_none());
+        assert!(v.position_ned(reg.plane.as_ref()).is_none());
         assert!(v.last_position.is_none(), "not a position sample");
         reg.ingest(
             &frame(
@@ -979,7 +979,7 @@ mod tests {
         );
         reg.ingest(&frame(1, 8, lp), now);
         let v = reg.get(1).unwrap();
-        let (p, _) = v.position_ned(reg.frame.as_ref()).unwrap();
+        let (p, _) = v.position_ned(reg.plane.as_ref()).unwrap();
         assert!((p.x - 1.0).abs() < 1e-6 && p.z == 0.0, "{p}");
         assert!(v.last_position.is_some());
     }

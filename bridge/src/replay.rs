@@ -229,11 +229,11 @@ fn values(m: &MavMessage) -> [f64; 3] {
 /// The name of value `k` of [`values`] for vehicle `id`'s commands.
 fn value_name(
     roles: &crate::mission::plan::Roles,
-    m: &crate::handle::MissionDef,
+    m: &crate::model::MissionDef,
     id: u8,
     k: usize,
 ) -> String {
-    use crate::handle::{UavActuation, UsvActuation};
+    use crate::model::{UavActuation, UsvActuation};
     let names: [&str; 3] = if roles.is_uav(id) {
         match m.uav_actuation {
             UavActuation::Attitude => ["roll (rad)", "pitch (rad)", "thrust (0..1)"],
@@ -457,11 +457,7 @@ fn tick_count(events: &[Stamped]) -> usize {
 /// The mission and formation of the recording's last mission line, and its configuration.
 fn last_mission(
     events: &[Stamped],
-) -> Result<(
-    Config,
-    crate::handle::MissionDef,
-    crate::handle::FormationDef,
-)> {
+) -> Result<(Config, crate::model::MissionDef, crate::model::FormationDef)> {
     let mut cfg = None;
     let mut mission = None;
     for e in events {

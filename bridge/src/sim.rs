@@ -8,7 +8,7 @@ use sitl_plant::autopilot::impair::{self, LinkChange, LinkTarget};
 use sitl_plant::autopilot::PlantHandle;
 use sitl_plant::environment::{Fault, Signal};
 
-use crate::handle::{
+use crate::model::{
     LinkDirection, LinkJitter, LinkVehicle, RequestError, SimDisturbances, SimFaults, SimLink,
 };
 

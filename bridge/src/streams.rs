@@ -369,7 +369,7 @@ impl Negotiation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::handle::VehicleKind;
+    use crate::model::VehicleKind;
     use crate::registry::Ack;
 
     const LOCAL: u32 = 32;

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use utoipa::ToSchema;
 
-use crate::handle::{
+use crate::model::{
     FormationDef, LinkVehicle, MissionDef, ReferenceDef, RequestError, SimDisturbances, SimFaults,
     SimLink,
 };

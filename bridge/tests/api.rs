@@ -21,7 +21,8 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tower::ServiceExt;
 
 use bridge::api::{self, ApiConfig};
-use bridge::handle::*;
+use bridge::model::*;
+use bridge::service::{BridgeHandle, Call};
 
 const TOKEN: &str = "test-token-0123456789";
 
@@ -94,7 +95,7 @@ struct Harness {
 
 impl Harness {
     fn new(simulated: bool) -> Self {
-        let (req_tx, mut req_rx) = mpsc::channel::<Envelope>(16);
+        let (req_tx, mut req_rx) = mpsc::channel::<Call>(16);
         let (status_tx, status_rx) = watch::channel(Arc::new(status(simulated)));
         let (mission_tx, mission_rx) = watch::channel(Arc::new(circle()));
         let (formation_tx, formation_rx) = watch::channel(Arc::new(square()));
@@ -450,7 +451,7 @@ async fn refusals_of_the_state_machine_map_to_409_and_503() {
 
 #[tokio::test]
 async fn a_stopped_service_is_503() {
-    let (req_tx, req_rx) = mpsc::channel::<Envelope>(1);
+    let (req_tx, req_rx) = mpsc::channel::<Call>(1);
     drop(req_rx);
     let h = Harness::new(true);
     let handle = BridgeHandle {
@@ -1209,17 +1210,17 @@ async fn served(h: &Harness, telemetry_rate_hz: f64) -> SocketAddr {
     addr
 }
 
-fn frame(t_s: f64) -> Arc<TelemetryFrame> {
-    Arc::new(TelemetryFrame {
+fn frame(t_s: f64) -> Arc<Telemetry> {
+    Arc::new(Telemetry {
         t_s,
         state: MissionState::Running,
-        usvs: vec![UsvFrame {
+        usvs: vec![UsvTelemetry {
             sysid: 1,
             position_ned: [t_s, 0.0],
             yaw: 0.0,
             desired_ned: [t_s, 0.1],
             error_m: 0.1,
-            command: bridge::handle::UsvCommandFrame::SpeedTurnRate {
+            command: bridge::model::UsvCommandTelemetry::SpeedTurnRate {
                 speed: 1.0,
                 turn_rate: 0.0,
                 psi_r: 0.0,
@@ -1279,7 +1280,7 @@ async fn telemetry_websocket_streams_frames_at_the_rate() {
             .expect("open")
             .unwrap();
         if let tokio_tungstenite::tungstenite::Message::Text(text) = msg {
-            let f: TelemetryFrame = serde_json::from_str(&text).unwrap();
+            let f: Telemetry = serde_json::from_str(&text).unwrap();
             frames.push(f);
         }
     }

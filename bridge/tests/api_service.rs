@@ -11,7 +11,7 @@ use serde_json::{json, Value};
 
 use bridge::api::{self, ApiConfig};
 use bridge::config::Config;
-use bridge::handle::{MissionState, TelemetryFrame};
+use bridge::model::{MissionState, Telemetry};
 
 mod common;
 
@@ -188,7 +188,7 @@ async fn the_api_flies_the_built_in_plant() {
             .expect("open")
             .expect("a message");
         if let tokio_tungstenite::tungstenite::Message::Text(text) = msg {
-            let f: TelemetryFrame = serde_json::from_str(&text).expect("a TelemetryFrame");
+            let f: Telemetry = serde_json::from_str(&text).expect("a Telemetry");
             if f.state == MissionState::Running {
                 assert_eq!(f.usvs.len(), 4);
                 assert!(f.uav.is_some());

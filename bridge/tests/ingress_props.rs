@@ -8,9 +8,9 @@
 //! * Mutations: no panic, the counters agree with what came out, the buffer stays bounded.
 //! * The registry takes every frame of a configured vehicle and counts the others foreign.
 
-use bridge::handle::VehicleKind;
 use bridge::link::codec::encode;
 use bridge::link::{Decoder, Frame};
+use bridge::model::VehicleKind;
 use bridge::registry::{Registry, Vehicle};
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, ATTITUDE_DATA,

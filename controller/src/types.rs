@@ -57,7 +57,7 @@ pub struct UsvCommand {
     pub tau: Vector3<f64>,
     /// Desired body velocity v_d = [u_d, v_d] (eq 21), after the speed limit (m/s).
     pub v_body: Vector2<f64>,
-    /// The same desired velocity in the inertial frame, R1(psi) v_d (m/s).
+    /// The same desired velocity in the inertial axes, R1(psi) v_d (m/s).
     pub v_ne: Vector2<f64>,
     /// Desired heading psi_d (rad).
     pub psi_d: f64,

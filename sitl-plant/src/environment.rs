@@ -7,7 +7,7 @@
 //! * UAV wind force d_w(t) (N, north/east/up) of the UAV dynamics (eq 10).
 //! * Sea state of a real rig (off in the paper scenario): the boats roll and pitch on the
 //!   waves ([`WaveMotion`], reported in ATTITUDE; the dynamics stay 3-DOF), and a mean wave
-//!   drift force (world frame) pushes them, which with little sideways drag opens a growing
+//!   drift force (world axes) pushes them, which with little sideways drag opens a growing
 //!   gap between heading and course.
 //! * Faults with onset times: before the onset the healthy value applies.
 //!
@@ -158,7 +158,7 @@ pub struct EnvironmentConfig {
     /// Roll and pitch of the boats on the waves (none: level).
     #[serde(default)]
     pub wave_motion: Option<WaveMotion>,
-    /// Mean wave drift force on every boat, world frame (north, east), N.
+    /// Mean wave drift force on every boat, world axes (north, east), N.
     #[serde(default)]
     pub wave_drift_n: Vector2<f64>,
 }
@@ -255,7 +255,7 @@ pub struct Environment {
     /// Roll and pitch of the boats on the waves.
     #[serde(default)]
     pub wave_motion: Option<WaveMotion>,
-    /// Mean wave drift force on every boat, world frame (north, east), N.
+    /// Mean wave drift force on every boat, world axes (north, east), N.
     #[serde(default)]
     pub wave_drift_n: Vector2<f64>,
 }
@@ -307,7 +307,7 @@ impl Environment {
         self.current.rate(t)
     }
 
-    /// delta(t) + waves(t), body frame (N, N, N m).
+    /// delta(t) + waves(t), body axes (N, N, N m).
     pub fn usv_force_at(&self, t: f64) -> Vector3<f64> {
         self.waves
             .iter()
@@ -349,9 +349,9 @@ impl Environment {
 pub struct EnvSample {
     /// V_c (north, east), m/s.
     pub current: Vector2<f64>,
-    /// delta + waves, body frame (N, N, N m).
+    /// delta + waves, body axes (N, N, N m).
     pub usv_force: Vector3<f64>,
-    /// Mean wave drift force, world frame (north, east), N.
+    /// Mean wave drift force, world axes (north, east), N.
     pub usv_drift: Vector2<f64>,
     /// d_w (north, east, up), N.
     pub wind: Vector3<f64>,

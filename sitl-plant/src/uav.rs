@@ -93,7 +93,7 @@ impl Default for UavInput {
 /// F = T [-(cos r sin p cos y + sin r sin y), -(cos r sin p sin y - sin r cos y), cos r cos p].
 ///
 /// This is the thrust term of Eq. (10) with the paper's angles (phi, theta) = (-roll, -pitch):
-/// the paper's eq 10 is written for a z-up body frame, MAVLink's angles are NED/FRD. Whoever
+/// the paper's eq 10 is written for a z-up body axes, MAVLink's angles are NED/FRD. Whoever
 /// inverts eq 12 for MAVLink must use the same sign flip.
 pub fn attitude_force(roll: f64, pitch: f64, yaw: f64, thrust: f64) -> Vector3<f64> {
     let (sr, cr) = roll.sin_cos();

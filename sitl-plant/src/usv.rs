@@ -6,7 +6,7 @@
 //! * Kinematics (the paper's eq 4 plus the current): d[x, y]/dt = R1(psi) [u, v] + V_c(t),
 //!   dpsi/dt = r.
 //! * Dynamics (eq 6): M dnu/dt = eff ⊙ tau + delta(t) - C(nu) nu - D nu, delta including the
-//!   wave drift force rotated into the body frame (zero in the paper scenario).
+//!   wave drift force rotated into the body axes (zero in the paper scenario).
 //!
 //! The input tau is held over a step (zero-order hold); delta and V_c are evaluated at the RK4
 //! stage times.
@@ -283,7 +283,7 @@ impl UsvSim {
 pub struct UsvDisturbanceTruth {
     /// Position-loop disturbance: the current V_c (north, east), m/s (what dhat_p estimates).
     pub current_ne: Vector2<f64>,
-    /// delta (waves included), body frame (N, N, N m).
+    /// delta (waves included), body axes (N, N, N m).
     pub delta: Vector3<f64>,
     /// M^-1 delta (m/s^2, m/s^2, rad/s^2): what dhat_v (first two) and dhat_r estimate.
     pub accel_body: Vector3<f64>,

@@ -15,7 +15,7 @@ use mavlink::dialects::ardupilotmega::{
     SET_ATTITUDE_TARGET_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::Vector3;
-use sitl_plant::autopilot::frame::euler_to_quaternion;
+use sitl_plant::autopilot::axes::euler_to_quaternion;
 use sitl_plant::autopilot::{PlantHandle, VehicleStatus};
 
 const T: Duration = Duration::from_secs(3);

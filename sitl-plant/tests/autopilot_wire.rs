@@ -509,8 +509,8 @@ async fn global_minus_local_position_is_the_gps_origin() {
     // Boat 1 starts at (1, 1): with EKF origins its local position reads about zero...
     assert!(l.x.abs() < 0.05 && l.y.abs() < 0.05, "{l:?}");
     // ...and global - local = origin, to about 1 cm.
-    // (North and east only: NED and the plant's world frame share them.)
-    let geo = ardupilot::GeoFrame::new(Default::default());
+    // (North and east only: NED and the plant's world axes share them.)
+    let geo = ardupilot::GeoPlane::new(Default::default());
     let gw = geo.global_int_to_ned(&ardupilot::GlobalInt {
         lat: g.lat,
         lon: g.lon,

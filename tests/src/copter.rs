@@ -6,7 +6,8 @@
 
 use std::time::Duration;
 
-use bridge::handle::{BridgeHandle, MissionState};
+use bridge::model::MissionState;
+use bridge::service::BridgeHandle;
 use sitl_plant::autopilot::PlantHandle;
 use tokio::time::Instant;
 
@@ -40,7 +41,7 @@ pub struct Track {
     pub last: [f64; 3],
     /// The highest altitude sampled (m).
     pub top_m: f64,
-    /// The farthest horizontal distance from the plant's origin (the mission frame's, where
+    /// The farthest horizontal distance from the plant's origin (the mission plane's, where
     /// the geofence is centred) sampled (m).
     pub farthest_m: f64,
     /// When the mission was first seen holding, from the start of following.

@@ -14,10 +14,11 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use bridge::config::{Config, VehicleConfig};
-use bridge::frames::Geo;
-use bridge::handle::{BridgeHandle, MissionState, Status, TelemetryFrame};
+use bridge::geo::Geo;
 use bridge::link::Endpoint;
+use bridge::model::{MissionState, Status, Telemetry};
 use bridge::service;
+use bridge::service::BridgeHandle;
 use sitl_plant::autopilot::{PlantConfig, PlantHandle};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
@@ -89,7 +90,7 @@ pub async fn wait_status(
 /// and every vehicle is disarmed; panics with what is left otherwise. The status then.
 pub async fn stop_until_disarmed(handle: &BridgeHandle, timeout: Duration) -> Arc<Status> {
     handle
-        .request(bridge::handle::Request::Stop)
+        .request(bridge::model::Request::Stop)
         .await
         .expect("stop");
     wait_status(handle, timeout, |s| {
@@ -150,7 +151,7 @@ pub async fn start_when_ready(
     .await?;
     let ready = began.elapsed();
     handle
-        .request(bridge::handle::Request::Start)
+        .request(bridge::model::Request::Start)
         .await
         .expect("start");
     let run = wait_state(handle, MissionState::Running, running).await;
@@ -217,12 +218,12 @@ pub struct Held {
     pub max_usv_error_while_held: f64,
 }
 
-/// The next telemetry frame before `deadline` (frames missed by a slow reader skipped), or
+/// The next telemetry update before `deadline` (updates missed by a slow reader skipped), or
 /// `None` at the deadline or when the service is gone.
 async fn next_frame(
-    rx: &mut tokio::sync::broadcast::Receiver<Arc<TelemetryFrame>>,
+    rx: &mut tokio::sync::broadcast::Receiver<Arc<Telemetry>>,
     deadline: tokio::time::Instant,
-) -> Option<Arc<TelemetryFrame>> {
+) -> Option<Arc<Telemetry>> {
     loop {
         match tokio::time::timeout_at(deadline, rx.recv()).await {
             Ok(Ok(f)) => return Some(f),
@@ -293,7 +294,7 @@ pub async fn steady_state(handle: &BridgeHandle, usv_tol: f64, window: Duration)
 
 /// Whether the UAV's funnel clipped or re-anchored since the last frame seen (`marks`):
 /// after a re-anchor the funnel starts again from the error, so "inside" alone would hold.
-fn funnel_restarted(marks: &mut Option<(u64, u64)>, f: &TelemetryFrame) -> bool {
+fn funnel_restarted(marks: &mut Option<(u64, u64)>, f: &Telemetry) -> bool {
     let Some(u) = &f.uav else {
         return false;
     };
@@ -303,7 +304,7 @@ fn funnel_restarted(marks: &mut Option<(u64, u64)>, f: &TelemetryFrame) -> bool 
     changed
 }
 
-fn uav_inside(f: &TelemetryFrame) -> bool {
+fn uav_inside(f: &Telemetry) -> bool {
     match &f.uav {
         Some(u) => (0..3).all(|k| u.funnel[k] > 0.0 && u.error[k].abs() < u.funnel[k]),
         None => true,

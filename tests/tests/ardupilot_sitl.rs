@@ -30,8 +30,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use bridge::config::Config;
-use bridge::handle::{MissionState, Request, VehicleKind};
 use bridge::link::Endpoint;
+use bridge::model::{MissionState, Request, VehicleKind};
 use bridge::service;
 use tests::referee::Referee;
 use tests::{wait_state, wait_status};
@@ -187,7 +187,7 @@ fn shipped_config(ports: Ports) -> Config {
 }
 
 /// Starts the mission once every vehicle has a position; returns when it runs.
-async fn start_when_positioned(h: &bridge::handle::BridgeHandle) -> tokio::time::Instant {
+async fn start_when_positioned(h: &bridge::service::BridgeHandle) -> tokio::time::Instant {
     let t_boot = tokio::time::Instant::now();
     wait_status(h, Duration::from_secs(150), |s| {
         s.vehicles.len() == 5
@@ -214,14 +214,14 @@ async fn start_when_positioned(h: &bridge::handle::BridgeHandle) -> tokio::time:
     t_start
 }
 
-/// The next telemetry frame (at most 3 s away) and the status with it; the mission must
+/// The next telemetry update (at most 3 s away) and the status with it; the mission must
 /// still be running.
 async fn next_running_frame(
-    h: &bridge::handle::BridgeHandle,
-    rx: &mut tokio::sync::broadcast::Receiver<std::sync::Arc<bridge::handle::TelemetryFrame>>,
+    h: &bridge::service::BridgeHandle,
+    rx: &mut tokio::sync::broadcast::Receiver<std::sync::Arc<bridge::model::Telemetry>>,
 ) -> (
-    std::sync::Arc<bridge::handle::TelemetryFrame>,
-    std::sync::Arc<bridge::handle::Status>,
+    std::sync::Arc<bridge::model::Telemetry>,
+    std::sync::Arc<bridge::model::Status>,
 ) {
     let f = loop {
         match tokio::time::timeout(Duration::from_secs(3), rx.recv()).await {
@@ -243,7 +243,7 @@ async fn next_running_frame(
 
 /// Stops the mission; checks that every vehicle ends disarmed, boats in HOLD, the copter
 /// in LAND.
-async fn stop_and_check(h: &bridge::handle::BridgeHandle, uav_id: Option<u8>) {
+async fn stop_and_check(h: &bridge::service::BridgeHandle, uav_id: Option<u8>) {
     let s = tests::stop_until_disarmed(h, Duration::from_secs(90)).await;
     for v in &s.vehicles {
         let want = if Some(v.sysid) == uav_id {
@@ -426,7 +426,7 @@ fn set_param(port: u16, sysid: u8, name: &str, value: f32) -> Option<f32> {
 async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
     let rig = Rig::start(ATTITUDE);
     let mut cfg = shipped_config(ATTITUDE);
-    cfg.mission.uav_actuation = bridge::handle::UavActuation::Attitude;
+    cfg.mission.uav_actuation = bridge::model::UavActuation::Attitude;
     cfg.scaling.uav_thrust_max_n =
         env_secs("ARDUPILOT_SITL_THRUST_MAX_N", cfg.scaling.uav_thrust_max_n);
     let mul = env_secs("ARDUPILOT_SITL_MOTOR_MUL", 0.7) as f32;

@@ -5,9 +5,9 @@
 use std::time::Duration;
 
 use bridge::config::{Config, VehicleConfig};
-use bridge::frames::Geo;
-use bridge::handle::{MissionState, Request, VehicleKind};
+use bridge::geo::Geo;
 use bridge::link::Endpoint;
+use bridge::model::{MissionState, Request, VehicleKind};
 use bridge::service;
 use tests::fake::{FakeBoat, REFUSAL};
 use tests::{wait_state, wait_status};

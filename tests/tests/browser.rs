@@ -339,7 +339,7 @@ async fn steps(c: &Client, addr: SocketAddr, token: &str) {
         "return document.getElementById('state').dataset.state === 'running';",
     )
     .await;
-    wait_for(c, "telemetry frames", "return window.dashboard.frames > 40 && window.dashboard.last && window.dashboard.last.uav;").await;
+    wait_for(c, "telemetry updates", "return window.dashboard.frames > 40 && window.dashboard.last && window.dashboard.last.uav;").await;
     let (p0, t0) = (canvas(c, "plot-ez").await, canvas(c, "topview").await);
     let u0 = canvas(c, "plot-usv").await;
     tokio::time::sleep(Duration::from_millis(1500)).await;

@@ -7,7 +7,7 @@
 //! and the bound, and the copter ends landed or loitering, never a fly-away: asserted on the
 //! plant's own copter state (its truth, sampled at 10 Hz), the highest altitude against the
 //! geofence ceiling, the farthest horizontal distance from the mission area (the
-//! geofence's centre, the mission frame's origin) against the geofence radius.
+//! geofence's centre, the mission plane's origin) against the geofence radius.
 //!
 //! Two directions: the horizontal push of both at +20 N north and east with the vertical
 //! one down, and the bias at +20 N on every axis with the wind +20 N north and east and the
@@ -24,7 +24,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use bridge::api::{self, ApiConfig};
-use bridge::handle::BridgeHandle;
+use bridge::service::BridgeHandle;
 use bridge::validate::Limits;
 use sitl_plant::autopilot::spawn_plant;
 use tests::copter::{follow, Track};

@@ -16,8 +16,9 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{BridgeHandle, MissionState, Request, SimFaults};
 use bridge::link::codec::{encode, Decoder};
+use bridge::model::{MissionState, Request, SimFaults};
+use bridge::service::BridgeHandle;
 #[allow(deprecated)] // SET_MODE: superseded, still sent by GCSs
 use mavlink::dialects::ardupilotmega::SET_MODE_DATA;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult};

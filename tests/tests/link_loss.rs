@@ -7,7 +7,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{MissionState, Request, RequestError};
+use bridge::model::{MissionState, Request, RequestError};
 use sitl_plant::autopilot::spawn_plant;
 use tests::{
     bridge_config, plant_config, start_mission, vehicles_with_proxy, wait_held, wait_state,

@@ -10,10 +10,11 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use ardupilot::signing::{Signer, SigningKey};
-use bridge::handle::{BridgeHandle, LinkRefusals, MissionState};
 use bridge::link::codec::encode;
 use bridge::link::{Decoder, Endpoint};
+use bridge::model::{LinkRefusals, MissionState};
 use bridge::service;
+use bridge::service::BridgeHandle;
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, GPS_GLOBAL_ORIGIN_DATA,
     HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, SYSTEM_TIME_DATA,

@@ -19,8 +19,9 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{BridgeHandle, MissionState, Request};
+use bridge::model::{MissionState, Request};
 use bridge::service;
+use bridge::service::BridgeHandle;
 use sitl_plant::autopilot::impair::{AllVehicles, Direction, LinkChange, LinkTarget};
 use sitl_plant::autopilot::spawn_plant;
 use tests::{

@@ -27,7 +27,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{UavActuation, UsvActuation};
+use bridge::model::{UavActuation, UsvActuation};
 use bridge::service;
 use sitl_plant::autopilot::spawn_plant;
 use tests::{bridge_config, plant_config, wait_held};

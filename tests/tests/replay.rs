@@ -7,7 +7,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{FormationDef, Request};
+use bridge::model::{FormationDef, Request};
 use bridge::replay::{self, ReplayArgs};
 use bridge::service;
 use controller::Profile;

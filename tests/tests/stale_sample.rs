@@ -10,7 +10,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{MissionState, TelemetryFrame, UavActuation, UsvActuation, UsvCommandFrame};
+use bridge::model::{MissionState, Telemetry, UavActuation, UsvActuation, UsvCommandTelemetry};
 use sitl_plant::autopilot::spawn_plant;
 use tests::{bridge_config, plant_config, start_mission, vehicles_with_proxy, wait_status};
 
@@ -47,12 +47,12 @@ impl Resumed {
     }
 }
 
-fn commanded_speed(c: &UsvCommandFrame) -> f64 {
+fn commanded_speed(c: &UsvCommandTelemetry) -> f64 {
     match *c {
-        UsvCommandFrame::SpeedTurnRate { speed, .. } => speed.abs(),
-        UsvCommandFrame::Velocity { u, v, .. } => u.hypot(v),
-        UsvCommandFrame::Force { tau_u, tau_v, .. } => tau_u.hypot(tau_v),
-        UsvCommandFrame::None => 0.0,
+        UsvCommandTelemetry::SpeedTurnRate { speed, .. } => speed.abs(),
+        UsvCommandTelemetry::Velocity { u, v, .. } => u.hypot(v),
+        UsvCommandTelemetry::Force { tau_u, tau_v, .. } => tau_u.hypot(tau_v),
+        UsvCommandTelemetry::None => 0.0,
     }
 }
 
@@ -62,9 +62,9 @@ fn commanded_speed(c: &UsvCommandFrame) -> f64 {
 /// last figures when it does not happen in time (a controller still paused fails here:
 /// neutral ticks neither advance the reference nor move the boats).
 async fn wait_control_resumed(
-    h: &bridge::handle::BridgeHandle,
+    h: &bridge::service::BridgeHandle,
     plant: &sitl_plant::autopilot::PlantHandle,
-    frames: &mut tokio::sync::broadcast::Receiver<Arc<TelemetryFrame>>,
+    frames: &mut tokio::sync::broadcast::Receiver<Arc<Telemetry>>,
     timeout: Duration,
 ) -> Resumed {
     let deadline = tokio::time::Instant::now() + timeout;

@@ -7,8 +7,8 @@
 //! ingested frames, after a warm-up in which the histories of the forces sent fill up.
 
 use bridge::config::Config;
-use bridge::handle::VehicleKind;
 use bridge::link::codec::Frame;
+use bridge::model::VehicleKind;
 use bridge::registry::Registry;
 use bridge::service::{fleet, plant_vehicles, ControlLoop, Tick};
 use mavlink::dialects::ardupilotmega::{

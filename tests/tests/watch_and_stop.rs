@@ -16,7 +16,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::handle::{MissionState, Request};
+use bridge::model::{MissionState, Request};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
 use mavlink::{MavConnection, MavHeader};
 use sitl_plant::autopilot::spawn_plant;
@@ -40,7 +40,7 @@ fn send_command(port: u16, target: u8, command: MavCmd, p: [f32; 7]) {
 
 /// Waits for the hold; its reason must be one of `reasons` and its alarm the matching one
 /// of `alarms`.
-async fn holds_with_alarm(h: &bridge::handle::BridgeHandle, alarms: &[&str], reasons: &[&str]) {
+async fn holds_with_alarm(h: &bridge::service::BridgeHandle, alarms: &[&str], reasons: &[&str]) {
     let s = wait_state(h, MissionState::Holding, Duration::from_secs(5))
         .await
         .unwrap_or_else(|s| panic!("not holding: {:?} {:?}", s.state, s.reason));

@@ -16,7 +16,7 @@ export class TopView {
     this.view = null; // { n, e, span }
   }
 
-  /** Takes one telemetry frame. */
+  /** Takes one telemetry update. */
   update(frame) {
     const seen = new Set();
     (frame.usvs || []).forEach((u, i) => {

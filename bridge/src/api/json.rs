@@ -107,7 +107,7 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::handle::{FormationDef, ReferenceDef};
+    use crate::model::{FormationDef, ReferenceDef};
 
     #[test]
     fn errors_name_the_field() {

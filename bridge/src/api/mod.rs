@@ -1,7 +1,7 @@
 //! The HTTP/WebSocket API under `/api/v1` and the dashboard at `/`.
 //!
 //! Routes are thin (`routes.rs`): they parse and validate ([`json`], [`crate::validate`]), send one
-//! [`crate::handle::Request`] to the mission task through the [`BridgeHandle`] and map its
+//! [`crate::model::Request`] to the mission task through the [`BridgeHandle`] and map its
 //! verdict to a status code ([`error`]); reads return the service's latest `watch` snapshots,
 //! and the telemetry WebSocket (`ws.rs`) follows the `broadcast` stream. Every mutating call
 //! needs the bearer token ([`auth`]); every request must name this server in `Host`, and the
@@ -9,7 +9,7 @@
 //! ([`openapi`]); the dashboard is embedded in the binary (`static.rs`, from `web/`).
 //!
 //! ```no_run
-//! # async fn run(handle: bridge::handle::BridgeHandle) -> std::io::Result<()> {
+//! # async fn run(handle: bridge::service::BridgeHandle) -> std::io::Result<()> {
 //! use bridge::api::{self, ApiConfig};
 //! let mut cfg = ApiConfig::default();
 //! let origin = cfg.resolve_token(); // Generated: print it, nobody else knows it
@@ -42,7 +42,7 @@ use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 
-use crate::handle::BridgeHandle;
+use crate::service::BridgeHandle;
 pub use crate::validate::Limits;
 pub use auth::TokenSource;
 pub use error::{ApiError, ErrorBody};

@@ -15,7 +15,7 @@ use utoipa::{Modify, OpenApi};
 use super::error::ErrorBody;
 use super::routes::{self, Accepted};
 use super::{ws, AppState};
-use crate::handle;
+use crate::model;
 use crate::validate::{Bound, Limits};
 
 /// The document.
@@ -47,14 +47,14 @@ use crate::validate::{Bound, Limits};
         ErrorBody,
         Accepted,
         Limits,
-        handle::Status,
-        handle::MissionDef,
-        handle::FormationDef,
-        handle::FaultReport,
-        handle::TelemetryFrame,
-        handle::SimFaults,
-        handle::SimDisturbances,
-        handle::SimLink,
+        model::Status,
+        model::MissionDef,
+        model::FormationDef,
+        model::FaultReport,
+        model::Telemetry,
+        model::SimFaults,
+        model::SimDisturbances,
+        model::SimLink,
     )),
     modifiers(&BearerAuth),
     tags(

@@ -10,7 +10,7 @@ use utoipa::ToSchema;
 use super::error::{ApiError, ErrorBody};
 use super::json::{self, ApiJson, RawBody};
 use super::AppState;
-use crate::handle::{
+use crate::model::{
     FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, SimLink, Status,
 };
 use crate::validate;

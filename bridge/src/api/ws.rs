@@ -1,4 +1,4 @@
-//! `GET /api/v1/telemetry`: the live telemetry as a WebSocket of JSON [`TelemetryFrame`]s.
+//! `GET /api/v1/telemetry`: the live telemetry as a WebSocket of JSON [`Telemetry`]s.
 //!
 //! Each client gets its own `broadcast` receiver and sends at most one frame per period
 //! (default the API's `telemetry_rate_hz`, `?rate_hz=` to ask for another within the
@@ -35,7 +35,7 @@ use utoipa::IntoParams;
 
 use super::error::{ApiError, ErrorBody};
 use super::{auth, guard, AppState};
-use crate::handle::TelemetryFrame;
+use crate::model::Telemetry;
 
 /// Query parameters of the telemetry WebSocket.
 #[derive(Debug, Deserialize, IntoParams)]
@@ -63,11 +63,11 @@ fn admit(headers: &HeaderMap, query_token: Option<&str>, token: &str) -> Result<
     }
 }
 
-/// Upgrades to a WebSocket that streams JSON `TelemetryFrame`s.
+/// Upgrades to a WebSocket that streams JSON `Telemetry`s.
 #[utoipa::path(get, path = "/api/v1/telemetry", tag = "telemetry", params(TelemetryParams),
     responses(
-        (status = 101, description = "WebSocket of JSON TelemetryFrame messages",
-            body = TelemetryFrame),
+        (status = 101, description = "WebSocket of JSON Telemetry messages",
+            body = Telemetry),
         (status = 400, description = "A malformed WebSocket handshake (no Sec-WebSocket-Key)",
             body = ErrorBody),
         (status = 401, description = "No valid token (`?token=` or Bearer)",
@@ -151,13 +151,13 @@ fn upgrade_refused(rejection: &WebSocketUpgradeRejection) -> ApiError {
 
 async fn stream(
     mut socket: WebSocket,
-    mut frames: broadcast::Receiver<Arc<TelemetryFrame>>,
+    mut frames: broadcast::Receiver<Arc<Telemetry>>,
     rate_hz: f64,
     send_timeout: Duration,
 ) {
     let mut tick = interval(Duration::from_secs_f64(1.0 / rate_hz));
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
-    let mut newest: Option<Arc<TelemetryFrame>> = None;
+    let mut newest: Option<Arc<Telemetry>> = None;
     loop {
         tokio::select! {
             frame = frames.recv() => match frame {

@@ -12,8 +12,8 @@ use mavlink::{MavHeader, MavlinkVersion};
 use serde::Serialize;
 
 use crate::config::{Config, VehicleConfig};
-use crate::handle::VehicleKind;
 use crate::link::{codec, Endpoint};
+use crate::model::VehicleKind;
 use crate::service::{self, probe::Observation};
 
 /// The vehicle the frames come from.

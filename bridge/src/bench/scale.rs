@@ -14,7 +14,7 @@ use super::process::{allowed_cpus, pin_current_thread, rss_mb};
 use super::session::Session;
 use super::stats::{slope, spread, Spread};
 use crate::config::{Config, VehicleConfig};
-use crate::frames::Geo;
+use crate::geo::Geo;
 
 /// The control rate of the scaling runs (Hz).
 pub const RATE_HZ: f64 = 50.0;
@@ -80,7 +80,7 @@ fn bridge_config(ports: &[u16]) -> Config {
     };
     cfg.vehicles = crate::service::plant_vehicles(&pc, ports);
     cfg.vehicles
-        .retain(|v: &VehicleConfig| v.kind == crate::handle::VehicleKind::Usv);
+        .retain(|v: &VehicleConfig| v.kind == crate::model::VehicleKind::Usv);
     cfg.formation.usv_offsets = offsets(cfg.vehicles.len());
     cfg.mission.control_rate_hz = RATE_HZ;
     cfg

@@ -8,7 +8,7 @@ use tokio::sync::mpsc;
 use tokio::time::Instant;
 
 use crate::config::Config;
-use crate::handle::{MissionState, Request, Status};
+use crate::model::{MissionState, Request, Status};
 use crate::service::probe::Observation;
 use crate::service::{self, Plant, Running};
 

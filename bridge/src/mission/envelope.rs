@@ -1,7 +1,7 @@
 //! The flight envelope every vehicle must stay in while the mission runs, checked from the
 //! bridge (the control law is not changed, it is guarded):
 //!
-//! * geofence (`[geofence]`): horizontal distance from the mission frame's origin within
+//! * geofence (`[geofence]`): horizontal distance from the mission plane's origin within
 //!   `radius_m`, height above the vehicle's own origin below `ceiling_m`;
 //! * divergence guard (`[failsafe]`): the controller's tracking error (a boat's formation
 //!   error |e_p|, the copter's |e|) within its bound once it has been within it since the run
@@ -174,7 +174,7 @@ fn members<'a>(
 
 fn geofence(roles: &Roles, reg: &Registry, fence: &GeofenceConfig) -> Option<Violation> {
     for v in members(roles, reg) {
-        let (r, h) = crate::mission::fence::position(v, reg.frame.as_ref());
+        let (r, h) = crate::mission::fence::position(v, reg.plane.as_ref());
         if let Some(r) = r {
             if r > fence.radius_m {
                 return Some(violation(
@@ -224,7 +224,7 @@ fn speed(roles: &Roles, reg: &Registry, fs: &FailsafeConfig) -> Option<Violation
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::handle::VehicleKind;
+    use crate::model::VehicleKind;
     use crate::registry::{LocalSample, Vehicle};
     use nalgebra::Vector3;
 

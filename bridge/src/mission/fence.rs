@@ -16,7 +16,7 @@
 
 use crate::config::{FenceAction, GeofenceConfig};
 use crate::firmware;
-use crate::frames::MissionFrame;
+use crate::geo::MissionPlane;
 use crate::mission::prepare::Step;
 use crate::registry::Vehicle;
 
@@ -30,20 +30,20 @@ pub struct Outside {
     pub above: bool,
 }
 
-/// The horizontal distance from the mission frame's origin and the height above the
+/// The horizontal distance from the mission plane's origin and the height above the
 /// vehicle's own origin, each when known.
-pub fn position(v: &Vehicle, frame: Option<&MissionFrame>) -> (Option<f64>, Option<f64>) {
-    let r = v.position_ned(frame).map(|(p, _)| p.x.hypot(p.y));
+pub fn position(v: &Vehicle, plane: Option<&MissionPlane>) -> (Option<f64>, Option<f64>) {
+    let r = v.position_ned(plane).map(|(p, _)| p.x.hypot(p.y));
     (r, v.height())
 }
 
 /// Where `v` is past `fence`, or none inside it (or its position unknown).
 pub fn outside(
     v: &Vehicle,
-    frame: Option<&MissionFrame>,
+    plane: Option<&MissionPlane>,
     fence: &GeofenceConfig,
 ) -> Option<Outside> {
-    let (r, h) = position(v, frame);
+    let (r, h) = position(v, plane);
     let radial = r.map_or(f64::NEG_INFINITY, |r| r - fence.radius_m);
     let up = h.map_or(f64::NEG_INFINITY, |h| h - fence.ceiling_m);
     let by_m = radial.max(up);

@@ -4,10 +4,10 @@
 
 use crate::config::{Config, StopConfig, UavBreach, UavStop, UsvStop};
 use crate::firmware::{self, Mode};
-use crate::frames::MissionFrame;
-use crate::handle::{FormationDef, MissionDef, ReferenceDef, VehicleKind};
+use crate::geo::MissionPlane;
 use crate::mission::prepare::{airborne, Job, Step};
 use crate::mission::watch::Expect;
+use crate::model::{FormationDef, MissionDef, ReferenceDef, VehicleKind};
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
 
@@ -165,7 +165,7 @@ impl Plan {
 /// The registry of the configured vehicles (on links `link_of[i]`) and their roles in
 /// `mission`.
 pub fn fleet(cfg: &Config, mission: &MissionDef, link_of: &[usize]) -> (Registry, Roles) {
-    let mut registry = Registry::new(cfg.origin.map(MissionFrame::new));
+    let mut registry = Registry::new(cfg.origin.map(MissionPlane::new));
     let roles = roles_of(cfg, mission);
     for (i, v) in cfg.vehicles.iter().enumerate() {
         // A boat's place in the formation; the system ids are unique (`Config::validate`).

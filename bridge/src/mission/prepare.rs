@@ -3,7 +3,7 @@
 //! each with a time-out and a reason when it fails. Polled by the service (no task of its
 //! own, so the control loop and the link events are never blocked):
 //!
-//! * `Telemetry`: heartbeat and a mission-frame position known (a real fix).
+//! * `Telemetry`: heartbeat and a mission-plane position known (a real fix).
 //! * `Mode(m)`: MAV_CMD_DO_SET_MODE (176, param1 = 1, param2 = m), confirmed from
 //!   HEARTBEAT.custom_mode.
 //! * `Param`: a bit of a parameter set or cleared (PARAM_REQUEST_READ, then PARAM_SET of the
@@ -559,7 +559,7 @@ fn poll_step(
 mod tests {
     use super::*;
     use crate::firmware::ROVER_GUIDED;
-    use crate::handle::VehicleKind;
+    use crate::model::VehicleKind;
     use crate::registry::Ack;
 
     fn vehicle() -> Vehicle {

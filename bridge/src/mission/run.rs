@@ -13,13 +13,13 @@ use tokio::time::Instant;
 use controller::status::FormationStatus;
 
 use crate::config::{FailsafeConfig, GeofenceConfig, TimeoutConfig};
-use crate::handle::{Alarm, MissionState};
 use crate::mission::envelope::Guard;
 use crate::mission::fence::{self, Escalation};
 use crate::mission::plan::Plan;
 use crate::mission::prepare::{Job, Out, Poll};
 use crate::mission::state::{self, Event};
 use crate::mission::watch::{self, Expect, Violation};
+use crate::model::{Alarm, MissionState};
 use crate::registry::Registry;
 
 /// What the running jobs are for.
@@ -333,7 +333,7 @@ impl MissionRun {
         let Some(v) = reg.get(sysid).filter(|v| v.armed && !v.lost) else {
             return false;
         };
-        let Some(out) = fence::outside(v, reg.frame.as_ref(), fence) else {
+        let Some(out) = fence::outside(v, reg.plane.as_ref(), fence) else {
             return false;
         };
         let Some((rung, below)) = self.fence.climb(out.by_m, fence) else {
@@ -433,9 +433,9 @@ mod tests {
     use crate::adapters::RoverVelocityMode;
     use crate::config::StopConfig;
     use crate::firmware;
-    use crate::handle::VehicleKind;
     use crate::mission::plan::Roles;
     use crate::mission::prepare::Step;
+    use crate::model::VehicleKind;
     use crate::profile::{UavProfile, UsvProfile};
     use crate::registry::{LocalSample, Vehicle};
     use nalgebra::Vector3;

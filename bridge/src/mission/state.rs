@@ -10,7 +10,7 @@
 //!                                 e.g. a copter still flying after an earlier stop)
 //! ```
 
-use crate::handle::MissionState;
+use crate::model::MissionState;
 
 /// What happens to the mission.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -63,7 +63,7 @@ pub fn check(e: &Expect, v: &Vehicle, since: Instant) -> Option<Violation> {
 mod tests {
     use super::*;
     use crate::firmware::{COPTER_GUIDED, ROVER_GUIDED};
-    use crate::handle::VehicleKind;
+    use crate::model::VehicleKind;
     use tokio::time::Duration;
 
     #[tokio::test(start_paused = true)]

@@ -1,6 +1,6 @@
 //! The control loop, sans-IO: one consistent snapshot of the registry, one
 //! `controller::Formation::step`, each vehicle's command through its actuation profile, and
-//! the telemetry frame of the step. A tick whose samples the failsafe found stale sends the
+//! the telemetry update of the step. A tick whose samples the failsafe found stale sends the
 //! neutral commands instead (the pause). Also the controller's construction from the mission
 //! definition and the waypoint reference.
 //!
@@ -27,10 +27,10 @@ use std::collections::VecDeque;
 use tokio::time::{Duration, Instant};
 
 use crate::config::Config;
-use crate::handle::{
-    FormationDef, MissionDef, MissionState, ReferenceDef, TelemetryFrame, UavFrame, UsvFrame,
-};
 use crate::mission::plan::Roles;
+use crate::model::{
+    FormationDef, MissionDef, MissionState, ReferenceDef, Telemetry, UavTelemetry, UsvTelemetry,
+};
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
 use crate::service::model_error::ModelError;
@@ -379,13 +379,13 @@ impl ControlLoop {
     /// One consistent snapshot of the formation into `self.m`, each sample carried forward to
     /// `now`, or why there is none.
     fn snapshot(&mut self, reg: &Registry, now: Instant) -> Result<(), String> {
-        let frame = reg.frame.as_ref();
+        let plane = reg.plane.as_ref();
         for (i, &id) in self.roles.usvs.iter().enumerate() {
             let mut m = reg
                 .snapshot_usv(id)
                 .ok_or_else(|| format!("no measurement of USV {id}"))?;
             if let Some(v) = reg.get(id) {
-                let position = v.position_time(frame);
+                let position = v.position_time(plane);
                 if let Some(t) = position {
                     let at = self.taken(v, t);
                     let f = &mut self.acc[i];
@@ -408,7 +408,7 @@ impl ControlLoop {
                 .ok_or_else(|| format!("no measurement of UAV {id}"))?;
             self.m.uav = match reg.get(id) {
                 Some(v) => {
-                    let position = v.position_time(frame);
+                    let position = v.position_time(plane);
                     let (dt_p, dt_yaw) = self.ages(v, position, now);
                     let rate = v.attitude.map_or(0.0, |a| a.yaw_rate);
                     let mut q = predict_uav(&m, dt_p, rate, dt_yaw);
@@ -599,9 +599,9 @@ impl ControlLoop {
         }
     }
 
-    /// The telemetry frame of the last tick (service time `t_s`): positions of the last
+    /// The telemetry update of the last tick (service time `t_s`): positions of the last
     /// snapshot, errors and estimates of the last step.
-    pub fn frame(&self, t_s: f64) -> TelemetryFrame {
+    pub fn telemetry(&self, t_s: f64) -> Telemetry {
         let st = self.formation.status();
         let m = &self.m;
         let usvs = self
@@ -612,7 +612,7 @@ impl ControlLoop {
             .map(|(i, &sysid)| {
                 let s = st.usvs.get(i).copied().unwrap_or_default();
                 let c = self.cmd.usvs.get(i).copied().unwrap_or_default();
-                UsvFrame {
+                UsvTelemetry {
                     sysid,
                     position_ned: [m.usvs[i].eta.x, m.usvs[i].eta.y],
                     yaw: m.usvs[i].eta.z,
@@ -624,7 +624,7 @@ impl ControlLoop {
             .collect();
         let uav = self.roles.uav.map(|sysid| {
             let u = &st.uav;
-            UavFrame {
+            UavTelemetry {
                 sysid,
                 position: v3(m.uav.p),
                 target: v3(u.target),
@@ -639,7 +639,7 @@ impl ControlLoop {
                 reanchors: u.reanchors,
             }
         });
-        TelemetryFrame {
+        Telemetry {
             t_s,
             state: MissionState::Running,
             usvs,

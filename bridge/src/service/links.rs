@@ -17,8 +17,8 @@ use mavlink::{MavHeader, MavlinkVersion, Message};
 use tokio::sync::{mpsc, watch, Notify};
 
 use crate::config::{Config, ConfigError};
-use crate::handle::LinkRefusals;
 use crate::link::{codec, Endpoint, Frame, Inbox, Link, LinkCounters, LinkEvent, Policy};
+use crate::model::LinkRefusals;
 
 /// Frames taken from one link per turn: a frame of another link waits behind at most this
 /// many of each link.

@@ -16,6 +16,7 @@
 
 pub mod clock;
 pub mod control;
+mod handle;
 pub mod links;
 mod model_error;
 pub mod plant;
@@ -26,6 +27,7 @@ pub mod ticker;
 
 pub use crate::mission::plan::{fleet, roles_of};
 pub use control::{build_formation, formation_config, ControlLoop, Tick};
+pub use handle::{BridgeHandle, Call};
 pub use plant::Plant;
 pub use task::{StartError, Summary};
 
@@ -37,7 +39,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::task::JoinHandle;
 
 use crate::config::Config;
-use crate::handle::{BridgeHandle, MissionState};
+use crate::model::MissionState;
 
 /// A running service.
 pub struct Running {
@@ -61,7 +63,7 @@ impl Running {
     /// whether every vehicle got there in time.
     pub async fn stop_vehicles(&self, wait: std::time::Duration) -> bool {
         let h = &self.handle;
-        let armed = |s: &crate::handle::Status| s.vehicles.iter().any(|v| v.armed);
+        let armed = |s: &crate::model::Status| s.vehicles.iter().any(|v| v.armed);
         let active = {
             let s = h.status.borrow();
             !matches!(s.state, MissionState::Idle | MissionState::Stopped) || armed(&s)
@@ -70,7 +72,7 @@ impl Running {
             return true;
         }
         tracing::info!("stopping the vehicles before exit");
-        if let Err(e) = h.request(crate::handle::Request::Stop).await {
+        if let Err(e) = h.request(crate::model::Request::Stop).await {
             tracing::warn!(error = %e, "stop refused");
             return false;
         }
@@ -120,7 +122,7 @@ pub fn plant_vehicles(
     cfg: &sitl_plant::autopilot::PlantConfig,
     ports: &[u16],
 ) -> Vec<crate::config::VehicleConfig> {
-    use crate::handle::VehicleKind;
+    use crate::model::VehicleKind;
     ports
         .iter()
         .enumerate()

@@ -30,7 +30,7 @@ pub const MODEL_ERROR_MAX_GAP_S: f64 = 0.2;
 pub const MODEL_ERROR_MAX: f64 = 2.0 * 9.81;
 
 /// The mean acceleration the copter's model misses (measured less modelled, m/s^2, the
-/// controller's frame).
+/// controller's axes).
 #[derive(Debug, Clone, Default)]
 pub struct ModelError {
     /// The last sample compared: its stamp on the vehicle's clock (ms), velocity.

@@ -13,13 +13,13 @@ pub type Plant = std::convert::Infallible;
 #[cfg(feature = "plant")]
 pub fn sim_request<F, Fut>(
     plant: Option<&Plant>,
-    reply: tokio::sync::oneshot::Sender<Result<(), crate::handle::RequestError>>,
+    reply: tokio::sync::oneshot::Sender<Result<(), crate::model::RequestError>>,
     f: F,
 ) where
-    F: FnOnce(Plant) -> Result<Fut, crate::handle::RequestError>,
-    Fut: std::future::Future<Output = Result<(), crate::handle::RequestError>> + Send + 'static,
+    F: FnOnce(Plant) -> Result<Fut, crate::model::RequestError>,
+    Fut: std::future::Future<Output = Result<(), crate::model::RequestError>> + Send + 'static,
 {
-    use crate::handle::RequestError;
+    use crate::model::RequestError;
     let Some(plant) = plant.cloned() else {
         let _ = reply.send(Err(RequestError::NotSimulated));
         return;

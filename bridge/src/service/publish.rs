@@ -1,6 +1,6 @@
 //! Publishing: what the clients see. The status, the fault report (estimates and alarms,
 //! each alarm with the time it was first raised), the mission and formation definitions, and
-//! the telemetry frames at the mission's telemetry rate (positions only outside Running).
+//! the telemetry updates at the mission's telemetry rate (positions only outside Running).
 //! Watch channels hold the latest of each; telemetry is a broadcast.
 
 use std::collections::HashMap;
@@ -9,11 +9,11 @@ use std::sync::Arc;
 use tokio::sync::{broadcast, watch};
 use tokio::time::{Duration, Instant};
 
-use crate::handle::{
-    Alarm, FaultReport, FormationDef, MissionDef, MissionState, Status, TelemetryFrame, UavFaults,
-    UavFrame, UsvCommandFrame, UsvFaults, UsvFrame, VehicleStatus,
-};
 use crate::mission::plan::Roles;
+use crate::model::{
+    Alarm, FaultReport, FormationDef, MissionDef, MissionState, Status, Telemetry, UavFaults,
+    UavTelemetry, UsvCommandTelemetry, UsvFaults, UsvTelemetry, VehicleStatus,
+};
 use crate::registry::Registry;
 
 use super::control::ControlLoop;
@@ -30,7 +30,7 @@ pub struct Publisher {
     pub mission: watch::Sender<Arc<MissionDef>>,
     pub formation: watch::Sender<Arc<FormationDef>>,
     pub faults: watch::Sender<Arc<FaultReport>>,
-    pub telemetry: broadcast::Sender<Arc<TelemetryFrame>>,
+    pub telemetry: broadcast::Sender<Arc<Telemetry>>,
     /// When each alarm now raised was first raised (service time, s).
     alarm_since: HashMap<String, f64>,
     /// Control ticks counted over the last second: (window start, ticks then), the rate.
@@ -61,7 +61,7 @@ impl Publisher {
     pub fn new(
         mission: MissionDef,
         formation: FormationDef,
-        telemetry: broadcast::Sender<Arc<TelemetryFrame>>,
+        telemetry: broadcast::Sender<Arc<Telemetry>>,
         simulated: bool,
         now: Instant,
     ) -> Self {
@@ -90,7 +90,7 @@ impl Publisher {
         }
     }
 
-    /// Whether a telemetry frame is due at `now` (at `rate_hz`); if so, the next one is
+    /// Whether a telemetry update is due at `now` (at `rate_hz`); if so, the next one is
     /// scheduled.
     pub fn telemetry_due(&mut self, now: Instant, rate_hz: f64) -> bool {
         if now < self.next_telemetry {
@@ -104,7 +104,7 @@ impl Publisher {
         true
     }
 
-    pub fn send_telemetry(&self, frame: TelemetryFrame) {
+    pub fn send_telemetry(&self, frame: Telemetry) {
         let _ = self.telemetry.send(Arc::new(frame));
     }
 
@@ -230,7 +230,7 @@ fn vehicle_status(v: &View<'_>) -> Vec<VehicleStatus> {
                 .custom_mode
                 .map(|m| crate::firmware::mode_name(veh.kind, m))
                 .unwrap_or_else(|| "UNKNOWN".into());
-            let pos = veh.position_ned(v.registry.frame.as_ref());
+            let pos = veh.position_ned(v.registry.plane.as_ref());
             VehicleStatus {
                 sysid: veh.sysid,
                 kind: veh.kind,
@@ -238,7 +238,7 @@ fn vehicle_status(v: &View<'_>) -> Vec<VehicleStatus> {
                 mode,
                 custom_mode: veh.custom_mode.unwrap_or(0),
                 armed: veh.armed,
-                link: crate::handle::LinkHealth {
+                link: crate::model::LinkHealth {
                     refused: v.links.refusals(veh.link),
                     ..veh.link_health(v.now, v.links.is_connected(veh.link))
                 },
@@ -250,21 +250,21 @@ fn vehicle_status(v: &View<'_>) -> Vec<VehicleStatus> {
 }
 
 /// Telemetry outside Running: positions only (desired = actual, no command).
-pub fn idle_frame(reg: &Registry, roles: &Roles, state: MissionState, t_s: f64) -> TelemetryFrame {
-    let frame_ref = reg.frame;
+pub fn idle_telemetry(reg: &Registry, roles: &Roles, state: MissionState, t_s: f64) -> Telemetry {
+    let frame_ref = reg.plane;
     let usvs = roles
         .usvs
         .iter()
         .filter_map(|&sysid| {
             let v = reg.get(sysid)?;
             let (p, _) = v.position_ned(frame_ref.as_ref())?;
-            Some(UsvFrame {
+            Some(UsvTelemetry {
                 sysid,
                 position_ned: [p.x, p.y],
                 yaw: v.yaw().unwrap_or(0.0),
                 desired_ned: [p.x, p.y],
                 error_m: 0.0,
-                command: UsvCommandFrame::None,
+                command: UsvCommandTelemetry::None,
             })
         })
         .collect();
@@ -272,7 +272,7 @@ pub fn idle_frame(reg: &Registry, roles: &Roles, state: MissionState, t_s: f64) 
         let v = reg.get(sysid)?;
         let (p, _) = v.position_ned(frame_ref.as_ref())?;
         let p = [p.x, p.y, -p.z];
-        Some(UavFrame {
+        Some(UavTelemetry {
             sysid,
             position: p,
             target: p,
@@ -287,7 +287,7 @@ pub fn idle_frame(reg: &Registry, roles: &Roles, state: MissionState, t_s: f64) 
             reanchors: 0,
         })
     });
-    TelemetryFrame {
+    Telemetry {
         t_s,
         state,
         usvs,

@@ -26,15 +26,13 @@ use tokio::time::{Duration, Instant, MissedTickBehavior};
 
 use crate::config::Config;
 use crate::failsafe::{self, Change};
-use crate::handle::{
-    Envelope, FormationDef, MissionDef, MissionState, Request, RequestError, TelemetryFrame,
-};
 use crate::link::{codec, Frame, LinkEvent};
 use crate::mavmsg::{self, GcsAccess};
 use crate::mission::plan::{fleet, roles_of, Plan, Roles};
 use crate::mission::prepare::Out;
 use crate::mission::run::{MissionRun, Outcome};
 use crate::mission::state::Event;
+use crate::model::{FormationDef, MissionDef, MissionState, Request, RequestError, Telemetry};
 use crate::recorder::{ControlEvent, Counts, Recorder, Stamped};
 use crate::registry::Registry;
 use crate::streams::{Ask, Negotiation};
@@ -42,6 +40,7 @@ use crate::validate;
 
 use super::clock::Clock;
 use super::control::{ControlLoop, Tick};
+use super::handle::Call;
 use super::links::Links;
 use super::plant::Plant;
 use super::probe::{self, Observation, Probe};
@@ -135,7 +134,7 @@ impl Service {
         plant: Option<Plant>,
         events: &mpsc::Sender<LinkEvent>,
         shutdown: &watch::Receiver<bool>,
-        telemetry: broadcast::Sender<Arc<TelemetryFrame>>,
+        telemetry: broadcast::Sender<Arc<Telemetry>>,
         observer: Option<mpsc::UnboundedSender<Observation>>,
     ) -> Result<Self, StartError> {
         let clock = Clock::start();
@@ -221,7 +220,7 @@ impl Service {
     pub async fn run(
         mut self,
         mut events: mpsc::Receiver<LinkEvent>,
-        mut requests: mpsc::Receiver<Envelope>,
+        mut requests: mpsc::Receiver<Call>,
         mut shutdown: watch::Receiver<bool>,
     ) -> Summary {
         let mut control = self.control_interval();
@@ -505,7 +504,7 @@ impl Service {
                 .publisher
                 .telemetry_due(now, self.mission.telemetry_rate_hz)
             {
-                let frame = publish::idle_frame(&self.registry, &self.plan.roles, state, t_s);
+                let frame = publish::idle_telemetry(&self.registry, &self.plan.roles, state, t_s);
                 self.publisher.send_telemetry(frame);
             }
             return None;
@@ -580,7 +579,7 @@ impl Service {
             .telemetry_due(now, self.mission.telemetry_rate_hz)
         {
             let t_s = self.clock.t_s(now);
-            self.publisher.send_telemetry(self.control.frame(t_s));
+            self.publisher.send_telemetry(self.control.telemetry(t_s));
         }
     }
 

@@ -42,14 +42,14 @@ pub struct UavTarget {
 
 /// The funnel and the path, started together from the error at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Envelope {
+pub struct Call {
     /// Time (s, measurement clock) the envelope started.
     pub t0: f64,
     pub funnel: Funnel,
     pub path: EvolutionPath,
 }
 
-impl Envelope {
+impl Call {
     pub fn start(t0: f64, e0: &Vector3<f64>, params: &FunnelParams) -> Self {
         Self {
             t0,
@@ -104,7 +104,7 @@ pub struct UavController {
     rho_0: f64,
     /// Freeze the adaptation while the force saturates (improved).
     saturation_aware: bool,
-    envelope: Option<Envelope>,
+    envelope: Option<Call>,
     /// Re-anchor the envelope when |xi_k| reaches [`REANCHOR_XI`] delta (improved).
     reanchor: bool,
     reanchors: u64,
@@ -183,7 +183,7 @@ impl UavController {
         }
         let mut env = *self
             .envelope
-            .get_or_insert_with(|| Envelope::start(t, &e, &self.funnel_params));
+            .get_or_insert_with(|| Call::start(t, &e, &self.funnel_params));
         let mut x = LawInput {
             t: t - env.t0,
             e,
@@ -202,7 +202,7 @@ impl UavController {
             // as a violation; the re-anchor is reported separately.
             self.clips += u64::from(law_out.transformed.clipped);
             self.reanchors += 1;
-            env = Envelope::start(t, &e, &self.funnel_params);
+            env = Call::start(t, &e, &self.funnel_params);
             self.envelope = Some(env);
             x.t = 0.0;
             law_out = self.control(&x, &env, delta);
@@ -250,7 +250,7 @@ impl UavController {
         };
     }
 
-    fn control(&mut self, x: &LawInput, env: &Envelope, delta: f64) -> LawOutput {
+    fn control(&mut self, x: &LawInput, env: &Call, delta: f64) -> LawOutput {
         match &mut self.law {
             Law::Ppc(l) => l.control(x, env, delta),
             Law::Smc(l) => l.control(x, env, delta),

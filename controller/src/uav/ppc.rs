@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::adaptive::FaultEstimates;
 use super::filter::CommandFilter;
 use super::transform::transform;
-use super::{Envelope, LawInput, LawOutput};
+use super::{Call, LawInput, LawOutput};
 use crate::config::{RhoRegressor, UavGains, UavModel};
 
 /// Eqs 41-45 with the adaptive laws of eqs 48-50.
@@ -40,7 +40,7 @@ impl PpcLaw {
     }
 
     /// The command of one step (before the limits) and the filter's input for `advance`.
-    pub fn control(&mut self, x: &LawInput, env: &Envelope, delta: f64) -> LawOutput {
+    pub fn control(&mut self, x: &LawInput, env: &Call, delta: f64) -> LawOutput {
         let g = &self.gains;
         let m = self.model.mass;
         let (p, dp) = env.funnel.eval(x.t);
@@ -149,7 +149,7 @@ mod tests {
         );
         // Through the adaptive law: rhohat_x only leaks (it is at rho_0, so it stays).
         let x = input(Vector3::zeros(), Vector3::zeros());
-        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let env = Call::start(0.0, &x.e, &FunnelParams::default());
         let out = l.control(&x, &env, 1.0);
         let before = l.estimates.rho_hat;
         l.advance(0.01, &LawOutput { s, ..out }, &applied, 1.0, false);
@@ -171,7 +171,7 @@ mod tests {
     fn on_target_at_rest_the_law_is_gravity_compensation() {
         let mut l = law();
         let x = input(Vector3::zeros(), Vector3::zeros());
-        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let env = Call::start(0.0, &x.e, &FunnelParams::default());
         let out = l.control(&x, &env, 1.0);
         assert!((out.force - Vector3::new(0.0, 0.0, 9.8)).norm() < 1e-12);
         assert_eq!(out.s, Vector3::zeros());
@@ -184,7 +184,7 @@ mod tests {
     fn first_step_hand_values() {
         let mut l = law();
         let x = input(Vector3::new(1.0, 0.0, 0.0), Vector3::zeros());
-        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let env = Call::start(0.0, &x.e, &FunnelParams::default());
         let out = l.control(&x, &env, 1.0);
         assert!((out.alpha - Vector3::new(-2.0 / 3.0, 0.0, 0.0)).norm() < 1e-12);
         assert!((out.s - Vector3::new(2.0 / 3.0, 0.0, 0.0)).norm() < 1e-12);
@@ -198,7 +198,7 @@ mod tests {
         let mut l = law();
         l.estimates.rho_hat = Vector3::repeat(0.5);
         let x = input(Vector3::zeros(), Vector3::zeros());
-        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let env = Call::start(0.0, &x.e, &FunnelParams::default());
         let out = l.control(&x, &env, 1.0);
         assert!((out.force.z - 19.6).abs() < 1e-12);
     }

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::adaptive::FaultEstimates;
 use super::transform::transform;
-use super::{Envelope, LawInput, LawOutput};
+use super::{Call, LawInput, LawOutput};
 use crate::config::{SmcGains, UavGains, UavModel};
 use crate::sig::{sgn, sig};
 
@@ -53,7 +53,7 @@ impl SmcLaw {
         }
     }
 
-    pub fn control(&mut self, x: &LawInput, env: &Envelope, delta: f64) -> LawOutput {
+    pub fn control(&mut self, x: &LawInput, env: &Call, delta: f64) -> LawOutput {
         let g = &self.smc;
         let m = self.model.mass;
         let de = x.v - x.target_v;
@@ -148,7 +148,7 @@ mod law_tests {
             target_v: Vector3::zeros(),
             target_a: Vector3::zeros(),
         };
-        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let env = Call::start(0.0, &x.e, &FunnelParams::default());
         let out = l.control(&x, &env, 1.0);
         assert!((out.force - Vector3::new(0.0, 0.0, 9.8)).norm() < 1e-12);
     }
@@ -170,7 +170,7 @@ mod law_tests {
             target_v: Vector3::zeros(),
             target_a: Vector3::zeros(),
         };
-        let env = Envelope::start(0.0, &x.e, &FunnelParams::default());
+        let env = Call::start(0.0, &x.e, &FunnelParams::default());
         let out = l.control(&x, &env, 1.0);
         assert!((out.s.x - 2.5).abs() < 1e-12);
         let reach = -2.0 * 2.5f64.powf(1.5) - 2.0 * 2.5f64.sqrt() - 0.3;

@@ -11,7 +11,7 @@
 //! r, so eq 21 gives [u_c, L r_c] = R1(psi)^T (dq_d/dt - u_q) with no sway part at all.
 //!
 //! The desired point of q is q_d = p_d + L h(psi_r) with psi_r = psi_d - beta, beta the
-//! filtered crab angle (the direction of the ground velocity in the body frame, atan(v / u))
+//! filtered crab angle (the direction of the ground velocity in the body axes, atan(v / u))
 //! that a current or a side force gives the boat: with psi_r the boat's own point, not only
 //! q, reaches p_d (with psi_d it keeps an offset of about L beta). The filter's rate enters
 //! dq_d/dt. A filtered measurement rather than a model of current and sway, because its only
@@ -29,7 +29,7 @@ use crate::angle::wrap_angle;
 use crate::status::UsvStatus;
 use crate::types::{UsvCommand, UsvMeasurement};
 
-/// h(psi) = [cos psi, sin psi], the body x axis in the inertial frame.
+/// h(psi) = [cos psi, sin psi], the body x axis in the inertial axes.
 pub fn heading_vector(psi: f64) -> Vector2<f64> {
     let (s, c) = psi.sin_cos();
     Vector2::new(c, s)

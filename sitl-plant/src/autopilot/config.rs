@@ -17,7 +17,7 @@ use crate::usv::{UsvFaults, UsvParams, UsvSim, UsvState};
 use crate::world::World;
 use crate::Environment;
 
-/// Where a vehicle's MAVLink local frame (LOCAL_POSITION_NED) has its origin.
+/// Where a vehicle's MAVLink local NED (LOCAL_POSITION_NED) has its origin.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum LocalOrigin {
@@ -25,7 +25,7 @@ pub enum LocalOrigin {
     /// origins of different vehicles differ (GPS_GLOBAL_ORIGIN tells where).
     #[default]
     Ekf,
-    /// The world frame's origin (the geodetic reference `home`) for every vehicle.
+    /// The world axes's origin (the geodetic reference `home`) for every vehicle.
     World,
 }
 
@@ -110,7 +110,7 @@ pub struct PlantConfig {
     /// fully actuated hull, `force` profile included). `false`: like ArduPilot's motorboat,
     /// guided modes drive surge and yaw only, so nothing holds the sway speed at zero.
     pub usv_sway_thrust: bool,
-    /// The geodetic point of the world frame's origin.
+    /// The geodetic point of the world axes's origin.
     pub home: Geo,
     pub local_origin: LocalOrigin,
     /// The `force` profile's full-scale force per axis |tau_u|, |tau_v| (N), |tau_r| (N m):

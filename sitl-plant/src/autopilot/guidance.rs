@@ -172,7 +172,7 @@ pub enum Vertical {
     Thrust(f64),
 }
 
-/// What the copter's autopilot is asked to do this step (world frame, altitude up).
+/// What the copter's autopilot is asked to do this step (world axes, altitude up).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CopterDemand {
     /// Motors stopped or idling on the ground: no thrust, level.

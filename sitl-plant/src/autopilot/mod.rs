@@ -19,10 +19,10 @@
 //! ```
 //!
 //! Layout, one concept per file (the firmware's own facts, mode numbers and names, base_mode,
-//! the geodetic frame, are the `ardupilot` crate's, shared with the bridge):
+//! the geodetic plane, are the `ardupilot` crate's, shared with the bridge):
 //!
 //! * [`config`]: [`PlantConfig`] (TOML), the world it builds.
-//! * [`frame`]: world (north, east, up) <-> NED local frames; attitude quaternions.
+//! * [`axes`]: world (north, east, up) <-> local NED; attitude quaternions.
 //! * [`clock`]: real time x speed-up, or lock-step.
 //! * [`link`]: MAVLink framing over streams and datagrams (v1 and v2 in, our version out).
 //! * [`impair`]: link impairment (loss, delay and jitter, duplication, reordering,
@@ -48,12 +48,12 @@
 //! Module dependencies go one way: `server` -> {`control`, `client`} -> `plant` ->
 //! {`vehicle`, `telemetry`, `guidance`} -> the decoders and facts below them.
 
+pub mod axes;
 pub mod client;
 pub mod clock;
 pub mod command;
 pub mod config;
 pub mod control;
-pub mod frame;
 pub mod guidance;
 pub mod impair;
 pub mod kinematics;

@@ -7,7 +7,7 @@
 //! demand through the guidance loops into the world's inputs, one world step, then the
 //! telemetry that fell due for vehicles somebody listens to.
 
-use ardupilot::{GeoFrame, VehicleKind};
+use ardupilot::{GeoPlane, VehicleKind};
 use controller::angle::wrap_angle;
 use controller::types::UsvMeasurement;
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -58,7 +58,7 @@ pub struct Plant {
     pub world: World,
     autopilots: Vec<Autopilot>,
     loops: Vec<Loops>,
-    geo: GeoFrame,
+    geo: GeoPlane,
     dt: f64,
     usv_count: usize,
     /// Boats' altitudes read relative to their start until the EKF uses GPS.
@@ -89,7 +89,7 @@ impl Plant {
             world,
             autopilots,
             loops,
-            geo: GeoFrame::new(cfg.home),
+            geo: GeoPlane::new(cfg.home),
             dt: cfg.dt(),
             usv_count: cfg.usvs,
             rover_home_alt_quirk: cfg.rover_home_alt_quirk,
@@ -125,8 +125,8 @@ impl Plant {
         self.autopilots.get(v)
     }
 
-    /// The geodetic frame of the world.
-    pub fn geo(&self) -> &GeoFrame {
+    /// The geodetic plane of the world.
+    pub fn geo(&self) -> &GeoPlane {
         &self.geo
     }
 

@@ -32,7 +32,7 @@
 // ArduPilot and pymavlink still use them: the emulator must speak them.
 #![allow(deprecated)]
 
-use ardupilot::{base_mode, GeoFrame, VehicleKind};
+use ardupilot::{base_mode, GeoPlane, VehicleKind};
 use controller::angle::{wrap_2pi, wrap_angle};
 use mavlink::dialects::ardupilotmega::{
     CopterMode, EkfStatusFlags, GpsFixType, MavAutopilot, MavLandedState, MavMessage,
@@ -44,7 +44,7 @@ use mavlink::dialects::ardupilotmega::{
 use mavlink::MessageData;
 use nalgebra::Vector3;
 
-use super::frame::{euler_to_quaternion, flip_vertical, world_to_ned};
+use super::axes::{euler_to_quaternion, flip_vertical, world_to_ned};
 
 /// Every message id [`build`] knows.
 pub const PRODUCIBLE: [u32; 13] = [
@@ -209,7 +209,7 @@ pub struct View<'a> {
     pub rates: Vector3<f64>,
     pub origin: Option<Vector3<f64>>,
     pub home: Option<Vector3<f64>>,
-    pub geo: &'a GeoFrame,
+    pub geo: &'a GeoPlane,
     /// An injected actuator fault is active now.
     pub actuator_fault: bool,
     /// Throttle, 0..1.

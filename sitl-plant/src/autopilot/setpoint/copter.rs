@@ -11,7 +11,7 @@ use mavlink::dialects::ardupilotmega::{
 use nalgebra::Vector3;
 
 use super::{read_attitude, AttitudeReading, Decoded, Expiry, Setpoint};
-use crate::autopilot::frame::{body_to_ne, flip_vertical, ned_to_world};
+use crate::autopilot::axes::{body_to_ne, flip_vertical, ned_to_world};
 use crate::autopilot::guidance::{Vertical, YawCmd};
 use crate::autopilot::kinematics::Kinematics;
 use crate::autopilot::params::Params;

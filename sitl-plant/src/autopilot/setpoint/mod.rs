@@ -2,7 +2,7 @@
 //!
 //! Layout:
 //!
-//! * this file: [`Setpoint`], a decoded target in the world frame (altitude up), [`Expiry`],
+//! * this file: [`Setpoint`], a decoded target in the world axes (altitude up), [`Expiry`],
 //!   which time-out applies to it, and [`read_attitude`], the part of SET_ATTITUDE_TARGET
 //!   both firmwares read alike (roll/pitch/yaw from the quaternion, the yaw rate when bit
 //!   0x04 is clear, the thrust).
@@ -26,10 +26,10 @@ pub mod rover;
 use mavlink::dialects::ardupilotmega::{AttitudeTargetTypemask, SET_ATTITUDE_TARGET_DATA};
 use nalgebra::{Vector2, Vector3};
 
-use super::frame::quaternion_to_euler;
+use super::axes::quaternion_to_euler;
 use super::guidance::{Vertical, YawCmd};
 
-/// A guided (or manual) target, world frame, altitude up.
+/// A guided (or manual) target, world axes, altitude up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Setpoint {
     None,

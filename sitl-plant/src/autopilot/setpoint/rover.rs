@@ -13,7 +13,7 @@ use mavlink::dialects::ardupilotmega::{
 use nalgebra::{Vector2, Vector3};
 
 use super::{read_attitude, AttitudeReading, Decoded, Expiry, Setpoint};
-use crate::autopilot::frame::body_to_ne;
+use crate::autopilot::axes::body_to_ne;
 use crate::autopilot::kinematics::Kinematics;
 use crate::autopilot::params::Params;
 

@@ -98,9 +98,9 @@ pub struct Autopilot {
     pub armed: bool,
     /// Position estimate ready (EKF using GPS).
     pub ready: bool,
-    /// EKF origin, world frame.
+    /// EKF origin, world axes.
     pub origin: Option<Vector3<f64>>,
-    /// Home, world frame.
+    /// Home, world axes.
     pub home: Option<Vector3<f64>>,
     pub setpoint: Setpoint,
     /// When the setpoint times out (simulated s).

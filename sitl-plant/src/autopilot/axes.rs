@@ -1,13 +1,13 @@
-//! Frames: the plant's world frame (x north, y east, altitude up, metres from the geodetic
-//! reference point) against MAVLink's NED local frames, and attitude quaternions.
+//! Axes: the plant's world axes (x north, y east, altitude up, metres from the geodetic
+//! reference point) against MAVLink's local NED, and attitude quaternions.
 //!
-//! * The world frame is the dynamics' frame (`crate::world::World`): north, east, up.
-//! * A vehicle's MAVLink local frame (LOCAL_POSITION_NED, SET_POSITION_TARGET_LOCAL_NED) is
-//!   NED relative to that vehicle's EKF origin, a point in the world frame (see
+//! * The world axes is the dynamics' axes (`crate::world::World`): north, east, up.
+//! * A vehicle's MAVLink local NED (LOCAL_POSITION_NED, SET_POSITION_TARGET_LOCAL_NED) is
+//!   NED relative to that vehicle's EKF origin, a point in the world axes (see
 //!   [`crate::autopilot::config::LocalOrigin`]).
-//! * Global positions: the world frame is NED around the geodetic reference with its vertical
+//! * Global positions: the world axes is NED around the geodetic reference with its vertical
 //!   flipped ([`flip_vertical`]), converted with ArduPilot's flat-earth scaling by
-//!   [`ardupilot::GeoFrame`], so that GLOBAL_POSITION_INT minus LOCAL_POSITION_NED equals
+//!   [`ardupilot::GeoPlane`], so that GLOBAL_POSITION_INT minus LOCAL_POSITION_NED equals
 //!   GPS_GLOBAL_ORIGIN as on ArduPilot.
 //! * Angles wrap with `controller::angle`.
 

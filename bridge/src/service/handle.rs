@@ -1,0 +1,40 @@
+//! The clients' handle on a running service (the HTTP/WebSocket API, the tests).
+//!
+//! Mutating requests go to the mission task as [`Request`] messages with a reply channel
+//! (never by sharing a lock with the control loop); state comes back as snapshots on `watch`
+//! channels and as a `broadcast` telemetry stream, which a slow client can only lag behind,
+//! never block.
+
+use std::sync::Arc;
+
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+
+use crate::model::{
+    FaultReport, FormationDef, MissionDef, Request, RequestError, Status, Telemetry,
+};
+
+/// A request with its reply channel.
+pub type Call = (Request, oneshot::Sender<Result<(), RequestError>>);
+
+/// The clients' handle on a running service. Cheap to clone.
+#[derive(Clone)]
+pub struct BridgeHandle {
+    pub requests: mpsc::Sender<Call>,
+    pub status: watch::Receiver<Arc<Status>>,
+    pub mission: watch::Receiver<Arc<MissionDef>>,
+    pub formation: watch::Receiver<Arc<FormationDef>>,
+    pub faults: watch::Receiver<Arc<FaultReport>>,
+    pub telemetry: broadcast::Sender<Arc<Telemetry>>,
+}
+
+impl BridgeHandle {
+    /// Sends `request` to the mission task and waits for its verdict.
+    pub async fn request(&self, request: Request) -> Result<(), RequestError> {
+        let (tx, rx) = oneshot::channel();
+        self.requests
+            .send((request, tx))
+            .await
+            .map_err(|_| RequestError::Unavailable)?;
+        rx.await.map_err(|_| RequestError::Unavailable)?
+    }
+}
