@@ -1,7 +1,7 @@
 //! The USV `velocity` profile's three ways of commanding a Rover, compared through the
 //! plant's autopilot double without sockets: deterministic, lock-step, in about a second.
 //!
-//! Each run: the bridge's own controller (`service::build_formation`, the paper's formation
+//! Each run: the bridge's own controller (`control::build_formation`, the paper's formation
 //! and circle, USV speed limit 1 m/s) at 50 Hz; each command through the bridge's own
 //! adapter into `sitl_plant::autopilot::Plant::handle` (the same GUIDED setpoint parsing
 //! and Rover speed/steering loops the MAVLink tests reach over TCP); the measurement from
@@ -61,7 +61,7 @@ fn run(mode: RoverVelocityMode, profile: Profile) -> Outcome {
         speed_max: Some(1.0),
         ..Default::default()
     });
-    let mut formation = bridge::service::build_formation(&cfg, &cfg.mission, &cfg.formation)
+    let mut formation = bridge::control::build_formation(&cfg, &cfg.mission, &cfg.formation)
         .expect("controller configuration");
     let header = MavHeader {
         system_id: 255,

@@ -851,7 +851,7 @@ mod tests {
         use controller::config::RhoRegressor;
         let formation = |text: &str| {
             let c = Config::from_toml(text, "t").unwrap();
-            crate::service::control::formation_config(&c, &c.mission, &c.formation).rho_regressor
+            crate::control::formation_config(&c, &c.mission, &c.formation).rho_regressor
         };
         assert_eq!(formation("[plant]\n"), RhoRegressor::Feedforward);
         let paper = "[plant]\n[controller]\nrho_regressor = \"force\"\n";
@@ -865,8 +865,7 @@ mod tests {
     fn the_efficiency_excitation_is_a_fifth_of_the_weight_unless_set() {
         let excitation = |text: &str| {
             Config::from_toml(text, "t").map(|c| {
-                crate::service::control::formation_config(&c, &c.mission, &c.formation)
-                    .rho_excitation_n
+                crate::control::formation_config(&c, &c.mission, &c.formation).rho_excitation_n
             })
         };
         // The built-in model: 1 kg, g = 9.8.

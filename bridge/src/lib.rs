@@ -47,6 +47,7 @@ pub mod api;
 #[cfg(feature = "plant")]
 pub mod bench;
 pub mod config;
+pub mod control;
 pub mod failsafe;
 pub mod firmware;
 pub mod geo;

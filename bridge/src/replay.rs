@@ -41,10 +41,11 @@ use mavlink::{MavlinkVersion, Message};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
+use crate::control::{formation_config, ControlLoop, Tick};
 use crate::link::{codec, Decoder, Frame};
+use crate::mission::plan::{fleet, roles_of};
 use crate::recorder::{ControlEvent, Paths, Stamped};
 use crate::service::clock::Clock;
-use crate::service::{fleet, formation_config, roles_of, ControlLoop, Tick};
 
 /// `bridge replay` arguments.
 #[derive(Debug, Clone, clap::Args)]

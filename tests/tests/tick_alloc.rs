@@ -7,10 +7,12 @@
 //! ingested frames, after a warm-up in which the histories of the forces sent fill up.
 
 use bridge::config::Config;
+use bridge::control::{ControlLoop, Tick};
 use bridge::link::codec::Frame;
+use bridge::mission::plan::fleet;
 use bridge::model::VehicleKind;
 use bridge::registry::Registry;
-use bridge::service::{fleet, plant_vehicles, ControlLoop, Tick};
+use bridge::service::plant_vehicles;
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, ATTITUDE_DATA,
     GPS_GLOBAL_ORIGIN_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,

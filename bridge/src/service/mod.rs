@@ -6,27 +6,22 @@
 //!
 //! * [`clock`]: the one clock (whole microseconds on tokio's clock).
 //! * [`links`]: the links with their per-link state (sequence, MAVLink version heard).
-//! * [`control`]: the control loop, sans-IO (`tick(now, registry) -> commands`).
 //! * [`publish`]: status, fault report and telemetry to the clients.
 //! * [`plant`]: the built-in plant behind the service (feature `plant`).
 //! * [`probe`]: the optional measurement hooks of `bridge bench` ([`start_probed`]).
 //! * [`ticker`]: the control tick's schedule (a thread on the wall clock, or tokio's timer).
-//! * the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
+//! * the control loop (`crate::control`), the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
 //!   the failsafes (`crate::failsafe`) and the recorder task (`crate::recorder`).
 
 pub mod clock;
-pub mod control;
 mod handle;
 pub mod links;
-mod model_error;
 pub mod plant;
 pub mod probe;
 pub mod publish;
 mod task;
 pub mod ticker;
 
-pub use crate::mission::plan::{fleet, roles_of};
-pub use control::{build_formation, formation_config, ControlLoop, Tick};
 pub use handle::{BridgeHandle, Call};
 pub use plant::Plant;
 pub use task::{StartError, Summary};

@@ -16,8 +16,8 @@ use crate::model::{
 };
 use crate::registry::Registry;
 
-use super::control::ControlLoop;
 use super::links::Links;
+use crate::control::ControlLoop;
 
 /// Efficiency estimate below which an axis raises an alarm.
 pub const RHO_THRESHOLD: f64 = 0.95;

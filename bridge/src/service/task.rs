@@ -39,13 +39,13 @@ use crate::streams::{Ask, Negotiation};
 use crate::validate;
 
 use super::clock::Clock;
-use super::control::{ControlLoop, Tick};
 use super::handle::Call;
 use super::links::Links;
 use super::plant::Plant;
 use super::probe::{self, Observation, Probe};
 use super::publish::{self, Publisher, View};
 use super::ticker::Ticker;
+use crate::control::{ControlLoop, Tick};
 
 /// Why the service could not start.
 #[derive(Debug, thiserror::Error)]
@@ -56,7 +56,7 @@ pub enum StartError {
     #[error("built-in plant: {0}")]
     Plant(#[from] sitl_plant::autopilot::PlantError),
     #[error("controller: {0}")]
-    Controller(String),
+    Controller(#[from] controller::formation::ConfigError),
     #[error("recording: {0}")]
     Recording(#[from] std::io::Error),
 }
@@ -145,8 +145,7 @@ impl Service {
         let formation = cfg.formation.clone();
         let (mut registry, roles) = fleet(&cfg, &mission, &link_of);
         registry.timesync_epoch = Some(clock.at_us(0));
-        let control = ControlLoop::new(&cfg, &mission, &formation, roles.clone())
-            .map_err(StartError::Controller)?;
+        let control = ControlLoop::new(&cfg, &mission, &formation, roles.clone())?;
         let recorder = match &cfg.recording.dir {
             Some(dir) => {
                 let stamp = clock.unix_start_us() / 1_000_000;
@@ -755,7 +754,7 @@ impl Service {
                 self.allowed(Event::Start)?;
                 let roles = roles_of(&self.cfg, &self.mission);
                 self.control = ControlLoop::new(&self.cfg, &self.mission, &self.formation, roles)
-                    .map_err(invalid_mission)?;
+                    .map_err(|e| invalid_mission(e.to_string()))?;
                 self.record_mission(now);
                 self.transition(Event::Start, Some("operator start".into()), now);
                 self.run.start_preparing(&self.plan, &self.registry, false);
@@ -795,7 +794,7 @@ impl Service {
                 }
                 let roles = roles_of(&self.cfg, &def);
                 self.control = ControlLoop::new(&self.cfg, &def, &self.formation, roles.clone())
-                    .map_err(invalid_mission)?;
+                    .map_err(|e| invalid_mission(e.to_string()))?;
                 self.plan = Plan::of(&self.cfg, &def, &self.formation, roles);
                 self.mission = def.clone();
                 self.record_mission(now);
@@ -809,9 +808,9 @@ impl Service {
                 // continue.
                 self.control
                     .set_formation(&def)
-                    .map_err(|message| RequestError::Invalid {
+                    .map_err(|e| RequestError::Invalid {
                         field: "formation".into(),
-                        message,
+                        message: e.to_string(),
                     })?;
                 self.record_event(
                     now,

@@ -1,4 +1,4 @@
-//! What the copter's model misses, measured: the Smith predictor of `service::control`
+//! What the copter's model misses, measured: the Smith predictor (`control::predictor`)
 //! carries a delayed sample forward with the law's own model (eq 10 with the last step's
 //! estimates: m dv/dt = rhohat ⊙ F + chat + dhat - m g e3). Where those estimates are off,
 //! so is the prediction, and the law's velocity error `s` is then taken on the prediction:
