@@ -130,7 +130,7 @@ async fn serve(config: Config) -> Result<(), (u8, String)> {
     }
     let api = if serve_api {
         let bind = api_cfg.bind;
-        let (addr, url, task) = service::serve_api(running.handle.clone(), api_cfg)
+        let (addr, url, task) = serve_dashboard(running.handle.clone(), api_cfg)
             .await
             .map_err(|e| (1, bind_error(bind, &e)))?;
         println!("API on http://{addr}/api/v1");
@@ -175,6 +175,23 @@ async fn serve(config: Config) -> Result<(), (u8, String)> {
         );
     }
     Ok(())
+}
+
+/// Serves the HTTP API and the dashboard for `handle`, the token fixed first (so a generated one can be
+/// printed); returns the bound address, the dashboard URL (with the token) and the server's
+/// task.
+async fn serve_dashboard(
+    handle: service::BridgeHandle,
+    mut api: bridge::api::ApiConfig,
+) -> std::io::Result<(
+    std::net::SocketAddr,
+    String,
+    tokio::task::JoinHandle<std::io::Result<()>>,
+)> {
+    let source = api.resolve_token();
+    tracing::info!(?source, "API token");
+    let (addr, task) = bridge::api::serve(handle, api.clone()).await?;
+    Ok((addr, api.dashboard_url(addr), task))
 }
 
 fn bind_error(addr: std::net::SocketAddr, e: &std::io::Error) -> String {

@@ -29,98 +29,24 @@ pub mod openapi;
 mod routes;
 mod ws;
 
-use std::fmt;
-use std::net::{Ipv4Addr, SocketAddr};
+use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
 use axum::{middleware, Router};
-use serde::{Deserialize, Serialize};
 use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 
+pub use crate::config::{ApiConfig, Limits};
 use crate::service::BridgeHandle;
-pub use crate::validate::Limits;
 pub use auth::TokenSource;
 pub use error::{ApiError, ErrorBody};
 pub use routes::Accepted;
 
-/// The API's configuration (config section `[api]`; every field has a default).
-#[derive(Clone, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ApiConfig {
-    /// Address to listen on: 127.0.0.1:8080 unless configured otherwise (port 0: any free).
-    pub bind: SocketAddr,
-    /// The bearer token of mutating calls; when unset, `BRIDGE_API_TOKEN`, else generated
-    /// (see [`ApiConfig::resolve_token`]).
-    pub token: Option<String>,
-    /// Default frame rate of the telemetry WebSocket (Hz).
-    pub telemetry_rate_hz: f64,
-    /// A WebSocket client that does not take a frame within this time is dropped (s).
-    pub ws_send_timeout_s: f64,
-    /// Largest request body (bytes); larger ones are a JSON 413. The largest legitimate body,
-    /// a mission of `limits.max_waypoints` waypoints, is about 40 KiB.
-    pub max_body_bytes: usize,
-    /// Largest message (and frame) a telemetry WebSocket client may send (bytes); a larger
-    /// one closes that socket. Clients only ever send pings and close frames.
-    pub ws_max_message_bytes: usize,
-    /// Most telemetry WebSocket clients at once; one more is a JSON 503.
-    pub max_ws_clients: usize,
-    /// Most open HTTP connections (WebSockets are counted by `max_ws_clients`); one more
-    /// closes the oldest that has not sent a request, so idle clients can neither exhaust the
-    /// file descriptors nor lock real clients out (`accept.rs`).
-    pub max_connections: usize,
-    /// A connection must send a request's complete header within this time of opening or of
-    /// its previous response, else it is closed (s): this is also the keep-alive idle time.
-    pub header_timeout_s: f64,
-    /// `Host` values accepted besides the bind address, 127.0.0.1, localhost and [::1] (with
-    /// the bound port): names or `name:port`, e.g. `gcs.local` when serving a LAN. Any other
-    /// `Host` is a 421, so a page from another site that rebinds its DNS name to this address
-    /// cannot read the API.
-    pub allowed_hosts: Vec<String>,
-    /// Bounds of what clients may set.
-    pub limits: Limits,
-}
-
-impl Default for ApiConfig {
-    fn default() -> Self {
-        Self {
-            bind: SocketAddr::from((Ipv4Addr::LOCALHOST, 8080)),
-            token: None,
-            telemetry_rate_hz: 20.0,
-            ws_send_timeout_s: 2.0,
-            max_body_bytes: 256 * 1024,
-            ws_max_message_bytes: 64 * 1024,
-            max_ws_clients: 32,
-            max_connections: 256,
-            header_timeout_s: 10.0,
-            allowed_hosts: Vec::new(),
-            limits: Limits::default(),
-        }
-    }
-}
-
-impl fmt::Debug for ApiConfig {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("ApiConfig")
-            .field("bind", &self.bind)
-            .field("token", &self.token.as_ref().map(|_| "<redacted>"))
-            .field("telemetry_rate_hz", &self.telemetry_rate_hz)
-            .field("ws_send_timeout_s", &self.ws_send_timeout_s)
-            .field("max_body_bytes", &self.max_body_bytes)
-            .field("ws_max_message_bytes", &self.ws_max_message_bytes)
-            .field("max_ws_clients", &self.max_ws_clients)
-            .field("max_connections", &self.max_connections)
-            .field("header_timeout_s", &self.header_timeout_s)
-            .field("allowed_hosts", &self.allowed_hosts)
-            .field("limits", &self.limits)
-            .finish()
-    }
-}
-
+/// What the API does with its configuration (the data lives in `crate::config::api`).
 impl ApiConfig {
     /// Fixes the token (configured, else `BRIDGE_API_TOKEN`, else generated) and says where it
     /// came from. Call it before [`serve`] to be able to print a generated token; [`router`]

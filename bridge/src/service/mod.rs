@@ -26,7 +26,6 @@ pub use handle::{BridgeHandle, Call};
 pub use plant::Plant;
 pub use task::{StartError, Summary};
 
-use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -204,16 +203,4 @@ pub async fn start_probed(
         shutdown: shutdown_tx,
         task,
     })
-}
-
-/// Serves the HTTP API for `handle`; returns the bound address and
-/// the dashboard URL (with the token).
-pub async fn serve_api(
-    handle: BridgeHandle,
-    mut api: crate::api::ApiConfig,
-) -> std::io::Result<(SocketAddr, String, JoinHandle<std::io::Result<()>>)> {
-    let source = api.resolve_token();
-    tracing::info!(?source, "API token");
-    let (addr, task) = crate::api::serve(handle, api.clone()).await?;
-    Ok((addr, api.dashboard_url(addr), task))
 }

@@ -7,11 +7,14 @@
 //! functions are `pub` so the mission task can apply the same rules to definitions that come
 //! from a config file. JSON cannot carry NaN or infinity, but a config file or a Rust caller
 //! can: every number is checked to be finite.
+//!
+//! * [`config`]: the configuration's own checks, and its loading (parsed, then checked).
 
-use serde::{Deserialize, Serialize};
+mod config;
+
 use thiserror::Error;
-use utoipa::ToSchema;
 
+pub use crate::config::Limits;
 use crate::model::{
     FormationDef, LinkVehicle, MissionDef, ReferenceDef, RequestError, SimDisturbances, SimFaults,
     SimLink,
@@ -39,81 +42,6 @@ impl From<Invalid> for RequestError {
         RequestError::Invalid {
             field: e.field,
             message: e.message,
-        }
-    }
-}
-
-/// The configured bounds (config section `[api.limits]`; every field has a default).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(default, deny_unknown_fields)]
-pub struct Limits {
-    /// Largest |offset| of a USV or of the UAV from the formation centre (m).
-    pub max_offset_m: f64,
-    /// Two USV offsets closer than this are the same point (m).
-    pub min_separation_m: f64,
-    /// Highest UAV altitude above the mission origin (m); the lowest is > 0.
-    pub max_altitude_m: f64,
-    /// Largest distance of a reference point (centre, start, waypoint) from the origin (m).
-    pub max_extent_m: f64,
-    /// Fastest leader reference speed (m/s), including omega * radius of a circle.
-    pub max_speed_mps: f64,
-    /// Largest |omega| of a circle (rad/s).
-    pub max_omega_rad_s: f64,
-    /// Largest circle radius (m).
-    pub max_radius_m: f64,
-    /// Most waypoints in a reference.
-    pub max_waypoints: usize,
-    /// Control loop rate range (Hz).
-    pub control_rate_hz: [f64; 2],
-    /// Telemetry rate range (Hz).
-    pub telemetry_rate_hz: [f64; 2],
-    /// Largest |bias| per axis injected into the simulated UAV (N).
-    pub max_uav_bias_n: f64,
-    /// Largest simulated ocean current (m/s).
-    pub max_current_mps: f64,
-    /// Largest simulated wind force on the UAV per axis (N).
-    pub max_wind_n: f64,
-    /// Largest upward simulated wind force on the UAV (N; `wind[2]`, up): default 4.9, half
-    /// the built-in copter's weight (1 kg, 9.8 m/s^2). The plant's wind is a force whatever
-    /// the copter's speed; one at or beyond the weight would lift a copter with its motors
-    /// stopped without end, faster and faster, where a real updraft only carries it at the
-    /// air's own speed. Below the weight, a copter whose motors stop comes down (at 0.5 g at
-    /// least with the default). Downward the ground ends any push, so `max_wind_n` bounds it.
-    pub max_updraft_n: f64,
-    /// Largest simulated USV body force disturbance per axis (N, N m).
-    pub max_usv_force: f64,
-    /// Largest |angle| of a reference (a circle's `phase`, a line's `heading`, rad); default
-    /// 2 pi * 1000. Angles are not normalised (the value sent is the value shown back); the
-    /// bound only refuses nonsense such as 1e308, whose sine and cosine carry no information
-    /// (the spacing of `f64`s there exceeds 2 pi).
-    pub max_angle_rad: f64,
-    /// Longest simulated link delay and jitter (ms).
-    pub max_link_delay_ms: f64,
-    /// Longest simulated link cut (s).
-    pub max_link_cut_s: f64,
-}
-
-impl Default for Limits {
-    fn default() -> Self {
-        Self {
-            max_offset_m: 500.0,
-            min_separation_m: 0.5,
-            max_altitude_m: 120.0,
-            max_extent_m: 10_000.0,
-            max_speed_mps: 10.0,
-            max_omega_rad_s: 1.0,
-            max_radius_m: 5_000.0,
-            max_waypoints: 1_000,
-            control_rate_hz: [1.0, 200.0],
-            telemetry_rate_hz: [0.1, 100.0],
-            max_uav_bias_n: 50.0,
-            max_current_mps: 3.0,
-            max_wind_n: 50.0,
-            max_updraft_n: 4.9,
-            max_usv_force: 500.0,
-            max_angle_rad: 2.0 * std::f64::consts::PI * 1000.0,
-            max_link_delay_ms: 10_000.0,
-            max_link_cut_s: 3_600.0,
         }
     }
 }

@@ -4,12 +4,22 @@
 //!
 //! Every section has defaults; [`Config::embedded`] is the embedded default (the built-in
 //! plant with the paper's formation: 4 boats + the copter). See `config/*.toml` for examples.
+//!
+//! The types here are data. A configuration is loaded and checked by `crate::validate`
+//! ([`Config::from_toml`], [`Config::from_file`], [`Config::validate`]: one set of checks for
+//! requests and configuration), so this layer imports neither the checks nor the API.
+//!
+//! * `api.rs`: `[api]` and its `[api.limits]` (the API serves with them, `crate::validate`
+//!   checks requests against the limits).
+
+mod api;
+
+pub use api::{ApiConfig, Limits};
 
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use crate::api::ApiConfig;
 use crate::geo::Geo;
 use crate::link::Endpoint;
 use crate::model::{
@@ -57,14 +67,14 @@ impl VehicleConfig {
     /// when that is given); the error names the field.
     pub fn signing(&self, i: usize) -> Result<Option<SigningKey>, ConfigError> {
         match (&self.signing_key, &self.signing_key_file) {
-            (Some(_), Some(_)) => Err(invalid(
+            (Some(_), Some(_)) => Err(ConfigError::invalid(
                 &format!("vehicles[{i}].signing_key"),
                 "give signing_key or signing_key_file, not both",
             )),
             (Some(k), None) => Ok(Some(k.clone())),
-            (None, Some(path)) => SigningKey::from_file(path)
-                .map(Some)
-                .map_err(|e| invalid(&format!("vehicles[{i}].signing_key_file"), e.to_string())),
+            (None, Some(path)) => SigningKey::from_file(path).map(Some).map_err(|e| {
+                ConfigError::invalid(&format!("vehicles[{i}].signing_key_file"), e.to_string())
+            }),
             (None, None) => Ok(None),
         }
     }
@@ -484,10 +494,13 @@ pub enum ConfigError {
     Invalid { field: String, message: String },
 }
 
-fn invalid(field: &str, message: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid {
-        field: field.into(),
-        message: message.into(),
+impl ConfigError {
+    /// The value of `field` cannot run, and why.
+    pub(crate) fn invalid(field: &str, message: impl Into<String>) -> Self {
+        Self::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }
 
@@ -544,209 +557,11 @@ impl Config {
             ..Default::default()
         });
     }
-
-    /// Parses TOML text (`path` names it in errors).
-    pub fn from_toml(text: &str, path: &str) -> Result<Self, ConfigError> {
-        let c: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
-            path: path.into(),
-            message: e.to_string(),
-        })?;
-        c.validate()?;
-        Ok(c)
-    }
-
-    pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        Self::from_toml(&text, &path.display().to_string())
-    }
-
-    /// Checks what the service needs before it starts.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.vehicles.is_empty() && !self.has_plant() {
-            return Err(invalid("vehicles", "no vehicles and no built-in plant"));
-        }
-        let mut ids = std::collections::HashSet::new();
-        for (i, v) in self.vehicles.iter().enumerate() {
-            if v.sysid == 0 || v.sysid == self.gcs.sysid {
-                return Err(invalid(
-                    &format!("vehicles[{i}].sysid"),
-                    "must be 1..=254 and differ from gcs.sysid",
-                ));
-            }
-            if !ids.insert(v.sysid) {
-                return Err(invalid(
-                    &format!("vehicles[{i}].sysid"),
-                    "duplicate system id",
-                ));
-            }
-            // Vehicles on one endpoint share its link, so its signing.
-            let signing = (v.signing(i)?, v.signing_link_id);
-            for (j, w) in self.vehicles[..i].iter().enumerate() {
-                if w.endpoint == v.endpoint && (w.signing(j)?, w.signing_link_id) != signing {
-                    return Err(invalid(
-                        &format!("vehicles[{i}].signing_key"),
-                        format!("vehicle {} is on the same endpoint with other signing (key or link id)", w.sysid),
-                    ));
-                }
-            }
-        }
-        let usvs = self
-            .vehicles
-            .iter()
-            .filter(|v| v.kind == VehicleKind::Usv)
-            .count();
-        let uavs = self
-            .vehicles
-            .iter()
-            .filter(|v| v.kind == VehicleKind::Uav)
-            .count();
-        if !self.vehicles.is_empty() {
-            if usvs == 0 {
-                return Err(invalid(
-                    "vehicles",
-                    "at least one USV (the leader) is needed",
-                ));
-            }
-            if uavs > 1 {
-                return Err(invalid("vehicles", "at most one UAV"));
-            }
-            if self.formation.usv_offsets.len() != usvs {
-                return Err(invalid(
-                    "formation.usv_offsets",
-                    format!(
-                        "{} offsets for {usvs} USVs",
-                        self.formation.usv_offsets.len()
-                    ),
-                ));
-            }
-        }
-        let limits = &self.api.limits;
-        crate::validate::mission(&self.mission, limits)
-            .map_err(|e| invalid(&format!("mission.{}", e.field), e.message))?;
-        // The offsets' count against the vehicles is checked above.
-        let usvs = self.formation.usv_offsets.len();
-        crate::validate::formation(&self.formation, usvs, limits)
-            .map_err(|e| invalid(&format!("formation.{}", e.field), e.message))?;
-        let pos = |x: f64| x.is_finite() && x > 0.0;
-        if !pos(self.failsafe.stale_s) {
-            return Err(invalid("failsafe.stale_s", "must be > 0"));
-        }
-        if !(pos(self.failsafe.fresh_s) && self.failsafe.fresh_s < self.failsafe.stale_s) {
-            return Err(invalid(
-                "failsafe.fresh_s",
-                "must be > 0 and below failsafe.stale_s",
-            ));
-        }
-        if !pos(self.time_scale) {
-            return Err(invalid("time_scale", "must be > 0"));
-        }
-        let f = &self.failsafe;
-        for (name, v) in [
-            ("failsafe.usv_max_error_m", f.usv_max_error_m),
-            ("failsafe.uav_max_error_m", f.uav_max_error_m),
-            ("failsafe.reanchor_window_s", f.reanchor_window_s),
-            ("failsafe.usv_max_speed_m_s", f.usv_max_speed_m_s),
-            ("failsafe.uav_max_speed_m_s", f.uav_max_speed_m_s),
-            ("geofence.radius_m", self.geofence.radius_m),
-            ("geofence.ceiling_m", self.geofence.ceiling_m),
-        ] {
-            if !pos(v) {
-                return Err(invalid(name, "must be > 0"));
-            }
-        }
-        if !pos(self.geofence.give_up_m) {
-            return Err(invalid("geofence.give_up_m", "must be > 0"));
-        }
-        if let Some(t) = self.geofence.terminate_beyond_m {
-            if !(t.is_finite() && t >= 0.0) {
-                return Err(invalid(
-                    "geofence.terminate_beyond_m",
-                    "must be finite and >= 0",
-                ));
-            }
-        }
-        if self.geofence.enabled && self.formation.altitude >= self.geofence.ceiling_m {
-            return Err(invalid(
-                "geofence.ceiling_m",
-                "must be above formation.altitude",
-            ));
-        }
-        for (name, hz) in [
-            ("streams.position_hz", self.streams.position_hz),
-            ("streams.global_hz", self.streams.global_hz),
-            ("streams.status_hz", self.streams.status_hz),
-        ] {
-            if !pos(hz) {
-                return Err(invalid(name, "must be > 0 (Hz)"));
-            }
-        }
-        for (name, v) in [
-            ("recording.max_file_mb", self.recording.max_file_mb),
-            ("recording.rotate_s", self.recording.rotate_s),
-            ("recording.max_total_mb", self.recording.max_total_mb),
-        ] {
-            if v.is_some_and(|v| !pos(v)) {
-                return Err(invalid(name, "must be > 0"));
-            }
-        }
-        if !pos(self.stop.slow_m_s) {
-            return Err(invalid("stop.slow_m_s", "must be > 0 (m/s)"));
-        }
-        if !(self.stop.shutdown_wait_s.is_finite() && self.stop.shutdown_wait_s >= 0.0) {
-            return Err(invalid("stop.shutdown_wait_s", "must be >= 0 (s)"));
-        }
-        if self
-            .controller
-            .rho_excitation_n
-            .is_some_and(|f| !(f.is_finite() && (0.0..=1000.0).contains(&f)))
-        {
-            return Err(invalid(
-                "controller.rho_excitation_n",
-                "must be 0..=1000 (N)",
-            ));
-        }
-        if let Some(sl) = self.controller.slew {
-            if !pos(sl.offset_m_s) || !pos(sl.altitude_m_s) {
-                return Err(invalid("controller.slew", "rates must be > 0 (m/s)"));
-            }
-        }
-        if !self.scaling.usv_tau_max.iter().all(|x| pos(*x)) || !pos(self.scaling.uav_thrust_max_n)
-        {
-            return Err(invalid("scaling", "every scale must be > 0"));
-        }
-        let t = &self.timeouts;
-        for (name, v) in [
-            ("ack_s", t.ack_s),
-            ("telemetry_s", t.telemetry_s),
-            ("mode_s", t.mode_s),
-            ("arm_s", t.arm_s),
-            ("param_s", t.param_s),
-            ("takeoff_s", t.takeoff_s),
-            ("land_s", t.land_s),
-        ] {
-            if !pos(v) {
-                return Err(invalid(&format!("timeouts.{name}"), "must be > 0"));
-            }
-        }
-        if t.command_attempts == 0 {
-            return Err(invalid("timeouts.command_attempts", "must be >= 1"));
-        }
-        Ok(())
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[cfg(feature = "plant")]
-    #[test]
-    fn embedded_default_validates() {
-        Config::embedded().validate().unwrap();
-    }
 
     #[test]
     fn a_partly_written_funnel_keeps_the_rest_and_a_typo_is_named() {
@@ -798,40 +613,6 @@ mod tests {
         assert_eq!(c.mission.usv_actuation, UsvActuation::Force);
         assert_eq!(c.failsafe.stale_s, 2.0);
         assert_eq!(c.gcs.sysid, 255);
-    }
-
-    #[test]
-    fn bad_configs_name_the_field() {
-        let text = r#"
-            [[vehicles]]
-            sysid = 1
-            kind = "usv"
-            endpoint = "tcpout://127.0.0.1:5760"
-            [[vehicles]]
-            sysid = 1
-            kind = "usv"
-            endpoint = "tcpout://127.0.0.1:5770"
-        "#;
-        let e = Config::from_toml(text, "t").unwrap_err().to_string();
-        assert!(e.contains("vehicles[1].sysid"), "{e}");
-        let e = Config::from_toml(
-            "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"ftp://x:1\"\n",
-            "t",
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(e.contains("unknown scheme"), "{e}");
-    }
-
-    #[test]
-    fn fresh_time_must_be_below_the_stale_time() {
-        let e = Config::from_toml("[plant]\n[failsafe]\nstale_s = 1.0\nfresh_s = 1.0\n", "t")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("failsafe.fresh_s"), "{e}");
-        let c =
-            Config::from_toml("[plant]\n[failsafe]\nstale_s = 1.0\nfresh_s = 0.2\n", "t").unwrap();
-        assert_eq!(c.failsafe.fresh_s, 0.2);
     }
 
     #[test]
