@@ -9,273 +9,33 @@
 //! ([`Config::from_toml`], [`Config::from_file`], [`Config::validate`]: one set of checks for
 //! requests and configuration), so this layer imports neither the checks nor the API.
 //!
+//! By section (every type re-exported here):
+//!
+//! * `vehicles.rs`: `[[vehicles]]`, `[gcs]` (the bridge's identity, the pass-through),
+//!   `[streams]`.
+//! * `safety.rs`: `[timeouts]`, `[failsafe]`, `[geofence]`, `[stop]`.
 //! * `api.rs`: `[api]` and its `[api.limits]` (the API serves with them, `crate::validate`
 //!   checks requests against the limits).
+//! * here: the whole [`Config`], `[scaling]`, `[recording]`, `[controller]`, the paper's
+//!   mission and formation, the embedded default.
 
 mod api;
+mod safety;
+mod vehicles;
 
 pub use api::{ApiConfig, Limits};
+pub use safety::{
+    FailsafeConfig, FenceAction, GeofenceConfig, StopConfig, TimeoutConfig, UavBreach, UavStop,
+    UsvStop,
+};
+pub use vehicles::{GcsConfig, StreamConfig, VehicleConfig};
 
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
 use crate::geo::Geo;
-use crate::link::Endpoint;
-use crate::model::{
-    FormationDef, MissionDef, ReferenceDef, UavActuation, UsvActuation, VehicleKind,
-};
-use ardupilot::signing::SigningKey;
-
-/// One vehicle.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct VehicleConfig {
-    /// MAVLink system id of the vehicle.
-    pub sysid: u8,
-    pub kind: VehicleKind,
-    /// Endpoint URL (`tcpout://127.0.0.1:5760`, `udpin://127.0.0.1:14550`, ...). Vehicles may
-    /// share one endpoint (frames are routed by system id); a frame counts only for the
-    /// vehicles of the endpoint it came on.
-    pub endpoint: Endpoint,
-    /// MAVLink 2 signing key of this vehicle's link, 64 hex digits: what we send is signed
-    /// and only frames signed with it are taken. Never printed, logged, recorded or served.
-    #[serde(default, skip_serializing)]
-    pub signing_key: Option<SigningKey>,
-    /// Or a file holding the key's 64 hex digits (not recorded either).
-    #[serde(default, skip_serializing)]
-    pub signing_key_file: Option<PathBuf>,
-    /// The link id of our signatures on this link (0..=255).
-    #[serde(default)]
-    pub signing_link_id: u8,
-}
-
-impl VehicleConfig {
-    /// A vehicle on `endpoint` whose link does not sign.
-    pub fn new(sysid: u8, kind: VehicleKind, endpoint: Endpoint) -> Self {
-        Self {
-            sysid,
-            kind,
-            endpoint,
-            signing_key: None,
-            signing_key_file: None,
-            signing_link_id: 0,
-        }
-    }
-
-    /// The signing key of this vehicle's link, if it signs (read from `signing_key_file`
-    /// when that is given); the error names the field.
-    pub fn signing(&self, i: usize) -> Result<Option<SigningKey>, ConfigError> {
-        match (&self.signing_key, &self.signing_key_file) {
-            (Some(_), Some(_)) => Err(ConfigError::invalid(
-                &format!("vehicles[{i}].signing_key"),
-                "give signing_key or signing_key_file, not both",
-            )),
-            (Some(k), None) => Ok(Some(k.clone())),
-            (None, Some(path)) => SigningKey::from_file(path).map(Some).map_err(|e| {
-                ConfigError::invalid(&format!("vehicles[{i}].signing_key_file"), e.to_string())
-            }),
-            (None, None) => Ok(None),
-        }
-    }
-}
-
-/// The bridge's own MAVLink identity.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GcsConfig {
-    /// System id (ArduPilot's GCS failsafe counts heartbeats from SYSID_MYGCS, 255).
-    pub sysid: u8,
-    /// Component id (MAV_COMP_ID_MISSIONPLANNER = 190).
-    pub component: u8,
-    /// Optional GCS endpoints (QGroundControl, MAVProxy) that get every vehicle frame and
-    /// whose frames are routed to the vehicle they target.
-    pub passthrough: Vec<Endpoint>,
-    /// The GCS system ids whose pass-through frames may change a vehicle (commands, modes,
-    /// setpoints, RC, parameter and mission writes: `mavmsg::gcs_access`); every other GCS
-    /// is read-only (telemetry, parameter and mission downloads). Empty: all read-only.
-    pub command_sysids: Vec<u8>,
-}
-
-impl Default for GcsConfig {
-    fn default() -> Self {
-        Self {
-            sysid: 255,
-            component: 190,
-            passthrough: Vec::new(),
-            command_sysids: Vec::new(),
-        }
-    }
-}
-
-/// Telemetry the bridge asks each vehicle for (MAV_CMD_SET_MESSAGE_INTERVAL).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StreamConfig {
-    /// LOCAL_POSITION_NED and ATTITUDE (Hz).
-    pub position_hz: f64,
-    /// GLOBAL_POSITION_INT (Hz).
-    pub global_hz: f64,
-    /// SYS_STATUS (Hz).
-    pub status_hz: f64,
-}
-
-impl Default for StreamConfig {
-    fn default() -> Self {
-        Self {
-            position_hz: 50.0,
-            global_hz: 5.0,
-            status_hz: 1.0,
-        }
-    }
-}
-
-/// Time-outs and retries of the preparation and of commands (s).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TimeoutConfig {
-    /// A command without COMMAND_ACK within this time is sent again.
-    pub ack_s: f64,
-    /// ... at most this many times, then reported.
-    pub command_attempts: u32,
-    /// Waiting for a vehicle's heartbeat and position before preparing it.
-    pub telemetry_s: f64,
-    /// Mode change confirmed by HEARTBEAT.custom_mode.
-    pub mode_s: f64,
-    /// Arming (refusals retried with back-off; ArduPilot refuses for tens of seconds after
-    /// boot while its EKF waits for GPS).
-    pub arm_s: f64,
-    /// Parameter set confirmed by PARAM_VALUE.
-    pub param_s: f64,
-    /// Copter takeoff confirmed from altitude.
-    pub takeoff_s: f64,
-    /// Copter landing (LAND, when stopping) confirmed by its disarming itself.
-    pub land_s: f64,
-}
-
-impl Default for TimeoutConfig {
-    fn default() -> Self {
-        Self {
-            ack_s: 1.0,
-            command_attempts: 5,
-            telemetry_s: 30.0,
-            mode_s: 10.0,
-            arm_s: 90.0,
-            param_s: 10.0,
-            takeoff_s: 40.0,
-            land_s: 60.0,
-        }
-    }
-}
-
-/// Failsafe.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct FailsafeConfig {
-    /// A vehicle whose heartbeat or position is older than this is lost (s).
-    pub stale_s: f64,
-    /// A control tick whose position or attitude of any controlled vehicle is older than
-    /// this (s) does not run the controller: every vehicle gets its neutral command (boats
-    /// stop, the copter hovers) until the samples are fresh again or the stale time marks
-    /// the vehicle lost. 0.5 s: 25 ticks at 50 Hz, far above the stream's jitter, and a
-    /// boat at 1 m/s has covered 0.5 m on the old command.
-    pub fresh_s: f64,
-    /// Divergence guard: a boat's formation error (m) beyond which the mission holds, once
-    /// the boat has been within it since the run began (a boat still converging from far
-    /// away is not a divergence).
-    pub usv_max_error_m: f64,
-    /// The same for the copter's tracking error |e| (m).
-    pub uav_max_error_m: f64,
-    /// Divergence guard: more funnel re-anchors than this within `reanchor_window_s` hold
-    /// the mission. The improved profile re-anchors in nominal flight too (more than 5 in
-    /// 10 s with the `velocity` profiles), so the default only catches a funnel re-anchoring
-    /// at every few ticks; a funnel re-anchored wide is caught by `uav_max_error_m`.
-    pub max_reanchors: u64,
-    pub reanchor_window_s: f64,
-    /// Ground speed (m/s) beyond which a boat holds the mission.
-    pub usv_max_speed_m_s: f64,
-    /// Speed |v| (m/s, climb included) beyond which the copter holds the mission.
-    pub uav_max_speed_m_s: f64,
-    /// What the copter does on a geofence or divergence breach (the boats HOLD).
-    pub uav_breach: UavBreach,
-}
-
-impl Default for FailsafeConfig {
-    fn default() -> Self {
-        Self {
-            stale_s: 3.0,
-            fresh_s: 0.5,
-            usv_max_error_m: 15.0,
-            uav_max_error_m: 5.0,
-            max_reanchors: 50,
-            reanchor_window_s: 10.0,
-            usv_max_speed_m_s: 5.0,
-            uav_max_speed_m_s: 12.0,
-            uav_breach: UavBreach::default(),
-        }
-    }
-}
-
-/// What the copter does on a breach of the flight envelope.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum UavBreach {
-    /// LOITER: the autopilot holds its position (ArduCopter's own loops, not the law's).
-    #[default]
-    Loiter,
-    /// RTL: back to its launch point, and land there.
-    Rtl,
-    /// LAND where it is.
-    Land,
-}
-
-/// The geofence every vehicle must stay in while the mission runs, and what the copter does
-/// when it is beyond it while the mission holds (`mission::fence`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GeofenceConfig {
-    pub enabled: bool,
-    /// Horizontal distance (m) from the mission plane's origin.
-    pub radius_m: f64,
-    /// Height (m) above the vehicle's own origin (the copter's take-off point).
-    pub ceiling_m: f64,
-    /// The copter beyond the fence while the mission holds: RTL or LAND (ArduPilot's
-    /// FENCE_ACTION 1 "RTL or Land", its default, and 2 "Always Land").
-    pub action: FenceAction,
-    /// Beyond the fence by more than this (m), the copter lands whatever `action` says
-    /// (ArduCopter's AC_FENCE_GIVE_UP_DISTANCE, 100 m).
-    pub give_up_m: f64,
-    /// Beyond the fence by more than this (m), the last resort: flight termination
-    /// (MAV_CMD_DO_FLIGHTTERMINATION; ArduCopter disarms, the motors stop and the copter
-    /// falls), as ArduPilot's advanced failsafe does on a fence breach (AFS_GEOFENCE). Absent
-    /// (the default): never; it drops the vehicle, so only whoever owns the airspace below
-    /// should turn it on. 0 terminates at the fence.
-    pub terminate_beyond_m: Option<f64>,
-}
-
-impl Default for GeofenceConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            radius_m: 500.0,
-            ceiling_m: 30.0,
-            action: FenceAction::default(),
-            give_up_m: 100.0,
-            terminate_beyond_m: None,
-        }
-    }
-}
-
-/// What the copter does beyond the geofence while the mission holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum FenceAction {
-    /// RTL: back to its launch point at its altitude, and land there.
-    #[default]
-    Rtl,
-    /// LAND where it is.
-    Land,
-}
+use crate::model::{FormationDef, MissionDef, ReferenceDef, UavActuation, UsvActuation};
 
 /// Actuator scalings shared with the autopilots.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -299,54 +59,6 @@ impl Default for ScalingConfig {
             usv_tau_max: [100.0, 80.0, 30.0],
             uav_thrust_max_n: 19.6,
             rover_velocity: crate::adapters::RoverVelocityMode::TurnRate,
-        }
-    }
-}
-
-/// What a stopped boat is left as.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum UsvStop {
-    /// HOLD, armed (it drifts with waves and current).
-    Hold,
-    /// HOLD, then disarmed once slower than `slow_m_s`.
-    #[default]
-    Disarm,
-    /// RTL: back to its launch point.
-    Rtl,
-}
-
-/// What a stopped copter does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum UavStop {
-    /// LAND where it is (ArduCopter disarms itself on the ground).
-    #[default]
-    Land,
-    /// RTL: back to its launch point, and land there.
-    Rtl,
-}
-
-/// Stop and shutdown: what each vehicle is left as, and how long a shutdown waits for it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StopConfig {
-    pub usv: UsvStop,
-    pub uav: UavStop,
-    /// A boat in HOLD is disarmed once slower than this (m/s), or after `timeouts.mode_s`.
-    pub slow_m_s: f64,
-    /// Ctrl-C or SIGTERM stop the mission and wait this long (s) for the vehicles before the
-    /// service exits (a second Ctrl-C exits at once).
-    pub shutdown_wait_s: f64,
-}
-
-impl Default for StopConfig {
-    fn default() -> Self {
-        Self {
-            usv: UsvStop::default(),
-            uav: UavStop::default(),
-            slow_m_s: 0.3,
-            shutdown_wait_s: 60.0,
         }
     }
 }
@@ -659,64 +371,5 @@ mod tests {
             let e = excitation(&text).unwrap_err().to_string();
             assert!(e.contains("controller.rho_excitation_n"), "{bad}: {e}");
         }
-    }
-
-    fn one_boat(signing: &str) -> String {
-        format!(
-            "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"tcpout://127.0.0.1:5760\"\n{signing}\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n"
-        )
-    }
-
-    #[test]
-    fn signing_keys_are_checked_and_never_serialized() {
-        let hex = "a1".repeat(32);
-        let c = Config::from_toml(
-            &one_boat(&format!("signing_key = \"{hex}\"\nsigning_link_id = 7")),
-            "t",
-        )
-        .unwrap();
-        assert!(c.vehicles[0].signing(0).unwrap().is_some());
-        assert_eq!(c.vehicles[0].signing_link_id, 7);
-        let json = serde_json::to_string(&c).unwrap();
-        assert!(
-            !json.contains(&hex) && !json.contains("signing_key"),
-            "{json}"
-        );
-        assert!(!format!("{c:?}").contains(&hex));
-        for (bad, field) in [
-            ("signing_key = \"abcd\"", "signing_key"),
-            (
-                &*format!("signing_key = \"{}zz\"", "0".repeat(62)),
-                "signing_key",
-            ),
-            (
-                "signing_key_file = \"/nonexistent/key\"",
-                "vehicles[0].signing_key_file",
-            ),
-            (
-                &*format!("signing_key = \"{hex}\"\nsigning_key_file = \"k\""),
-                "vehicles[0].signing_key",
-            ),
-        ] {
-            let e = Config::from_toml(&one_boat(bad), "t")
-                .unwrap_err()
-                .to_string();
-            assert!(e.contains(field), "{bad}: {e}");
-        }
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("key");
-        std::fs::write(&path, format!("{hex}\n")).unwrap();
-        let c = Config::from_toml(
-            &one_boat(&format!(
-                "signing_key_file = {:?}",
-                path.display().to_string()
-            )),
-            "t",
-        )
-        .unwrap();
-        assert_eq!(
-            c.vehicles[0].signing(0).unwrap(),
-            Some(SigningKey::from_hex(&hex).unwrap())
-        );
     }
 }
