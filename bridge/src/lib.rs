@@ -26,7 +26,9 @@
 //!   control log.
 //! * [`config`], [`validate`]: TOML configuration; one set of checks and bounds for requests
 //!   and configuration.
-//! * [`sim`]: the built-in plant's fault and disturbance requests (feature `plant`).
+//! * [`sim`]: the built-in plant's `/sim` requests (faults, disturbances, link impairment),
+//!   checked once against the configured fleet and applied to the plant (feature `plant`)
+//!   beside the mission task, never through it.
 //! * [`service`]: the mission task and its parts (clock, links, control loop, publisher),
 //!   which yields the [`handle`].
 //! * [`handle`]: the service's face to its clients (the HTTP API, tests).
@@ -61,7 +63,6 @@ pub mod registry;
 #[cfg(feature = "plant")]
 pub mod replay;
 pub mod service;
-#[cfg(feature = "plant")]
 pub mod sim;
 pub mod streams;
 pub mod timesync;

@@ -5,7 +5,8 @@
 //! The router is driven with a real [`BridgeHandle`] whose request channel is served by the
 //! test itself: the test plays the mission task, records exactly which requests arrived,
 //! answers with a scripted verdict and, on success, publishes the new state the way the
-//! service does.
+//! service does. Its `/sim` requests go through a real [`SimFront`] (the one check) to the
+//! test's stand-in for the built-in plant, which records them likewise.
 
 use std::collections::VecDeque;
 use std::net::{Ipv4Addr, SocketAddr};
@@ -20,9 +21,10 @@ use serde_json::{json, Value};
 use tokio::sync::{broadcast, mpsc, watch};
 use tower::ServiceExt;
 
-use bridge::api::{self, ApiConfig};
+use bridge::api::{self, ApiConfig, Limits};
 use bridge::model::*;
 use bridge::service::{BridgeHandle, Call};
+use bridge::sim::{Applied, SimFleet, SimFront, Simulator};
 
 const TOKEN: &str = "test-token-0123456789";
 
@@ -81,14 +83,34 @@ fn status(simulated: bool) -> Status {
     }
 }
 
+type Verdicts = Arc<Mutex<VecDeque<Result<(), RequestError>>>>;
+
+/// The test's stand-in for the built-in plant: records every request that reached it and
+/// answers the next scripted verdict.
+struct StandInPlant {
+    log: Arc<Mutex<Vec<SimRequest>>>,
+    verdicts: Verdicts,
+}
+
+impl Simulator for StandInPlant {
+    fn apply(&self, request: SimRequest) -> Applied<'_> {
+        self.log.lock().unwrap().push(request);
+        let verdict = self.verdicts.lock().unwrap().pop_front().unwrap_or(Ok(()));
+        Box::pin(async move { verdict })
+    }
+}
+
 /// The test's stand-in for the mission task.
 struct Harness {
     app: Router,
     handle: BridgeHandle,
     /// Every request that reached the "service", in order.
     log: Arc<Mutex<Vec<Request>>>,
-    /// Verdicts to answer with, in order; `Ok(())` when empty.
-    verdicts: Arc<Mutex<VecDeque<Result<(), RequestError>>>>,
+    /// Every request that reached the "plant", in order.
+    sim_log: Arc<Mutex<Vec<SimRequest>>>,
+    /// Verdicts to answer with (the service's and the plant's), in order; `Ok(())` when
+    /// empty.
+    verdicts: Verdicts,
     _status: watch::Sender<Arc<Status>>,
     _faults: watch::Sender<Arc<FaultReport>>,
 }
@@ -117,6 +139,19 @@ impl Harness {
             }],
         }));
         let (telemetry, _) = broadcast::channel(64);
+        let log = Arc::new(Mutex::new(Vec::new()));
+        let sim_log = Arc::new(Mutex::new(Vec::new()));
+        let verdicts: Verdicts = Arc::new(Mutex::new(VecDeque::new()));
+        // The fleet of `square()` (4 boats), with the copter; the vehicles of `status()`.
+        let fleet = SimFleet {
+            usvs: 4,
+            uav: true,
+            sysids: vec![1],
+        };
+        let plant = StandInPlant {
+            log: sim_log.clone(),
+            verdicts: verdicts.clone(),
+        };
         let handle = BridgeHandle {
             requests: req_tx,
             status: status_rx,
@@ -124,9 +159,8 @@ impl Harness {
             formation: formation_rx,
             faults: faults_rx,
             telemetry,
+            sim: simulated.then(|| SimFront::new(fleet, Limits::default(), Arc::new(plant))),
         };
-        let log = Arc::new(Mutex::new(Vec::new()));
-        let verdicts = Arc::new(Mutex::new(VecDeque::new()));
         let (log2, verdicts2) = (log.clone(), verdicts.clone());
         tokio::spawn(async move {
             while let Some((request, reply)) = req_rx.recv().await {
@@ -154,6 +188,7 @@ impl Harness {
             app: api::router(handle.clone(), cfg),
             handle,
             log,
+            sim_log,
             verdicts,
             _status: status_tx,
             _faults: faults_tx,
@@ -162,6 +197,10 @@ impl Harness {
 
     fn requests(&self) -> Vec<Request> {
         self.log.lock().unwrap().clone()
+    }
+
+    fn sim_requests(&self) -> Vec<SimRequest> {
+        self.sim_log.lock().unwrap().clone()
     }
 
     fn refuse_next(&self, verdict: RequestError) {
@@ -256,15 +295,20 @@ async fn refused(
     field: Option<&str>,
 ) {
     let before = h.get(watch_path).await;
-    let sent = h.requests().len();
+    let sent = (h.requests().len(), h.sim_requests().len());
     let r = h.call(method.clone(), path, auth, Some(body)).await;
     let what = format!("{method} {path} {body}");
     r.assert_error(status, field, &what);
     assert_eq!(h.get(watch_path).await, before, "{what}: state changed");
     assert_eq!(
         h.requests().len(),
-        sent,
+        sent.0,
         "{what}: a request reached the service"
+    );
+    assert_eq!(
+        h.sim_requests().len(),
+        sent.1,
+        "{what}: a request reached the plant"
     );
 }
 
@@ -898,14 +942,14 @@ async fn sim_faults_and_disturbances_reach_the_plant() {
         .await;
     assert_eq!(r.status, StatusCode::OK, "{}", r.text);
     assert_eq!(
-        h.requests(),
+        h.sim_requests(),
         [
-            Request::SimFaults(SimFaults {
+            SimRequest::Faults(SimFaults {
                 uav_efficiency: Some([1.0, 1.0, 0.8]),
                 uav_bias: Some([0.0, 0.0, -0.5]),
                 ..SimFaults::default()
             }),
-            Request::SimFaults(SimFaults {
+            SimRequest::Faults(SimFaults {
                 usv_efficiency: Some(UsvEfficiency {
                     index: 2,
                     efficiency: [0.5, 1.0, 1.0]
@@ -913,13 +957,14 @@ async fn sim_faults_and_disturbances_reach_the_plant() {
                 onset_s: Some(3.0),
                 ..SimFaults::default()
             }),
-            Request::SimDisturbances(SimDisturbances {
+            SimRequest::Disturbances(SimDisturbances {
                 current: Some([0.2, -0.1]),
                 wind: Some([1.0, 0.0, 0.0]),
                 usv_force: Some([5.0, 0.0, 0.0]),
             }),
         ]
     );
+    assert!(h.requests().is_empty(), "nothing of /sim is the mission's");
 }
 
 #[tokio::test]
@@ -1029,7 +1074,7 @@ async fn bad_sim_inputs_are_refused_and_change_nothing() {
             .await;
         }
     }
-    assert!(h.requests().is_empty());
+    assert!(h.requests().is_empty() && h.sim_requests().is_empty());
 }
 
 #[tokio::test]
@@ -1057,7 +1102,7 @@ async fn sim_routes_are_404_without_the_built_in_plant() {
         None,
     )
     .await;
-    // The service's own word counts too.
+    // The plant's own word counts too.
     let h = Harness::new(true);
     h.refuse_next(RequestError::NotSimulated);
     let r = h

@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use bridge::link::codec::{encode, Decoder};
-use bridge::model::{MissionState, Request, SimFaults};
+use bridge::model::{MissionState, Request, SimFaults, SimRequest};
 use bridge::service::BridgeHandle;
 #[allow(deprecated)] // SET_MODE: superseded, still sent by GCSs
 use mavlink::dialects::ardupilotmega::SET_MODE_DATA;
@@ -241,7 +241,7 @@ async fn an_efficiency_fault_holds_the_copter_inside_its_envelope() {
     let running = start_mission(cfg, Some(plant.clone())).await;
     let h = running.handle.clone();
     tokio::time::sleep(Duration::from_secs(2)).await;
-    h.request(Request::SimFaults(SimFaults {
+    h.sim_request(SimRequest::Faults(SimFaults {
         uav_efficiency: Some([0.01, 0.01, 0.01]),
         ..SimFaults::default()
     }))

@@ -11,7 +11,8 @@ use super::error::{ApiError, ErrorBody};
 use super::json::{self, ApiJson, RawBody};
 use super::AppState;
 use crate::model::{
-    FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, SimLink, Status,
+    FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, SimLink,
+    SimRequest, Status,
 };
 use crate::validate;
 
@@ -153,14 +154,24 @@ pub async fn get_faults(State(state): State<AppState>) -> Json<FaultReport> {
     Json(FaultReport::clone(&state.handle.faults.borrow()))
 }
 
+/// Without the built-in plant every `/sim` route is a 404, whatever the body.
 fn require_simulated(state: &AppState) -> Result<(), ApiError> {
-    if state.handle.status.borrow().simulated {
+    if state.handle.sim.is_some() {
         Ok(())
     } else {
         Err(ApiError::not_found(
             "the built-in plant is not running in this process (status.simulated is false)",
         ))
     }
+}
+
+async fn simulate(
+    state: &AppState,
+    request: SimRequest,
+    name: &str,
+) -> Result<Json<Accepted>, ApiError> {
+    state.handle.sim_request(request).await?;
+    Ok(accepted(name))
 }
 
 /// Injects actuator faults into the built-in plant (absent fields unchanged).
@@ -179,8 +190,7 @@ pub async fn sim_faults(
 ) -> Result<Json<Accepted>, ApiError> {
     require_simulated(&state)?;
     let faults: SimFaults = json::parse(&body)?;
-    validate::sim_faults(&faults, usv_count(&state), &state.settings.limits)?;
-    send(&state, Request::SimFaults(faults), "sim_faults").await
+    simulate(&state, SimRequest::Faults(faults), "sim_faults").await
 }
 
 /// Changes the built-in plant's disturbances (absent fields unchanged).
@@ -199,10 +209,9 @@ pub async fn sim_disturbances(
 ) -> Result<Json<Accepted>, ApiError> {
     require_simulated(&state)?;
     let disturbances: SimDisturbances = json::parse(&body)?;
-    validate::sim_disturbances(&disturbances, &state.settings.limits)?;
-    send(
+    simulate(
         &state,
-        Request::SimDisturbances(disturbances),
+        SimRequest::Disturbances(disturbances),
         "sim_disturbances",
     )
     .await
@@ -227,16 +236,7 @@ pub async fn sim_link(
 ) -> Result<Json<Accepted>, ApiError> {
     require_simulated(&state)?;
     let link: SimLink = json::parse(&body)?;
-    let sysids: Vec<u8> = state
-        .handle
-        .status
-        .borrow()
-        .vehicles
-        .iter()
-        .map(|v| v.sysid)
-        .collect();
-    validate::sim_link(&link, &sysids, &state.settings.limits)?;
-    send(&state, Request::SimLink(link), "sim_link").await
+    simulate(&state, SimRequest::Link(link), "sim_link").await
 }
 
 /// Any other path under `/api/v1`.

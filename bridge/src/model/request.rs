@@ -1,4 +1,5 @@
-//! What a client may ask of the mission, and why a request is refused.
+//! What a client may ask of the mission and of the built-in plant, and why a request is
+//! refused.
 
 use serde::{Deserialize, Serialize};
 
@@ -13,9 +14,15 @@ pub enum Request {
     Stop,
     SetMission(MissionDef),
     SetFormation(FormationDef),
-    SimFaults(SimFaults),
-    SimDisturbances(SimDisturbances),
-    SimLink(SimLink),
+}
+
+/// What a client may ask of the built-in plant (`/sim`; `crate::sim`), never of the mission
+/// task.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimRequest {
+    Faults(SimFaults),
+    Disturbances(SimDisturbances),
+    Link(SimLink),
 }
 
 /// Why a request was refused. The API maps `Invalid` to 422 (with the field), `Conflict` to

@@ -3,15 +3,17 @@
 //! Mutating requests go to the mission task as [`Request`] messages with a reply channel
 //! (never by sharing a lock with the control loop); state comes back as snapshots on `watch`
 //! channels and as a `broadcast` telemetry stream, which a slow client can only lag behind,
-//! never block.
+//! never block. Requests to the built-in plant ([`SimRequest`]) go to its [`SimFront`], not
+//! to the mission task.
 
 use std::sync::Arc;
 
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
 use crate::model::{
-    FaultReport, FormationDef, MissionDef, Request, RequestError, Status, Telemetry,
+    FaultReport, FormationDef, MissionDef, Request, RequestError, SimRequest, Status, Telemetry,
 };
+use crate::sim::SimFront;
 
 /// A request with its reply channel.
 pub type Call = (Request, oneshot::Sender<Result<(), RequestError>>);
@@ -25,6 +27,8 @@ pub struct BridgeHandle {
     pub formation: watch::Receiver<Arc<FormationDef>>,
     pub faults: watch::Receiver<Arc<FaultReport>>,
     pub telemetry: broadcast::Sender<Arc<Telemetry>>,
+    /// The built-in plant's `/sim` requests; none when the service runs without it.
+    pub sim: Option<SimFront>,
 }
 
 impl BridgeHandle {
@@ -36,5 +40,14 @@ impl BridgeHandle {
             .await
             .map_err(|_| RequestError::Unavailable)?;
         rx.await.map_err(|_| RequestError::Unavailable)?
+    }
+
+    /// Sends `request` to the built-in plant and waits for its verdict (`NotSimulated`
+    /// without the plant).
+    pub async fn sim_request(&self, request: SimRequest) -> Result<(), RequestError> {
+        match &self.sim {
+            Some(front) => front.request(request).await,
+            None => Err(RequestError::NotSimulated),
+        }
     }
 }

@@ -139,6 +139,24 @@ pub fn plant_vehicles(
         .collect()
 }
 
+/// The `/sim` requests of `plant`, checked against the configured vehicles and `[api.limits]`.
+#[cfg(feature = "plant")]
+fn sim_front(config: &Config, plant: Option<&Plant>) -> Option<crate::sim::SimFront> {
+    let fleet = crate::sim::SimFleet::of(&config.vehicles);
+    let simulator: Arc<dyn crate::sim::Simulator> = plant?.clone();
+    Some(crate::sim::SimFront::new(
+        fleet,
+        config.api.limits.clone(),
+        simulator,
+    ))
+}
+
+/// No built-in plant, no `/sim` requests.
+#[cfg(not(feature = "plant"))]
+fn sim_front(_: &Config, _: Option<&Plant>) -> Option<crate::sim::SimFront> {
+    None
+}
+
 /// Starts the service; with `config.plant` set (and no `plant` given) the built-in plant is
 /// spawned in-process first and, if no vehicles are configured, the service connects to
 /// every instance over TCP on 127.0.0.1.
@@ -172,7 +190,7 @@ pub async fn start_probed(
     let (telemetry_tx, _) = broadcast::channel(256);
     let service = task::Service::new(
         config.clone(),
-        plant.clone(),
+        plant.is_some(),
         &ev_tx,
         &shutdown_rx,
         telemetry_tx.clone(),
@@ -187,6 +205,7 @@ pub async fn start_probed(
         formation: p.formation.subscribe(),
         faults: p.faults.subscribe(),
         telemetry: telemetry_tx,
+        sim: sim_front(&config, plant.as_ref()),
     };
     let tlog = service.recording().map(|r| r.tlog.clone());
     let csv = service.recording().map(|r| r.csv.clone());

@@ -12,8 +12,8 @@
 //!
 //! One task, so a tick always sees one consistent registry and nothing is shared by locks.
 //! Every time comes from the one [`Clock`]. Nothing here waits on I/O: the links and the
-//! recorder are their own tasks, and a request to the built-in plant is answered from a task
-//! of its own.
+//! recorder are their own tasks, and requests to the built-in plant never come here
+//! (`crate::sim`).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -41,7 +41,6 @@ use crate::validate;
 use super::clock::Clock;
 use super::handle::Call;
 use super::links::Links;
-use super::plant::Plant;
 use super::probe::{self, Observation, Probe};
 use super::publish::{self, Publisher, View};
 use super::ticker::Ticker;
@@ -101,7 +100,8 @@ pub(super) struct Service {
     recorder: Option<Recorder>,
     /// Inbound frames recorded so far (the control log's position in the tlog).
     frames_in: u64,
-    plant: Option<Plant>,
+    /// The built-in plant runs in this process (`status.simulated`).
+    simulated: bool,
     /// The commands of one tick (kept to reuse its storage).
     commands: Vec<(u8, MavMessage)>,
     /// The frames of one tick's commands, recorded once all are sent (storage reused).
@@ -131,7 +131,7 @@ fn csv_columns(roles: &Roles) -> Columns {
 impl Service {
     pub async fn new(
         cfg: Config,
-        plant: Option<Plant>,
+        simulated: bool,
         events: &mpsc::Sender<LinkEvent>,
         shutdown: &watch::Receiver<bool>,
         telemetry: broadcast::Sender<Arc<Telemetry>>,
@@ -163,7 +163,7 @@ impl Service {
             mission.clone(),
             formation.clone(),
             telemetry,
-            plant.is_some(),
+            simulated,
             now,
         );
         let mut s = Self {
@@ -179,7 +179,7 @@ impl Service {
             publisher,
             recorder,
             frames_in: 0,
-            plant,
+            simulated,
             commands: Vec::new(),
             sent: Vec::new(),
             row: StepRow::new(csv_columns(&roles)),
@@ -692,7 +692,7 @@ impl Service {
             roles: &self.plan.roles,
             pending: self.run.pending(),
             vehicle_alarms: self.run.vehicle_alarms(),
-            simulated: self.plant.is_some(),
+            simulated: self.simulated,
             stale_s: self.cfg.failsafe.stale_s,
             gcs_refused: self.gcs_refused,
         };
@@ -706,46 +706,11 @@ impl Service {
     }
 
     /// A client request: checked (bad values -> `Invalid` naming the field, nothing changes;
-    /// wrong state -> `Conflict`; `/sim` without the built-in plant -> `NotSimulated`), then
-    /// applied. A request to the plant is answered from a task of its own.
+    /// wrong state -> `Conflict`), then applied.
     fn on_request(&mut self, req: Request, reply: oneshot::Sender<Result<(), RequestError>>) {
         tracing::info!(request = ?req, state = ?self.run.state(), "request");
         let now = self.clock.now();
-        let verdict = match req {
-            #[cfg(feature = "plant")]
-            Request::SimFaults(f) => {
-                let usvs = self.plan.roles.usvs.len();
-                let uav = self.plan.roles.uav.is_some();
-                let limits = self.cfg.api.limits.clone();
-                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
-                    validate::sim_faults(&f, usvs, &limits)?;
-                    crate::sim::check_targets(&f, uav)?;
-                    Ok(async move { crate::sim::apply_faults(&plant, f).await })
-                });
-                return;
-            }
-            #[cfg(feature = "plant")]
-            Request::SimDisturbances(d) => {
-                let limits = self.cfg.api.limits.clone();
-                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
-                    validate::sim_disturbances(&d, &limits)?;
-                    Ok(async move { crate::sim::apply_disturbances(&plant, d).await })
-                });
-                return;
-            }
-            #[cfg(feature = "plant")]
-            Request::SimLink(l) => {
-                let sysids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
-                let limits = self.cfg.api.limits.clone();
-                super::plant::sim_request(self.plant.as_ref(), reply, move |plant| {
-                    validate::sim_link(&l, &sysids, &limits)?;
-                    Ok(async move { crate::sim::apply_link(&plant, &l) })
-                });
-                return;
-            }
-            other => self.apply(other, now),
-        };
-        let _ = reply.send(verdict);
+        let _ = reply.send(self.apply(req, now));
     }
 
     fn apply(&mut self, req: Request, now: Instant) -> Result<(), RequestError> {
@@ -822,9 +787,6 @@ impl Service {
                 self.formation = def.clone();
                 self.publisher.formation.send_replace(Arc::new(def));
                 Ok(())
-            }
-            Request::SimFaults(_) | Request::SimDisturbances(_) | Request::SimLink(_) => {
-                Err(RequestError::NotSimulated)
             }
         }
     }

@@ -373,9 +373,15 @@ pub fn mission(m: &MissionDef, limits: &Limits) -> Result<(), Invalid> {
     Ok(())
 }
 
-/// Faults for the built-in plant with `usv_count` boats: efficiencies in (0, 1], biases finite
-/// and bounded, the boat index in range, the onset finite and not negative.
-pub fn sim_faults(f: &SimFaults, usv_count: usize, limits: &Limits) -> Result<(), Invalid> {
+/// Faults for the built-in plant with `usv_count` boats and a copter if `uav`: efficiencies
+/// in (0, 1], biases finite and bounded, the boat index in range, the onset finite and not
+/// negative; a UAV fault only with a copter.
+pub fn sim_faults(
+    f: &SimFaults,
+    usv_count: usize,
+    uav: bool,
+    limits: &Limits,
+) -> Result<(), Invalid> {
     if let Some(rho) = f.uav_efficiency {
         for (k, v) in rho.iter().enumerate() {
             efficiency(&format!("uav_efficiency[{k}]"), *v)?;
@@ -400,6 +406,14 @@ pub fn sim_faults(f: &SimFaults, usv_count: usize, limits: &Limits) -> Result<()
     if let Some(t) = f.onset_s {
         if finite("onset_s", t)? < 0.0 {
             return Err(Invalid::new("onset_s", format!("{t} s is negative")));
+        }
+    }
+    if !uav {
+        if f.uav_efficiency.is_some() {
+            return Err(Invalid::new("uav_efficiency", "the plant has no UAV"));
+        }
+        if f.uav_bias.is_some() {
+            return Err(Invalid::new("uav_bias", "the plant has no UAV"));
         }
     }
     Ok(())
@@ -566,8 +580,23 @@ mod tests {
                 uav_efficiency: Some([1.0, 1.0, rho]),
                 ..SimFaults::default()
             };
-            assert_eq!(sim_faults(&f, 4, &l).is_ok(), ok, "{rho}");
+            assert_eq!(sim_faults(&f, 4, true, &l).is_ok(), ok, "{rho}");
         }
+    }
+
+    #[test]
+    fn uav_faults_need_a_uav() {
+        let l = Limits::default();
+        let f = SimFaults {
+            uav_bias: Some([0.0, 0.0, 1.0]),
+            ..SimFaults::default()
+        };
+        assert_eq!(sim_faults(&f, 4, true, &l), Ok(()));
+        assert_eq!(
+            sim_faults(&f, 4, false, &l).map_err(|e| e.field),
+            Err("uav_bias".into())
+        );
+        assert_eq!(sim_faults(&SimFaults::default(), 4, false, &l), Ok(()));
     }
 
     #[test]

@@ -1,16 +1,30 @@
-//! The built-in plant behind the service (the embedded default): fault, disturbance and link
-//! requests (`/sim/...`), their values checked by `crate::validate`, applied inside the
-//! plant's simulation task through [`PlantHandle::with_plant`] (faults, disturbances) or to
-//! the plant's link impairment ([`PlantHandle::set_link`]).
+//! The built-in plant (the embedded default) as the [`Simulator`] of `/sim` requests, checked
+//! already by the [`SimFront`](super::SimFront): faults and disturbances applied inside the
+//! plant's simulation task through [`PlantHandle::with_plant`], a link change to the plant's
+//! link impairment ([`PlantHandle::set_link`]).
 
 use nalgebra::{Vector2, Vector3};
 use sitl_plant::autopilot::impair::{self, LinkChange, LinkTarget};
 use sitl_plant::autopilot::PlantHandle;
 use sitl_plant::environment::{Fault, Signal};
 
+use super::{Applied, Simulator};
 use crate::model::{
     LinkDirection, LinkJitter, LinkVehicle, RequestError, SimDisturbances, SimFaults, SimLink,
+    SimRequest,
 };
+
+impl Simulator for PlantHandle {
+    fn apply(&self, request: SimRequest) -> Applied<'_> {
+        Box::pin(async move {
+            match request {
+                SimRequest::Faults(f) => apply_faults(self, f).await,
+                SimRequest::Disturbances(d) => apply_disturbances(self, d).await,
+                SimRequest::Link(l) => apply_link(self, &l),
+            }
+        })
+    }
+}
 
 fn invalid(field: &str, message: &str) -> RequestError {
     RequestError::Invalid {
@@ -19,22 +33,8 @@ fn invalid(field: &str, message: &str) -> RequestError {
     }
 }
 
-/// Checks that a fault request (its values already checked by `crate::validate`) targets
-/// vehicles the plant has.
-pub fn check_targets(f: &SimFaults, uav: bool) -> Result<(), RequestError> {
-    if !uav {
-        if f.uav_efficiency.is_some() {
-            return Err(invalid("uav_efficiency", "the plant has no UAV"));
-        }
-        if f.uav_bias.is_some() {
-            return Err(invalid("uav_bias", "the plant has no UAV"));
-        }
-    }
-    Ok(())
-}
-
 /// Applies checked faults.
-pub async fn apply_faults(plant: &PlantHandle, f: SimFaults) -> Result<(), RequestError> {
+async fn apply_faults(plant: &PlantHandle, f: SimFaults) -> Result<(), RequestError> {
     plant
         .with_plant(move |p| {
             let onset = f.onset_s.unwrap_or(p.time());
@@ -57,10 +57,7 @@ pub async fn apply_faults(plant: &PlantHandle, f: SimFaults) -> Result<(), Reque
 }
 
 /// Applies checked disturbances (constants replacing the configured signals).
-pub async fn apply_disturbances(
-    plant: &PlantHandle,
-    d: SimDisturbances,
-) -> Result<(), RequestError> {
+async fn apply_disturbances(plant: &PlantHandle, d: SimDisturbances) -> Result<(), RequestError> {
     plant
         .with_plant(move |p| {
             if let Some(c) = d.current {
@@ -105,28 +102,10 @@ fn link_change(l: &SimLink) -> (LinkTarget, LinkChange) {
 }
 
 /// Applies a checked link change from now on.
-pub fn apply_link(plant: &PlantHandle, l: &SimLink) -> Result<(), RequestError> {
+fn apply_link(plant: &PlantHandle, l: &SimLink) -> Result<(), RequestError> {
     let (target, change) = link_change(l);
     plant.set_link(target, &change).map_err(|e| match e {
         sitl_plant::autopilot::PlantError::Link(b) => invalid(b.field, &b.message),
         _ => RequestError::Unavailable,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn uav_faults_need_a_uav() {
-        let f = SimFaults {
-            uav_bias: Some([0.0, 0.0, 1.0]),
-            ..Default::default()
-        };
-        check_targets(&f, true).unwrap();
-        assert!(
-            matches!(check_targets(&f, false), Err(RequestError::Invalid { field, .. }) if field == "uav_bias")
-        );
-        check_targets(&SimFaults::default(), false).unwrap();
-    }
 }
