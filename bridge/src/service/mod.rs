@@ -1,30 +1,40 @@
 //! The service: starts the links (and the built-in plant when configured), runs the mission
 //! task and returns the [`BridgeHandle`] clients use.
 //!
-//! The mission task ([`task`]) owns the parts below and routes between them; each part does
-//! one job and knows nothing of the task:
+//! The mission task owns its parts (`state.rs`) and routes between them (`task.rs`); each
+//! part does one job and knows nothing of the task:
 //!
 //! * [`clock`]: the one clock (whole microseconds on tokio's clock).
 //! * [`links`]: the links with their per-link state (sequence, MAVLink version heard).
 //! * [`publish`]: status, fault report and telemetry to the clients.
+//! * [`passthrough`]: the GCS pass-through's policy (what a ground station may change).
 //! * [`plant`]: the built-in plant behind the service (feature `plant`).
 //! * [`probe`]: the optional measurement hooks of `bridge bench` ([`start_probed`]).
 //! * [`ticker`]: the control tick's schedule (a thread on the wall clock, or tokio's timer).
-//! * the control loop (`crate::control`), the mission run (`crate::mission::run`), the stream negotiation (`crate::streams`),
-//!   the failsafes (`crate::failsafe`) and the recorder task (`crate::recorder`).
+//! * the control loop (`crate::control`), the mission run (`crate::mission::run`), the stream
+//!   negotiation (`crate::streams`), the failsafes (`crate::failsafe`) and the recorder task
+//!   (`crate::recorder`).
+//!
+//! What the task does with them: the control tick (`tick.rs`), the 10 Hz and 1 Hz timers
+//! (`housekeeping.rs`), and the clients' requests, one command per file (`cmd/`).
 
 pub mod clock;
+mod cmd;
 mod handle;
+mod housekeeping;
 pub mod links;
+pub mod passthrough;
 pub mod plant;
 pub mod probe;
 pub mod publish;
+mod state;
 mod task;
+mod tick;
 pub mod ticker;
 
 pub use handle::{BridgeHandle, Call};
 pub use plant::Plant;
-pub use task::{StartError, Summary};
+pub use state::{StartError, Summary};
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -188,7 +198,7 @@ pub async fn start_probed(
     let (req_tx, req_rx) = mpsc::channel(64);
     let (ev_tx, ev_rx) = mpsc::channel(4096);
     let (telemetry_tx, _) = broadcast::channel(256);
-    let service = task::Service::new(
+    let service = state::MissionTask::new(
         config.clone(),
         plant.is_some(),
         &ev_tx,

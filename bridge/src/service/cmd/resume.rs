@@ -1,0 +1,28 @@
+//! `POST /mission/resume`: a held mission prepared again and resumed, once no vehicle is
+//! lost any more.
+
+use tokio::time::Instant;
+
+use crate::mission::state::Event;
+use crate::model::RequestError;
+
+use super::{allowed, conflict, MissionTask};
+
+/// Resuming needs every vehicle back.
+fn check(task: &MissionTask) -> Result<(), RequestError> {
+    allowed(task, Event::Resume)?;
+    match task.registry.vehicles.iter().find(|v| v.lost) {
+        Some(v) => Err(conflict(
+            task.run.state(),
+            format!("vehicle {} is still lost", v.sysid),
+        )),
+        None => Ok(()),
+    }
+}
+
+pub(super) fn apply(task: &mut MissionTask, now: Instant) -> Result<(), RequestError> {
+    check(task)?;
+    task.transition(Event::Resume, Some("operator resume".into()), now);
+    task.run.start_preparing(&task.plan, &task.registry, true);
+    Ok(())
+}

@@ -1,0 +1,107 @@
+//! The mission task's timers besides the control tick: at 10 Hz the stream negotiation, the
+//! link-loss failsafe, the watch on the running vehicles and the guard of their flight
+//! envelope, the preparation, hold and stop steps, and the status; at 1 Hz our heartbeat and
+//! a TIMESYNC request to every vehicle.
+
+use mavlink::dialects::ardupilotmega::GPS_GLOBAL_ORIGIN_DATA;
+use mavlink::MessageData;
+use tokio::time::Duration;
+
+use crate::failsafe::{self, Change};
+use crate::mavmsg;
+use crate::mission::prepare::Out;
+use crate::mission::run::Outcome;
+use crate::mission::state::Event;
+use crate::model::MissionState;
+use crate::streams::Ask;
+
+use super::state::MissionTask;
+
+impl MissionTask {
+    /// Our heartbeat on every vehicle link, and a TIMESYNC request to every vehicle (its
+    /// answer is the link's round trip, `crate::timesync`).
+    pub(super) fn send_heartbeats(&mut self) {
+        let now = self.clock.now();
+        let hb = mavmsg::gcs_heartbeat();
+        for link in self.links.vehicle_links() {
+            self.send_on(link, &hb, now);
+        }
+        let epoch = self.clock.at_us(0);
+        let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
+        for sysid in ids {
+            self.send_to(sysid, &crate::timesync::request(sysid, epoch, now), now);
+        }
+    }
+
+    pub(super) fn housekeeping(&mut self) {
+        let now = self.clock.now();
+        for ask in self.streams.poll(&self.registry, now) {
+            let (sysid, msg) = match ask {
+                Ask::Interval { sysid, id, hz } => {
+                    (sysid, mavmsg::set_message_interval(sysid, id, hz))
+                }
+                Ask::Origin { sysid } => (
+                    sysid,
+                    mavmsg::request_message(sysid, GPS_GLOBAL_ORIGIN_DATA::ID),
+                ),
+            };
+            self.send_to(sysid, &msg, now);
+        }
+        let stale = Duration::from_secs_f64(self.cfg.failsafe.stale_s);
+        for change in failsafe::check(&mut self.registry, now, stale) {
+            match change {
+                Change::Lost { sysid, reason } => {
+                    tracing::warn!(sysid, %reason, "vehicle lost");
+                    self.run.on_lost(sysid);
+                    if matches!(
+                        self.run.state(),
+                        MissionState::Running | MissionState::Preparing
+                    ) {
+                        let why = format!("failsafe: vehicle {sysid} lost ({reason})");
+                        self.transition(Event::Failsafe, Some(why), now);
+                    }
+                }
+                Change::Back { sysid } => {
+                    tracing::info!(sysid, "vehicle back; resume to continue");
+                    self.run.on_back(sysid, &self.plan);
+                }
+            }
+        }
+        if let Some(why) = self.run.watch(&self.registry, self.clock.t_s(now)) {
+            self.transition(Event::Failsafe, Some(why), now);
+        }
+        let limits = (&self.cfg.geofence, &self.cfg.failsafe);
+        let t_s = self.clock.t_s(now);
+        if self.run.guard(
+            &self.registry,
+            self.control.status(),
+            self.control.ticks(),
+            limits,
+            &self.plan,
+            now,
+            t_s,
+        ) {
+            self.publish(now);
+        }
+        let mut outs = Vec::new();
+        let outcome = self.run.poll_jobs(
+            &self.registry,
+            now,
+            &self.cfg.timeouts,
+            &self.plan,
+            &mut outs,
+        );
+        for (sysid, o) in outs {
+            let msg = match o {
+                Out::Command { cmd, params } => mavmsg::command_long(sysid, cmd, params),
+                Out::ParamRead { name } => mavmsg::param_request_read(sysid, name),
+                Out::ParamSet { name, value } => mavmsg::param_set(sysid, name, value),
+            };
+            self.send_to(sysid, &msg, now);
+        }
+        if let Outcome::Prepared { resume } = outcome {
+            self.enter_running(resume, now);
+        }
+        self.publish(now);
+    }
+}

@@ -1,0 +1,292 @@
+//! The mission task's state: every part it owns (the clock, the links, the registry, the
+//! stream negotiation, the plan, the run, the control loop, the publisher, the recorder, the
+//! pass-through's policy), built at start, and what every handler does with them: record, send,
+//! change the mission's state, publish. The router (`task.rs`), the control tick
+//! (`tick.rs`), the housekeeping (`housekeeping.rs`) and the commands (`cmd/`) act on it
+//! through `&mut`; it imports none of them.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use controller::record::{Columns, StepRow};
+use mavlink::dialects::ardupilotmega::MavMessage;
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio::time::{Duration, Instant};
+
+use crate::config::Config;
+use crate::control::ControlLoop;
+use crate::link::LinkEvent;
+use crate::mission::plan::{fleet, Plan, Roles};
+use crate::mission::run::MissionRun;
+use crate::mission::state::Event;
+use crate::model::{FormationDef, MissionDef, Telemetry};
+use crate::recorder::{ControlEvent, Counts, Recorder, Stamped};
+use crate::registry::Registry;
+use crate::streams::Negotiation;
+
+use super::clock::Clock;
+use super::links::Links;
+use super::passthrough::Passthrough;
+use super::probe::{self, Observation, Probe};
+use super::publish::{Publisher, View};
+use super::ticker::Ticker;
+
+/// Why the service could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error("configuration: {0}")]
+    Config(#[from] crate::config::ConfigError),
+    #[cfg(feature = "plant")]
+    #[error("built-in plant: {0}")]
+    Plant(#[from] sitl_plant::autopilot::PlantError),
+    #[error("controller: {0}")]
+    Controller(#[from] controller::formation::ConfigError),
+    #[error("recording: {0}")]
+    Recording(#[from] std::io::Error),
+}
+
+/// What the service did, when it stops.
+#[derive(Debug, Clone, Default)]
+pub struct Summary {
+    pub tlog: Option<PathBuf>,
+    pub csv: Option<PathBuf>,
+    /// Frames written to the tlog.
+    pub recorded: Counts,
+    /// Frames the bridge sent itself (heartbeats, commands, setpoints), all links.
+    pub frames_sent: u64,
+}
+
+/// The mission task: the parts it owns. Its fields are the service's own (`pub(super)`):
+/// the router, the tick, the housekeeping and the commands act on them.
+pub(super) struct MissionTask {
+    /// The configuration, checked (`Config::validate`).
+    pub(super) cfg: Config,
+    pub(super) clock: Clock,
+    pub(super) links: Links,
+    /// The vehicles' latest state, fed by every frame of theirs.
+    pub(super) registry: Registry,
+    pub(super) streams: Negotiation,
+    /// Who does what in the mission in force, and the steps that prepare, hold and stop.
+    pub(super) plan: Plan,
+    /// The mission's state, its jobs, watch and alarms.
+    pub(super) run: MissionRun,
+    pub(super) mission: MissionDef,
+    pub(super) formation: FormationDef,
+    pub(super) control: ControlLoop,
+    pub(super) publisher: Publisher,
+    /// The recording task's front; none when not recording.
+    pub(super) recorder: Option<Recorder>,
+    /// Inbound frames recorded so far (the control log's position in the tlog).
+    pub(super) frames_in: u64,
+    /// The built-in plant runs in this process (`status.simulated`).
+    pub(super) simulated: bool,
+    /// The commands of one tick (kept to reuse its storage).
+    pub(super) commands: Vec<(u8, MavMessage)>,
+    /// The frames of one tick's commands, recorded once all are sent (storage reused).
+    pub(super) sent: Vec<Arc<Vec<u8>>>,
+    /// The CSV row of a step (kept to reuse its storage).
+    pub(super) row: StepRow,
+    /// The GCS pass-through's policy and its count of refusals.
+    pub(super) passthrough: Passthrough,
+    /// The measurement hooks (`bridge bench`); none otherwise.
+    pub(super) probe: Option<Arc<Probe>>,
+    /// The probed commands of the tick under way.
+    pub(super) probed: Vec<probe::Sent>,
+}
+
+/// The controller CSV's columns for the vehicles of `roles` (no plant truth live).
+fn csv_columns(roles: &Roles) -> Columns {
+    Columns {
+        usvs: roles.usvs.len(),
+        uav: roles.uav.is_some(),
+        truth: false,
+    }
+}
+
+impl MissionTask {
+    pub(super) async fn new(
+        cfg: Config,
+        simulated: bool,
+        events: &mpsc::Sender<LinkEvent>,
+        shutdown: &watch::Receiver<bool>,
+        telemetry: broadcast::Sender<Arc<Telemetry>>,
+        observer: Option<mpsc::UnboundedSender<Observation>>,
+    ) -> Result<Self, StartError> {
+        let clock = Clock::start();
+        let now = clock.now();
+        let probe = observer.map(|tx| Arc::new(Probe::new(clock, tx)));
+        let (links, link_of) = Links::spawn_probed(&cfg, events, shutdown, probe.clone())?;
+        let mission = cfg.mission.clone();
+        let formation = cfg.formation.clone();
+        let (mut registry, roles) = fleet(&cfg, &mission, &link_of);
+        registry.timesync_epoch = Some(clock.at_us(0));
+        let control = ControlLoop::new(&cfg, &mission, &formation, roles.clone())?;
+        let recorder = match &cfg.recording.dir {
+            Some(dir) => {
+                let stamp = clock.unix_start_us() / 1_000_000;
+                let mut header = Vec::new();
+                csv_columns(&roles).write_header(&mut header)?;
+                let base = dir.join(format!("bridge-{stamp}"));
+                let rotation = crate::recorder::Rotation::of(&cfg.recording);
+                let r = Recorder::create(&base, &header, rotation).await?;
+                tracing::info!(tlog = %r.paths().tlog.display(), "recording");
+                Some(r)
+            }
+            None => None,
+        };
+        let publisher = Publisher::new(
+            mission.clone(),
+            formation.clone(),
+            telemetry,
+            simulated,
+            now,
+        );
+        let mut s = Self {
+            streams: Negotiation::new(crate::streams::wanted(&cfg.streams)),
+            plan: Plan::of(&cfg, &mission, &formation, roles.clone()),
+            run: MissionRun::new(now),
+            clock,
+            links,
+            registry,
+            mission,
+            formation,
+            control,
+            publisher,
+            recorder,
+            frames_in: 0,
+            simulated,
+            commands: Vec::new(),
+            sent: Vec::new(),
+            row: StepRow::new(csv_columns(&roles)),
+            passthrough: Passthrough::new(&cfg.gcs),
+            cfg,
+            probe,
+            probed: Vec::new(),
+        };
+        let header = ControlEvent::Header {
+            unix_start_us: s.clock.unix_start_us(),
+            config: Box::new(s.cfg.clone()),
+            roles,
+        };
+        s.record_event(now, header);
+        s.record_mission(now);
+        Ok(s)
+    }
+
+    pub(super) fn publisher(&self) -> &Publisher {
+        &self.publisher
+    }
+
+    pub(super) fn probe(&self) -> Option<Arc<Probe>> {
+        self.probe.clone()
+    }
+
+    pub(super) fn recording(&self) -> Option<&crate::recorder::Paths> {
+        self.recorder.as_ref().map(Recorder::paths)
+    }
+
+    pub(super) fn record_event(&mut self, now: Instant, event: ControlEvent) {
+        let t_us = self.clock.us(now);
+        let frames_in = self.frames_in;
+        if let Some(r) = self.recorder.as_mut() {
+            r.event(Stamped {
+                t_us,
+                frames_in,
+                event,
+            });
+        }
+    }
+
+    pub(super) fn record_mission(&mut self, now: Instant) {
+        let e = ControlEvent::Mission {
+            mission: Box::new(self.mission.clone()),
+            formation: self.formation.clone(),
+        };
+        self.record_event(now, e);
+    }
+
+    /// Encodes `msg` from us and sends it on `link` (recorded at `now`); the frame queued.
+    pub(super) fn send_on(
+        &mut self,
+        link: usize,
+        msg: &MavMessage,
+        now: Instant,
+    ) -> Option<Arc<Vec<u8>>> {
+        let raw = self.links.send(link, msg)?;
+        self.record_sent(now, raw.clone());
+        Some(raw)
+    }
+
+    /// A frame we sent at `now`, to the recording.
+    pub(super) fn record_sent(&mut self, now: Instant, raw: Arc<Vec<u8>>) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.frame(self.clock.unix_us(now), raw, false);
+        }
+    }
+
+    /// Sends `msg` to vehicle `sysid`; the link and the frame queued.
+    pub(super) fn send_to(
+        &mut self,
+        sysid: u8,
+        msg: &MavMessage,
+        now: Instant,
+    ) -> Option<(usize, Arc<Vec<u8>>)> {
+        let link = self.registry.get(sysid).map(|v| v.link)?;
+        self.send_on(link, msg, now).map(|raw| (link, raw))
+    }
+
+    /// Every vehicle is prepared: the control loop takes over, and each vehicle is watched.
+    pub(super) fn enter_running(&mut self, resume: bool, now: Instant) {
+        self.record_event(now, ControlEvent::Running { resume });
+        self.control.enter_running(resume, &self.registry);
+        self.run.enter_running(
+            &self.plan,
+            &self.registry,
+            resume,
+            now,
+            self.control.ticks(),
+        );
+        self.publish(now);
+    }
+
+    /// Applies a mission event and publishes the new state.
+    pub(super) fn transition(
+        &mut self,
+        event: Event,
+        reason: Option<String>,
+        now: Instant,
+    ) -> bool {
+        let ok = self
+            .run
+            .transition(event, reason, now, &self.plan, &self.registry);
+        if ok {
+            self.publish(now);
+        }
+        ok
+    }
+
+    pub(super) fn publish(&mut self, now: Instant) {
+        let view = View {
+            now,
+            t_s: self.clock.t_s(now),
+            state: self.run.state(),
+            reason: self.run.reason(),
+            since_s: self.clock.t_s(self.run.since()),
+            registry: &self.registry,
+            links: &self.links,
+            control: &self.control,
+            roles: &self.plan.roles,
+            pending: self.run.pending(),
+            vehicle_alarms: self.run.vehicle_alarms(),
+            simulated: self.simulated,
+            stale_s: self.cfg.failsafe.stale_s,
+            gcs_refused: self.passthrough.refused(),
+        };
+        self.publisher.publish(&view);
+    }
+
+    pub(super) fn control_interval(&self) -> Ticker {
+        let hz = self.mission.control_rate_hz.clamp(1.0, 200.0);
+        Ticker::new(Duration::from_secs_f64(1.0 / hz), self.clock.ticks())
+    }
+}
