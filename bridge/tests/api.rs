@@ -4,8 +4,8 @@
 //!
 //! The router is driven with a real [`BridgeHandle`] whose request channel is served by the
 //! test itself: the test plays the mission task, records exactly which requests arrived,
-//! answers with a scripted verdict and, on success, publishes the new state the way the
-//! service does. Its `/sim` requests go through a real [`SimFront`] (the one check) to the
+//! checks them as the mission task's commands do (the routes only parse), answers with a
+//! scripted verdict and, on success, publishes the new state the way the service does. Its `/sim` requests go through a real [`SimFront`] (the one check) to the
 //! test's stand-in for the built-in plant, which records them likewise.
 
 use std::collections::VecDeque;
@@ -25,6 +25,7 @@ use bridge::api::{self, ApiConfig, Limits};
 use bridge::model::*;
 use bridge::service::{BridgeHandle, Call};
 use bridge::sim::{Applied, SimFleet, SimFront, Simulator};
+use bridge::validate;
 
 const TOKEN: &str = "test-token-0123456789";
 
@@ -100,12 +101,26 @@ impl Simulator for StandInPlant {
     }
 }
 
+/// The check of the mission task's commands (`service::cmd`, the one check of a request):
+/// the same rules, for the 4 boats of `square()` and the default limits.
+fn check(request: &Request) -> Result<(), RequestError> {
+    let limits = Limits::default();
+    match request {
+        Request::SetFormation(f) => validate::formation(f, 4, &limits)?,
+        Request::SetMission(m) => validate::mission(m, &limits)?,
+        _ => {}
+    }
+    Ok(())
+}
+
 /// The test's stand-in for the mission task.
 struct Harness {
     app: Router,
     handle: BridgeHandle,
     /// Every request that reached the "service", in order.
     log: Arc<Mutex<Vec<Request>>>,
+    /// The requests it accepted, in order.
+    accepted: Arc<Mutex<Vec<Request>>>,
     /// Every request that reached the "plant", in order.
     sim_log: Arc<Mutex<Vec<SimRequest>>>,
     /// Verdicts to answer with (the service's and the plant's), in order; `Ok(())` when
@@ -140,6 +155,7 @@ impl Harness {
         }));
         let (telemetry, _) = broadcast::channel(64);
         let log = Arc::new(Mutex::new(Vec::new()));
+        let accepted = Arc::new(Mutex::new(Vec::new()));
         let sim_log = Arc::new(Mutex::new(Vec::new()));
         let verdicts: Verdicts = Arc::new(Mutex::new(VecDeque::new()));
         // The fleet of `square()` (4 boats), with the copter; the vehicles of `status()`.
@@ -161,12 +177,14 @@ impl Harness {
             telemetry,
             sim: simulated.then(|| SimFront::new(fleet, Limits::default(), Arc::new(plant))),
         };
-        let (log2, verdicts2) = (log.clone(), verdicts.clone());
+        let (log2, accepted2, verdicts2) = (log.clone(), accepted.clone(), verdicts.clone());
         tokio::spawn(async move {
             while let Some((request, reply)) = req_rx.recv().await {
                 log2.lock().unwrap().push(request.clone());
-                let verdict = verdicts2.lock().unwrap().pop_front().unwrap_or(Ok(()));
+                let verdict = check(&request)
+                    .and_then(|()| verdicts2.lock().unwrap().pop_front().unwrap_or(Ok(())));
                 if verdict.is_ok() {
+                    accepted2.lock().unwrap().push(request.clone());
                     match request {
                         Request::SetFormation(f) => {
                             formation_tx.send_replace(Arc::new(f));
@@ -188,6 +206,7 @@ impl Harness {
             app: api::router(handle.clone(), cfg),
             handle,
             log,
+            accepted,
             sim_log,
             verdicts,
             _status: status_tx,
@@ -197,6 +216,10 @@ impl Harness {
 
     fn requests(&self) -> Vec<Request> {
         self.log.lock().unwrap().clone()
+    }
+
+    fn accepted(&self) -> Vec<Request> {
+        self.accepted.lock().unwrap().clone()
     }
 
     fn sim_requests(&self) -> Vec<SimRequest> {
@@ -282,7 +305,10 @@ impl Reply {
     }
 }
 
-/// Calls `method path` with `body`, expects the error, and checks that nothing changed.
+/// Calls `method path` with `body`, expects the error, and checks that nothing changed: the
+/// state is as before and the service accepted nothing, nor did anything reach the plant.
+/// Only a body that parses reaches the service at all (a 422 of the command's check): a
+/// malformed one, a wrong token, a body over the limit never do.
 #[allow(clippy::too_many_arguments)]
 async fn refused(
     h: &Harness,
@@ -295,19 +321,30 @@ async fn refused(
     field: Option<&str>,
 ) {
     let before = h.get(watch_path).await;
-    let sent = (h.requests().len(), h.sim_requests().len());
+    let sent = (
+        h.requests().len(),
+        h.accepted().len(),
+        h.sim_requests().len(),
+    );
     let r = h.call(method.clone(), path, auth, Some(body)).await;
     let what = format!("{method} {path} {body}");
     r.assert_error(status, field, &what);
     assert_eq!(h.get(watch_path).await, before, "{what}: state changed");
     assert_eq!(
-        h.requests().len(),
-        sent.0,
-        "{what}: a request reached the service"
+        h.accepted().len(),
+        sent.1,
+        "{what}: the service accepted a request"
     );
+    if status != StatusCode::UNPROCESSABLE_ENTITY {
+        assert_eq!(
+            h.requests().len(),
+            sent.0,
+            "{what}: a request reached the service"
+        );
+    }
     assert_eq!(
         h.sim_requests().len(),
-        sent.1,
+        sent.2,
         "{what}: a request reached the plant"
     );
 }
@@ -672,7 +709,14 @@ async fn bad_formations_are_refused_and_change_nothing() {
         )
         .await;
     }
-    assert!(h.requests().is_empty());
+    assert!(h.accepted().is_empty());
+    // Only the bodies that parse reached the service, whose check refused them.
+    let parsed = cases
+        .iter()
+        .filter(|(body, _, _)| serde_json::from_str::<FormationDef>(body).is_ok())
+        .count();
+    assert!(parsed > 0);
+    assert_eq!(h.requests().len(), parsed);
 }
 
 #[tokio::test]
@@ -879,7 +923,14 @@ async fn bad_missions_are_refused_and_change_nothing() {
         )
         .await;
     }
-    assert!(h.requests().is_empty());
+    assert!(h.accepted().is_empty());
+    // Only the bodies that parse reached the service, whose check refused them.
+    let parsed = cases
+        .iter()
+        .filter(|(body, _, _)| serde_json::from_str::<MissionDef>(body).is_ok())
+        .count();
+    assert!(parsed > 0);
+    assert_eq!(h.requests().len(), parsed);
 }
 
 #[tokio::test]

@@ -147,12 +147,6 @@ impl From<RequestError> for ApiError {
     }
 }
 
-impl From<crate::validate::Invalid> for ApiError {
-    fn from(e: crate::validate::Invalid) -> Self {
-        Self::invalid(Some(e.field), e.message)
-    }
-}
-
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.status;

@@ -1,8 +1,9 @@
 //! The HTTP/WebSocket API under `/api/v1` and the dashboard at `/`.
 //!
-//! Routes are thin (`routes.rs`): they parse and validate ([`json`], [`crate::validate`]), send one
-//! [`crate::model::Request`] to the mission task through the [`BridgeHandle`] and map its
-//! verdict to a status code ([`error`]); reads return the service's latest `watch` snapshots,
+//! Routes are thin (`routes.rs`): they only parse ([`json`]), send one
+//! [`crate::model::Request`] to the mission task through the [`BridgeHandle`] (a `/sim` one to
+//! the built-in plant's front, `crate::sim`), which checks it once (`crate::validate`), and map
+//! its verdict to a status code ([`error`]); reads return the service's latest `watch` snapshots,
 //! and the telemetry WebSocket (`ws.rs`) follows the `broadcast` stream. Every mutating call
 //! needs the bearer token ([`auth`]); every request must name this server in `Host`, and the
 //! WebSocket refuses foreign `Origin`s (`guard.rs`). The OpenAPI document is generated from the code

@@ -1,6 +1,10 @@
-//! The REST routes under `/api/v1`: thin. Each parses and validates its input, sends one
-//! [`Request`] to the mission task and maps the verdict; reads return the latest snapshot from
-//! the service's `watch` channels. Mutating routes sit behind [`super::auth`].
+//! The REST routes under `/api/v1`: thin. Each only parses its input (malformed JSON 400, a
+//! wrong type or an unknown field 422 naming it, `json.rs`), sends one [`Request`] to the
+//! mission task (a `/sim` one, a [`SimRequest`], to the built-in plant's front) and maps the
+//! verdict; the values are checked once, by whoever applies them (the mission task's
+//! commands, `crate::sim`), against the mission's own roles and `[api.limits]`. Reads return
+//! the latest snapshot from the service's `watch` channels. Mutating routes sit behind
+//! [`super::auth`].
 
 use axum::extract::State;
 use axum::Json;
@@ -14,7 +18,6 @@ use crate::model::{
     FaultReport, FormationDef, MissionDef, Request, SimDisturbances, SimFaults, SimLink,
     SimRequest, Status,
 };
-use crate::validate;
 
 /// The answer to an accepted mutating call.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -35,11 +38,6 @@ fn accepted(request: &str) -> Json<Accepted> {
 async fn send(state: &AppState, request: Request, name: &str) -> Result<Json<Accepted>, ApiError> {
     state.handle.request(request).await?;
     Ok(accepted(name))
-}
-
-/// The number of USVs in the current formation: a new one must have as many offsets.
-fn usv_count(state: &AppState) -> usize {
-    state.handle.formation.borrow().usv_offsets.len()
 }
 
 /// Mission state and why, vehicles with their link health, the control rate achieved.
@@ -70,7 +68,6 @@ pub async fn put_mission(
     State(state): State<AppState>,
     ApiJson(mission): ApiJson<MissionDef>,
 ) -> Result<Json<Accepted>, ApiError> {
-    validate::mission(&mission, &state.settings.limits)?;
     send(&state, Request::SetMission(mission), "mission").await
 }
 
@@ -141,7 +138,6 @@ pub async fn put_formation(
     State(state): State<AppState>,
     ApiJson(formation): ApiJson<FormationDef>,
 ) -> Result<Json<Accepted>, ApiError> {
-    validate::formation(&formation, usv_count(&state), &state.settings.limits)?;
     send(&state, Request::SetFormation(formation), "formation").await
 }
 

@@ -1,12 +1,12 @@
 //! Validation of what clients send and what a configuration file defines: one set of rules
-//! and bounds ([`Limits`], `[api.limits]`) for the API's routes, the mission task and the
-//! configuration.
+//! and bounds ([`Limits`], `[api.limits]`) for the mission task's commands
+//! (`service::cmd`), the built-in plant's requests (`crate::sim`) and the configuration. Each
+//! request is checked once, where it is applied; the API's routes only parse.
 //!
 //! Every check names the offending field as a path into the request (`usv_offsets[2]`,
-//! `reference.radius`, `uav_efficiency[2]`), the way `api::json` names type errors. The
-//! functions are `pub` so the mission task can apply the same rules to definitions that come
-//! from a config file. JSON cannot carry NaN or infinity, but a config file or a Rust caller
-//! can: every number is checked to be finite.
+//! `reference.radius`, `uav_efficiency[2]`), the way `api::json` names type errors. A
+//! configuration's mission and formation are checked by the same rules. JSON cannot carry NaN
+//! or infinity, but a config file or a Rust caller can: every number is checked to be finite.
 //!
 //! * [`config`]: the configuration's own checks, and its loading (parsed, then checked).
 

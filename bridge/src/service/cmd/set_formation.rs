@@ -11,7 +11,8 @@ use crate::validate;
 
 use super::MissionTask;
 
-/// One offset per boat of the mission, every value within `[api.limits]`.
+/// The request's one check: one offset per boat of the mission's own roles, every value
+/// within `[api.limits]` (the route only parsed it).
 fn check(task: &MissionTask, def: &FormationDef) -> Result<(), RequestError> {
     let usvs = task.plan.roles.usvs.len();
     validate::formation(def, usvs, &task.cfg.api.limits)?;
@@ -25,6 +26,9 @@ pub(super) fn apply(
 ) -> Result<(), RequestError> {
     check(task, &def)?;
     // Live: the controller keeps its states; the mission time and the reference continue.
+    // `Formation::set_formation` checks the offsets' count again: that is the law's own
+    // invariant (its states are per boat), not a check of the request, and after `check` it
+    // cannot fail.
     task.control
         .set_formation(&def)
         .map_err(|e| RequestError::Invalid {
