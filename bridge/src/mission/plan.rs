@@ -7,7 +7,7 @@ use crate::firmware::{self, Mode};
 use crate::geo::MissionPlane;
 use crate::mission::prepare::{airborne, Job, Step};
 use crate::mission::watch::Expect;
-use crate::model::{FormationDef, MissionDef, ReferenceDef, VehicleKind};
+use crate::model::{MissionDef, ReferenceDef, VehicleKind};
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
 
@@ -48,8 +48,6 @@ pub struct Plan {
     pub usv: UsvProfile,
     pub uav: UavProfile,
     pub stop: StopConfig,
-    /// The copter's takeoff altitude (m).
-    pub altitude: f64,
     /// What the copter does on a breach of its flight envelope (`failsafe.uav_breach`).
     pub uav_breach: UavBreach,
 }
@@ -63,8 +61,9 @@ impl Plan {
         self.roles.commands(sysid).then(|| self.usv.guided_mode())
     }
 
-    /// The steps that put vehicle `sysid` under control.
-    pub fn prepare_steps(&self, sysid: u8, reg: &Registry) -> Vec<Step> {
+    /// The steps that put vehicle `sysid` under control; the copter takes off to
+    /// `takeoff_altitude` (m, the formation's).
+    pub fn prepare_steps(&self, sysid: u8, reg: &Registry, takeoff_altitude: f64) -> Vec<Step> {
         let mut steps = vec![Step::Telemetry];
         let Some(mode) = self.control_mode(sysid) else {
             return steps;
@@ -82,7 +81,7 @@ impl Plan {
             let flying = reg.get(sysid).is_some_and(|v| v.armed && airborne(v));
             if !flying {
                 steps.push(Step::Takeoff {
-                    altitude: self.altitude,
+                    altitude: takeoff_altitude,
                 });
             }
         }
@@ -193,14 +192,14 @@ pub fn roles_of(cfg: &Config, mission: &MissionDef) -> Roles {
 }
 
 impl Plan {
-    /// The plan of `mission` flying `formation` for the vehicles of `roles`.
-    pub fn of(cfg: &Config, mission: &MissionDef, formation: &FormationDef, roles: Roles) -> Self {
+    /// The plan of `mission` for the vehicles of `roles`. The formation is not the plan's:
+    /// its altitude is given when a preparation begins ([`Plan::prepare_steps`]).
+    pub fn of(cfg: &Config, mission: &MissionDef, roles: Roles) -> Self {
         Self {
             roles,
             usv: UsvProfile::from_config(mission, &cfg.scaling),
             uav: UavProfile::from_config(mission, &cfg.scaling),
             stop: cfg.stop.clone(),
-            altitude: formation.altitude,
             uav_breach: cfg.failsafe.uav_breach,
         }
     }
@@ -223,7 +222,6 @@ mod tests {
             },
             uav: UavProfile::Attitude { thrust_max_n: 20.0 },
             stop: StopConfig::default(),
-            altitude: 5.0,
             uav_breach: UavBreach::Land,
         }
     }
@@ -239,7 +237,7 @@ mod tests {
     #[test]
     fn the_copter_sets_its_thrust_bit_arms_and_takes_off() {
         let p = plan(false);
-        let steps = p.prepare_steps(5, &registry());
+        let steps = p.prepare_steps(5, &registry(), 5.0);
         assert_eq!(steps.first(), Some(&Step::Telemetry));
         assert_eq!(steps.get(1), Some(&Step::Mode(firmware::COPTER_GUIDED)));
         assert!(steps.contains(&thrust_as_thrust(true)));
@@ -253,7 +251,7 @@ mod tests {
     #[test]
     fn an_external_leader_is_only_watched_for_telemetry() {
         let p = plan(true);
-        assert_eq!(p.prepare_steps(1, &registry()), vec![Step::Telemetry]);
+        assert_eq!(p.prepare_steps(1, &registry(), 5.0), vec![Step::Telemetry]);
         assert!(p.hold_job(1).is_none() && p.stop_steps(1).is_empty());
         let watched: Vec<u8> = p
             .expectations(&registry())

@@ -151,12 +151,19 @@ impl MissionRun {
         }
     }
 
-    /// Starts preparing every vehicle (a start, or a resume after a hold).
-    pub fn start_preparing(&mut self, plan: &Plan, reg: &Registry, resume: bool) {
+    /// Starts preparing every vehicle (a start, or a resume after a hold); the copter takes
+    /// off to `takeoff_altitude` (m).
+    pub fn start_preparing(
+        &mut self,
+        plan: &Plan,
+        reg: &Registry,
+        resume: bool,
+        takeoff_altitude: f64,
+    ) {
         self.jobs = reg
             .vehicles
             .iter()
-            .map(|v| Job::new(v.sysid, plan.prepare_steps(v.sysid, reg)))
+            .map(|v| Job::new(v.sysid, plan.prepare_steps(v.sysid, reg, takeoff_altitude)))
             .collect();
         self.purpose = Purpose::Prepare { resume };
         if !resume {
@@ -452,7 +459,6 @@ mod tests {
             },
             uav: UavProfile::Attitude { thrust_max_n: 20.0 },
             stop: StopConfig::default(),
-            altitude: 5.0,
             uav_breach: crate::config::UavBreach::Loiter,
         }
     }

@@ -63,7 +63,7 @@ impl MissionTask {
                 }
                 Change::Back { sysid } => {
                     tracing::info!(sysid, "vehicle back; resume to continue");
-                    self.run.on_back(sysid, &self.plan);
+                    self.run.on_back(sysid, self.flight.plan());
                 }
             }
         }
@@ -74,10 +74,10 @@ impl MissionTask {
         let t_s = self.clock.t_s(now);
         if self.run.guard(
             &self.registry,
-            self.control.status(),
-            self.control.ticks(),
+            self.flight.control().status(),
+            self.flight.control().ticks(),
             limits,
-            &self.plan,
+            self.flight.plan(),
             now,
             t_s,
         ) {
@@ -88,7 +88,7 @@ impl MissionTask {
             &self.registry,
             now,
             &self.cfg.timeouts,
-            &self.plan,
+            self.flight.plan(),
             &mut outs,
         );
         for (sysid, o) in outs {

@@ -20,6 +20,7 @@
 
 pub mod clock;
 mod cmd;
+mod flight;
 mod handle;
 mod housekeeping;
 pub mod links;
@@ -211,8 +212,8 @@ pub async fn start_probed(
     let handle = BridgeHandle {
         requests: req_tx,
         status: p.status.subscribe(),
-        mission: p.mission.subscribe(),
-        formation: p.formation.subscribe(),
+        mission: p.subscribe_mission(),
+        formation: p.subscribe_formation(),
         faults: p.faults.subscribe(),
         telemetry: telemetry_tx,
         sim: sim_front(&config, plant.as_ref()),

@@ -1,7 +1,8 @@
 //! Publishing: what the clients see. The status, the fault report (estimates and alarms,
-//! each alarm with the time it was first raised), the mission and formation definitions, and
-//! the telemetry updates at the mission's telemetry rate (positions only outside Running).
-//! Watch channels hold the latest of each; telemetry is a broadcast.
+//! each alarm with the time it was first raised), copies of the mission and formation
+//! definitions in force (their owner is the mission task's `Flight`), and the telemetry
+//! updates at the mission's telemetry rate (positions only outside Running). Watch channels
+//! hold the latest of each; telemetry is a broadcast.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -27,8 +28,10 @@ pub const BIAS_THRESHOLD: f64 = 0.5;
 /// The service's outputs to its clients.
 pub struct Publisher {
     pub status: watch::Sender<Arc<Status>>,
-    pub mission: watch::Sender<Arc<MissionDef>>,
-    pub formation: watch::Sender<Arc<FormationDef>>,
+    /// The clients' copy of the mission definition in force.
+    mission: watch::Sender<Arc<MissionDef>>,
+    /// The clients' copy of the formation in force.
+    formation: watch::Sender<Arc<FormationDef>>,
     pub faults: watch::Sender<Arc<FaultReport>>,
     pub telemetry: broadcast::Sender<Arc<Telemetry>>,
     /// When each alarm now raised was first raised (service time, s).
@@ -102,6 +105,24 @@ impl Publisher {
             Duration::from_secs_f64(1.0 / rate_hz),
         );
         true
+    }
+
+    pub fn subscribe_mission(&self) -> watch::Receiver<Arc<MissionDef>> {
+        self.mission.subscribe()
+    }
+
+    pub fn subscribe_formation(&self) -> watch::Receiver<Arc<FormationDef>> {
+        self.formation.subscribe()
+    }
+
+    /// The mission definition now in force, to the clients.
+    pub fn publish_mission(&self, mission: &MissionDef) {
+        self.mission.send_replace(Arc::new(mission.clone()));
+    }
+
+    /// The formation now in force, to the clients.
+    pub fn publish_formation(&self, formation: &FormationDef) {
+        self.formation.send_replace(Arc::new(formation.clone()));
     }
 
     pub fn send_telemetry(&self, frame: Telemetry) {

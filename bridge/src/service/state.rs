@@ -14,17 +14,17 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{Duration, Instant};
 
 use crate::config::Config;
-use crate::control::ControlLoop;
 use crate::link::LinkEvent;
-use crate::mission::plan::{fleet, Plan, Roles};
+use crate::mission::plan::{fleet, Roles};
 use crate::mission::run::MissionRun;
 use crate::mission::state::Event;
-use crate::model::{FormationDef, MissionDef, Telemetry};
+use crate::model::Telemetry;
 use crate::recorder::{ControlEvent, Counts, Recorder, Stamped};
 use crate::registry::Registry;
 use crate::streams::Negotiation;
 
 use super::clock::Clock;
+use super::flight::Flight;
 use super::links::Links;
 use super::passthrough::Passthrough;
 use super::probe::{self, Observation, Probe};
@@ -66,13 +66,11 @@ pub(super) struct MissionTask {
     /// The vehicles' latest state, fed by every frame of theirs.
     pub(super) registry: Registry,
     pub(super) streams: Negotiation,
-    /// Who does what in the mission in force, and the steps that prepare, hold and stop.
-    pub(super) plan: Plan,
+    /// The mission in force: the one owner of its definition and formation, with its plan
+    /// and control loop.
+    pub(super) flight: Flight,
     /// The mission's state, its jobs, watch and alarms.
     pub(super) run: MissionRun,
-    pub(super) mission: MissionDef,
-    pub(super) formation: FormationDef,
-    pub(super) control: ControlLoop,
     pub(super) publisher: Publisher,
     /// The recording task's front; none when not recording.
     pub(super) recorder: Option<Recorder>,
@@ -116,11 +114,9 @@ impl MissionTask {
         let now = clock.now();
         let probe = observer.map(|tx| Arc::new(Probe::new(clock, tx)));
         let (links, link_of) = Links::spawn_probed(&cfg, events, shutdown, probe.clone())?;
-        let mission = cfg.mission.clone();
-        let formation = cfg.formation.clone();
-        let (mut registry, roles) = fleet(&cfg, &mission, &link_of);
+        let (mut registry, roles) = fleet(&cfg, &cfg.mission, &link_of);
         registry.timesync_epoch = Some(clock.at_us(0));
-        let control = ControlLoop::new(&cfg, &mission, &formation, roles.clone())?;
+        let flight = Flight::new(&cfg, roles.clone())?;
         let recorder = match &cfg.recording.dir {
             Some(dir) => {
                 let stamp = clock.unix_start_us() / 1_000_000;
@@ -135,22 +131,19 @@ impl MissionTask {
             None => None,
         };
         let publisher = Publisher::new(
-            mission.clone(),
-            formation.clone(),
+            flight.mission().clone(),
+            flight.formation().clone(),
             telemetry,
             simulated,
             now,
         );
         let mut s = Self {
             streams: Negotiation::new(crate::streams::wanted(&cfg.streams)),
-            plan: Plan::of(&cfg, &mission, &formation, roles.clone()),
+            flight,
             run: MissionRun::new(now),
             clock,
             links,
             registry,
-            mission,
-            formation,
-            control,
             publisher,
             recorder,
             frames_in: 0,
@@ -199,8 +192,8 @@ impl MissionTask {
 
     pub(super) fn record_mission(&mut self, now: Instant) {
         let e = ControlEvent::Mission {
-            mission: Box::new(self.mission.clone()),
-            formation: self.formation.clone(),
+            mission: Box::new(self.flight.mission().clone()),
+            formation: self.flight.formation().clone(),
         };
         self.record_event(now, e);
     }
@@ -238,13 +231,15 @@ impl MissionTask {
     /// Every vehicle is prepared: the control loop takes over, and each vehicle is watched.
     pub(super) fn enter_running(&mut self, resume: bool, now: Instant) {
         self.record_event(now, ControlEvent::Running { resume });
-        self.control.enter_running(resume, &self.registry);
+        self.flight
+            .control_mut()
+            .enter_running(resume, &self.registry);
         self.run.enter_running(
-            &self.plan,
+            self.flight.plan(),
             &self.registry,
             resume,
             now,
-            self.control.ticks(),
+            self.flight.control().ticks(),
         );
         self.publish(now);
     }
@@ -258,7 +253,7 @@ impl MissionTask {
     ) -> bool {
         let ok = self
             .run
-            .transition(event, reason, now, &self.plan, &self.registry);
+            .transition(event, reason, now, self.flight.plan(), &self.registry);
         if ok {
             self.publish(now);
         }
@@ -274,8 +269,8 @@ impl MissionTask {
             since_s: self.clock.t_s(self.run.since()),
             registry: &self.registry,
             links: &self.links,
-            control: &self.control,
-            roles: &self.plan.roles,
+            control: self.flight.control(),
+            roles: &self.flight.plan().roles,
             pending: self.run.pending(),
             vehicle_alarms: self.run.vehicle_alarms(),
             simulated: self.simulated,
@@ -286,7 +281,7 @@ impl MissionTask {
     }
 
     pub(super) fn control_interval(&self) -> Ticker {
-        let hz = self.mission.control_rate_hz.clamp(1.0, 200.0);
+        let hz = self.flight.mission().control_rate_hz.clamp(1.0, 200.0);
         Ticker::new(Duration::from_secs_f64(1.0 / hz), self.clock.ticks())
     }
 }

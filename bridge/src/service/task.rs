@@ -40,7 +40,7 @@ impl MissionTask {
         mut shutdown: watch::Receiver<bool>,
     ) -> Summary {
         let mut control = self.control_interval();
-        let mut control_hz = self.mission.control_rate_hz;
+        let mut control_hz = self.flight.mission().control_rate_hz;
         let mut heartbeat = tokio::time::interval(Duration::from_secs(1));
         heartbeat.set_missed_tick_behavior(MissedTickBehavior::Skip);
         let mut house = tokio::time::interval(Duration::from_millis(100));
@@ -68,8 +68,8 @@ impl MissionTask {
                 Some(ev) = events.recv() => self.on_link_event(ev),
                 Some((req, reply)) = requests.recv() => {
                     self.on_request(req, reply);
-                    if self.mission.control_rate_hz != control_hz {
-                        control_hz = self.mission.control_rate_hz;
+                    if self.flight.mission().control_rate_hz != control_hz {
+                        control_hz = self.flight.mission().control_rate_hz;
                         control = self.control_interval();
                     }
                 }
@@ -177,7 +177,7 @@ impl MissionTask {
                 None => self.registry.vehicles.iter().map(|v| v.sysid).collect(),
             };
             for id in ids {
-                let (plan, reg) = (&self.plan, &self.registry);
+                let (plan, reg) = (self.flight.plan(), &self.registry);
                 if self.run.outside_command(id, &what, plan, reg, now, t_s) {
                     self.publish(now);
                 }

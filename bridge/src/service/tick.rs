@@ -27,14 +27,15 @@ impl MissionTask {
         if state != MissionState::Running {
             if self
                 .publisher
-                .telemetry_due(now, self.mission.telemetry_rate_hz)
+                .telemetry_due(now, self.flight.mission().telemetry_rate_hz)
             {
-                let frame = publish::idle_telemetry(&self.registry, &self.plan.roles, state, t_s);
+                let roles = &self.flight.plan().roles;
+                let frame = publish::idle_telemetry(&self.registry, roles, state, t_s);
                 self.publisher.send_telemetry(frame);
             }
             return None;
         }
-        let roles = &self.plan.roles;
+        let roles = &self.flight.plan().roles;
         let ids = roles.usvs.iter().chain(roles.uav.iter()).copied();
         let stale =
             failsafe::stale_sample(&self.registry, ids, &self.streams, &self.cfg.failsafe, now);
@@ -42,7 +43,7 @@ impl MissionTask {
             stale: stale.clone(),
         };
         let mut out = std::mem::take(&mut self.commands);
-        let tick = self.control.tick(
+        let tick = self.flight.control_mut().tick(
             now,
             self.clock.boot_ms(now),
             &self.registry,
@@ -92,7 +93,7 @@ impl MissionTask {
     pub(super) fn after_tick(&mut self, (tick, now): (Tick, Instant)) {
         if tick == Tick::Stepped {
             if let Some(r) = self.recorder.as_mut() {
-                self.row.fill_from_sample(&self.control.sample());
+                self.row.fill_from_sample(&self.flight.control().sample());
                 let mut line = Vec::with_capacity(CSV_LINE_BYTES);
                 if self.row.write_csv(&mut line).is_ok() {
                     r.row(line);
@@ -101,10 +102,11 @@ impl MissionTask {
         }
         if self
             .publisher
-            .telemetry_due(now, self.mission.telemetry_rate_hz)
+            .telemetry_due(now, self.flight.mission().telemetry_rate_hz)
         {
             let t_s = self.clock.t_s(now);
-            self.publisher.send_telemetry(self.control.telemetry(t_s));
+            let update = self.flight.control().telemetry(t_s);
+            self.publisher.send_telemetry(update);
         }
     }
 }

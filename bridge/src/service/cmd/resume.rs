@@ -1,5 +1,5 @@
-//! `POST /mission/resume`: a held mission prepared again and resumed, once no vehicle is
-//! lost any more.
+//! `POST /mission/resume`: a held mission prepared again (the copter to the altitude of the
+//! formation in force) and resumed, once no vehicle is lost any more.
 
 use tokio::time::Instant;
 
@@ -23,6 +23,8 @@ fn check(task: &MissionTask) -> Result<(), RequestError> {
 pub(super) fn apply(task: &mut MissionTask, now: Instant) -> Result<(), RequestError> {
     check(task)?;
     task.transition(Event::Resume, Some("operator resume".into()), now);
-    task.run.start_preparing(&task.plan, &task.registry, true);
+    let (flight, registry) = (&task.flight, &task.registry);
+    task.run
+        .start_preparing(flight.plan(), registry, true, flight.takeoff_altitude());
     Ok(())
 }

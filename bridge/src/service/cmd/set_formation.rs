@@ -1,7 +1,6 @@
 //! `PUT /formation`: a new formation (offsets, altitude), applied live: the controller keeps
 //! its states, the mission time and the reference continue, the offsets slew to the new ones.
-
-use std::sync::Arc;
+//! The next preparation (a resume) takes the copter to its altitude.
 
 use tokio::time::Instant;
 
@@ -14,7 +13,7 @@ use super::MissionTask;
 /// The request's one check: one offset per boat of the mission's own roles, every value
 /// within `[api.limits]` (the route only parsed it).
 fn check(task: &MissionTask, def: &FormationDef) -> Result<(), RequestError> {
-    let usvs = task.plan.roles.usvs.len();
+    let usvs = task.flight.plan().roles.usvs.len();
     validate::formation(def, usvs, &task.cfg.api.limits)?;
     Ok(())
 }
@@ -25,24 +24,17 @@ pub(super) fn apply(
     now: Instant,
 ) -> Result<(), RequestError> {
     check(task, &def)?;
-    // Live: the controller keeps its states; the mission time and the reference continue.
-    // `Formation::set_formation` checks the offsets' count again: that is the law's own
-    // invariant (its states are per boat), not a check of the request, and after `check` it
-    // cannot fail.
-    task.control
-        .set_formation(&def)
+    // `Formation::set_formation` (through the control loop) checks the offsets' count again:
+    // that is the law's own invariant (its states are per boat), not a check of the request,
+    // and after `check` it cannot fail.
+    task.flight
+        .set_formation(def)
         .map_err(|e| RequestError::Invalid {
             field: "formation".into(),
             message: e.to_string(),
         })?;
-    task.record_event(
-        now,
-        ControlEvent::Formation {
-            formation: def.clone(),
-        },
-    );
-    task.plan.altitude = def.altitude;
-    task.formation = def.clone();
-    task.publisher.formation.send_replace(Arc::new(def));
+    let formation = task.flight.formation().clone();
+    task.record_event(now, ControlEvent::Formation { formation });
+    task.publisher.publish_formation(task.flight.formation());
     Ok(())
 }

@@ -2,18 +2,15 @@
 //! idle or stopped; its control loop and plan are built at once, so a mission the controller
 //! cannot fly is refused before anything changes.
 
-use std::sync::Arc;
-
 use tokio::time::Instant;
 
-use crate::control::ControlLoop;
-use crate::mission::plan::{roles_of, Plan};
 use crate::model::{MissionDef, MissionState, RequestError};
 use crate::validate;
 
 use super::{conflict, invalid_mission, MissionTask};
 
-/// Its values within `[api.limits]`, and a state that takes a new mission.
+/// The request's one check: its values within `[api.limits]` (the route only parsed it), and
+/// a state that takes a new mission.
 fn check(task: &MissionTask, def: &MissionDef) -> Result<(), RequestError> {
     validate::mission(def, &task.cfg.api.limits)?;
     if !matches!(task.run.state(), MissionState::Idle | MissionState::Stopped) {
@@ -31,12 +28,10 @@ pub(super) fn apply(
     now: Instant,
 ) -> Result<(), RequestError> {
     check(task, &def)?;
-    let roles = roles_of(&task.cfg, &def);
-    task.control = ControlLoop::new(&task.cfg, &def, &task.formation, roles.clone())
+    task.flight
+        .set_mission(&task.cfg, def)
         .map_err(|e| invalid_mission(e.to_string()))?;
-    task.plan = Plan::of(&task.cfg, &def, &task.formation, roles);
-    task.mission = def.clone();
     task.record_mission(now);
-    task.publisher.mission.send_replace(Arc::new(def));
+    task.publisher.publish_mission(task.flight.mission());
     Ok(())
 }

@@ -1,10 +1,8 @@
 //! `POST /mission/start`: a fresh control loop for the mission in force, then every vehicle
-//! prepared (mode, arming, takeoff) before the run begins.
+//! prepared (mode, arming, takeoff to the formation's altitude) before the run begins.
 
 use tokio::time::Instant;
 
-use crate::control::ControlLoop;
-use crate::mission::plan::roles_of;
 use crate::mission::state::Event;
 use crate::model::RequestError;
 
@@ -12,11 +10,13 @@ use super::{allowed, invalid_mission, MissionTask};
 
 pub(super) fn apply(task: &mut MissionTask, now: Instant) -> Result<(), RequestError> {
     allowed(task, Event::Start)?;
-    let roles = roles_of(&task.cfg, &task.mission);
-    task.control = ControlLoop::new(&task.cfg, &task.mission, &task.formation, roles)
+    task.flight
+        .restart(&task.cfg)
         .map_err(|e| invalid_mission(e.to_string()))?;
     task.record_mission(now);
     task.transition(Event::Start, Some("operator start".into()), now);
-    task.run.start_preparing(&task.plan, &task.registry, false);
+    let (flight, registry) = (&task.flight, &task.registry);
+    task.run
+        .start_preparing(flight.plan(), registry, false, flight.takeoff_altitude());
     Ok(())
 }
