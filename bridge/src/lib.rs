@@ -36,7 +36,8 @@
 //! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
 //!   `plant`).
 //! * [`bench`]: the control path measured end to end against the plant (`bridge bench`,
-//!   feature `plant`), through the service's probe (`service::probe`).
+//!   feature `plant`), through the production path: its probe implements the service's
+//!   measurement hooks (`service::hooks`, `link::WriteHook`).
 //!
 //! Feature `plant` (default): the built-in plant (`sitl-plant`) for the embedded default and
 //! `/sim`, and the `experiment` crate for `bridge simulate` and the replay's plots.

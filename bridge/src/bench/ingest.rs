@@ -11,10 +11,11 @@ use mavlink::dialects::ardupilotmega::{MavMessage, LOCAL_POSITION_NED_DATA};
 use mavlink::{MavHeader, MavlinkVersion};
 use serde::Serialize;
 
+use super::probe::{self, Probed};
 use crate::config::{Config, VehicleConfig};
 use crate::link::{codec, Endpoint};
 use crate::model::VehicleKind;
-use crate::service::{self, probe::Observation};
+use crate::service;
 
 /// The vehicle the frames come from.
 const SYSID: u8 = 1;
@@ -135,12 +136,11 @@ pub async fn measure(rates: &[f64], step: Duration) -> Result<Vec<Step>, IngestE
         },
     )];
     cfg.formation.usv_offsets = vec![[0.0, 0.0]];
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<Observation>();
-    let running = service::start_probed(cfg, None, Some(tx)).await?;
-    let Some(probe) = running.probe.clone() else {
-        running.shutdown().await;
-        return Ok(Vec::new());
-    };
+    let Probed {
+        running,
+        probe,
+        observations: mut rx,
+    } = probe::start(cfg, None).await?;
     let socket = UdpSocket::bind("127.0.0.1:0")?;
     socket.connect(("127.0.0.1", port))?;
     let frames = frames()?;

@@ -7,16 +7,19 @@
 //! * [`scale`]: boats at 50 Hz with the service on one core, and memory per vehicle; the
 //!   plant off that core ([`plant`]).
 //! * [`rtt`]: a UDP ping-pong on 127.0.0.1, the floor.
-//! * [`session`]: one probed mission (start, run, observe); [`observe`]: the probe's
-//!   observations to figures; [`stats`]: percentiles and slopes; [`process`]: CPU affinity
-//!   and resident memory.
+//! * [`probe`]: the service's measurement hooks (`crate::service::hooks`, the links'
+//!   `crate::link::WriteHook`) as observations; [`session`]: one probed mission (start, run,
+//!   observe); [`observe`]: the probe's observations to figures; [`stats`]: percentiles and
+//!   slopes; [`process`]: CPU affinity and resident memory.
 //!
-//! The service is measured through its probe (`crate::service::probe`), on its one clock.
+//! The service is measured through its production path, the probe only told what happened,
+//! on the service's one clock. No production module imports this one.
 
 pub mod control;
 pub mod ingest;
 pub mod observe;
 pub mod plant;
+pub mod probe;
 pub mod process;
 pub mod rtt;
 pub mod scale;

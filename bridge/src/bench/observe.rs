@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 
-use crate::service::probe::Observation;
+use super::probe::Observation;
 
 /// A write later than this after its tick is not taken as the tick's (us).
 const MATCH_WINDOW_US: u64 = 1_000_000;
@@ -108,7 +108,7 @@ pub fn ticks(observations: &[Observation], period_us: u64) -> TickSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::service::probe::Sent;
+    use crate::service::hooks::Sent;
 
     fn tick(scheduled_us: u64, start_us: u64, sent: &[(usize, u8)]) -> Observation {
         Observation::Tick {

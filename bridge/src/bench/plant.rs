@@ -76,7 +76,6 @@ impl BoatPlant {
     }
 
     fn process(exe: &Path, cfg: &PlantConfig, cpus: &[usize]) -> Result<Self, PlantStartError> {
-        use std::os::unix::process::CommandExt;
         let mut cmd = Command::new(exe);
         cmd.args([
             "--usvs",
@@ -94,12 +93,20 @@ impl BoatPlant {
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
         .stderr(Stdio::null());
-        let cpus = cpus.to_vec();
-        // SAFETY: between fork and exec only sched_setaffinity runs (async-signal-safe, no
-        // allocation: the set is built on the stack from the vector captured before).
-        unsafe {
-            cmd.pre_exec(move || pin_current_thread(&cpus));
+        // Restricted to `cpus` before it starts (Linux: CPU affinity; elsewhere it runs
+        // unpinned, `process.rs`).
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::unix::process::CommandExt;
+            let cpus = cpus.to_vec();
+            // SAFETY: between fork and exec only sched_setaffinity runs (async-signal-safe, no
+            // allocation: the set is built on the stack from the vector captured before).
+            unsafe {
+                cmd.pre_exec(move || pin_current_thread(&cpus));
+            }
         }
+        #[cfg(not(target_os = "linux"))]
+        let _ = cpus;
         let mut child = cmd.spawn()?;
         let Some(stdout) = child.stdout.take() else {
             let _ = child.kill();

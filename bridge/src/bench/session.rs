@@ -2,14 +2,15 @@
 //! vehicle has a position and a yaw, then the probe's observations collected for a while.
 //! Every wait is bounded.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 
+use super::probe::{self, Observation, Probe, Probed};
 use crate::config::Config;
 use crate::model::{MissionState, Request, Status};
-use crate::service::probe::Observation;
 use crate::service::{self, Plant, Running};
 
 /// Why a measured mission did not run.
@@ -31,6 +32,7 @@ pub enum SessionError {
 /// A running, probed mission.
 pub struct Session {
     pub running: Running,
+    probe: Arc<Probe>,
     observations: mpsc::UnboundedReceiver<Observation>,
 }
 
@@ -71,8 +73,11 @@ impl Session {
     /// Starts the service on `cfg` (with `plant`, or the one `cfg` configures) and the
     /// mission, and waits until it runs.
     pub async fn start(cfg: Config, plant: Option<Plant>) -> Result<Self, SessionError> {
-        let (tx, observations) = mpsc::unbounded_channel();
-        let running = service::start_probed(cfg, plant, Some(tx)).await?;
+        let Probed {
+            running,
+            probe,
+            observations,
+        } = probe::start(cfg, plant).await?;
         wait_status(
             &running,
             READY_WAIT,
@@ -96,6 +101,7 @@ impl Session {
         .await?;
         Ok(Self {
             running,
+            probe,
             observations,
         })
     }
@@ -125,6 +131,6 @@ impl Session {
 
     /// Frames the registry ingested so far.
     pub fn ingested(&self) -> u64 {
-        self.running.probe.as_ref().map_or(0, |p| p.ingested())
+        self.probe.ingested()
     }
 }

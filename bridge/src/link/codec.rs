@@ -261,7 +261,16 @@ pub fn encode(version: MavlinkVersion, header: MavHeader, message: &MavMessage) 
     Some(out)
 }
 
-/// The sequence number and system id of a raw frame (for pass-through routing).
+/// The sequence number of a raw frame (v2: byte 4, v1: byte 2).
+pub fn raw_sequence(raw: &[u8]) -> Option<u8> {
+    match raw.first() {
+        Some(&STX_V1) => raw.get(2).copied(),
+        Some(&STX_V2) => raw.get(4).copied(),
+        _ => None,
+    }
+}
+
+/// The system id of a raw frame (for pass-through routing).
 pub fn raw_system_id(raw: &[u8]) -> Option<u8> {
     match raw.first() {
         Some(&STX_V1) => raw.get(3).copied(),
@@ -273,6 +282,14 @@ pub fn raw_system_id(raw: &[u8]) -> Option<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sequence_of_v1_and_v2_frames() {
+        assert_eq!(raw_sequence(&[0xFD, 9, 0, 0, 42, 1, 1]), Some(42));
+        assert_eq!(raw_sequence(&[0xFE, 9, 7, 1, 1]), Some(7));
+        assert_eq!(raw_sequence(&[0x00, 1, 2]), None);
+        assert_eq!(raw_sequence(&[0xFD, 9]), None);
+    }
     use mavlink::dialects::ardupilotmega::{
         MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA, PARAM_SET_DATA,
     };

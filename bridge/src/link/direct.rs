@@ -25,8 +25,7 @@ use tokio::net::tcp::OwnedWriteHalf;
 use tokio::net::UdpSocket;
 use tokio::sync::Notify;
 
-use super::{LinkCounters, OUTBOUND_CAPACITY};
-use crate::service::probe::Probe;
+use super::{LinkCounters, WriteHook, OUTBOUND_CAPACITY};
 
 /// The write side of a connected socket.
 #[derive(Debug, Clone)]
@@ -86,17 +85,22 @@ pub struct Direct {
     /// Tells the link task that frames wait for the socket.
     waiting: Notify,
     counters: Arc<LinkCounters>,
-    probe: Option<Arc<Probe>>,
+    /// Told of every write (`bridge bench`); none otherwise.
+    writes: Option<Arc<dyn WriteHook>>,
 }
 
 impl Direct {
-    pub fn new(link: usize, counters: Arc<LinkCounters>, probe: Option<Arc<Probe>>) -> Self {
+    pub fn new(
+        link: usize,
+        counters: Arc<LinkCounters>,
+        writes: Option<Arc<dyn WriteHook>>,
+    ) -> Self {
         Self {
             link,
             state: Mutex::new(None),
             waiting: Notify::new(),
             counters,
-            probe,
+            writes,
         }
     }
 
@@ -209,8 +213,8 @@ impl Direct {
     }
 
     fn written(&self, frame: &[u8]) {
-        if let Some(p) = &self.probe {
-            p.written(self.link, frame);
+        if let Some(w) = &self.writes {
+            w.written(self.link, frame);
         }
         self.counters.frames_out.fetch_add(1, Ordering::Relaxed);
     }

@@ -18,6 +18,9 @@
 //! * [`direct`]: the write side a client link shares with its senders, so a frame is on
 //!   the socket when [`Link::send`] returns.
 //! * [`transport`]: the socket loops.
+//!
+//! Whoever measures the writes (`bridge bench`) implements [`WriteHook`]; a link reports to
+//! it and knows nothing of who it is.
 
 pub mod admit;
 pub mod codec;
@@ -26,6 +29,7 @@ pub mod endpoint;
 pub mod inbox;
 pub mod transport;
 
+use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -40,6 +44,16 @@ pub use inbox::Inbox;
 /// Outbound frames a link buffers while its socket is slow; beyond that they are dropped and
 /// counted.
 pub const OUTBOUND_CAPACITY: usize = 1024;
+
+/// What a link reports of its writes to an observer: every frame whose socket write returned,
+/// whoever wrote it (the sender's task for a client link's direct write, else the link's
+/// task). None in normal service; `bridge bench` measures the control path with it. It is
+/// called on the writing task (under the direct writer's lock, see [`direct`]), so it must
+/// only note the write, never block.
+pub trait WriteHook: Send + Sync + Debug {
+    /// `frame` is wholly on the socket of link `link`.
+    fn written(&self, link: usize, frame: &[u8]);
+}
 
 /// What a link tells the service besides its frames (which are in its [`Inbox`]).
 #[derive(Debug)]
@@ -96,7 +110,7 @@ pub struct Link {
 
 impl Link {
     /// Starts the task of `endpoint`: what `policy` admits goes to `inbox`, its connection
-    /// events to `events`, tagged with `id`; every frame written reported to `probe` when
+    /// events to `events`, tagged with `id`; every frame written reported to `writes` when
     /// given (`bridge bench`).
     pub fn spawn(
         id: usize,
@@ -105,11 +119,11 @@ impl Link {
         inbox: Arc<Inbox>,
         events: mpsc::Sender<LinkEvent>,
         shutdown: watch::Receiver<bool>,
-        probe: Option<Arc<crate::service::probe::Probe>>,
+        writes: Option<Arc<dyn WriteHook>>,
     ) -> Self {
         let (tx, rx) = mpsc::channel(OUTBOUND_CAPACITY);
         let counters = Arc::new(LinkCounters::default());
-        let direct = Arc::new(Direct::new(id, counters.clone(), probe.clone()));
+        let direct = Arc::new(Direct::new(id, counters.clone(), writes.clone()));
         let ctx = transport::Ctx {
             id,
             events,
@@ -117,7 +131,7 @@ impl Link {
             inbox,
             counters: counters.clone(),
             shutdown,
-            probe,
+            writes,
             direct: direct.clone(),
         };
         tokio::spawn(transport::run(endpoint.clone(), rx, ctx));

@@ -18,7 +18,7 @@ use tokio::time::Instant;
 
 use super::codec::Decoder;
 use super::direct::Socket;
-use super::{Admission, Direct, Endpoint, Inbox, LinkCounters, LinkEvent};
+use super::{Admission, Direct, Endpoint, Inbox, LinkCounters, LinkEvent, WriteHook};
 
 /// First back-off after a failed connect; doubles up to [`BACKOFF_MAX`].
 pub const BACKOFF_MIN: Duration = Duration::from_millis(100);
@@ -48,8 +48,8 @@ pub struct Ctx {
     pub inbox: Arc<Inbox>,
     pub counters: Arc<LinkCounters>,
     pub shutdown: watch::Receiver<bool>,
-    /// The bench's hook: told of every frame whose write returned (none otherwise).
-    pub probe: Option<Arc<crate::service::probe::Probe>>,
+    /// Told of every frame whose write returned (`bridge bench`; none otherwise).
+    pub writes: Option<Arc<dyn WriteHook>>,
     /// The write side shared with the senders (client links only attach to it).
     pub direct: Arc<Direct>,
 }
@@ -194,8 +194,8 @@ async fn session<S: AsyncRead + AsyncWrite + Unpin>(
                 Some(bytes) => {
                     match tokio::time::timeout(WRITE_TIMEOUT, wr.write_all(&bytes)).await {
                         Ok(Ok(())) => {
-                            if let Some(p) = &ctx.probe {
-                                p.written(ctx.id, &bytes);
+                            if let Some(w) = &ctx.writes {
+                                w.written(ctx.id, &bytes);
                             }
                             ctx.counters.frames_out.fetch_add(1, Ordering::Relaxed);
                         }
@@ -361,7 +361,7 @@ async fn tcp_in(
                     inbox: ctx.inbox.clone(),
                     counters: ctx.counters.clone(),
                     shutdown: ctx.shutdown.clone(),
-                    probe: ctx.probe.clone(),
+                    writes: ctx.writes.clone(),
                     direct: ctx.direct.clone(),
                 };
                 let clients = clients.clone();
@@ -487,8 +487,8 @@ async fn udp(
                     sent |= socket.send_to(&bytes, p).await.is_ok();
                 }
                 if sent {
-                    if let Some(p) = &ctx.probe {
-                        p.written(ctx.id, &bytes);
+                    if let Some(w) = &ctx.writes {
+                        w.written(ctx.id, &bytes);
                     }
                     ctx.counters.frames_out.fetch_add(1, Ordering::Relaxed);
                 } else {

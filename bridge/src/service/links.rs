@@ -17,14 +17,14 @@ use mavlink::{MavHeader, MavlinkVersion, Message};
 use tokio::sync::{mpsc, watch, Notify};
 
 use crate::config::{Config, ConfigError};
-use crate::link::{codec, Endpoint, Frame, Inbox, Link, LinkCounters, LinkEvent, Policy};
+use crate::link::{
+    codec, Endpoint, Frame, Inbox, Link, LinkCounters, LinkEvent, Policy, WriteHook,
+};
 use crate::model::LinkRefusals;
 
 /// Frames taken from one link per turn: a frame of another link waits behind at most this
 /// many of each link.
 pub const FRAMES_PER_TURN: usize = 32;
-
-use super::probe::Probe;
 
 /// What was heard on a link, which decides the version we answer in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -70,12 +70,12 @@ impl Links {
         Self::spawn_probed(cfg, events, shutdown, None)
     }
 
-    /// [`Links::spawn`], each link reporting its writes to `probe` when given.
+    /// [`Links::spawn`], each link reporting its writes to `writes` when given.
     pub fn spawn_probed(
         cfg: &Config,
         events: &mpsc::Sender<LinkEvent>,
         shutdown: &watch::Receiver<bool>,
-        probe: Option<Arc<Probe>>,
+        writes: Option<Arc<dyn WriteHook>>,
     ) -> Result<(Self, Vec<usize>), ConfigError> {
         let ready = Arc::new(Notify::new());
         let mut slots: Vec<Slot> = Vec::new();
@@ -91,7 +91,7 @@ impl Links {
                     inbox.clone(),
                     events.clone(),
                     shutdown.clone(),
-                    probe.clone(),
+                    writes.clone(),
                 ),
                 inbox,
                 seq: 0,

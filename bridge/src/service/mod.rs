@@ -9,7 +9,7 @@
 //! * [`publish`]: status, fault report and telemetry to the clients.
 //! * [`passthrough`]: the GCS pass-through's policy (what a ground station may change).
 //! * [`plant`]: the built-in plant behind the service (feature `plant`).
-//! * [`probe`]: the optional measurement hooks of `bridge bench` ([`start_probed`]).
+//! * [`hooks`]: the optional measurement hooks (`bridge bench`, [`start_probed`]).
 //! * [`ticker`]: the control tick's schedule (a thread on the wall clock, or tokio's timer).
 //! * the control loop (`crate::control`), the mission run (`crate::mission::run`), the stream
 //!   negotiation (`crate::streams`), the failsafes (`crate::failsafe`) and the recorder task
@@ -22,11 +22,11 @@ pub mod clock;
 mod cmd;
 mod flight;
 mod handle;
+pub mod hooks;
 mod housekeeping;
 pub mod links;
 pub mod passthrough;
 pub mod plant;
-pub mod probe;
 pub mod publish;
 mod state;
 mod task;
@@ -45,6 +45,8 @@ use tokio::task::JoinHandle;
 
 use crate::config::Config;
 use crate::model::MissionState;
+use clock::Clock;
+use hooks::Hooks;
 
 /// A running service.
 pub struct Running {
@@ -56,8 +58,6 @@ pub struct Running {
     pub tlog: Option<PathBuf>,
     /// The controller's CSV, when recording.
     pub csv: Option<PathBuf>,
-    /// The measurement hooks, when started with [`start_probed`].
-    pub probe: Option<Arc<probe::Probe>>,
     shutdown: watch::Sender<bool>,
     task: JoinHandle<Summary>,
 }
@@ -172,15 +172,25 @@ fn sim_front(_: &Config, _: Option<&Plant>) -> Option<crate::sim::SimFront> {
 /// spawned in-process first and, if no vehicles are configured, the service connects to
 /// every instance over TCP on 127.0.0.1.
 pub async fn start(config: Config, plant: Option<Plant>) -> Result<Running, StartError> {
-    start_probed(config, plant, None).await
+    launch(config, plant, None).await
 }
 
-/// [`start`], with the measurement hooks reporting to `observer` when given (`bridge bench`).
-#[cfg_attr(not(feature = "plant"), allow(unused_mut, clippy::clone_on_copy))]
+/// [`start`] on `clock` (started by the caller), the measurement hooks `hooks` told of the
+/// control path (`bridge bench`, whose probe stamps its own observations on the same clock).
 pub async fn start_probed(
+    config: Config,
+    plant: Option<Plant>,
+    clock: Clock,
+    hooks: Arc<dyn Hooks>,
+) -> Result<Running, StartError> {
+    launch(config, plant, Some((clock, hooks))).await
+}
+
+#[cfg_attr(not(feature = "plant"), allow(unused_mut, clippy::clone_on_copy))]
+async fn launch(
     mut config: Config,
     plant: Option<Plant>,
-    observer: Option<mpsc::UnboundedSender<probe::Observation>>,
+    probed: Option<(Clock, Arc<dyn Hooks>)>,
 ) -> Result<Running, StartError> {
     #[cfg(feature = "plant")]
     let plant = match (plant, config.plant.clone()) {
@@ -205,7 +215,7 @@ pub async fn start_probed(
         &ev_tx,
         &shutdown_rx,
         telemetry_tx.clone(),
-        observer,
+        probed,
     )
     .await?;
     let p = service.publisher();
@@ -220,7 +230,6 @@ pub async fn start_probed(
     };
     let tlog = service.recording().map(|r| r.tlog.clone());
     let csv = service.recording().map(|r| r.csv.clone());
-    let probe = service.probe();
     drop(ev_tx);
     let task = tokio::spawn(service.run(ev_rx, req_rx, shutdown_rx));
     Ok(Running {
@@ -229,7 +238,6 @@ pub async fn start_probed(
         vehicles: config.vehicles,
         tlog,
         csv,
-        probe,
         shutdown: shutdown_tx,
         task,
     })

@@ -14,7 +14,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{Duration, Instant};
 
 use crate::config::Config;
-use crate::link::LinkEvent;
+use crate::link::{LinkEvent, WriteHook};
 use crate::mission::plan::{fleet, Roles};
 use crate::mission::run::MissionRun;
 use crate::mission::state::Event;
@@ -25,9 +25,9 @@ use crate::streams::Negotiation;
 
 use super::clock::Clock;
 use super::flight::Flight;
+use super::hooks::{Hooks, Sent};
 use super::links::Links;
 use super::passthrough::Passthrough;
-use super::probe::{self, Observation, Probe};
 use super::publish::{Publisher, View};
 use super::ticker::Ticker;
 
@@ -87,9 +87,9 @@ pub(super) struct MissionTask {
     /// The GCS pass-through's policy and its count of refusals.
     pub(super) passthrough: Passthrough,
     /// The measurement hooks (`bridge bench`); none otherwise.
-    pub(super) probe: Option<Arc<Probe>>,
+    pub(super) hooks: Option<Arc<dyn Hooks>>,
     /// The probed commands of the tick under way.
-    pub(super) probed: Vec<probe::Sent>,
+    pub(super) probed: Vec<Sent>,
 }
 
 /// The controller CSV's columns for the vehicles of `roles` (no plant truth live).
@@ -108,12 +108,16 @@ impl MissionTask {
         events: &mpsc::Sender<LinkEvent>,
         shutdown: &watch::Receiver<bool>,
         telemetry: broadcast::Sender<Arc<Telemetry>>,
-        observer: Option<mpsc::UnboundedSender<Observation>>,
+        probed: Option<(Clock, Arc<dyn Hooks>)>,
     ) -> Result<Self, StartError> {
-        let clock = Clock::start();
+        // A probed service runs on the clock its observer stamps on.
+        let (clock, hooks) = match probed {
+            Some((clock, h)) => (clock, Some(h)),
+            None => (Clock::start(), None),
+        };
         let now = clock.now();
-        let probe = observer.map(|tx| Arc::new(Probe::new(clock, tx)));
-        let (links, link_of) = Links::spawn_probed(&cfg, events, shutdown, probe.clone())?;
+        let writes = hooks.clone().map(|h| h as Arc<dyn WriteHook>);
+        let (links, link_of) = Links::spawn_probed(&cfg, events, shutdown, writes)?;
         let (mut registry, roles) = fleet(&cfg, &cfg.mission, &link_of);
         registry.timesync_epoch = Some(clock.at_us(0));
         let flight = Flight::new(&cfg, roles.clone())?;
@@ -153,7 +157,7 @@ impl MissionTask {
             row: StepRow::new(csv_columns(&roles)),
             passthrough: Passthrough::new(&cfg.gcs),
             cfg,
-            probe,
+            hooks,
             probed: Vec::new(),
         };
         let header = ControlEvent::Header {
@@ -168,10 +172,6 @@ impl MissionTask {
 
     pub(super) fn publisher(&self) -> &Publisher {
         &self.publisher
-    }
-
-    pub(super) fn probe(&self) -> Option<Arc<Probe>> {
-        self.probe.clone()
     }
 
     pub(super) fn recording(&self) -> Option<&crate::recorder::Paths> {

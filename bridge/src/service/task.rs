@@ -139,7 +139,7 @@ impl MissionTask {
         let gcs = self.links.is_gcs(link);
         if !gcs {
             let ingested = self.registry.ingest(&frame, now);
-            if let (Some(p), Some(_)) = (&self.probe, ingested) {
+            if let (Some(p), Some(_)) = (&self.hooks, ingested) {
                 p.ingest();
             }
         }

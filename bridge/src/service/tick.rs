@@ -7,10 +7,11 @@ use tokio::time::Instant;
 
 use crate::control::Tick;
 use crate::failsafe;
+use crate::link::codec;
 use crate::model::MissionState;
 use crate::recorder::ControlEvent;
 
-use super::probe;
+use super::hooks::Sent;
 use super::publish;
 use super::state::MissionTask;
 
@@ -61,11 +62,11 @@ impl MissionTask {
             let Some(raw) = self.links.send(link, &msg) else {
                 continue;
             };
-            if let Some(p) = &self.probe {
-                self.probed.push(probe::Sent {
+            if self.hooks.is_some() {
+                self.probed.push(Sent {
                     link,
-                    seq: probe::sequence(&raw).unwrap_or_default(),
-                    sample_us: sample_at.map(|at| p.us(at)),
+                    seq: codec::raw_sequence(&raw).unwrap_or_default(),
+                    sample_us: sample_at.map(|at| self.clock.us(at)),
                 });
             }
             sent.push(raw);
@@ -76,8 +77,9 @@ impl MissionTask {
             self.record_sent(now, raw);
         }
         self.sent = sent;
-        if let Some(p) = &self.probe {
-            p.tick(scheduled, now, std::mem::take(&mut self.probed));
+        if let Some(p) = &self.hooks {
+            let (scheduled_us, start_us) = (self.clock.us(scheduled), self.clock.us(now));
+            p.tick(scheduled_us, start_us, std::mem::take(&mut self.probed));
         }
         match tick {
             Tick::Skipped(why) => {
