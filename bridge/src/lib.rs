@@ -2,42 +2,51 @@
 //!
 //! A library (so the end-to-end tests can run the service in-process) and a thin binary.
 //!
-//! Layout, one concept per module (the data flow is in docs/architecture.md; no module
-//! imports another that imports it back: `scripts/module-cycles.py bridge/src`):
+//! Layout, one concept per module (the same as docs/architecture.md, "The bridge's
+//! modules", which also gives the data flow; no module imports another that imports it
+//! back: `scripts/module-cycles.py bridge/src`):
 //!
 //! * [`link`]: our MAVLink link type over tokio sockets (tcpout/tcpin/udpin/udpout/serial
-//!   URLs), frame codec (v1 + v2, malformed input skipped and counted).
+//!   URLs), frame codec (v1 + v2, malformed input skipped and counted); what a written frame
+//!   reports to an observer (`link::WriteHook`).
 //! * [`registry`]: vehicles by system id, latest telemetry, link health.
 //! * [`vehicle_time`]: a vehicle's clock on ours; samples predicted to the control tick.
 //! * [`timesync`]: a link's round trip and lead from MAVLink TIMESYNC.
 //! * [`geo`]: NED <-> altitude up; the geodetic mission plane (the `ardupilot` crate's).
 //! * [`firmware`]: the autopilots' modes and parameter bits (the `ardupilot` crate's, for
 //!   the bridge's vehicle kinds).
-//! * [`mavmsg`]: the GCS's messages (heartbeat, commands, stream requests, parameters).
+//! * [`mavmsg`]: the GCS's messages (heartbeat, commands, stream requests, parameters) and
+//!   what a pass-through GCS may send.
 //! * [`streams`]: stream negotiation (rates asked, refused, accepted, measured), per vehicle
 //!   and for the fleet.
 //! * [`adapters`]: a controller command -> the MAVLink setpoint that carries it.
 //! * [`profile`]: the actuation profiles, one type per vehicle kind (mode, command, neutral
 //!   command, telemetry).
 //! * [`mission`]: the state machine, the plan (roles; prepare, hold, stop steps), the
-//!   preparation steps, the watch and the run, all sans-IO.
+//!   preparation steps, the watch, the flight envelope and the geofence's escalation, and
+//!   the run, all sans-IO.
+//! * [`control`]: the control loop, sans-IO (the Smith predictor, the model's miss, the set-up
+//!   from the configuration), which the service and the replay both run.
 //! * [`failsafe`]: link loss (lost, back) and stale samples (the control pause).
 //! * [`recorder`]: the recording task: .tlog of every frame in and out, controller CSV, the
 //!   control log.
-//! * [`config`], [`validate`]: TOML configuration; one set of checks and bounds for requests
-//!   and configuration.
+//! * [`config`]: the TOML configuration by section, data only.
+//! * [`validate`]: one set of checks and bounds for requests and configuration; the
+//!   configuration's loading.
+//! * [`model`]: what the service and its clients share (mission, formation, status, faults,
+//!   telemetry, the plant's requests, requests and their errors).
 //! * [`sim`]: the built-in plant's `/sim` requests (faults, disturbances, link impairment),
 //!   checked once against the configured fleet and applied to the plant (feature `plant`)
 //!   beside the mission task, never through it.
-//! * [`service`]: the mission task and its parts (clock, links, control loop, publisher),
-//!   which yields the [`handle`].
-//! * [`handle`]: the service's face to its clients (the HTTP API, tests).
-//! * [`api`]: the HTTP/WebSocket API and the dashboard.
+//! * [`service`]: the mission task: its state and parts (clock, links, the mission in force,
+//!   publisher, pass-through policy), its router, control tick, timers and one command per
+//!   request; the clients' handle ([`service::BridgeHandle`]) and the measurement hooks.
+//! * [`api`]: the HTTP/WebSocket API (routes that only parse) and the dashboard.
 //! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
 //!   `plant`).
 //! * [`bench`]: the control path measured end to end against the plant (`bridge bench`,
 //!   feature `plant`), through the production path: its probe implements the service's
-//!   measurement hooks (`service::hooks`, `link::WriteHook`).
+//!   measurement hooks (`service::hooks`, `link::WriteHook`); no other module imports it.
 //!
 //! Feature `plant` (default): the built-in plant (`sitl-plant`) for the embedded default and
 //! `/sim`, and the `experiment` crate for `bridge simulate` and the replay's plots.
