@@ -44,7 +44,7 @@
 //! * [`api`]: the HTTP/WebSocket API (routes that only parse) and the dashboard.
 //! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
 //!   `plant`).
-//! * [`bench`]: the control path measured end to end against the plant (`bridge bench`,
+//! * [`bench`](mod@bench): the control path measured end to end against the plant (`bridge bench`,
 //!   feature `plant`), through the production path: its probe implements the service's
 //!   measurement hooks (`service::hooks`, `link::WriteHook`); no other module imports it.
 //!

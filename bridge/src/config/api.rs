@@ -36,7 +36,7 @@ pub struct ApiConfig {
     /// A connection must send a request's complete header within this time of opening or of
     /// its previous response, else it is closed (s): this is also the keep-alive idle time.
     pub header_timeout_s: f64,
-    /// `Host` values accepted besides the bind address, 127.0.0.1, localhost and [::1] (with
+    /// `Host` values accepted besides the bind address, 127.0.0.1, localhost and `[::1]` (with
     /// the bound port): names or `name:port`, e.g. `gcs.local` when serving a LAN. Any other
     /// `Host` is a 421, so a page from another site that rebinds its DNS name to this address
     /// cannot read the API.

@@ -1,9 +1,10 @@
 //! The mission task's state: every part it owns (the clock, the links, the registry, the
-//! stream negotiation, the plan, the run, the control loop, the publisher, the recorder, the
-//! pass-through's policy), built at start, and what every handler does with them: record, send,
-//! change the mission's state, publish. The router (`task.rs`), the control tick
-//! (`tick.rs`), the housekeeping (`housekeeping.rs`) and the commands (`cmd/`) act on it
-//! through `&mut`; it imports none of them.
+//! stream negotiation, the mission in force with its plan and control loop, the run, the
+//! publisher, the recorder, the pass-through's policy, the measurement hooks), built at
+//! start, and what every handler does with them: record, send, change the mission's state,
+//! publish. The router (`task.rs`), the control tick (`tick.rs`), the housekeeping
+//! (`housekeeping.rs`) and the commands (`cmd/`) act on it through `&mut`; it imports none
+//! of them.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -178,6 +179,8 @@ impl MissionTask {
         self.recorder.as_ref().map(Recorder::paths)
     }
 
+    /// A control-log event at `now`, with the count of inbound frames recorded before it
+    /// (where a replay applies it).
     pub(super) fn record_event(&mut self, now: Instant, event: ControlEvent) {
         let t_us = self.clock.us(now);
         let frames_in = self.frames_in;
@@ -190,6 +193,7 @@ impl MissionTask {
         }
     }
 
+    /// The mission and formation in force, to the control log.
     pub(super) fn record_mission(&mut self, now: Instant) {
         let e = ControlEvent::Mission {
             mission: Box::new(self.flight.mission().clone()),
@@ -260,6 +264,7 @@ impl MissionTask {
         ok
     }
 
+    /// The status and the fault report of `now`, to the clients.
     pub(super) fn publish(&mut self, now: Instant) {
         let view = View {
             now,
@@ -280,6 +285,7 @@ impl MissionTask {
         self.publisher.publish(&view);
     }
 
+    /// The control tick's schedule at the mission's rate.
     pub(super) fn control_interval(&self) -> Ticker {
         let hz = self.flight.mission().control_rate_hz.clamp(1.0, 200.0);
         Ticker::new(Duration::from_secs_f64(1.0 / hz), self.clock.ticks())

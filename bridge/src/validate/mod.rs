@@ -8,7 +8,7 @@
 //! configuration's mission and formation are checked by the same rules. JSON cannot carry NaN
 //! or infinity, but a config file or a Rust caller can: every number is checked to be finite.
 //!
-//! * [`config`]: the configuration's own checks, and its loading (parsed, then checked).
+//! * `config.rs`: the configuration's own checks, and its loading (parsed, then checked).
 
 mod config;
 
