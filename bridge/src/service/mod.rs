@@ -4,6 +4,8 @@
 //! The mission task owns its parts (`state.rs`) and routes between them (`task.rs`); each
 //! part does one job and knows nothing of the task:
 //!
+//! * `flight.rs`: the mission in force, the one owner of its definition and formation, with
+//!   the plan and the control loop made from them.
 //! * [`clock`]: the one clock (whole microseconds on tokio's clock).
 //! * [`links`]: the links with their per-link state (sequence, MAVLink version heard).
 //! * [`publish`]: status, fault report and telemetry to the clients.
