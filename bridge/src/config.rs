@@ -386,6 +386,31 @@ pub struct ControllerConfig {
     /// only the answers to noise, are not read as losing efficiency; 0 (the paper's):
     /// always.
     pub rho_excitation_n: Option<f64>,
+    /// How a waypoint route is made flyable (`controller::route`).
+    pub route: RouteParams,
+}
+
+/// How a waypoint route is made flyable: the corners' radius and the accelerations (the
+/// turn-rate and speed limits are `usv_limits`').
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RouteParams {
+    /// The smallest radius of a corner's turn, where the legs leave room for it (m).
+    pub turn_radius_m: f64,
+    /// Largest lateral acceleration in a turn (m/s^2): a turn is flown slower if needed.
+    pub lateral_accel_m_s2: f64,
+    /// Largest change of speed along the route (m/s^2).
+    pub accel_m_s2: f64,
+}
+
+impl Default for RouteParams {
+    fn default() -> Self {
+        Self {
+            turn_radius_m: 8.0,
+            lateral_accel_m_s2: 0.1,
+            accel_m_s2: 0.1,
+        }
+    }
 }
 
 /// The whole configuration.
@@ -436,12 +461,15 @@ pub fn default_mission() -> MissionDef {
     }
 }
 
-/// The paper's formation.
+/// The paper's formation; its boats are 1 m apart (the paper's 20 kg hulls), so its minimum
+/// separation is 0.9 m, not the 2 m of a formation written without one.
 pub fn default_formation() -> FormationDef {
     FormationDef {
         usv_offsets: vec![[0.0, 0.0], [1.5, 0.0], [-1.5, 0.0], [0.0, 1.0]],
         uav_offset: [0.0, 0.0],
         altitude: 5.0,
+        axes: crate::model::FormationAxes::Earth,
+        min_separation_m: 0.9,
     }
 }
 
@@ -851,7 +879,9 @@ mod tests {
         use controller::config::RhoRegressor;
         let formation = |text: &str| {
             let c = Config::from_toml(text, "t").unwrap();
-            crate::control::formation_config(&c, &c.mission, &c.formation).rho_regressor
+            crate::control::formation_config(&c, &c.mission, &c.formation)
+                .unwrap()
+                .rho_regressor
         };
         assert_eq!(formation("[plant]\n"), RhoRegressor::Feedforward);
         let paper = "[plant]\n[controller]\nrho_regressor = \"force\"\n";
@@ -865,7 +895,9 @@ mod tests {
     fn the_efficiency_excitation_is_a_fifth_of_the_weight_unless_set() {
         let excitation = |text: &str| {
             Config::from_toml(text, "t").map(|c| {
-                crate::control::formation_config(&c, &c.mission, &c.formation).rho_excitation_n
+                crate::control::formation_config(&c, &c.mission, &c.formation)
+                    .unwrap()
+                    .rho_excitation_n
             })
         };
         // The built-in model: 1 kg, g = 9.8.

@@ -494,7 +494,8 @@ pub fn main(args: &ReplayArgs) -> Result<Report> {
     if let Some(p) = args.profile {
         mission.profile = p;
     }
-    let fc = formation_config(&cfg, &mission, &formation);
+    let fc = formation_config(&cfg, &mission, &formation)
+        .map_err(|e| anyhow::anyhow!("the recorded mission: {e}"))?;
     let dt = 1.0 / mission.control_rate_hz;
     let steps = tick_count(&recording.events);
     let info = RunInfo::new("replay", &fc, dt, steps as f64 * dt, None);

@@ -547,6 +547,8 @@ mod tests {
             usv_offsets: vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]],
             uav_offset: [0.0, 0.0],
             altitude: 10.0,
+            axes: Default::default(),
+            min_separation_m: 2.0,
         }
     }
 

@@ -31,6 +31,8 @@ fn square() -> FormationDef {
         usv_offsets: vec![[5.0, 5.0], [5.0, -5.0], [-5.0, -5.0], [-5.0, 5.0]],
         uav_offset: [0.0, 0.0],
         altitude: 10.0,
+        axes: Default::default(),
+        min_separation_m: 2.0,
     }
 }
 

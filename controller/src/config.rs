@@ -40,6 +40,19 @@ pub enum FollowerTarget {
     Virtual,
 }
 
+/// The axes the formation's offsets are written in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum OffsetAxes {
+    /// North and east: the formation keeps its orientation as the leader turns (the
+    /// paper's).
+    #[default]
+    Earth,
+    /// Ahead and to the right of the leader's reference heading: the formation turns with
+    /// the leader (a V stays behind it through a corner).
+    Leader,
+}
+
 /// Which USV positions make the UAV's target p_c (eq 30).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -352,8 +365,18 @@ pub struct FormationConfig {
     pub profile: Profile,
     pub case: UavCase,
     pub reference: Reference,
-    /// Delta_i per USV; index 0 is the leader (its offset is normally zero).
+    /// Delta_i per USV; index 0 is the leader (its offset is normally zero). Every offset
+    /// is from the reference, the leader's too: a follower's desired point is the acting
+    /// leader's position plus the difference of their offsets (eq 17 with the leader's own
+    /// offset taken out; the same as eq 17 when the leader's offset is zero).
     pub offsets: Vec<Vector2<f64>>,
+    /// The axes the offsets (the UAV's too) are in.
+    #[serde(default)]
+    pub axes: OffsetAxes,
+    /// No two boats closer than this during a formation change (m); 0: not checked (the
+    /// paper's runs).
+    #[serde(default)]
+    pub min_separation: f64,
     pub follower_target: FollowerTarget,
     pub usv_model: UsvModel,
     pub usv_gains: UsvGains,
@@ -422,10 +445,10 @@ pub enum RhoRegressor {
     Feedforward,
 }
 
-/// Rate limits of a formation change (m/s): offsets (each Delta_i and the UAV's horizontal
-/// offset, as vectors) and the UAV's altitude move toward their new values at most this
-/// fast, and their rate is fed forward to the laws, so that a change is a ramp the vehicles
-/// follow, not a step that saturates them.
+/// Rate limits of a formation change (m/s): offsets (each Delta_i along its planned way,
+/// `crate::transition`, and the UAV's horizontal offset, as vectors) and the UAV's altitude
+/// move toward their new values at most this fast, and their rate is fed forward to the
+/// laws, so that a change is a ramp the vehicles follow, not a step that saturates them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FormationSlew {
@@ -455,6 +478,8 @@ impl FormationConfig {
                 Vector2::new(-1.5, 0.0),
                 Vector2::new(0.0, 1.0),
             ],
+            axes: OffsetAxes::Earth,
+            min_separation: 0.0,
             follower_target: FollowerTarget::Measured,
             usv_model: UsvModel::default(),
             usv_gains: UsvGains::default(),

@@ -11,6 +11,8 @@
 //! * [`angle`]: angle wrapping to (-pi, pi] (one copy for every crate).
 //! * [`sig`]: sig^a(x) = |x|^a sgn(x) and its (regularised) time derivative.
 //! * [`reference`]: the leader's reference trajectory eta_r(t) and the heading reference.
+//! * [`route`]: waypoints made into a reference a boat can fly (arcs at the corners, a
+//!   bounded speed profile), or the reason they cannot be.
 //! * [`config`]: every parameter, paper values as defaults, and the two profiles.
 //! * [`types`], [`status`]: measurements in, commands out, internal signals for logging.
 //! * [`usv`]: the USV loops (position, velocity, yaw) and their observers; the look-ahead
@@ -18,6 +20,8 @@
 //! * [`uav`]: funnel, evolution path, log transform, command filter, adaptive laws, the
 //!   PPC law (Cases 1 and 2), the sliding-mode comparison (Case 3), and the
 //!   force-to-attitude inversion of eq 12.
+//! * [`transition`]: a formation change planned so that no two boats come closer than the
+//!   minimum separation.
 //! * [`formation`]: one controller for the whole formation (N USVs + the UAV).
 //! * [`experiment`]: the offline closed loop against a plant trait.
 //! * [`metrics`]: the experiment's figures of merit, accumulated online.
@@ -31,8 +35,10 @@ pub mod formation;
 pub mod metrics;
 pub mod record;
 pub mod reference;
+pub mod route;
 pub mod sig;
 pub mod status;
+pub mod transition;
 pub mod types;
 pub mod uav;
 pub mod usv;

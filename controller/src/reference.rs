@@ -4,6 +4,8 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
+use crate::route::Route;
+
 /// eta_r and its first three time derivatives at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ReferenceSample {
@@ -14,7 +16,7 @@ pub struct ReferenceSample {
 }
 
 /// The leader's reference trajectory.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum Reference {
     /// centre + radius [cos(omega t + phase), sin(omega t + phase)].
@@ -32,6 +34,8 @@ pub enum Reference {
     },
     /// A fixed point.
     Hold { point: Vector2<f64> },
+    /// Waypoints made flyable: lines and arcs, a bounded speed profile ([`Route`]).
+    Route(Box<Route>),
 }
 
 impl Reference {
@@ -80,6 +84,16 @@ impl Reference {
                 p: point,
                 ..Default::default()
             },
+            Reference::Route(ref r) => r.sample(t),
+        }
+    }
+
+    /// The heading to hold where the reference stands still (rad): a route's own heading
+    /// (at rest at its ends), none for the others (the last defined heading is held).
+    pub fn heading_at_rest(&self, t: f64) -> Option<f64> {
+        match self {
+            Reference::Route(r) => Some(r.heading(t)),
+            _ => None,
         }
     }
 }

@@ -85,7 +85,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Flight> {
     let steps = step_count(spec.dt, spec.duration)?;
     let mut config = FormationConfig::paper(spec.profile, spec.case);
     config.saturation = spec.saturation;
-    let reference = config.reference;
+    let reference = config.reference.clone();
 
     let mut scenario = match (spec.scenario, spec.initial_error_m) {
         (ScenarioArg::Paper | ScenarioArg::Random, None) => PaperScenario::paper(spec.seed),

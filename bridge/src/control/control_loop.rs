@@ -24,12 +24,10 @@ use nalgebra::{Vector2, Vector3};
 use tokio::time::Instant;
 
 use super::predictor::Predictor;
-use super::setup::{build_formation, waypoint_reference};
+use super::setup::build_formation;
 use crate::config::Config;
 use crate::mission::plan::Roles;
-use crate::model::{
-    FormationDef, MissionDef, MissionState, ReferenceDef, Telemetry, UavTelemetry, UsvTelemetry,
-};
+use crate::model::{FormationDef, MissionDef, MissionState, Telemetry, UavTelemetry, UsvTelemetry};
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
 use crate::vehicle_time::{predict_uav, predict_usv, SampleTime, MAX_PREDICTION_S};
@@ -89,7 +87,6 @@ pub struct ControlLoop {
     nominal_dt: f64,
     time_scale: f64,
     acc_tau_s: f64,
-    waypoints: Option<(Vec<[f64; 2]>, f64)>,
     formation: Formation,
     cmd: FormationCommand,
     /// The last snapshot (mission time included).
@@ -99,8 +96,6 @@ pub struct ControlLoop {
     acc: Vec<AccFilter>,
     /// The copter's yaw, held from the start of the run.
     yaw_hold: Option<f64>,
-    /// The waypoint segment the controller's reference is on.
-    waypoint: Option<usize>,
     /// The control pause of a stale sample: since when, and why.
     paused: Option<(Instant, String)>,
     ticks: u64,
@@ -117,17 +112,12 @@ impl ControlLoop {
         roles: Roles,
     ) -> Result<Self, ConfigError> {
         let n = roles.usvs.len();
-        let waypoints = match &mission.reference {
-            ReferenceDef::Waypoints { points, speed } => Some((points.clone(), *speed)),
-            _ => None,
-        };
         Ok(Self {
             usv: UsvProfile::from_config(mission, &cfg.scaling),
             uav: UavProfile::from_config(mission, &cfg.scaling),
             nominal_dt: 1.0 / mission.control_rate_hz,
             time_scale: cfg.time_scale,
             acc_tau_s: cfg.controller.acc_filter_s,
-            waypoints,
             formation: build_formation(cfg, mission, formation)?,
             cmd: FormationCommand {
                 usvs: vec![Default::default(); n],
@@ -142,7 +132,6 @@ impl ControlLoop {
             last_tick: None,
             acc: vec![AccFilter::default(); n],
             yaw_hold: None,
-            waypoint: None,
             paused: None,
             ticks: 0,
             predictor: Predictor::new(n),
@@ -332,14 +321,6 @@ impl ControlLoop {
         self.last_tick = Some(now);
         let dt = dt_wall * self.time_scale;
         self.mission_t += dt;
-        if let Some((points, speed)) = &self.waypoints {
-            let (k, r) = waypoint_reference(points, *speed, self.mission_t);
-            if Some(k) != self.waypoint {
-                tracing::info!(segment = k, "waypoint segment");
-                self.formation.set_reference(r);
-                self.waypoint = Some(k);
-            }
-        }
         self.m.t = self.mission_t;
         self.formation.step(dt, &self.m, &mut self.cmd);
         self.ticks += 1;

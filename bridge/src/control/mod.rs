@@ -17,4 +17,4 @@ pub mod predictor;
 pub mod setup;
 
 pub use control_loop::{ControlLoop, Missing, Tick};
-pub use setup::{build_formation, formation_config, waypoint_reference};
+pub use setup::{build_formation, formation_config, route_limits};

@@ -3,14 +3,15 @@
 //! `[controller]` overrides, and the bridge's own defaults (eq 48's regressor and
 //! excitation).
 
-use controller::config::{FormationConfig, RhoRegressor};
+use controller::config::{FormationConfig, OffsetAxes, RhoRegressor};
 use controller::formation::ConfigError;
 use controller::reference::Reference;
+use controller::route::{Route, RouteLimits};
 use controller::Formation;
 use nalgebra::Vector2;
 
-use crate::config::Config;
-use crate::model::{FormationDef, MissionDef, ReferenceDef};
+use crate::config::{Config, RouteParams};
+use crate::model::{FormationAxes, FormationDef, MissionDef, ReferenceDef};
 use crate::profile::UsvProfile;
 
 /// The controller for a mission and formation.
@@ -19,7 +20,7 @@ pub fn build_formation(
     m: &MissionDef,
     f: &FormationDef,
 ) -> Result<Formation, ConfigError> {
-    Formation::new(formation_config(cfg, m, f))
+    Formation::new(formation_config(cfg, m, f)?)
 }
 
 /// The bridge's least excitation of eq 48, as a fraction of the copter's weight: well above
@@ -29,11 +30,28 @@ pub fn build_formation(
 pub const RHO_EXCITATION_OF_WEIGHT: f64 = 0.2;
 
 /// The controller's configuration for a mission and formation: the paper's for the
-/// mission's profile and case, with the mission's reference, the formation and what
+/// mission's profile and case, with the mission's reference (a waypoint list planned into a
+/// route the formation can fly, or refused: `controller::route`), the formation and what
 /// `[controller]` overrides.
-pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> FormationConfig {
+pub fn formation_config(
+    cfg: &Config,
+    m: &MissionDef,
+    f: &FormationDef,
+) -> Result<FormationConfig, ConfigError> {
     let c = &cfg.controller;
     let mut fc = FormationConfig::paper(m.profile, c.case.unwrap_or_default());
+    fc.offsets = f.usv_offsets.iter().map(|o| Vector2::from(*o)).collect();
+    fc.axes = match f.axes {
+        FormationAxes::Earth => OffsetAxes::Earth,
+        FormationAxes::Leader => OffsetAxes::Leader,
+    };
+    fc.min_separation = f.min_separation_m;
+    if let Some(l) = c.usv_limits {
+        fc.usv_limits = l;
+    }
+    if let Some(l) = c.lookahead {
+        fc.lookahead = l;
+    }
     fc.reference = match &m.reference {
         ReferenceDef::Circle {
             centre,
@@ -59,16 +77,20 @@ pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Forma
         ReferenceDef::External {} => Reference::Hold {
             point: Vector2::zeros(),
         },
-        ReferenceDef::Waypoints { points, speed } => waypoint_reference(points, *speed, 0.0).1,
+        ReferenceDef::Waypoints { points, speed } => {
+            let limits = route_limits(&c.route, &fc, *speed);
+            let slots: &[Vector2<f64>] = match fc.axes {
+                OffsetAxes::Earth => &[],
+                OffsetAxes::Leader => &fc.offsets,
+            };
+            let route = Route::plan(points, &limits, slots).map_err(ConfigError::Route)?;
+            Reference::Route(Box::new(route))
+        }
     };
-    fc.offsets = f.usv_offsets.iter().map(|o| Vector2::from(*o)).collect();
     fc.uav_offset = Vector2::from(f.uav_offset);
     fc.altitude = f.altitude;
     fc.saturation = m.saturation;
     fc.usv_output = UsvProfile::from_config(m, &cfg.scaling).controller_output();
-    if let Some(l) = c.lookahead {
-        fc.lookahead = l;
-    }
     if let Some(sl) = c.slew {
         fc.slew = sl;
     }
@@ -81,9 +103,6 @@ pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Forma
     if let Some(p) = c.funnel {
         fc.funnel = p;
     }
-    if let Some(l) = c.usv_limits {
-        fc.usv_limits = l;
-    }
     if let Some(l) = c.uav_limits {
         fc.uav_limits = l;
     }
@@ -94,73 +113,23 @@ pub fn formation_config(cfg: &Config, m: &MissionDef, f: &FormationDef) -> Forma
     fc.rho_excitation_n = c
         .rho_excitation_n
         .unwrap_or(RHO_EXCITATION_OF_WEIGHT * fc.uav_model.mass * fc.uav_model.g);
-    fc
+    Ok(fc)
 }
 
-/// The waypoint list as a piecewise reference: segment k (from point k to k + 1, entered at
-/// T_k = the path length so far / speed) is the controller's `Line` through point k at T_k;
-/// after the last point, `Hold` there. Returns the segment index (points.len() - 1 when
-/// holding) and its reference at mission time `t`. The service switches the controller's
-/// reference (`Formation::set_reference`) when the index changes.
-pub fn waypoint_reference(points: &[[f64; 2]], speed: f64, t: f64) -> (usize, Reference) {
-    let Some(last) = points.last() else {
-        return (
-            0,
-            Reference::Hold {
-                point: Vector2::zeros(),
-            },
-        );
-    };
-    let mut t_k = 0.0;
-    for (k, w) in points.windows(2).enumerate() {
-        let (a, b) = (Vector2::from(w[0]), Vector2::from(w[1]));
-        let d = (b - a).norm();
-        let dt = if speed > 0.0 {
-            d / speed
-        } else {
-            f64::INFINITY
-        };
-        if d > 1e-9 && t < t_k + dt {
-            let heading = (b.y - a.y).atan2(b.x - a.x);
-            let dir = (b - a) / d;
-            return (
-                k,
-                Reference::Line {
-                    start: a - dir * (speed * t_k),
-                    heading,
-                    speed,
-                },
-            );
-        }
-        t_k += dt;
-    }
-    (
-        points.len() - 1,
-        Reference::Hold {
-            point: Vector2::from(*last),
-        },
-    )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn waypoints_are_lines_in_time_then_hold() {
-        let pts = [[0.0, 0.0], [10.0, 0.0], [10.0, 5.0]];
-        let (k, r) = waypoint_reference(&pts, 1.0, 3.0);
-        assert_eq!(k, 0);
-        assert!((r.sample(3.0).p - Vector2::new(3.0, 0.0)).norm() < 1e-12);
-        let (k, r) = waypoint_reference(&pts, 1.0, 12.0);
-        assert_eq!(k, 1);
-        // Continuous at the corner (t = 10 s) and on the second leg at 12 s.
-        assert!((r.sample(10.0).p - Vector2::new(10.0, 0.0)).norm() < 1e-9);
-        assert!((r.sample(12.0).p - Vector2::new(10.0, 2.0)).norm() < 1e-9);
-        let (k, r) = waypoint_reference(&pts, 1.0, 100.0);
-        assert_eq!(k, 2);
-        assert_eq!(r.sample(100.0).p, Vector2::new(10.0, 5.0));
-        let (k, _) = waypoint_reference(&[[1.0, 1.0]], 1.0, 0.0);
-        assert_eq!(k, 0);
+/// What shapes a route flown at `speed` by the boats of `fc`: `[controller] route`, the
+/// boats' speed and turn-rate limits (none: no bound), and the smallest radius a boat turns
+/// on: its cruise speed over its turn-rate limit, and never below its look-ahead distance
+/// (the point it steers by is that far ahead; a tighter turn cuts inside it).
+pub fn route_limits(p: &RouteParams, fc: &FormationConfig, speed: f64) -> RouteLimits {
+    let speed_max = fc.usv_limits.speed_max.unwrap_or(f64::MAX);
+    let turn_rate_max = fc.usv_limits.yaw_rate_max.unwrap_or(f64::MAX);
+    RouteLimits {
+        speed,
+        turn_radius: p.turn_radius_m,
+        min_turn_radius: (speed / turn_rate_max).max(fc.lookahead.distance),
+        lateral_accel: p.lateral_accel_m_s2,
+        accel: p.accel_m_s2,
+        speed_max,
+        turn_rate_max,
     }
 }

@@ -83,16 +83,43 @@ pub struct MissionDef {
     pub saturation: bool,
 }
 
+/// The axes a formation's offsets are written in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FormationAxes {
+    /// North, east: the formation keeps its orientation as the leader turns.
+    #[default]
+    Earth,
+    /// Ahead of and to the right of the leader's reference heading: the formation turns
+    /// with the leader (a V stays behind it through a corner).
+    Leader,
+}
+
+/// The default minimum separation of two boats (m).
+pub const MIN_SEPARATION_M: f64 = 2.0;
+
+fn default_min_separation() -> f64 {
+    MIN_SEPARATION_M
+}
+
 /// The formation (GET/PUT /formation). Unknown fields are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FormationDef {
-    /// Delta_i per USV (north, east, m), leader first.
+    /// Delta_i per USV, leader first, from the leader's reference (m): (north, east) in the
+    /// earth's axes, (ahead, right) in the leader's.
     pub usv_offsets: Vec<[f64; 2]>,
-    /// The UAV's horizontal offset from the formation centre (north, east, m).
+    /// The UAV's horizontal offset from the formation centre (m, in `axes`).
     pub uav_offset: [f64; 2],
     /// The UAV's altitude above the mission origin (m, > 0).
     pub altitude: f64,
+    /// The axes of the offsets (default `earth`).
+    #[serde(default)]
+    pub axes: FormationAxes,
+    /// No two boats closer than this in their slots, nor on their way to new ones (m,
+    /// default 2).
+    #[serde(default = "default_min_separation")]
+    pub min_separation_m: f64,
 }
 
 /// Which kind of vehicle.

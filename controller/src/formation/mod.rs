@@ -1,0 +1,794 @@
+//! One controller for the whole formation: N USVs (index 0 the leader) and the UAV.
+//!
+//! Each step reads one consistent snapshot, builds every vehicle's desired point (eq 17 for
+//! the followers, eq 30 for the UAV) and steps each vehicle's law.
+//!
+//! Beyond the paper's fixed formation:
+//!
+//! * the offsets in the earth's axes (the paper's) or the leader's ([`OffsetAxes`]): turned
+//!   by the reference's heading psi_r, a slot's motion gains the rotation's terms
+//!   (d/dt R(psi) X = R(psi) (psi' J X + dX/dt));
+//! * a formation change is a planned transition ([`crate::transition`]) that keeps the
+//!   boats apart, its offsets' rates and accelerations fed forward;
+//! * each boat steers to its own slot's heading (the direction its slot moves in), which
+//!   is the reference's heading while the offsets stand still in the earth's axes;
+//! * a boat may be out of the formation (lost): the others go on, the first boat still in
+//!   it, in formation order, leads (follows the reference), the UAV centres on those still
+//!   in it, and a boat back rejoins its slot by a transition from where it is.
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{CentreOf, FollowerTarget, FormationConfig, OffsetAxes};
+use crate::reference::{heading_of, HeadingSample, ReferenceSample};
+use crate::route::RouteError;
+use crate::status::FormationStatus;
+use crate::transition::{OffsetSample, Transition, TransitionError, TransitionLimits};
+use crate::types::{FormationCommand, FormationMeasurement};
+use crate::uav::{UavController, UavTarget};
+use crate::usv::{UsvController, UsvTarget};
+
+mod slot;
+mod validate;
+
+use slot::{rot, slot_motion};
+use validate::validate;
+
+/// A configuration the laws cannot run with.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigError {
+    /// A named parameter is out of range; the string says which and why.
+    Invalid(String),
+    /// A formation change that cannot be planned, or slots too close.
+    Transition(TransitionError),
+    /// A reference the formation cannot fly.
+    Route(RouteError),
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ConfigError::Invalid(s) => write!(f, "invalid controller configuration: {s}"),
+            ConfigError::Transition(e) => write!(f, "formation: {e}"),
+            ConfigError::Route(e) => write!(f, "reference: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The formation controller: a pure struct, serialisable for replay.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Formation {
+    config: FormationConfig,
+    usvs: Vec<UsvController>,
+    uav: UavController,
+    status: FormationStatus,
+    /// Last defined reference heading, held while the reference stands still.
+    heading_hold: f64,
+    /// Each slot's last defined heading, held while the slot stands still.
+    #[serde(default)]
+    slot_heading_hold: Vec<f64>,
+    /// Where the UAV's offset and altitude are going (a change under way), if anywhere.
+    #[serde(default)]
+    goal: Option<UavGoal>,
+    /// The boats' transition under way and the time into it (s).
+    #[serde(default)]
+    transition: Option<(Transition, f64)>,
+    /// The boats in the formation (not lost).
+    #[serde(default)]
+    active: Vec<bool>,
+    /// Each boat's offset and its derivatives this step (a buffer: no allocation per step).
+    #[serde(default, skip)]
+    offset_now: Vec<OffsetSample>,
+}
+
+/// Where a change of the UAV's offset and altitude is going.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct UavGoal {
+    uav_offset: Vector2<f64>,
+    altitude: f64,
+}
+
+/// Moves `cur` toward `goal` by at most `max` (as a vector); returns the step taken.
+fn approach<const N: usize>(
+    cur: &mut nalgebra::SVector<f64, N>,
+    goal: &nalgebra::SVector<f64, N>,
+    max: f64,
+) -> nalgebra::SVector<f64, N> {
+    let d = goal - *cur;
+    let n = d.norm();
+    let step = if n <= max { d } else { d * (max / n) };
+    *cur += step;
+    step
+}
+
+impl Formation {
+    pub fn new(config: FormationConfig) -> Result<Self, ConfigError> {
+        validate(&config)?;
+        let n = config.offsets.len();
+        let usvs = (0..n).map(|_| UsvController::new(&config)).collect();
+        let uav = UavController::new(&config);
+        // Where a route starts at rest, its own heading (a formation in the leader's axes
+        // must not turn at the start); else north until the reference moves.
+        let heading = config.reference.heading_at_rest(0.0).unwrap_or(0.0);
+        Ok(Self {
+            status: FormationStatus {
+                usvs: vec![Default::default(); n],
+                uav: Default::default(),
+            },
+            heading_hold: heading,
+            slot_heading_hold: vec![heading; n],
+            goal: None,
+            transition: None,
+            active: vec![true; n],
+            offset_now: fixed_offsets(&config.offsets),
+            config,
+            usvs,
+            uav,
+        })
+    }
+
+    pub fn config(&self) -> &FormationConfig {
+        &self.config
+    }
+
+    pub fn usv_count(&self) -> usize {
+        self.usvs.len()
+    }
+
+    /// The UAV's hover force (level, weight over the efficiency estimate): its command
+    /// when the control step cannot run.
+    pub fn uav_hold_force(&self) -> Vector3<f64> {
+        self.uav.hold_force()
+    }
+
+    /// The internal signals of the last step.
+    pub fn status(&self) -> &FormationStatus {
+        &self.status
+    }
+
+    /// Restarts the UAV's funnel and path from the error at the next step (after a hold, or a
+    /// change of offset or altitude), so that the commands do not jump.
+    pub fn restart_uav(&mut self) {
+        self.uav.restart();
+    }
+
+    /// The boats in the formation.
+    pub fn active(&self) -> &[bool] {
+        &self.active
+    }
+
+    /// The boat that leads: the first in formation order still in the formation.
+    pub fn acting_leader(&self) -> Option<usize> {
+        self.active.iter().position(|a| *a)
+    }
+
+    /// The transition under way, if any.
+    pub fn transition(&self) -> Option<&Transition> {
+        self.transition.as_ref().map(|(t, _)| t)
+    }
+
+    fn limits(&self) -> TransitionLimits {
+        TransitionLimits {
+            min_separation: self.config.min_separation,
+            rate: self.config.slew.offset_m_s,
+        }
+    }
+
+    /// The offsets now (along a transition under way).
+    fn current_offsets(&self) -> Vec<Vector2<f64>> {
+        match &self.transition {
+            Some((t, at)) => (0..self.usvs.len()).map(|i| t.sample(i, *at).o).collect(),
+            None => self.config.offsets.clone(),
+        }
+    }
+
+    /// Replaces the formation (offsets Delta_i, the UAV's horizontal offset and altitude)
+    /// during a mission: validated and planned first (nothing changes when refused), then
+    /// flown from the next step on: the boats along their planned ways
+    /// ([`crate::transition`]), the UAV's offset and altitude as ramps at the rates of
+    /// `slew`, every rate fed forward; the UAV's funnel restarts from its error so that the
+    /// change never violates it. The number of USVs cannot change.
+    pub fn set_formation(
+        &mut self,
+        offsets: Vec<Vector2<f64>>,
+        uav_offset: Vector2<f64>,
+        altitude: f64,
+    ) -> Result<(), ConfigError> {
+        if offsets.len() != self.usvs.len() {
+            return Err(ConfigError::Invalid(format!(
+                "offsets: {} given for {} USVs",
+                offsets.len(),
+                self.usvs.len()
+            )));
+        }
+        let mut next = self.config.clone();
+        next.offsets = offsets.clone();
+        next.uav_offset = uav_offset;
+        next.altitude = altitude;
+        if !uav_offset.iter().all(|x| x.is_finite()) {
+            return Err(ConfigError::Invalid("uav_offset: must be finite".into()));
+        }
+        validate(&next)?;
+        let from = self.current_offsets();
+        let plan = Transition::plan(&from, &offsets, &self.active, &self.limits())
+            .map_err(ConfigError::Transition)?;
+        self.config.offsets = from;
+        self.transition = (plan.phases() > 0).then_some((plan, 0.0));
+        if self.transition.is_none() {
+            self.config.offsets = offsets;
+        }
+        self.goal = Some(UavGoal {
+            uav_offset,
+            altitude,
+        });
+        self.uav.restart();
+        Ok(())
+    }
+
+    /// Boat `i` (formation order) leaves the formation (lost): it is not commanded, the
+    /// others go on without it. A transition under way goes on.
+    pub fn leave(&mut self, i: usize) {
+        if let Some(a) = self.active.get_mut(i) {
+            *a = false;
+        }
+    }
+
+    /// Boat `i` is back at the offset `at` (in the formation's axes, from the reference; see
+    /// [`Self::offset_of`]): it rejoins its slot by a transition from there, planned with
+    /// the others, its law started afresh. Refused (and left out) when no way keeps the boats
+    /// apart.
+    pub fn rejoin(&mut self, i: usize, at: Vector2<f64>) -> Result<(), ConfigError> {
+        if i >= self.usvs.len() {
+            return Err(ConfigError::Invalid(format!("no USV {i}")));
+        }
+        let goal = self.goal().0.to_vec();
+        let mut from = self.current_offsets();
+        from[i] = at;
+        let mut active = self.active.clone();
+        active[i] = true;
+        let plan = Transition::plan(&from, &goal, &active, &self.limits())
+            .map_err(ConfigError::Transition)?;
+        self.active = active;
+        self.usvs[i] = UsvController::new(&self.config);
+        self.config.offsets = from;
+        self.transition = (plan.phases() > 0).then_some((plan, 0.0));
+        if self.transition.is_none() {
+            self.config.offsets = goal;
+        }
+        Ok(())
+    }
+
+    /// The offset (in the formation's axes, from the reference) at which a boat at `p`
+    /// stands, the acting leader being at `leader` (the leader's own offset added; turned by
+    /// the reference heading of the last step in the leader's axes).
+    pub fn offset_of(&self, p: Vector2<f64>, leader: Vector2<f64>) -> Option<Vector2<f64>> {
+        let l = self.acting_leader()?;
+        let d = p - leader;
+        let d = match self.config.axes {
+            OffsetAxes::Earth => d,
+            OffsetAxes::Leader => rot(self.heading_hold).transpose() * d,
+        };
+        Some(self.current_offsets()[l] + d)
+    }
+
+    /// The formation the controller is going to (the one in force when no change is under
+    /// way): offsets, UAV offset, altitude.
+    pub fn goal(&self) -> (&[Vector2<f64>], Vector2<f64>, f64) {
+        let offsets = match &self.transition {
+            Some((t, _)) => t.goal(),
+            None => &self.config.offsets,
+        };
+        match &self.goal {
+            Some(g) => (offsets, g.uav_offset, g.altitude),
+            None => (offsets, self.config.uav_offset, self.config.altitude),
+        }
+    }
+
+    /// One step of a formation change: the boats' offsets along their transition (into
+    /// `offset_now` and `config.offsets`), the UAV's offset and altitude toward the goal by
+    /// at most their rate x dt; returns the UAV offset's and the altitude's rates, for the
+    /// feed-forward.
+    fn slew(&mut self, dt: f64) -> (Vector2<f64>, f64) {
+        let n = self.config.offsets.len();
+        let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
+        self.offset_now.resize(n, OffsetSample::default());
+        match &mut self.transition {
+            Some((t, at)) => {
+                *at += dt;
+                for (i, o) in self.offset_now.iter_mut().enumerate() {
+                    *o = t.sample(i, *at);
+                }
+                for (c, o) in self.config.offsets.iter_mut().zip(&self.offset_now) {
+                    *c = o.o;
+                }
+                if *at >= t.duration() {
+                    self.transition = None;
+                }
+            }
+            None => {
+                for (o, c) in self.offset_now.iter_mut().zip(&self.config.offsets) {
+                    *o = OffsetSample {
+                        o: *c,
+                        ..Default::default()
+                    };
+                }
+            }
+        }
+        let Some(goal) = &self.goal else {
+            return (Vector2::zeros(), 0.0);
+        };
+        let s = self.config.slew;
+        let max_o = s.offset_m_s.max(0.0) * dt;
+        let max_h = s.altitude_m_s.max(0.0) * dt;
+        let rate = |step: Vector2<f64>| if dt > 0.0 { step / dt } else { step * 0.0 };
+        let uav_rate = rate(approach(
+            &mut self.config.uav_offset,
+            &goal.uav_offset,
+            max_o,
+        ));
+        let mut h = nalgebra::Vector1::new(self.config.altitude);
+        let dh = approach(&mut h, &nalgebra::Vector1::new(goal.altitude), max_h).x;
+        self.config.altitude = h.x;
+        if self.config.uav_offset == goal.uav_offset && self.config.altitude == goal.altitude {
+            self.goal = None;
+        }
+        let alt_rate = if dt > 0.0 { dh / dt } else { 0.0 };
+        (uav_rate, alt_rate)
+    }
+
+    /// Replaces the leader's reference trajectory (the UAV's funnel restarts).
+    pub fn set_reference(&mut self, reference: crate::reference::Reference) {
+        self.config.reference = reference;
+        self.uav.restart();
+    }
+
+    /// One control step of `dt` seconds on the snapshot `m`; writes every command into `out`.
+    /// A snapshot with another number of USVs than the formation is the caller's error, never
+    /// a panic: the USVs get zero commands and the UAV the altitude-hold force; so do they
+    /// when no boat is left in the formation. A boat out of it gets a zero command.
+    pub fn step(&mut self, dt: f64, m: &FormationMeasurement, out: &mut FormationCommand) {
+        let n = self.usvs.len();
+        out.usvs.resize(n, Default::default());
+        self.status.usvs.resize(n, Default::default());
+        self.active.resize(n, true);
+        self.slot_heading_hold.resize(n, self.heading_hold);
+        let lead = self.acting_leader();
+        let (Some(lead), true) = (lead, m.usvs.len() == n) else {
+            out.usvs.iter_mut().for_each(|c| *c = Default::default());
+            out.uav = crate::types::UavCommand {
+                force: self.uav.hold_force(),
+                velocity: Vector3::zeros(),
+            };
+            return;
+        };
+
+        let r = self.config.reference.sample(m.t);
+        let fallback = self.config.reference.heading_at_rest(m.t);
+        let h = heading_of(&r, fallback.unwrap_or(self.heading_hold));
+        self.heading_hold = h.psi;
+        let (uav_offset_rate, altitude_rate) = self.slew(dt);
+        let axes = self.config.axes;
+        // The paper's case (the offsets fixed in the earth's axes): every slot moves with the
+        // reference and steers its heading; the expressions as eq 17 writes them.
+        let fixed = axes == OffsetAxes::Earth
+            && self
+                .offset_now
+                .iter()
+                .all(|o| o.rate == Vector2::zeros() && o.acc == Vector2::zeros());
+        let leader = m.usvs[lead];
+        let ml = slot_motion(axes, &self.offset_now[lead], &h);
+        let virtual_target = self.config.follower_target == FollowerTarget::Virtual;
+        for i in 0..n {
+            if !self.active[i] {
+                out.usvs[i] = Default::default();
+                continue;
+            }
+            let target = if fixed {
+                let offset = self.offset_now[i].o;
+                let zero = Vector2::zeros();
+                let point = if i == lead || virtual_target {
+                    ReferenceSample {
+                        p: r.p + offset,
+                        v: r.v + zero,
+                        ..r
+                    }
+                } else {
+                    ReferenceSample {
+                        p: leader.position() + (offset - self.offset_now[lead].o),
+                        v: leader.vel_ne + zero,
+                        a: leader.acc_ne,
+                        j: Vector2::zeros(),
+                    }
+                };
+                UsvTarget { point, heading: h }
+            } else {
+                let mi = slot_motion(axes, &self.offset_now[i], &h);
+                let slot = ReferenceSample {
+                    p: r.p + mi.w,
+                    v: r.v + mi.dw,
+                    a: r.a + mi.ddw,
+                    j: r.j + mi.dddw,
+                };
+                let heading = heading_of(&slot, self.slot_heading_hold[i]);
+                self.slot_heading_hold[i] = heading.psi;
+                let point = if i == lead || virtual_target {
+                    slot
+                } else {
+                    ReferenceSample {
+                        p: leader.position() + (mi.w - ml.w),
+                        v: leader.vel_ne + (mi.dw - ml.dw),
+                        a: leader.acc_ne + (mi.ddw - ml.ddw),
+                        j: Vector2::zeros(),
+                    }
+                };
+                UsvTarget { point, heading }
+            };
+            self.usvs[i].step(
+                dt,
+                &m.usvs[i],
+                &target,
+                &mut out.usvs[i],
+                &mut self.status.usvs[i],
+            );
+        }
+        let target = self.uav_target(m, lead, &h, uav_offset_rate, altitude_rate);
+        self.uav
+            .step(dt, m.t, &m.uav, &target, &mut out.uav, &mut self.status.uav);
+    }
+
+    /// Eq 30 over the boats in the formation (all of them, or all but the acting leader
+    /// while others are left), the UAV's offset in the formation's axes.
+    fn uav_target(
+        &self,
+        m: &FormationMeasurement,
+        lead: usize,
+        h: &HeadingSample,
+        offset_rate: Vector2<f64>,
+        altitude_rate: f64,
+    ) -> UavTarget {
+        let members = self.active.iter().filter(|a| **a).count();
+        let counted = |i: usize| {
+            self.active[i] && (self.config.centre_of == CentreOf::All || i != lead || members == 1)
+        };
+        let (mut p_c, mut v_c, mut a_c, mut k) =
+            (Vector2::zeros(), Vector2::zeros(), Vector2::zeros(), 0.0);
+        for (i, u) in m.usvs.iter().enumerate() {
+            if counted(i) {
+                p_c += u.position();
+                v_c += u.vel_ne;
+                a_c += u.acc_ne;
+                k += 1.0;
+            }
+        }
+        let (p_c, v_c, a_c) = (p_c / k, v_c / k, a_c / k);
+        let mut a = Vector3::new(a_c.x, a_c.y, 0.0);
+        let (o, o_rate) = match self.config.axes {
+            OffsetAxes::Earth => (self.config.uav_offset, offset_rate),
+            OffsetAxes::Leader => {
+                let s = OffsetSample {
+                    o: self.config.uav_offset,
+                    rate: offset_rate,
+                    acc: Vector2::zeros(),
+                };
+                let w = slot_motion(OffsetAxes::Leader, &s, h);
+                a += Vector3::new(w.ddw.x, w.ddw.y, 0.0);
+                (w.w, w.dw)
+            }
+        };
+        UavTarget {
+            p: Vector3::new(p_c.x + o.x, p_c.y + o.y, self.config.altitude),
+            v: Vector3::new(v_c.x + o_rate.x, v_c.y + o_rate.y, altitude_rate),
+            a,
+        }
+    }
+}
+
+/// Offsets that stand still.
+fn fixed_offsets(offsets: &[Vector2<f64>]) -> Vec<OffsetSample> {
+    offsets
+        .iter()
+        .map(|o| OffsetSample {
+            o: *o,
+            ..Default::default()
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Profile, UavCase};
+    use crate::types::{UavMeasurement, UsvMeasurement};
+
+    fn snapshot(t: f64) -> FormationMeasurement {
+        FormationMeasurement {
+            t,
+            usvs: (0..4)
+                .map(|i| UsvMeasurement {
+                    eta: Vector3::new(i as f64, 1.0, 0.2),
+                    nu: Vector3::new(0.5, 0.0, 0.0),
+                    vel_ne: Vector2::new(0.5, 0.1),
+                    acc_ne: Vector2::zeros(),
+                })
+                .collect(),
+            uav: UavMeasurement {
+                p: Vector3::new(2.0, 2.0, 5.0),
+                v: Vector3::new(0.0, 0.0, -0.5),
+                yaw: 0.0,
+            },
+        }
+    }
+
+    #[test]
+    fn invalid_configurations_are_refused_with_the_field() {
+        let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
+        c.offsets.clear();
+        let e = Formation::new(c)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("offsets"), "{e}");
+        let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
+        c.altitude = f64::NAN;
+        assert!(Formation::new(c).is_err());
+        let mut c = FormationConfig::paper(Profile::Paper, UavCase::Case1);
+        c.funnel.delta = 1.5;
+        assert!(Formation::new(c).is_err());
+    }
+
+    /// Followers track the measured leader plus their offset (eq 17); the UAV targets the
+    /// centre of all USVs at H_d (eq 30).
+    #[test]
+    fn desired_points_follow_eq_17_and_eq_30() {
+        let mut f = Formation::new(FormationConfig::paper(Profile::Improved, UavCase::Case1))
+            .expect("valid");
+        let mut cmd = FormationCommand::default();
+        f.step(0.005, &snapshot(0.0), &mut cmd);
+        let st = f.status();
+        assert_eq!(st.usvs[0].p_d, Vector2::new(5.0, 0.0));
+        assert_eq!(st.usvs[1].p_d, Vector2::new(1.5, 1.0));
+        assert_eq!(st.usvs[3].p_d, Vector2::new(0.0, 2.0));
+        assert_eq!(st.uav.target, Vector3::new(1.5, 1.0, 5.0));
+    }
+
+    /// The controller's state serialises for replay: a copy restored from JSON mid-run gives
+    /// bit-identical commands.
+    #[test]
+    fn state_round_trips_for_replay() {
+        let mut a =
+            Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1)).expect("valid");
+        let mut cmd = FormationCommand::default();
+        for k in 0..50 {
+            a.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);
+        }
+        let json = serde_json::to_string(&a).expect("serialise");
+        let mut b: Formation = serde_json::from_str(&json).expect("deserialise");
+        let (mut ca, mut cb) = (FormationCommand::default(), FormationCommand::default());
+        for k in 50..100 {
+            let m = snapshot(k as f64 * 0.005);
+            a.step(0.005, &m, &mut ca);
+            b.step(0.005, &m, &mut cb);
+            assert_eq!(ca, cb);
+        }
+    }
+
+    #[test]
+    fn set_formation_validates_and_restarts_the_funnel() {
+        let mut f = Formation::new(FormationConfig::paper(Profile::Improved, UavCase::Case1))
+            .expect("valid");
+        let mut cmd = FormationCommand::default();
+        for k in 0..700 {
+            f.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);
+        }
+        let before = f.config().clone();
+        assert!(f
+            .set_formation(vec![Vector2::zeros(); 3], Vector2::zeros(), 5.0)
+            .is_err());
+        assert!(f
+            .set_formation(vec![Vector2::zeros(); 4], Vector2::zeros(), -1.0)
+            .is_err());
+        assert_eq!(f.config(), &before);
+        let offsets = vec![
+            Vector2::new(0.0, 0.0),
+            Vector2::new(3.0, 0.0),
+            Vector2::new(-3.0, 0.0),
+            Vector2::new(0.0, 2.0),
+        ];
+        f.set_formation(offsets.clone(), Vector2::new(1.0, 0.0), 8.0)
+            .expect("valid formation");
+        assert_eq!(f.goal().0, &offsets[..]);
+        assert_eq!(f.config().offsets, before.offsets, "not applied at once");
+        f.step(0.005, &snapshot(3.5), &mut cmd);
+        assert_eq!(f.status().uav.t_funnel, 0.0);
+        // A ramp at 0.5 m/s: 2.5 mm per 5 ms step, the rate fed forward to the UAV.
+        let z = f.status().uav.target.z;
+        assert!((z - (5.0 + 0.0025)).abs() < 1e-12, "{z}");
+        // 3 m of altitude at 0.5 m/s: there after 6 s, not before.
+        for k in 1..1199 {
+            f.step(0.005, &snapshot(3.5 + k as f64 * 0.005), &mut cmd);
+        }
+        assert!(f.status().uav.target.z < 8.0);
+        for k in 1199..1300 {
+            f.step(0.005, &snapshot(3.5 + k as f64 * 0.005), &mut cmd);
+        }
+        assert_eq!(f.status().uav.target.z, 8.0);
+        assert_eq!(f.config().offsets, offsets);
+        assert_eq!(f.config().uav_offset, Vector2::new(1.0, 0.0));
+    }
+
+    #[test]
+    fn a_snapshot_of_the_wrong_size_gets_zero_commands() {
+        let mut f =
+            Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1)).expect("valid");
+        let mut cmd = FormationCommand::default();
+        let mut m = snapshot(0.0);
+        m.usvs.truncate(2);
+        f.step(0.005, &m, &mut cmd);
+        assert_eq!(cmd.usvs.len(), 4);
+        assert!(cmd.usvs.iter().all(|c| c.tau == Vector3::zeros()));
+        m.usvs.clear();
+        f.step(0.005, &m, &mut cmd);
+        assert_eq!(cmd.uav.force, Vector3::new(0.0, 0.0, 9.8));
+    }
+
+    /// After a restart the funnel starts again from the current error.
+    #[test]
+    fn restart_uav_restarts_the_funnel() {
+        // The snapshot is static (nothing moves), so the improved profile would re-anchor by
+        // itself once the funnel shrinks onto the error; the paper profile keeps its funnel.
+        let mut f =
+            Formation::new(FormationConfig::paper(Profile::Paper, UavCase::Case1)).expect("valid");
+        let mut cmd = FormationCommand::default();
+        for k in 0..800 {
+            f.step(0.005, &snapshot(k as f64 * 0.005), &mut cmd);
+        }
+        assert!(f.status().uav.t_funnel > 3.0);
+        f.restart_uav();
+        f.step(0.005, &snapshot(4.0), &mut cmd);
+        assert_eq!(f.status().uav.t_funnel, 0.0);
+        assert_eq!(f.status().uav.eps, Vector3::zeros());
+    }
+}
+
+#[cfg(test)]
+mod envelope_tests {
+    use super::*;
+    use crate::config::{Profile, UavCase};
+    use crate::types::{UavMeasurement, UsvMeasurement};
+
+    /// Boats standing where `at` says, the UAV above the origin.
+    fn standing(t: f64, at: &[Vector2<f64>]) -> FormationMeasurement {
+        FormationMeasurement {
+            t,
+            usvs: at
+                .iter()
+                .map(|p| UsvMeasurement {
+                    eta: Vector3::new(p.x, p.y, 0.0),
+                    ..Default::default()
+                })
+                .collect(),
+            uav: UavMeasurement {
+                p: Vector3::new(0.0, 0.0, 5.0),
+                ..Default::default()
+            },
+        }
+    }
+
+    fn config(axes: OffsetAxes, target: FollowerTarget) -> FormationConfig {
+        let mut c = FormationConfig::paper(Profile::Improved, UavCase::Case1);
+        c.axes = axes;
+        c.follower_target = target;
+        c.offsets = vec![
+            Vector2::zeros(),
+            Vector2::new(-3.0, 0.0),
+            Vector2::new(0.0, 2.0),
+            Vector2::new(-3.0, 2.0),
+        ];
+        c
+    }
+
+    /// On the paper's circle (heading east at t = 0, turning at 0.1 rad/s), a slot 3 m
+    /// behind the leader in its axes is 3 m west of the reference, and moves with the
+    /// formation's rotation.
+    #[test]
+    fn offsets_in_the_leader_axes_turn_with_the_reference() {
+        let mut f = Formation::new(config(OffsetAxes::Leader, FollowerTarget::Virtual)).unwrap();
+        let mut cmd = FormationCommand::default();
+        let r0 = f.config().reference.sample(0.0);
+        f.step(0.01, &standing(0.0, &[Vector2::zeros(); 4]), &mut cmd);
+        let st = f.status();
+        // Heading pi/2 (east): ahead is east, right is south.
+        let behind = r0.p + Vector2::new(0.0, -3.0);
+        let right = r0.p + Vector2::new(-2.0, 0.0);
+        assert!(
+            (st.usvs[1].p_d - behind).norm() < 1e-9,
+            "{}",
+            st.usvs[1].p_d
+        );
+        assert!((st.usvs[2].p_d - right).norm() < 1e-9, "{}", st.usvs[2].p_d);
+        // A quarter turn later (t = 5 pi s) the slots keep their place in the leader's axes:
+        // behind is opposite the reference velocity.
+        let t = 5.0 * std::f64::consts::PI;
+        f.step(0.01, &standing(t, &[Vector2::zeros(); 4]), &mut cmd);
+        let r = f.config().reference.sample(t);
+        let back = -r.v / r.v.norm() * 3.0;
+        assert!((f.status().usvs[1].p_d - (r.p + back)).norm() < 1e-9);
+        // In the earth's axes the slot stays 3 m south (-x is south) of the reference.
+        let mut g = Formation::new(config(OffsetAxes::Earth, FollowerTarget::Virtual)).unwrap();
+        g.step(0.01, &standing(t, &[Vector2::zeros(); 4]), &mut cmd);
+        let south = r.p + Vector2::new(-3.0, 0.0);
+        assert!((g.status().usvs[1].p_d - south).norm() < 1e-9);
+    }
+
+    #[test]
+    fn a_lost_leader_is_succeeded_and_a_boat_back_rejoins_its_slot() {
+        let mut f = Formation::new(config(OffsetAxes::Earth, FollowerTarget::Measured)).unwrap();
+        let mut cmd = FormationCommand::default();
+        let at = [
+            Vector2::new(5.0, 0.0),
+            Vector2::new(2.0, 0.0),
+            Vector2::new(5.0, 2.0),
+            Vector2::new(2.0, 2.0),
+        ];
+        f.step(0.01, &standing(0.0, &at), &mut cmd);
+        assert_eq!(f.acting_leader(), Some(0));
+        f.leave(0);
+        assert_eq!(f.acting_leader(), Some(1));
+        f.step(0.01, &standing(0.01, &at), &mut cmd);
+        let st = f.status().clone();
+        let r = f.config().reference.sample(0.01);
+        // The successor follows the reference from its own slot, the others it.
+        assert!((st.usvs[1].p_d - (r.p + Vector2::new(-3.0, 0.0))).norm() < 1e-9);
+        assert!((st.usvs[2].p_d - (at[1] + Vector2::new(3.0, 2.0))).norm() < 1e-9);
+        assert_eq!(
+            cmd.usvs[0],
+            Default::default(),
+            "the lost boat is not commanded"
+        );
+        // The UAV centres on the three boats still in the formation.
+        let centre = (at[1] + at[2] + at[3]) / 3.0;
+        let target = f.status().uav.target;
+        assert!(
+            (Vector2::new(target.x, target.y) - centre).norm() < 1e-9,
+            "{target}"
+        );
+        // Back 6 m away: it rejoins by a planned transition and ends in its slot.
+        let back = f.offset_of(Vector2::new(-4.0, 0.0), at[1]).unwrap();
+        assert_eq!(back, Vector2::new(-3.0, 0.0) + Vector2::new(-6.0, 0.0));
+        f.rejoin(0, back).unwrap();
+        assert_eq!(f.acting_leader(), Some(0));
+        let dur = f.transition().unwrap().duration();
+        assert!(f.transition().unwrap().min_distance() >= 0.0);
+        let mut t = 0.02;
+        while t < dur + 1.0 {
+            f.step(0.05, &standing(t, &at), &mut cmd);
+            t += 0.05;
+        }
+        assert!(f.transition().is_none());
+        assert_eq!(f.config().offsets[0], Vector2::zeros());
+    }
+
+    #[test]
+    fn a_formation_too_close_or_too_wide_for_its_turns_is_refused() {
+        let mut c = config(OffsetAxes::Earth, FollowerTarget::Measured);
+        c.min_separation = 2.0;
+        c.offsets[1] = Vector2::new(0.0, 1.0);
+        let e = Formation::new(c.clone()).unwrap_err().to_string();
+        assert!(
+            e.contains("boats 1 and 2") && e.contains("minimum separation"),
+            "{e}"
+        );
+        // The paper's circle (5 m) in the leader's axes, a slot 2 m to the side: fine, at
+        // most half the radius; 3 m is not.
+        let mut c = config(OffsetAxes::Leader, FollowerTarget::Measured);
+        assert!(Formation::new(c.clone()).is_ok());
+        c.offsets[2] = Vector2::new(0.0, 3.0);
+        let e = Formation::new(c).unwrap_err().to_string();
+        assert!(
+            e.contains("of the circle") && e.contains("half the leader's speed"),
+            "{e}"
+        );
+    }
+}
