@@ -36,6 +36,8 @@ fn command(target: u8, command: MavCmd, p1: f32, p2: f32) -> MavMessage {
 
 struct Run {
     name: &'static str,
+    /// The rig's circle instead of the square.
+    circle: bool,
     axes: FormationAxes,
     offsets: [[f64; 2]; 4],
     change: Option<(f64, [[f64; 2]; 4])>,
@@ -48,16 +50,20 @@ fn fly(run: &Run) {
         Config::from_file(&repo.join("config/ardupilot-sitl.toml")).expect("the rig's config");
     let side = 30.0;
     let (x0, y0) = (-side / 2.0, -side / 2.0);
-    cfg.mission.reference = ReferenceDef::Waypoints {
-        points: vec![
-            [x0, y0],
-            [x0 + side, y0],
-            [x0 + side, y0 + side],
-            [x0, y0 + side],
-            [x0, y0],
-            [x0 + side, y0],
-        ],
-        speed: 0.7,
+    cfg.mission.reference = if run.circle {
+        cfg.mission.reference.clone()
+    } else {
+        ReferenceDef::Waypoints {
+            points: vec![
+                [x0, y0],
+                [x0 + side, y0],
+                [x0 + side, y0 + side],
+                [x0, y0 + side],
+                [x0, y0],
+                [x0 + side, y0],
+            ],
+            speed: 0.7,
+        }
     };
     cfg.mission.usv_actuation = UsvActuation::Velocity;
     cfg.formation = FormationDef {
@@ -69,9 +75,14 @@ fn fly(run: &Run) {
     };
     let pc = PlantConfig {
         ready_after_s: 0.0,
+        gps_fix_after_s: 0.0,
+        startup_mode_after_s: 0.0,
         usv_sway_thrust: false,
         usv_starts: (0..USVS)
-            .map(|i| Vector3::new(x0 + run.offsets[i][0], y0 + run.offsets[i][1], 0.0))
+            .map(|i| {
+                let (sx, sy) = if run.circle { (10.0, 0.0) } else { (x0, y0) };
+                Vector3::new(sx + run.offsets[i][0], sy + run.offsets[i][1], 0.0)
+            })
             .collect(),
         ..Default::default()
     };
@@ -93,6 +104,8 @@ fn fly(run: &Run) {
         plant.handle(v, 1, &header, &guided, &mut out);
         let arm = command(id, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0);
         plant.handle(v, 1, &header, &arm, &mut out);
+        let s = plant.status(v).expect("boat");
+        assert!(s.armed, "boat {v} did not arm");
     }
     let steps = ((1.0 / RATE_HZ) / plant.dt()).round() as usize;
     let dt = steps as f64 * plant.dt();
@@ -144,6 +157,20 @@ fn fly(run: &Run) {
             uav: Default::default(),
         };
         formation.step(dt, &m, &mut cmd);
+        if std::env::var_os("ROUTE_DEBUG").is_some()
+            && (t * RATE_HZ).round() as i64 % (5 * RATE_HZ as i64) == 0
+        {
+            let st = formation.status();
+            eprintln!(
+                "t {t:6.1} ref {:?} lead at {:?} pd {:?} | f1 at {:?} pd {:?} | cmd0 speed {:.2} turn {:.2} | cmd1 speed {:.2} turn {:.2}",
+                formation.config().reference.sample(t).p.as_slice(),
+                m.usvs[0].position().as_slice(),
+                st.usvs[0].p_d.as_slice(),
+                m.usvs[1].position().as_slice(),
+                st.usvs[1].p_d.as_slice(),
+                cmd.usvs[0].speed, cmd.usvs[0].turn_rate, cmd.usvs[1].speed, cmd.usvs[1].turn_rate,
+            );
+        }
         let errors: Vec<f64> = formation
             .status()
             .usvs
@@ -209,6 +236,15 @@ fn main() {
     let abreast = [[0.0, 0.0], [0.0, -5.0], [0.0, 5.0], [0.0, 10.0]];
     for run in [
         Run {
+            name: "the rig's circle, V, earth axes",
+            circle: true,
+            axes: FormationAxes::Earth,
+            offsets: v,
+            change: None,
+            t_end: 180.0,
+        },
+        Run {
+            circle: false,
             name: "square, V, earth axes",
             axes: FormationAxes::Earth,
             offsets: v,
@@ -216,6 +252,7 @@ fn main() {
             t_end: 240.0,
         },
         Run {
+            circle: false,
             name: "square, V, leader axes",
             axes: FormationAxes::Leader,
             offsets: v,
@@ -223,6 +260,7 @@ fn main() {
             t_end: 240.0,
         },
         Run {
+            circle: false,
             name: "square, V to line abreast at 80 s, earth axes",
             axes: FormationAxes::Earth,
             offsets: v,
@@ -230,6 +268,7 @@ fn main() {
             t_end: 240.0,
         },
         Run {
+            circle: false,
             name: "square, V behind to V ahead at 80 s, leader axes",
             axes: FormationAxes::Leader,
             offsets: v,

@@ -388,6 +388,17 @@ pub struct ControllerConfig {
     pub rho_excitation_n: Option<f64>,
     /// How a waypoint route is made flyable (`controller::route`).
     pub route: RouteParams,
+    /// A run (a start or a resume) begins with the boats forming up from where they are:
+    /// each follower's slot starts where it stands and moves to its place by a planned
+    /// transition, no two boats closer than the minimum separation (`controller::transition`).
+    /// Off: the followers converge on their slots by the law alone (the paper's experiment,
+    /// the embedded default).
+    #[serde(default = "yes")]
+    pub assemble: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// How a waypoint route is made flyable: the corners' radius and the accelerations (the
@@ -482,6 +493,7 @@ impl Default for Config {
             formation: default_formation(),
             controller: ControllerConfig {
                 acc_filter_s: 0.2,
+                assemble: true,
                 ..Default::default()
             },
             gcs: GcsConfig::default(),
@@ -555,6 +567,7 @@ impl Config {
             },
             ..Default::default()
         };
+        c.controller.assemble = false;
         c.fly_full_law();
         c
     }

@@ -160,6 +160,18 @@ pub fn min_distance(offsets: &[Vector2<f64>], active: &[bool]) -> f64 {
     min
 }
 
+/// The distance a pair that starts `d` apart must keep on a plan with separation `min`: the
+/// separation, or, for a pair already closer (boats back from a loss, boats started side
+/// by side), a tenth of it less than they started (none for boats started together): they
+/// may not close in, but the first moves of boats that start together need not be exact.
+fn keep_of(min: f64, d: f64) -> f64 {
+    if d >= min {
+        min
+    } else {
+        (d - 0.1 * min).max(0.0)
+    }
+}
+
 /// Checks that `offsets` put every two boats at least `min` apart (the formation as given,
 /// or the initial one).
 pub fn check_slots(offsets: &[Vector2<f64>], min: f64) -> Result<(), TransitionError> {
@@ -195,6 +207,24 @@ impl Planner<'_> {
                 || points
                     .windows(2)
                     .all(|w| point_segment(self.at[j], w[0], w[1]) >= self.keep[i][j] - 1e-9)
+        })
+    }
+
+    /// Whether boat `j` can go straight to its slot in a phase whose (straight) `ways` are
+    /// under way: clear of the boats standing and of those moving.
+    fn straight_beside(&self, j: usize, ways: &[Way]) -> bool {
+        let (a0, a1) = (self.at[j], self.to[j]);
+        (0..self.at.len()).all(|k| {
+            if k == j || !self.active[k] {
+                return true;
+            }
+            let keep = self.keep[j][k] - 1e-9;
+            match ways.iter().find(|w| w.boat == k) {
+                Some(w) => {
+                    w.points.len() == 2 && moving_pair(a0, a1, w.points[0], w.points[1]) >= keep
+                }
+                None => point_segment(self.at[k], a0, a1) >= keep,
+            }
         })
     }
 
@@ -309,7 +339,7 @@ impl Transition {
         let keep: Vec<Vec<f64>> = (0..n)
             .map(|i| {
                 (0..n)
-                    .map(|j| min.min((from[i] - from[j]).norm()))
+                    .map(|j| keep_of(min, (from[i] - from[j]).norm()))
                     .collect()
             })
             .collect();
@@ -453,8 +483,24 @@ fn sequential(p: &mut Planner, min: f64) -> Result<(), TransitionError> {
             .iter()
             .find_map(|&i| p.way(i, p.to[i], min).map(|w| (i, w)));
         if let Some((i, points)) = next {
-            p.at[i] = p.to[i];
-            p.phases.push(vec![Way { boat: i, points }]);
+            let mut ways = vec![Way { boat: i, points }];
+            // Others that can go straight at the same time, clear of those standing and of
+            // those moving with them.
+            if ways[0].points.len() == 2 {
+                for &j in &order {
+                    if j == i || !p.straight_beside(j, &ways) {
+                        continue;
+                    }
+                    ways.push(Way {
+                        boat: j,
+                        points: vec![p.at[j], p.to[j]],
+                    });
+                }
+            }
+            for w in &ways {
+                p.at[w.boat] = p.to[w.boat];
+            }
+            p.phases.push(ways);
             continue;
         }
         // Nobody can reach its slot: the boat standing on a pending boat's slot (or nearest
@@ -541,7 +587,7 @@ mod tests {
                 );
                 for j in i + 1..n {
                     let d = (at[i].o - at[j].o).norm();
-                    let keep = min.min((from[i] - from[j]).norm());
+                    let keep = keep_of(min, (from[i] - from[j]).norm());
                     assert!(d >= keep - 1e-6, "boats {i} {j} at {time}: {d}");
                 }
             }
@@ -609,6 +655,17 @@ mod tests {
         let from = [v(0.0, 0.0), v(0.0, 1.2), v(-4.0, 0.0)];
         let to = [v(0.0, 0.0), v(0.0, -4.0), v(-4.0, 0.0)];
         let t = Transition::plan(&from, &to, &[true; 3], &lim()).unwrap();
+        check(&t, &from, &to, 2.0, 0.5);
+    }
+
+    #[test]
+    fn boats_started_together_form_up_all_at_once() {
+        // The rig's boats start where SITL puts them all: within a millimetre.
+        let eps = 1e-4;
+        let from = [v(0.0, 0.0), v(0.0, eps), v(eps, 0.0), v(-eps, eps)];
+        let to = [v(0.0, 0.0), v(-5.0, -4.0), v(-5.0, 4.0), v(-10.0, 0.0)];
+        let t = Transition::plan(&from, &to, &[true; 4], &lim()).unwrap();
+        assert_eq!(t.phases(), 1, "one phase, not one boat at a time");
         check(&t, &from, &to, 2.0, 0.5);
     }
 

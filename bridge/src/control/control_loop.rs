@@ -99,6 +99,8 @@ pub struct ControlLoop {
     /// The control pause of a stale sample: since when, and why.
     paused: Option<(Instant, String)>,
     ticks: u64,
+    /// A run starts with the boats forming up from where they are (`[controller] assemble`).
+    assemble: bool,
     /// The commands sent over the longest prediction (the Smith predictor).
     predictor: Predictor,
 }
@@ -134,6 +136,7 @@ impl ControlLoop {
             yaw_hold: None,
             paused: None,
             ticks: 0,
+            assemble: cfg.controller.assemble,
             predictor: Predictor::new(n),
             roles,
         })
@@ -182,6 +185,36 @@ impl ControlLoop {
             .uav
             .and_then(|id| reg.get(id))
             .and_then(|v| v.yaw());
+        if self.assemble {
+            self.assemble(reg);
+        }
+    }
+
+    /// The boats form up from where they are (`Formation::assemble`): their slots start
+    /// where they stand and move to their places by a planned transition. Without every
+    /// boat's position, or with no way found, the run starts on the slots themselves.
+    fn assemble(&mut self, reg: &Registry) {
+        let at: Option<Vec<Vector2<f64>>> = self
+            .roles
+            .usvs
+            .iter()
+            .map(|id| reg.snapshot_usv(*id).map(|m| m.position()))
+            .collect();
+        let Some(at) = at else {
+            tracing::warn!("not every boat has a position: the run starts on the slots");
+            return;
+        };
+        match self.formation.assemble(&at) {
+            Ok(()) => {
+                let t = self.formation.transition();
+                tracing::info!(
+                    duration_s = t.map_or(0.0, |t| t.duration()),
+                    min_separation_m = t.map_or(f64::INFINITY, |t| t.min_distance()),
+                    "the boats form up from where they are"
+                );
+            }
+            Err(e) => tracing::warn!(error = %e, "no way to form up: the run starts on the slots"),
+        }
     }
 
     /// A live formation change: the controller keeps its states; the UAV's funnel restarts

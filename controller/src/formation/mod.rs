@@ -235,6 +235,39 @@ impl Formation {
         }
     }
 
+    /// The boats form up from where they are: each follower's slot starts where it stands
+    /// relative to the acting leader (`at`, formation order, their positions) and moves to
+    /// its place by a planned transition, so that a run begins with every follower on its
+    /// (moving) slot and no two boats closer than the separation (or than they started).
+    /// The leader keeps its own slot on the reference. Refused (nothing changes) when no
+    /// way is found.
+    pub fn assemble(&mut self, at: &[Vector2<f64>]) -> Result<(), ConfigError> {
+        let (Some(lead), true) = (self.acting_leader(), at.len() == self.usvs.len()) else {
+            return Err(ConfigError::Invalid(format!(
+                "assemble: {} positions for {} USVs",
+                at.len(),
+                self.usvs.len()
+            )));
+        };
+        let goal = self.goal().0.to_vec();
+        let mut from = self.current_offsets();
+        for (i, p) in at.iter().enumerate() {
+            if i != lead && self.active[i] {
+                if let Some(o) = self.offset_of(*p, at[lead]) {
+                    from[i] = o;
+                }
+            }
+        }
+        let plan = Transition::plan(&from, &goal, &self.active, &self.limits())
+            .map_err(ConfigError::Transition)?;
+        self.config.offsets = from;
+        self.transition = (plan.phases() > 0).then_some((plan, 0.0));
+        if self.transition.is_none() {
+            self.config.offsets = goal;
+        }
+        Ok(())
+    }
+
     /// Boat `i` is back at the offset `at` (in the formation's axes, from the reference; see
     /// [`Self::offset_of`]): it rejoins its slot by a transition from there, planned with
     /// the others, its law started afresh. Refused (and left out) when no way keeps the boats
