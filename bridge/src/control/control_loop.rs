@@ -24,12 +24,10 @@ use nalgebra::{Vector2, Vector3};
 use tokio::time::Instant;
 
 use super::predictor::Predictor;
-use super::setup::{build_formation, waypoint_reference};
+use super::setup::build_formation;
 use crate::config::Config;
 use crate::mission::plan::Roles;
-use crate::model::{
-    FormationDef, MissionDef, MissionState, ReferenceDef, Telemetry, UavTelemetry, UsvTelemetry,
-};
+use crate::model::{FormationDef, MissionDef, MissionState, Telemetry, UavTelemetry, UsvTelemetry};
 use crate::profile::{UavProfile, UsvProfile};
 use crate::registry::{Registry, Vehicle};
 use crate::vehicle_time::{predict_uav, predict_usv, SampleTime, MAX_PREDICTION_S};
@@ -89,7 +87,6 @@ pub struct ControlLoop {
     nominal_dt: f64,
     time_scale: f64,
     acc_tau_s: f64,
-    waypoints: Option<(Vec<[f64; 2]>, f64)>,
     formation: Formation,
     cmd: FormationCommand,
     /// The last snapshot (mission time included).
@@ -99,11 +96,11 @@ pub struct ControlLoop {
     acc: Vec<AccFilter>,
     /// The copter's yaw, held from the start of the run.
     yaw_hold: Option<f64>,
-    /// The waypoint segment the controller's reference is on.
-    waypoint: Option<usize>,
     /// The control pause of a stale sample: since when, and why.
     paused: Option<(Instant, String)>,
     ticks: u64,
+    /// A run starts with the boats forming up from where they are (`[controller] assemble`).
+    assemble: bool,
     /// The commands sent over the longest prediction (the Smith predictor).
     predictor: Predictor,
 }
@@ -117,17 +114,12 @@ impl ControlLoop {
         roles: Roles,
     ) -> Result<Self, ConfigError> {
         let n = roles.usvs.len();
-        let waypoints = match &mission.reference {
-            ReferenceDef::Waypoints { points, speed } => Some((points.clone(), *speed)),
-            _ => None,
-        };
         Ok(Self {
             usv: UsvProfile::from_config(mission, &cfg.scaling),
             uav: UavProfile::from_config(mission, &cfg.scaling),
             nominal_dt: 1.0 / mission.control_rate_hz,
             time_scale: cfg.time_scale,
             acc_tau_s: cfg.controller.acc_filter_s,
-            waypoints,
             formation: build_formation(cfg, mission, formation)?,
             cmd: FormationCommand {
                 usvs: vec![Default::default(); n],
@@ -142,9 +134,9 @@ impl ControlLoop {
             last_tick: None,
             acc: vec![AccFilter::default(); n],
             yaw_hold: None,
-            waypoint: None,
             paused: None,
             ticks: 0,
+            assemble: cfg.controller.assemble,
             predictor: Predictor::new(n),
             roles,
         })
@@ -193,6 +185,36 @@ impl ControlLoop {
             .uav
             .and_then(|id| reg.get(id))
             .and_then(|v| v.yaw());
+        if self.assemble {
+            self.assemble(reg);
+        }
+    }
+
+    /// The boats form up from where they are (`Formation::assemble`): their slots start
+    /// where they stand and move to their places by a planned transition. Without every
+    /// boat's position, or with no way found, the run starts on the slots themselves.
+    fn assemble(&mut self, reg: &Registry) {
+        let at: Option<Vec<Vector2<f64>>> = self
+            .roles
+            .usvs
+            .iter()
+            .map(|id| reg.snapshot_usv(*id).map(|m| m.position()))
+            .collect();
+        let Some(at) = at else {
+            tracing::warn!("not every boat has a position: the run starts on the slots");
+            return;
+        };
+        match self.formation.assemble(&at) {
+            Ok(()) => {
+                let t = self.formation.transition();
+                tracing::info!(
+                    duration_s = t.map_or(0.0, |t| t.duration()),
+                    min_separation_m = t.map_or(f64::INFINITY, |t| t.min_distance()),
+                    "the boats form up from where they are"
+                );
+            }
+            Err(e) => tracing::warn!(error = %e, "no way to form up: the run starts on the slots"),
+        }
     }
 
     /// A live formation change: the controller keeps its states; the UAV's funnel restarts
@@ -332,14 +354,6 @@ impl ControlLoop {
         self.last_tick = Some(now);
         let dt = dt_wall * self.time_scale;
         self.mission_t += dt;
-        if let Some((points, speed)) = &self.waypoints {
-            let (k, r) = waypoint_reference(points, *speed, self.mission_t);
-            if Some(k) != self.waypoint {
-                tracing::info!(segment = k, "waypoint segment");
-                self.formation.set_reference(r);
-                self.waypoint = Some(k);
-            }
-        }
         self.m.t = self.mission_t;
         self.formation.step(dt, &self.m, &mut self.cmd);
         self.ticks += 1;
