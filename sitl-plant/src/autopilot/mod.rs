@@ -43,16 +43,18 @@
 //! * [`plant`]: the world plus every autopilot on one simulated clock (synchronous).
 //! * [`client`]: [`PlantClient`], driving a running plant from other tasks.
 //! * [`server`]: TCP/UDP endpoints and the simulation task ([`spawn_plant`]).
+//! * [`connection`]: one client connection: its link view and the TCP and UDP tasks.
 //! * [`control`]: the optional JSON-lines control socket (status, lock-step, faults).
 //!
-//! Module dependencies go one way: `server` -> {`control`, `client`} -> `plant` ->
-//! {`vehicle`, `telemetry`, `guidance`} -> the decoders and facts below them.
+//! Module dependencies go one way: `server` -> {`connection`, `control`, `client`} ->
+//! `plant` -> {`vehicle`, `telemetry`, `guidance`} -> the decoders and facts below them.
 
 pub mod axes;
 pub mod client;
 pub mod clock;
 pub mod command;
 pub mod config;
+pub mod connection;
 pub mod control;
 pub mod guidance;
 pub mod impair;
