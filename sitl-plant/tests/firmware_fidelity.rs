@@ -1,8 +1,9 @@
 //! The plant against what real ArduPilot SITL does on the wire (docs/plant-fidelity.md), over
 //! real TCP sockets on 127.0.0.1 against a lock-step plant: positions before the GPS fix, the
 //! start-up mode applied late, the SCHED_LOOP_RATE stream cap, the copter's DISARM_DELAY,
-//! Rover HOLD, the boats' relative_alt, MAV_SYSID, arming texts, HEARTBEAT and
-//! EXTENDED_SYS_STATE, and the rig sea (roll, pitch, heading-course gap).
+//! Rover HOLD, the boats' relative_alt, MAV_SYSID and the failsafe, fence and pilot
+//! parameters, arming texts, HEARTBEAT and EXTENDED_SYS_STATE, and the rig sea (roll, pitch,
+//! heading-course gap).
 
 mod common;
 
@@ -11,10 +12,10 @@ use std::time::Duration;
 use common::{advance_s, lockstep_config, Client};
 use mavlink::dialects::ardupilotmega::{
     CopterMode, EkfStatusFlags, GpsFixType, MavCmd, MavFrame, MavLandedState, MavMessage,
-    MavModeFlag, MavResult, MavState, PositionTargetTypemask, RoverMode, ATTITUDE_DATA,
-    EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA,
-    HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, PARAM_REQUEST_READ_DATA,
-    SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavModeFlag, MavParamType, MavResult, MavState, PositionTargetTypemask, RoverMode,
+    ATTITUDE_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
+    GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
+    PARAM_REQUEST_READ_DATA, PARAM_SET_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use mavlink::{MavHeader, MessageData};
 use nalgebra::Vector3;
@@ -747,4 +748,110 @@ fn rig_sea_opens_the_heading_course_gap_like_the_rig() {
         out.clear();
     }
     assert!(gap_deg(&plant) < 0.5, "calm: {}", gap_deg(&plant));
+}
+
+/// PARAM_VALUE of `name` asked for on `c` (`None` if unanswered within 500 ms).
+async fn read_param(c: &mut Client, name: &str) -> Option<(f32, MavParamType)> {
+    c.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: c.target,
+        target_component: 1,
+        param_id: name.into(),
+    }))
+    .await;
+    c.wait_for(Duration::from_millis(500), |m| match m {
+        MavMessage::PARAM_VALUE(p) if p.param_id.to_str().ok() == Some(name) => {
+            Some((p.param_value, p.param_type))
+        }
+        _ => None,
+    })
+    .await
+}
+
+#[tokio::test]
+async fn failsafe_fence_and_pilot_parameters_read_ardupilots_defaults_and_a_set_is_broadcast() {
+    use MavParamType::{
+        MAV_PARAM_TYPE_INT16 as I16, MAV_PARAM_TYPE_INT32 as I32, MAV_PARAM_TYPE_INT8 as I8,
+        MAV_PARAM_TYPE_REAL32 as R,
+    };
+    let (plant, mut boat, mut copter) = boat_and_copter(lockstep_config(1, true, 0.5)).await;
+    // The defaults and types ArduPilot SITL answers with (its copter.parm's FENCE_RADIUS 150
+    // aside: the firmware's default is 300).
+    let both = [
+        ("MAV_GCS_SYSID", 255.0, I16),
+        ("FS_GCS_ENABLE", 0.0, I8),
+        ("FS_GCS_TIMEOUT", 5.0, R),
+        ("FENCE_ENABLE", 0.0, I8),
+        ("FENCE_ACTION", 1.0, I8),
+        ("FENCE_RADIUS", 300.0, R),
+        ("FENCE_MARGIN", 2.0, R),
+        ("FENCE_ALT_MAX", 100.0, R),
+    ];
+    let copter_only = [
+        ("FS_OPTIONS", 16.0, I32),
+        ("FENCE_TYPE", 7.0, I8),
+        ("PILOT_SPEED_UP", 250.0, I16),
+        ("PILOT_SPEED_DN", 0.0, I16),
+        ("GUID_TIMEOUT", 3.0, R),
+        ("DISARM_DELAY", 10.0, I8),
+        ("RTL_ALT", 1500.0, I32),
+        ("LAND_SPEED", 50.0, I16),
+    ];
+    let boat_only = [
+        ("FS_OPTIONS", 0.0, I32),
+        ("FENCE_TYPE", 6.0, I8),
+        ("FS_ACTION", 2.0, I8),
+        ("FS_TIMEOUT", 1.5, R),
+        ("LOIT_RADIUS", 2.0, R),
+    ];
+    for (c, extra) in [(&mut copter, &copter_only[..]), (&mut boat, &boat_only[..])] {
+        for &(name, value, kind) in both.iter().chain(extra) {
+            assert_eq!(read_param(c, name).await, Some((value, kind)), "{name}");
+        }
+        // Old and unknown names stay unanswered; the copter has no Rover FS_ACTION.
+        assert_eq!(read_param(c, "SYSID_MYGCS").await, None);
+    }
+    assert_eq!(read_param(&mut copter, "FS_ACTION").await, None);
+    assert_eq!(read_param(&mut boat, "GUID_TIMEOUT").await, None);
+    // A PARAM_SET is answered to every client of the vehicle, and kept.
+    let mut other = Client::connect(plant.tcp_ports()[1], 2).await;
+    copter
+        .send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: 3.0,
+            target_system: 2,
+            target_component: 1,
+            param_id: "FS_GCS_ENABLE".into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_INT8,
+        }))
+        .await;
+    let seen = other
+        .wait_for(T, |m| match m {
+            MavMessage::PARAM_VALUE(p) if p.param_id.to_str() == Ok("FS_GCS_ENABLE") => {
+                Some(p.param_value)
+            }
+            _ => None,
+        })
+        .await;
+    assert_eq!(seen, Some(3.0), "broadcast to the other client");
+    advance_s(&plant, 5.0).await;
+    assert_eq!(
+        read_param(&mut other, "FS_GCS_ENABLE").await,
+        Some((3.0, I8))
+    );
+    // A value that is not a number is ignored without an answer.
+    copter
+        .send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: f32::NAN,
+            target_system: 2,
+            target_component: 1,
+            param_id: "FS_GCS_ENABLE".into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_INT8,
+        }))
+        .await;
+    copter.sync().await;
+    assert_eq!(
+        read_param(&mut copter, "FS_GCS_ENABLE").await,
+        Some((3.0, I8))
+    );
+    plant.shutdown().await;
 }
