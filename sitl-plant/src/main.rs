@@ -7,7 +7,8 @@
 //!     [--ready-after S] [--physics-hz HZ] [--local-origin ekf|world]
 //!     [--lockstep] [--control-port P] [--wait-for-client] [--gps-fix-after S]
 //!     [--startup-mode-after S] [--rover-sched-loop-rate HZ] [--copter-disarm-delay S]
-//!     [--environment calm|rig] [--signing-key-file INSTANCE=FILE]...
+//!     [--copter-throttle-stick low|mid] [--environment calm|rig]
+//!     [--signing-key-file INSTANCE=FILE]...
 //! ```
 //!
 //! Command-line options override the configuration file. Prints one line
@@ -19,7 +20,9 @@ use std::path::PathBuf;
 
 use ardupilot::signing::SigningKey;
 use clap::Parser;
-use sitl_plant::autopilot::{spawn_plant, InstanceSigning, LocalOrigin, PlantConfig};
+use sitl_plant::autopilot::{
+    spawn_plant, InstanceSigning, LocalOrigin, PlantConfig, ThrottleStick,
+};
 
 #[derive(Debug, Parser)]
 #[command(name = "sitl-plant", version, about)]
@@ -84,6 +87,10 @@ struct Args {
     /// The copter's DISARM_DELAY (s; 0 never).
     #[arg(long)]
     copter_disarm_delay: Option<f64>,
+    /// The copter's RC throttle stick: `low` (no transmitter, like SITL: LOITER and ALT_HOLD
+    /// descend) or `mid` (a pilot holding mid-stick: they hold their altitude).
+    #[arg(long, value_parser = parse_stick)]
+    copter_throttle_stick: Option<ThrottleStick>,
     /// The sea: `calm` (the configured environment) or `rig` (waves that roll and pitch the
     /// boats, wave drift, hulls with little sideways drag, like a real ArduPilot SITL rig).
     #[arg(long, value_parser = parse_sea)]
@@ -118,6 +125,14 @@ fn parse_sea(s: &str) -> Result<Sea, String> {
         "calm" => Ok(Sea::Calm),
         "rig" => Ok(Sea::Rig),
         other => Err(format!("expected calm or rig, got {other}")),
+    }
+}
+
+fn parse_stick(s: &str) -> Result<ThrottleStick, String> {
+    match s {
+        "low" => Ok(ThrottleStick::Low),
+        "mid" => Ok(ThrottleStick::Mid),
+        other => Err(format!("expected low or mid, got {other}")),
     }
 }
 
@@ -186,6 +201,9 @@ fn config(args: &Args) -> Result<PlantConfig, Box<dyn std::error::Error>> {
     }
     if let Some(d) = args.copter_disarm_delay {
         cfg.copter_disarm_delay_s = d;
+    }
+    if let Some(s) = args.copter_throttle_stick {
+        cfg.copter_throttle_stick = s;
     }
     if args.environment == Some(Sea::Rig) {
         cfg = cfg.with_rig_sea();

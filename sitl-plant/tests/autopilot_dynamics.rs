@@ -1,6 +1,7 @@
 //! The autopilot double's behaviour in the dynamics, over real sockets against a lock-step
 //! plant: guided velocity moves the vehicles the commanded way, targets time out like
-//! ArduPilot's (3 s velocity, 1 s attitude), the `force` profile drives the hull directly,
+//! ArduPilot's (velocity and attitude after the copter's GUID_TIMEOUT, 3 s), the `force`
+//! profile drives the hull directly,
 //! GUID_OPTIONS changes how SET_ATTITUDE_TARGET thrust is read, injected faults show in the
 //! motion and in SYS_STATUS.
 
@@ -247,7 +248,7 @@ async fn copter_velocity_moves_it_and_stops_3_s_after_the_last_setpoint() {
 }
 
 #[tokio::test]
-async fn copter_attitude_target_times_out_after_1_s() {
+async fn copter_attitude_target_times_out_after_guid_timeout_into_level_holding_altitude() {
     let plant = lockstep_plant(0, true, 0.5).await;
     let mut c = Client::connect(plant.tcp_ports()[0], 1).await;
     advance_s(&plant, 1.0).await;
@@ -255,28 +256,27 @@ async fn copter_attitude_target_times_out_after_1_s() {
     // One attitude target: nose down 0.2 rad, thrust 0.5 = hold altitude (climb-rate reading).
     c.send(&attitude(1, 0.0, -0.2, 0.0, 0.5)).await;
     c.sync().await;
-    advance_s(&plant, 0.6).await;
-    let pitch = plant
-        .with_plant(|p| p.world.uav.as_ref().map(|u| u.state.attitude.y))
-        .await
-        .expect("pitch")
-        .expect("uav");
-    assert!((pitch + 0.2).abs() < 0.02, "pitched as asked: {pitch}");
-    advance_s(&plant, 1.0).await;
-    let (pitch, climb) = plant
-        .with_plant(|p| {
-            p.world
-                .uav
-                .as_ref()
-                .map(|u| (u.state.attitude.y, u.state.v.z))
-        })
-        .await
-        .expect("state")
-        .expect("uav");
+    let pitch_now = || async {
+        plant
+            .with_plant(|p| {
+                p.world
+                    .uav
+                    .as_ref()
+                    .map(|u| (u.state.attitude.y, u.state.v.z))
+            })
+            .await
+            .expect("state")
+            .expect("uav")
+    };
+    advance_s(&plant, 2.6).await;
+    let (pitch, _) = pitch_now().await;
     assert!(
-        pitch.abs() < 0.02,
-        "levelled after the 1 s time-out: {pitch}"
+        (pitch + 0.2).abs() < 0.02,
+        "still as asked before GUID_TIMEOUT (3 s): {pitch}"
     );
+    advance_s(&plant, 1.5).await;
+    let (pitch, climb) = pitch_now().await;
+    assert!(pitch.abs() < 0.02, "levelled after the time-out: {pitch}");
     assert!(climb.abs() < 0.5, "holding altitude: {climb}");
     plant.shutdown().await;
 }

@@ -29,6 +29,33 @@ pub enum LocalOrigin {
     World,
 }
 
+/// Where the RC throttle stick of the copter sits. ArduPilot SITL with no transmitter
+/// connected feeds its RC inputs their defaults: the copter's throttle (channel 3) at 1000,
+/// its RC3_MIN, a valid stick at the bottom; the boats' at 1500, neutral.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ThrottleStick {
+    /// No transmitter, like SITL: the throttle at its minimum, so the copter's modes that
+    /// take the climb rate from the pilot descend (at PILOT_SPEED_DN), and an armed copter
+    /// on the ground counts as throttle-zero (it auto-disarms after DISARM_DELAY).
+    #[default]
+    Low,
+    /// A pilot holding the throttle at mid-stick (1500, inside the dead band): those modes
+    /// hold their altitude, STABILIZE gives about hover thrust, and the ground auto-disarm
+    /// does not run.
+    Mid,
+}
+
+impl ThrottleStick {
+    /// The channel-3 PWM the copter reads (RC_CHANNELS.chan3_raw).
+    pub fn pwm(self) -> u16 {
+        match self {
+            ThrottleStick::Low => 1000,
+            ThrottleStick::Mid => 1500,
+        }
+    }
+}
+
 /// The MAVLink 2 signing key of instance `instance` (boats first, the copter last).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct InstanceSigning {
@@ -95,9 +122,13 @@ pub struct PlantConfig {
     pub rover_sched_loop_rate: u16,
     /// Copter's SCHED_LOOP_RATE (Hz); the firmware default 400 grants up to 333 Hz.
     pub copter_sched_loop_rate: u16,
-    /// Copter's DISARM_DELAY (s): an armed copter that has not taken off disarms itself after
-    /// this long ("Disarming motors"); 0 never. ArduCopter's default is 10.
+    /// Copter's DISARM_DELAY (s): an armed copter on the ground with its throttle at zero
+    /// disarms itself after this long ("Disarming motors"); 0 never. ArduCopter's default is
+    /// 10.
     pub copter_disarm_delay_s: f64,
+    /// The copter's RC throttle stick: `low` (no transmitter, like SITL) or `mid` (a pilot
+    /// holding it at mid-stick).
+    pub copter_throttle_stick: ThrottleStick,
     /// Like ArduPilot Rover, a boat takes home at its GPS fix and moves it to where it is
     /// every 5 s while disarmed, with the altitude it reads then: relative to where it started
     /// (about 0) until the EKF uses GPS, above sea level after. A boat armed within 5 s of
@@ -118,10 +149,12 @@ pub struct PlantConfig {
     pub usv_tau_max: Vector3<f64>,
     /// Copter thrust at normalised thrust 1 (N); hover of the 1 kg airframe is 0.5.
     pub uav_thrust_max_n: f64,
-    /// Guided velocity/acceleration target time-out (s).
-    pub velocity_timeout_s: f64,
-    /// Guided attitude target time-out (s).
-    pub attitude_timeout_s: f64,
+    /// Guided target time-out (s): the copter's GUID_TIMEOUT at start (its velocity,
+    /// acceleration and attitude targets time out after it; a PARAM_SET of GUID_TIMEOUT
+    /// wins), and the boats' fixed time-out of their speed, heading and turn-rate targets
+    /// (hard-coded 3 s in ArduPilot Rover, which has no such parameter). Default 3.
+    #[serde(alias = "velocity_timeout_s")]
+    pub guided_timeout_s: f64,
     /// MANUAL_CONTROL (force profile) time-out (s), like ArduPilot's RC_OVERRIDE_TIME.
     pub manual_timeout_s: f64,
     /// Boat starting poses [north, east, yaw]; missing ones continue the fleet layout.
@@ -166,14 +199,14 @@ impl Default for PlantConfig {
             rover_sched_loop_rate: 200,
             copter_sched_loop_rate: 400,
             copter_disarm_delay_s: 10.0,
+            copter_throttle_stick: ThrottleStick::Low,
             rover_home_alt_quirk: true,
             usv_sway_thrust: true,
             home: Geo::default(),
             local_origin: LocalOrigin::Ekf,
             usv_tau_max: Vector3::new(100.0, 80.0, 30.0),
             uav_thrust_max_n: 19.6,
-            velocity_timeout_s: 3.0,
-            attitude_timeout_s: 1.0,
+            guided_timeout_s: 3.0,
             manual_timeout_s: 3.0,
             usv_starts: PAPER_USV_STARTS.iter().map(|s| Vector3::from(*s)).collect(),
             uav_start: Vector2::new(PAPER_UAV_START_P[0], PAPER_UAV_START_P[1]),
@@ -284,8 +317,7 @@ impl PlantConfig {
             ("physics_hz", self.physics_hz),
             ("speedup", self.speedup),
             ("uav_thrust_max_n", self.uav_thrust_max_n),
-            ("velocity_timeout_s", self.velocity_timeout_s),
-            ("attitude_timeout_s", self.attitude_timeout_s),
+            ("guided_timeout_s", self.guided_timeout_s),
             ("manual_timeout_s", self.manual_timeout_s),
         ] {
             if !(value.is_finite() && value > 0.0) {
@@ -400,6 +432,11 @@ mod tests {
         assert_eq!(c.vehicle_count(), 5);
         let c = PlantConfig::from_toml("usvs = 2\nuav = false\nready_after_s = 0.5\n").unwrap();
         assert_eq!((c.usvs, c.uav, c.ready_after_s), (2, false, 0.5));
+        let c =
+            PlantConfig::from_toml("velocity_timeout_s = 2.0\ncopter_throttle_stick = \"mid\"\n")
+                .unwrap();
+        assert_eq!(c.guided_timeout_s, 2.0);
+        assert_eq!(c.copter_throttle_stick, ThrottleStick::Mid);
         assert_eq!(c.physics_hz, 200.0);
         let bad = PlantConfig {
             usvs: 0,

@@ -5,16 +5,26 @@
 //!   demand, PI on yaw rate) giving tau_r, and a sway loop holding sway speed at zero with
 //!   the lateral thruster (tau_v), every output clamped to the configured |tau| limits. This
 //!   is what runs behind the `velocity` profile (GUIDED SET_POSITION_TARGET_LOCAL_NED).
+//!   A zero speed demand runs ArduPilot Rover's stop controller
+//!   (`AR_AttitudeControl::get_throttle_out_stop`): it brakes to ATC_STOP_SPEED (0.1 m/s),
+//!   then cuts the throttle and keeps it cut while the demand stays zero, so a stopped boat
+//!   drifts (the plant's sideways thruster, if any, stops too). [`RoverDemand::Loiter`] is
+//!   Rover LOITER's law (`ModeLoiter::update`): inside LOIT_RADIUS a zero speed on the held
+//!   heading, outside it (distance - radius) x LOIT_SPEED_GAIN, reversing to a point behind.
 //! * The `force` profile bypasses those loops: [`RoverDemand::Tau`] goes straight to the hull.
 //! * Copter: position P to a velocity demand, velocity PI to an acceleration demand, the
 //!   acceleration (plus gravity, for the airframe's known mass) to a force vector, tilt- and
 //!   thrust-limited, then inverted to roll, pitch and thrust for the yaw target
 //!   ([`crate::uav::UavInput::Attitude`], tracked by the plant's first-order attitude lag).
 //!   Attitude targets (SET_ATTITUDE_TARGET) skip the outer loops; a climb-rate reading of
-//!   the thrust uses the vertical velocity loop only.
+//!   the thrust uses the vertical velocity loop only. [`CopterDemand::Trajectory`] follows a
+//!   moving reference (a stop, `autopilot::braking`) with its velocity and acceleration fed
+//!   forward, optionally with the pilot's climb rate in place of the vertical position.
 //!
 //! The loops know the nominal model (mass, damping), never the disturbances or faults: an
 //! efficiency fault or a bias shows up as tracking error that the integrators fight.
+
+use std::f64::consts::{FRAC_PI_2, PI};
 
 use controller::angle::wrap_angle;
 use controller::types::{UavMeasurement, UsvMeasurement};
@@ -40,6 +50,14 @@ pub enum RoverDemand {
         speed: f64,
         radius: f64,
     },
+    /// Rover LOITER about a world (north, east) point: free within `radius`, outside it
+    /// (distance - radius) x `gain`, at most `speed_max`.
+    Loiter {
+        ne: Vector2<f64>,
+        radius: f64,
+        gain: f64,
+        speed_max: f64,
+    },
 }
 
 /// Limits of the boat's loops.
@@ -53,13 +71,18 @@ pub struct RoverLimits {
     pub sway_thrust: bool,
 }
 
-/// The boat's loop states (integrators, the held heading).
+/// The boat's loop states (integrators, the held heading, the stop controller's latch).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RoverController {
     i_speed: f64,
     i_rate: f64,
     hold_heading: Option<f64>,
+    /// Stopped under a zero speed demand: the throttle stays cut until the demand moves.
+    stopped: bool,
 }
+
+/// ArduPilot Rover's ATC_STOP_SPEED (m/s): below it a zero speed demand cuts the throttle.
+const STOP_SPEED: f64 = 0.1;
 
 /// Gains of the boat's loops (ours; the paper hull's time constants are m/d = 10 s surge,
 /// 6 s yaw, so the loops close at about 1 rad/s).
@@ -119,10 +142,23 @@ impl RoverController {
                     (v * err.cos().max(0.0), K_HEADING * err)
                 }
             }
+            RoverDemand::Loiter {
+                ne,
+                radius,
+                gain,
+                speed_max,
+            } => self.loiter(m, ne, radius, gain, speed_max),
         };
         let rate_d = rate_demand.clamp(-lim.yaw_rate_max, lim.yaw_rate_max);
         let (s, c) = psi.sin_cos();
         let ground_speed = m.vel_ne.x * c + m.vel_ne.y * s;
+        // The stop controller: a zero demand brakes to STOP_SPEED, then the throttle is cut
+        // (and stays cut while the demand stays zero).
+        if speed != 0.0 {
+            self.stopped = false;
+        } else if ground_speed.abs() <= STOP_SPEED {
+            self.stopped = true;
+        }
         let e_u = speed - ground_speed;
         let e_r = rate_d - m.nu.z;
         let (mass, damp) = (hull.mass, hull.damping);
@@ -135,12 +171,49 @@ impl RoverController {
         if raw_r.abs() < lim.tau_max.z {
             self.i_rate = (self.i_rate + KI_RATE * e_r * dt).clamp(-2.0, 2.0);
         }
-        let tau_v = if lim.sway_thrust {
+        let tau_v = if lim.sway_thrust && !self.stopped {
             -mass.y * K_SWAY * m.nu.y
         } else {
             0.0
         };
+        let raw_u = if self.stopped {
+            self.i_speed = 0.0;
+            0.0
+        } else {
+            raw_u
+        };
         clamp3(Vector3::new(raw_u, tau_v, raw_r), &lim.tau_max)
+    }
+
+    /// Speed and yaw-rate demands of Rover LOITER about `ne` (`ModeLoiter::update`, LOIT_TYPE
+    /// 0: forward or reverse, whichever faces the point).
+    fn loiter(
+        &mut self,
+        m: &UsvMeasurement,
+        ne: Vector2<f64>,
+        radius: f64,
+        gain: f64,
+        speed_max: f64,
+    ) -> (f64, f64) {
+        let psi = m.eta.z;
+        let d = ne - m.eta.xy();
+        let dist = d.norm();
+        if dist <= radius {
+            let heading = *self.hold_heading.get_or_insert(psi);
+            return (0.0, K_HEADING * wrap_angle(heading - psi));
+        }
+        let mut heading = d.y.atan2(d.x);
+        let mut speed = ((dist - radius) * gain).min(speed_max);
+        let mut err = wrap_angle(heading - psi);
+        if err.abs() > FRAC_PI_2 {
+            heading = wrap_angle(heading + PI);
+            err = wrap_angle(heading - psi);
+            speed = -speed;
+        }
+        // 45 degrees off reduces the speed to 75 %, 90 degrees to 50 %.
+        speed *= 1.0 - (err.abs() / FRAC_PI_2).min(1.0) * 0.5;
+        self.hold_heading = Some(heading);
+        (speed, K_HEADING * err)
     }
 }
 
@@ -193,6 +266,15 @@ pub enum CopterDemand {
     Accel { a: Vector3<f64>, yaw: YawCmd },
     /// Hold the horizontal position `ne` and descend at `rate` (m/s, positive down).
     Descend { ne: Vector2<f64>, rate: f64 },
+    /// Follow the reference `p`, `v`, `a` (a stop); with `climb`, that climb rate (m/s, up
+    /// positive) replaces the vertical reference.
+    Trajectory {
+        p: Vector3<f64>,
+        v: Vector3<f64>,
+        a: Vector3<f64>,
+        climb: Option<f64>,
+        yaw: YawCmd,
+    },
     /// Roll and pitch (rad), yaw, and the vertical channel.
     Attitude {
         roll: f64,
@@ -287,6 +369,22 @@ impl CopterController {
                 let v = Vector3::new(v_xy.x, v_xy.y, v.z.clamp(-lim.speed_down, lim.speed_up));
                 self.velocity(m, airframe, v, a_ff, yaw, lim, dt)
             }
+            CopterDemand::Trajectory {
+                p,
+                v,
+                a,
+                climb,
+                yaw,
+            } => {
+                let e = p - m.p;
+                let v_xy = clamp_norm(e.xy() * KP_XY + v.xy(), lim.speed_xy);
+                let (v_z, a_z) = match climb {
+                    Some(c) => (c, 0.0),
+                    None => ((KP_Z * e.z + v.z).clamp(-lim.speed_down, lim.speed_up), a.z),
+                };
+                let v_d = Vector3::new(v_xy.x, v_xy.y, v_z);
+                self.velocity(m, airframe, v_d, Vector3::new(a.x, a.y, a_z), yaw, lim, dt)
+            }
             CopterDemand::Descend { ne, rate } => {
                 let e = ne - m.p.xy();
                 let v_xy = clamp_norm(e * KP_XY, lim.speed_xy);
@@ -314,8 +412,9 @@ impl CopterController {
                         self.i_vel = Vector3::zeros();
                         t.clamp(0.0, 1.0) * lim.thrust_max
                     }
+                    // The caller's climb rate is within its own limits (the guided thrust
+                    // reading's WPNAV speeds, the pilot's PILOT_SPEED_UP/DN).
                     Vertical::ClimbRate(c) => {
-                        let c = c.clamp(-lim.speed_down, lim.speed_up);
                         let e = c - m.v.z;
                         self.i_vel.z = (self.i_vel.z + KI_Z * e * dt).clamp(-3.0, 3.0);
                         let a_up = KV_Z * e + self.i_vel.z;

@@ -30,14 +30,17 @@
 //! * [`params`]: the emulated parameters (GUID_OPTIONS, WP_SPEED, ...).
 //! * [`modes`]: which of the firmware's modes the plant implements, which take guided
 //!   targets.
+//! * [`braking`]: how each firmware brings its vehicle to a stop (the copter's stopping
+//!   reference, the boat's stopping point).
 //! * [`kinematics`]: what the autopilot sees of its vehicle.
 //! * [`outbox`]: what an autopilot wants sent, and to whom.
 //! * [`command`]: COMMAND_LONG / COMMAND_INT decoding and the COMMAND_ACK.
 //! * [`setpoint`]: guided and manual targets decoded like each firmware reads them, per
 //!   vehicle kind ([`setpoint::rover`], [`setpoint::copter`]).
 //! * [`vehicle`]: per-vehicle autopilot state machine; its [`vehicle::commands`] (command
-//!   execution), [`vehicle::messages`] (SET_MODE, targets, parameters, stream requests) and
-//!   [`vehicle::demand`] (what the loops run, per vehicle kind).
+//!   execution, pre-arm checks), [`vehicle::messages`] (SET_MODE, targets, parameters,
+//!   stream requests), [`vehicle::copter`] (the copter's
+//!   flight phases) and [`vehicle::demand`] (what the loops run, per vehicle kind).
 //! * [`guidance`]: the autopilot's inner loops (boat speed/heading, copter pos/vel/att).
 //! * [`telemetry`]: streams, intervals and message construction.
 //! * [`plant`]: the world plus every autopilot on one simulated clock (synchronous).
@@ -50,6 +53,7 @@
 //! `plant` -> {`vehicle`, `telemetry`, `guidance`} -> the decoders and facts below them.
 
 pub mod axes;
+pub mod braking;
 pub mod client;
 pub mod clock;
 pub mod command;
@@ -70,6 +74,6 @@ pub mod telemetry;
 pub mod vehicle;
 
 pub use ardupilot::VehicleKind;
-pub use config::{InstanceSigning, LocalOrigin, PlantConfig};
+pub use config::{InstanceSigning, LocalOrigin, PlantConfig, ThrottleStick};
 pub use plant::{Plant, VehicleStatus};
 pub use server::{spawn_plant, PlantClient, PlantError, PlantHandle};

@@ -226,6 +226,7 @@ impl Plant {
             geo: &self.geo,
             actuator_fault: self.actuator_fault(v),
             throttle,
+            rc_throttle_pwm: ap.rc_throttle_pwm(),
         }
     }
 
@@ -320,7 +321,7 @@ impl Plant {
                             speed_xy: ap.params.get("WPNAV_SPEED", 500.0) / 100.0,
                             speed_up: ap.params.get("WPNAV_SPEED_UP", 250.0) / 100.0,
                             speed_down: ap.params.get("WPNAV_SPEED_DN", 150.0) / 100.0,
-                            accel_xy: 5.0,
+                            accel_xy: ap.accel_xy_max(),
                             yaw_rate_max: 1.5,
                         };
                         let input = ctrl.step(&uav.measurement(), &uav.params, d, &lim, dt);

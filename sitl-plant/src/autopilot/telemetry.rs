@@ -6,7 +6,8 @@
 //! message's interval (-1 stops it, 0 restores the default); REQUEST_DATA_STREAM sets a
 //! group's rate (ArduPilot's grouping: EXTENDED_STATUS = SYS_STATUS, GPS_RAW_INT;
 //! POSITION = GLOBAL_POSITION_INT, LOCAL_POSITION_NED; EXTRA1 = ATTITUDE; EXTRA2 = VFR_HUD;
-//! EXTRA3 = SYSTEM_TIME, EKF_STATUS_REPORT). Intervals are per vehicle, shared by all of its
+//! EXTRA3 = SYSTEM_TIME, EKF_STATUS_REPORT; RC_CHANNELS = RC_CHANNELS). Intervals are per
+//! vehicle, shared by all of its
 //! clients (ArduPilot keeps them per link). HOME_POSITION and GPS_GLOBAL_ORIGIN are sent once
 //! when the position estimate becomes ready, and on request (MAV_CMD_REQUEST_MESSAGE).
 //!
@@ -27,6 +28,10 @@
 //! otherwise (armed or not); Copter BOOT while booting, ACTIVE when armed and in the air,
 //! STANDBY otherwise. EXTENDED_SYS_STATE (on request): Rover landed_state UNDEFINED; Copter
 //! vtol_state MC with ON_GROUND / TAKEOFF / IN_AIR / LANDING.
+//!
+//! RC_CHANNELS: what SITL feeds with no transmitter (8 channels: 1500, 1500, throttle, 1500,
+//! 1800, 1000, 1000, 1800; the throttle 1000 on the copter, 1500 on a boat; rssi 255);
+//! Rover streams it at 1 Hz like its status set.
 
 // SET_MODE, REQUEST_DATA_STREAM, BODY_NED frames and friends are deprecated in MAVLink but
 // ArduPilot and pymavlink still use them: the emulator must speak them.
@@ -39,7 +44,8 @@ use mavlink::dialects::ardupilotmega::{
     MavProtocolCapability, MavState, MavSysStatusSensor, MavVtolState, RoverMode, ATTITUDE_DATA,
     AUTOPILOT_VERSION_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA,
     GLOBAL_POSITION_INT_DATA, GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA,
-    HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
+    HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, RC_CHANNELS_DATA, SYSTEM_TIME_DATA,
+    SYS_STATUS_DATA, VFR_HUD_DATA,
 };
 use mavlink::MessageData;
 use nalgebra::Vector3;
@@ -47,7 +53,7 @@ use nalgebra::Vector3;
 use super::axes::{euler_to_quaternion, flip_vertical, world_to_ned};
 
 /// Every message id [`build`] knows.
-pub const PRODUCIBLE: [u32; 13] = [
+pub const PRODUCIBLE: [u32; 14] = [
     HEARTBEAT_DATA::ID,
     SYS_STATUS_DATA::ID,
     SYSTEM_TIME_DATA::ID,
@@ -61,6 +67,7 @@ pub const PRODUCIBLE: [u32; 13] = [
     EKF_STATUS_REPORT_DATA::ID,
     HOME_POSITION_DATA::ID,
     EXTENDED_SYS_STATE_DATA::ID,
+    RC_CHANNELS_DATA::ID,
 ];
 
 /// Whether [`build`] can produce message `id`.
@@ -80,8 +87,10 @@ pub fn stream_group(stream_id: u8) -> &'static [u32] {
             VFR_HUD_DATA::ID,
             SYSTEM_TIME_DATA::ID,
             EKF_STATUS_REPORT_DATA::ID,
+            RC_CHANNELS_DATA::ID,
         ],
         2 => &[SYS_STATUS_DATA::ID, GPS_RAW_INT_DATA::ID],
+        3 => &[RC_CHANNELS_DATA::ID],
         6 => &[GLOBAL_POSITION_INT_DATA::ID, LOCAL_POSITION_NED_DATA::ID],
         10 => &[ATTITUDE_DATA::ID],
         11 => &[VFR_HUD_DATA::ID],
@@ -131,7 +140,8 @@ impl Streams {
                 | LOCAL_POSITION_NED_DATA::ID
                 | GLOBAL_POSITION_INT_DATA::ID
                 | VFR_HUD_DATA::ID
-                | EKF_STATUS_REPORT_DATA::ID,
+                | EKF_STATUS_REPORT_DATA::ID
+                | RC_CHANNELS_DATA::ID,
             ) => Some(1.0),
             _ => None,
         }
@@ -214,6 +224,8 @@ pub struct View<'a> {
     pub actuator_fault: bool,
     /// Throttle, 0..1.
     pub throttle: f64,
+    /// The RC throttle (channel 3) PWM the vehicle reads.
+    pub rc_throttle_pwm: u16,
 }
 
 fn boot_ms(t: f64) -> u32 {
@@ -481,6 +493,20 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
                 VehicleKind::Copter => MavVtolState::MAV_VTOL_STATE_MC,
             },
             landed_state: landed_state(view),
+        }),
+        RC_CHANNELS_DATA::ID => MavMessage::RC_CHANNELS(RC_CHANNELS_DATA {
+            time_boot_ms: ms,
+            chancount: 8,
+            chan1_raw: 1500,
+            chan2_raw: 1500,
+            chan3_raw: view.rc_throttle_pwm,
+            chan4_raw: 1500,
+            chan5_raw: 1800,
+            chan6_raw: 1000,
+            chan7_raw: 1000,
+            chan8_raw: 1800,
+            rssi: 255,
+            ..Default::default()
         }),
         AUTOPILOT_VERSION_DATA::ID => MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
             capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2

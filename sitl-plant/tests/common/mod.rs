@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod sim;
+
 use std::time::Duration;
 
 use mavlink::dialects::ardupilotmega::{

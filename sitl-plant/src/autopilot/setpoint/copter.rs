@@ -100,15 +100,8 @@ pub fn position_target(
     } else {
         None
     };
-    // Invalid input: ArduCopter stops and holds where it is.
-    Some(decoded.unwrap_or(Decoded::new(
-        Setpoint::CopterPosition {
-            p: kin.p,
-            v_ff: zero,
-            yaw: YawCmd::Hold,
-        },
-        Expiry::Never,
-    )))
+    // Invalid input: ArduCopter re-enters GUIDED (`init(true)`): it stops and hovers.
+    Some(decoded.unwrap_or(Decoded::new(Setpoint::CopterHalt, Expiry::Never)))
 }
 
 /// SET_ATTITUDE_TARGET under parameters `params`; `None` when the attitude or the thrust is
@@ -164,11 +157,8 @@ mod tests {
             matches!(d, Some(Decoded { setpoint: Setpoint::CopterAccel { a, .. }, .. })
             if a == Vector3::new(1.0, 0.0, 0.0))
         );
-        // 0x09E7 ignores vz, hence the whole velocity: stop and hold here.
+        // 0x09E7 ignores vz, hence the whole velocity: stop and hover.
         let d = position_target(&kin(), &o, &target(0x09E7, 1.0, 0.0, 0.0, 0.0));
-        assert!(
-            matches!(d, Some(Decoded { setpoint: Setpoint::CopterPosition { p, .. }, expiry: Expiry::Never })
-            if p == kin().p)
-        );
+        assert_eq!(d, Some(Decoded::new(Setpoint::CopterHalt, Expiry::Never)));
     }
 }

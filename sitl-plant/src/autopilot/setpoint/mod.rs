@@ -27,6 +27,7 @@ use mavlink::dialects::ardupilotmega::{AttitudeTargetTypemask, SET_ATTITUDE_TARG
 use nalgebra::{Vector2, Vector3};
 
 use super::axes::quaternion_to_euler;
+use super::braking::Stopping;
 use super::guidance::{Vertical, YawCmd};
 
 /// A guided (or manual) target, world axes, altitude up.
@@ -44,8 +45,10 @@ pub enum Setpoint {
     RoverPosition {
         ne: Vector2<f64>,
     },
-    RoverStop {
-        heading: f64,
+    /// Loiter about a point (Rover GUIDED with no target: entered, a position reached, a
+    /// target timed out).
+    RoverLoiter {
+        ne: Vector2<f64>,
     },
     UsvForce {
         tau: Vector3<f64>,
@@ -70,6 +73,12 @@ pub enum Setpoint {
         yaw: YawCmd,
         vertical: Vertical,
     },
+    /// Stop and hover where the copter comes to rest (ArduCopter GUIDED's `init`): what a
+    /// decoder asks for; the autopilot turns it into [`Setpoint::CopterStop`] from the
+    /// copter's state.
+    CopterHalt,
+    /// Braking to a stop, then holding the point.
+    CopterStop(Stopping),
 }
 
 /// Which time-out a target is subject to.
@@ -77,9 +86,9 @@ pub enum Setpoint {
 pub enum Expiry {
     /// Position targets stay until replaced.
     Never,
-    /// Velocity and acceleration targets (ArduPilot's guided time-out, 3 s).
+    /// Velocity and acceleration targets (Copter GUID_TIMEOUT, Rover's fixed 3 s).
     Velocity,
-    /// Attitude targets (1 s).
+    /// Attitude targets (the same time-out: Copter GUID_TIMEOUT, Rover's fixed 3 s).
     Attitude,
     /// MANUAL_CONTROL (RC_OVERRIDE_TIME, 3 s).
     Manual,

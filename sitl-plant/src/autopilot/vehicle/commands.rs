@@ -4,10 +4,11 @@
 //! * Modes by MAV_CMD_DO_SET_MODE, NAV_LAND (Copter) and NAV_RETURN_TO_LAUNCH.
 //! * Arming (400) is refused with MAV_RESULT_FAILED until ready, with ArduPilot's reason
 //!   ("Arm: AHRS: waiting for home" before the GPS fix; then Rover "Arm: AHRS: not using
-//!   configured AHRS type", Copter "Arm: Need Position Estimate"); force (param2 = 21196)
-//!   skips the check. Arming and disarming are announced ("Throttle armed" / "Arming motors",
-//!   "Throttle disarmed" / "Disarming motors"). A flying copter refuses to disarm unless
-//!   forced.
+//!   configured AHRS type", Copter "Arm: Need Position Estimate"); then the mode's ("Arm:
+//!   RTL mode not armable" for Copter RTL, LAND and BRAKE, "Arm: Mode not armable" for Rover
+//!   RTL), every failing check reported (CRITICAL). Force (param2 = 21196) skips the checks.
+//!   Arming and disarming are announced ("Throttle armed" / "Arming motors", "Throttle
+//!   disarmed" / "Disarming motors"). A flying copter refuses to disarm unless forced.
 //! * SET_MESSAGE_INTERVAL faster than 0.8 x SCHED_LOOP_RATE is DENIED with "Requested rate
 //!   for message ID <id> too fast. Increase SCHED_LOOP_RATE" (two STATUSTEXT chunks) and the
 //!   stream keeps its interval; a message the plant cannot produce is DENIED with "No
@@ -22,7 +23,7 @@
 // MAVLink but ground stations still send them and ArduPilot answers them.
 #![allow(deprecated)]
 
-use ardupilot::VehicleKind;
+use ardupilot::{mode_name, VehicleKind};
 use mavlink::dialects::ardupilotmega::{
     MavMessage, MavResult, MavSeverity, AUTOPILOT_VERSION_DATA, GPS_GLOBAL_ORIGIN_DATA,
     HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, MESSAGE_INTERVAL_DATA,
@@ -30,7 +31,9 @@ use mavlink::dialects::ardupilotmega::{
 use mavlink::{MavHeader, MessageData};
 use nalgebra::Vector3;
 
-use super::{Autopilot, COPTER_GUIDED, COPTER_LAND, COPTER_LOITER, COPTER_RTL};
+use super::{
+    Autopilot, COPTER_BRAKE, COPTER_GUIDED, COPTER_LAND, COPTER_LOITER, COPTER_RTL, ROVER_RTL,
+};
 use crate::autopilot::command::{ack, Command, Request};
 use crate::autopilot::guidance::YawCmd;
 use crate::autopilot::kinematics::Kinematics;
@@ -201,17 +204,21 @@ impl Autopilot {
         if self.armed {
             return MavResult::MAV_RESULT_ACCEPTED;
         }
-        if !force && !self.ready {
-            say(out, MavSeverity::MAV_SEVERITY_CRITICAL, self.arm_refusal());
-            return MavResult::MAV_RESULT_FAILED;
-        }
-        if self.kind == VehicleKind::Copter && matches!(self.mode, COPTER_RTL | COPTER_LAND) {
-            say(
-                out,
-                MavSeverity::MAV_SEVERITY_CRITICAL,
-                "Arm: Mode not armable",
-            );
-            return MavResult::MAV_RESULT_FAILED;
+        if !force {
+            let mut failures = self.pre_arm_failures();
+            if !self.ready {
+                failures.insert(0, self.arm_refusal().to_owned());
+            }
+            for why in &failures {
+                say(
+                    out,
+                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                    &format!("Arm: {why}"),
+                );
+            }
+            if !failures.is_empty() {
+                return MavResult::MAV_RESULT_FAILED;
+            }
         }
         self.armed = true;
         self.anchor = Some(kin.p);
@@ -234,12 +241,25 @@ impl Autopilot {
         MavResult::MAV_RESULT_ACCEPTED
     }
 
+    /// What refuses arming once the position estimate is ready: the mode (ArduPilot runs
+    /// every check and reports each failure).
+    fn pre_arm_failures(&self) -> Vec<String> {
+        let mut failures = Vec::new();
+        let not_armable = match self.kind {
+            VehicleKind::Copter => matches!(self.mode, COPTER_RTL | COPTER_LAND | COPTER_BRAKE)
+                .then(|| format!("{} mode not armable", mode_name(self.kind, self.mode))),
+            VehicleKind::Rover => (self.mode == ROVER_RTL).then(|| "Mode not armable".to_owned()),
+        };
+        failures.extend(not_armable);
+        failures
+    }
+
     /// The reason ArduPilot gives for refusing to arm before its EKF uses GPS.
     fn arm_refusal(&self) -> &'static str {
         match (self.kind, self.gps_fix) {
-            (_, false) => "Arm: AHRS: waiting for home",
-            (VehicleKind::Rover, true) => "Arm: AHRS: not using configured AHRS type",
-            (VehicleKind::Copter, true) => "Arm: Need Position Estimate",
+            (_, false) => "AHRS: waiting for home",
+            (VehicleKind::Rover, true) => "AHRS: not using configured AHRS type",
+            (VehicleKind::Copter, true) => "Need Position Estimate",
         }
     }
 

@@ -1,17 +1,23 @@
 //! What the guidance loops run this step ([`Demand`]), from the vehicle's mode, arming state
 //! and guided target, per vehicle kind: a boat's speed and heading (or turn rate, position,
-//! body forces), a copter's position, velocity, acceleration or attitude, its descent.
+//! loiter, body forces), a copter's position, velocity, acceleration, stop or attitude, its
+//! descent.
 //!
 //! Disarmed, the loops are off (a boat) or idle (a copter); a landed copter stays idle until
-//! a takeoff or an attitude target lifts it.
+//! a takeoff or an attitude target lifts it. Rover HOLD cuts throttle and steering (the boat
+//! drifts). Copter LOITER and ALT_HOLD take their climb rate from the pilot's throttle stick;
+//! STABILIZE its thrust (the stick at the bottom: the motors at their minimum).
 
 use ardupilot::VehicleKind;
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
+use super::copter::RtlStage;
 use super::{
-    Autopilot, COPTER_BRAKE, COPTER_GUIDED, COPTER_LAND, COPTER_LOITER, COPTER_RTL, ROVER_GUIDED,
-    ROVER_LOITER, ROVER_MANUAL, ROVER_RTL,
+    Autopilot, COPTER_ALT_HOLD, COPTER_BRAKE, COPTER_GUIDED, COPTER_LAND, COPTER_LOITER,
+    COPTER_RTL, COPTER_STABILIZE, ROVER_GUIDED, ROVER_LOITER, ROVER_MANUAL, ROVER_RTL,
 };
+use crate::autopilot::braking::Stopping;
+use crate::autopilot::config::ThrottleStick;
 use crate::autopilot::guidance::{CopterDemand, RoverDemand, Vertical, YawCmd};
 use crate::autopilot::kinematics::Kinematics;
 use crate::autopilot::setpoint::Setpoint;
@@ -38,18 +44,27 @@ impl Autopilot {
         }
         let speed = self.params.get("WP_SPEED", 3.0);
         let radius = self.params.get("WP_RADIUS", 2.0);
-        let hold_at = |p: Option<Vector3<f64>>| RoverDemand::Position {
-            ne: p.unwrap_or(kin.p).xy(),
-            speed,
-            radius,
+        let loiter = |ne: Vector2<f64>| RoverDemand::Loiter {
+            ne,
+            radius: self.params.get("LOIT_RADIUS", 2.0),
+            gain: self.params.get("LOIT_SPEED_GAIN", 0.5),
+            speed_max: speed,
         };
+        let here = self.anchor.unwrap_or(kin.p).xy();
         match self.mode {
             ROVER_MANUAL => match self.setpoint {
                 Setpoint::UsvForce { tau } => RoverDemand::Tau(tau),
                 _ => RoverDemand::Off,
             },
-            ROVER_LOITER => hold_at(self.anchor),
-            ROVER_RTL => hold_at(self.home),
+            ROVER_LOITER => loiter(here),
+            ROVER_RTL => match self.rover_rtl_loiter {
+                Some(ne) => loiter(ne),
+                None => RoverDemand::Position {
+                    ne: self.home.unwrap_or(kin.p).xy(),
+                    speed,
+                    radius,
+                },
+            },
             ROVER_GUIDED => match self.setpoint {
                 Setpoint::RoverSpeedHeading { speed, heading } => {
                     RoverDemand::SpeedHeading { speed, heading }
@@ -58,15 +73,10 @@ impl Autopilot {
                     RoverDemand::SpeedTurnRate { speed, rate }
                 }
                 Setpoint::RoverPosition { ne } => RoverDemand::Position { ne, speed, radius },
-                Setpoint::RoverStop { heading } => RoverDemand::SpeedHeading {
-                    speed: 0.0,
-                    heading,
-                },
-                _ => RoverDemand::SpeedHeading {
-                    speed: 0.0,
-                    heading: kin.yaw,
-                },
+                Setpoint::RoverLoiter { ne } => loiter(ne),
+                _ => loiter(here),
             },
+            // HOLD (and anything else): throttle and steering cut.
             _ => RoverDemand::Off,
         }
     }
@@ -75,18 +85,32 @@ impl Autopilot {
         if !self.armed {
             return CopterDemand::Idle;
         }
-        let attitude_target =
-            matches!(self.setpoint, Setpoint::CopterAttitude { .. }) && self.mode == COPTER_GUIDED;
-        if kin.on_ground && self.takeoff_alt.is_none() && !attitude_target {
+        if kin.on_ground && self.takeoff_alt.is_none() && !self.attitude_target_lifts() {
             // Landed: motors idle until a takeoff (or an attitude target) lifts it.
             return CopterDemand::Idle;
         }
-        let hold = |p: Option<Vector3<f64>>| CopterDemand::Position {
-            p: p.unwrap_or(kin.p),
+        let hold = |p: Vector3<f64>| CopterDemand::Position {
+            p,
             v_ff: Vector3::zeros(),
             yaw: YawCmd::Hold,
         };
-        let land_rate = self.params.get("LAND_SPEED", 50.0) / 100.0;
+        let stop = |s: &Stopping, climb: Option<f64>| {
+            let (p, v, a) = s.at(self.now);
+            CopterDemand::Trajectory {
+                p,
+                v,
+                a,
+                climb,
+                yaw: YawCmd::Hold,
+            }
+        };
+        let level = |vertical: Vertical| CopterDemand::Attitude {
+            roll: 0.0,
+            pitch: 0.0,
+            yaw: YawCmd::Hold,
+            vertical,
+        };
+        let here = self.anchor.unwrap_or(kin.p);
         match self.mode {
             COPTER_GUIDED => match self.setpoint {
                 Setpoint::CopterPosition { p, v_ff, yaw } => {
@@ -107,33 +131,48 @@ impl Autopilot {
                     yaw,
                     vertical,
                 },
-                _ => hold(self.anchor),
+                Setpoint::CopterStop(s) => stop(&s, None),
+                _ => hold(here),
             },
-            COPTER_LOITER | COPTER_BRAKE => hold(self.anchor),
+            // A takeoff in LOITER climbs under the takeoff's own target.
+            COPTER_LOITER if self.takeoff_alt.is_some() => hold(here),
+            COPTER_LOITER => {
+                let climb =
+                    (self.throttle_stick == ThrottleStick::Low).then(|| self.pilot_climb_now());
+                match &self.hold {
+                    Some(s) => stop(s, climb),
+                    None => hold(here),
+                }
+            }
+            COPTER_BRAKE => match &self.hold {
+                Some(s) => stop(s, None),
+                None => hold(here),
+            },
+            COPTER_ALT_HOLD => level(Vertical::ClimbRate(self.pilot_climb_now())),
+            COPTER_STABILIZE => match self.throttle_stick {
+                // Throttle at the bottom: the motors at their minimum, it falls.
+                ThrottleStick::Low => level(Vertical::Thrust(0.0)),
+                // Mid-stick is about hover thrust: the altitude roughly held.
+                ThrottleStick::Mid => level(Vertical::ClimbRate(0.0)),
+            },
             COPTER_LAND => CopterDemand::Descend {
-                ne: self.anchor.unwrap_or(kin.p).xy(),
-                rate: land_rate,
+                ne: here.xy(),
+                rate: self.land_rate(kin.p.z),
             },
             COPTER_RTL => {
                 let home = self.home.unwrap_or(kin.p);
-                if self.rtl_landing {
-                    CopterDemand::Descend {
-                        ne: home.xy(),
-                        rate: land_rate,
+                match self.rtl {
+                    Some(RtlStage::Climb { target }) | Some(RtlStage::Return { target }) => {
+                        hold(target)
                     }
-                } else {
-                    let rtl_alt = home.z + self.params.get("RTL_ALT", 1500.0) / 100.0;
-                    let alt = self.anchor.map_or(kin.p.z, |a| a.z).max(rtl_alt);
-                    hold(Some(Vector3::new(home.x, home.y, alt)))
+                    Some(RtlStage::Loiter { at, .. }) => hold(at),
+                    Some(RtlStage::Land) | None => CopterDemand::Descend {
+                        ne: home.xy(),
+                        rate: self.land_rate(kin.p.z),
+                    },
                 }
             }
-            // STABILIZE / ALT_HOLD without sticks: level, hold the altitude.
-            _ => CopterDemand::Attitude {
-                roll: 0.0,
-                pitch: 0.0,
-                yaw: YawCmd::Hold,
-                vertical: Vertical::ClimbRate(0.0),
-            },
+            _ => level(Vertical::ClimbRate(0.0)),
         }
     }
 }

@@ -37,6 +37,7 @@ impl Autopilot {
         msg: &MavMessage,
         out: &mut Vec<Action>,
     ) {
+        self.now = t;
         if let Some(target) = mavlink::Message::target_system_id(msg) {
             if target != 0 && target != self.sysid {
                 return;
@@ -76,14 +77,14 @@ impl Autopilot {
                     VehicleKind::Rover => {
                         let speed_max = self.params.get("WP_SPEED", 3.0);
                         match rover::position_target(kin, &origin, sp, speed_max) {
-                            Ok(Some(d)) => self.apply(t, d),
+                            Ok(Some(d)) => self.apply(t, kin, d),
                             Ok(None) => {}
                             Err(e) => say(out, MavSeverity::MAV_SEVERITY_WARNING, &e.to_string()),
                         }
                     }
                     VehicleKind::Copter => {
                         if let Some(d) = copter::position_target(kin, &origin, sp) {
-                            self.apply(t, d);
+                            self.apply(t, kin, d);
                         }
                     }
                 }
@@ -94,7 +95,7 @@ impl Autopilot {
                     VehicleKind::Copter => copter::attitude_target(&self.params, at),
                 };
                 if let Some(d) = decoded {
-                    self.apply(t, d);
+                    self.apply(t, kin, d);
                 }
             }
             MavMessage::MANUAL_CONTROL(mc)
@@ -103,7 +104,7 @@ impl Autopilot {
                     && self.mode == ROVER_MANUAL =>
             {
                 let d = rover::manual_control(&self.tau_max, mc);
-                self.apply(t, d);
+                self.apply(t, kin, d);
             }
             MavMessage::PARAM_SET(ps) => {
                 let name = ps.param_id.to_str().unwrap_or("").to_owned();

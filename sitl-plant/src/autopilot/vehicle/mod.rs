@@ -2,22 +2,24 @@
 //!
 //! The vehicle's state (mode, arming, readiness, home and EKF origin, the guided target and
 //! its time-out) and its per-step housekeeping ([`Autopilot::tick`]): booting, the GPS fix
-//! and the position estimate, target time-outs, takeoff and landing progress, the copter's
+//! and the position estimate, target time-outs, arrivals, the copter's flight phases and
 //! auto-disarm. Mode changes and target application live here too, since commands and
 //! messages both lead to them.
 //!
 //! Layout:
 //!
 //! * this file: [`Autopilot`], its state and housekeeping, mode changes.
+//! * [`copter`]: the copter's flight phases: the land detector, takeoff, RTL's stages, LAND's
+//!   speeds, the pilot's throttle stick, the ground auto-disarm.
 //! * [`commands`]: executing COMMAND_LONG / COMMAND_INT (decoded in `autopilot::command`):
-//!   modes, arming, takeoff, stream intervals, message requests, each answered with a
-//!   COMMAND_ACK.
+//!   modes, arming and its pre-arm checks, takeoff, stream intervals, message requests, each
+//!   answered with a COMMAND_ACK.
 //! * [`messages`]: every other message the vehicle reads: SET_MODE, guided targets (decoded
 //!   in `autopilot::setpoint`), MANUAL_CONTROL, parameters, REQUEST_DATA_STREAM.
 //! * [`demand`]: what the guidance loops run this step, per vehicle kind.
 //!
-//! Behaviour that mirrors ArduPilot (docs/plant-fidelity.md: each behaviour as measured on
-//! ArduPilot SITL):
+//! Behaviour that mirrors ArduPilot (docs/plant-fidelity.md: each behaviour as the firmware
+//! does it and as measured on ArduPilot SITL):
 //!
 //! * Booting: until `startup_mode_after_s` Rover reports INITIALISING (16); then the start-up
 //!   mode (Rover INITIAL_MODE, Copter STABILIZE) replaces any mode set before ("ArduPilot
@@ -26,15 +28,17 @@
 //! * Modes: disarmed, any implemented mode is taken (ArduPilot checks a mode's needs only
 //!   when armed); armed, modes that need a position (GUIDED, LOITER, RTL, BRAKE) are refused
 //!   (FAILED + "Mode change failed: GUIDED requires position") until the position estimate
-//!   is ready.
-//! * Time-outs: velocity and acceleration targets after `velocity_timeout_s` (3 s; the
-//!   vehicle then stops and holds), attitude targets after `attitude_timeout_s` (1 s; the
-//!   copter levels and holds its altitude, a boat stops), MANUAL_CONTROL after
-//!   `manual_timeout_s` (3 s, RC_OVERRIDE_TIME; forces go to zero).
-//! * An armed copter that has not taken off disarms itself after DISARM_DELAY; a landed
-//!   copter in LAND (or RTL's landing) disarms after 1 s on the ground.
+//!   is ready. Entering a mode starts it where the vehicle stops (`autopilot::braking`):
+//!   Copter GUIDED and LOITER brake at WPNAV_ACCEL, BRAKE at 7.5 m/s/s; Rover GUIDED and
+//!   LOITER loiter at the stopping point.
+//! * Time-outs: Copter velocity, acceleration and attitude targets after GUID_TIMEOUT (the
+//!   copter then brakes to a stop and hovers, or levels and holds its altitude); Rover speed,
+//!   heading and turn-rate targets after its fixed 3 s (`guided_timeout_s`; the boat then
+//!   loiters at its stopping point); MANUAL_CONTROL after `manual_timeout_s` (3 s,
+//!   RC_OVERRIDE_TIME; forces go to zero). Position targets never time out.
 
 pub mod commands;
+pub mod copter;
 pub mod demand;
 pub mod messages;
 
@@ -45,7 +49,8 @@ use mavlink::dialects::ardupilotmega::{
 use mavlink::MessageData;
 use nalgebra::Vector3;
 
-use super::config::{LocalOrigin, PlantConfig};
+use super::braking::{rover_stopping_point, Stopping, BRAKE_DECEL, COPTER_DECEL_Z};
+use super::config::{LocalOrigin, PlantConfig, ThrottleStick};
 use super::guidance::{Vertical, YawCmd};
 use super::kinematics::Kinematics;
 use super::modes::implemented;
@@ -53,6 +58,7 @@ use super::outbox::{say, Action, Dest};
 use super::params::Params;
 use super::setpoint::{Decoded, Expiry, Setpoint};
 use super::telemetry::Streams;
+use copter::RtlStage;
 
 // Custom-mode numbers the state machine branches on (the dialect's values).
 const ROVER_MANUAL: u32 = RoverMode::ROVER_MODE_MANUAL as u32;
@@ -61,6 +67,7 @@ const ROVER_LOITER: u32 = RoverMode::ROVER_MODE_LOITER as u32;
 const ROVER_RTL: u32 = RoverMode::ROVER_MODE_RTL as u32;
 const ROVER_GUIDED: u32 = RoverMode::ROVER_MODE_GUIDED as u32;
 const COPTER_STABILIZE: u32 = CopterMode::COPTER_MODE_STABILIZE as u32;
+const COPTER_ALT_HOLD: u32 = CopterMode::COPTER_MODE_ALT_HOLD as u32;
 const COPTER_GUIDED: u32 = CopterMode::COPTER_MODE_GUIDED as u32;
 const COPTER_LOITER: u32 = CopterMode::COPTER_MODE_LOITER as u32;
 const COPTER_RTL: u32 = CopterMode::COPTER_MODE_RTL as u32;
@@ -81,14 +88,6 @@ fn initial_rover_mode(params: &Params) -> u32 {
     }
 }
 
-/// Time-outs of the guided targets (s).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Timeouts {
-    pub velocity_s: f64,
-    pub attitude_s: f64,
-    pub manual_s: f64,
-}
-
 /// One vehicle's autopilot state.
 #[derive(Debug, Clone)]
 pub struct Autopilot {
@@ -105,13 +104,21 @@ pub struct Autopilot {
     pub setpoint: Setpoint,
     /// When the setpoint times out (simulated s).
     expiry: Option<f64>,
-    /// LOITER / BRAKE / LAND hold point, GUIDED entry point.
+    /// The hold point: Rover LOITER's, Copter LAND's; where the vehicle was armed.
     anchor: Option<Vector3<f64>>,
+    /// Copter LOITER's and BRAKE's stop.
+    hold: Option<Stopping>,
     /// A takeoff is in progress to this altitude (world up, m).
     takeoff_alt: Option<f64>,
-    rtl_landing: bool,
-    landed_since: Option<f64>,
-    /// Armed on the ground without a takeoff since (copter auto-disarm).
+    /// Copter RTL's stage.
+    rtl: Option<RtlStage>,
+    /// Rover RTL: arrived, loitering about this point.
+    rover_rtl_loiter: Option<nalgebra::Vector2<f64>>,
+    /// On the ground since (the copter's land detector).
+    ground_since: Option<f64>,
+    /// When the mode was entered and the climb rate then (the pilot's climb is shaped from it).
+    climb_entry: (f64, f64),
+    /// Landed with the throttle at zero since (the copter's auto-disarm).
     idle_since: Option<f64>,
     /// Booting is over and the start-up mode applied.
     pub booted: bool,
@@ -125,6 +132,8 @@ pub struct Autopilot {
     text_id: u16,
     pub params: Params,
     pub streams: Streams,
+    /// The simulated time of the last tick or message.
+    now: f64,
     ready_after_s: f64,
     gps_fix_after_s: f64,
     startup_mode_after_s: f64,
@@ -132,7 +141,10 @@ pub struct Autopilot {
     /// Altitude of the world origin above sea level (m).
     geo_alt_m: f64,
     local_origin: LocalOrigin,
-    timeouts: Timeouts,
+    /// Rover's fixed guided time-out (s).
+    rover_guided_timeout_s: f64,
+    manual_timeout_s: f64,
+    throttle_stick: ThrottleStick,
     tau_max: Vector3<f64>,
     thrust_max: f64,
 }
@@ -149,6 +161,7 @@ impl Autopilot {
             VehicleKind::Copter => {
                 params.set("SCHED_LOOP_RATE", f32::from(cfg.copter_sched_loop_rate));
                 params.set("DISARM_DELAY", cfg.copter_disarm_delay_s as f32);
+                params.set("GUID_TIMEOUT", cfg.guided_timeout_s as f32);
             }
         }
         // Booting takes no time when the start-up mode applies at 0.
@@ -169,9 +182,13 @@ impl Autopilot {
             setpoint: Setpoint::None,
             expiry: None,
             anchor: None,
+            hold: None,
             takeoff_alt: None,
-            rtl_landing: false,
-            landed_since: None,
+            rtl: None,
+            rover_rtl_loiter: None,
+            // Booting on the ground, the copter is landed from the start.
+            ground_since: Some(f64::NEG_INFINITY),
+            climb_entry: (0.0, 0.0),
             idle_since: None,
             booted,
             gps_fix: false,
@@ -180,17 +197,16 @@ impl Autopilot {
             text_id: 1,
             params,
             streams: Streams::defaults(kind),
+            now: 0.0,
             ready_after_s: cfg.ready_after_s,
             gps_fix_after_s: cfg.gps_fix_after_s.min(cfg.ready_after_s),
             startup_mode_after_s: cfg.startup_mode_after_s,
             rover_home_alt_quirk: cfg.rover_home_alt_quirk,
             geo_alt_m: cfg.home.alt_m,
             local_origin: cfg.local_origin,
-            timeouts: Timeouts {
-                velocity_s: cfg.velocity_timeout_s,
-                attitude_s: cfg.attitude_timeout_s,
-                manual_s: cfg.manual_timeout_s,
-            },
+            rover_guided_timeout_s: cfg.guided_timeout_s,
+            manual_timeout_s: cfg.manual_timeout_s,
+            throttle_stick: cfg.copter_throttle_stick,
             tau_max: cfg.usv_tau_max,
             thrust_max: cfg.uav_thrust_max_n,
         }
@@ -201,9 +217,10 @@ impl Autopilot {
         self.kind == VehicleKind::Copter && !kin.on_ground
     }
 
-    /// Per-step housekeeping at simulated time `t`: readiness, target time-outs, takeoff and
-    /// landing progress.
+    /// Per-step housekeeping at simulated time `t`: readiness, target time-outs, arrivals,
+    /// the copter's flight phases.
     pub fn tick(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
+        self.now = t;
         if !self.booted && t >= self.startup_mode_after_s {
             self.boot(kin, out);
         }
@@ -258,54 +275,44 @@ impl Autopilot {
             self.expiry = None;
             self.setpoint = match self.setpoint {
                 Setpoint::RoverSpeedHeading { .. } | Setpoint::RoverSpeedTurnRate { .. } => {
-                    Setpoint::RoverStop { heading: kin.yaw }
+                    Setpoint::RoverLoiter {
+                        ne: rover_stopping_point(kin.p.xy(), kin.v.xy()),
+                    }
                 }
                 Setpoint::UsvForce { .. } => Setpoint::None,
                 Setpoint::CopterVelocity { .. } | Setpoint::CopterAccel { .. } => {
-                    Setpoint::CopterPosition {
-                        p: kin.p,
-                        v_ff: Vector3::zeros(),
-                        yaw: YawCmd::Hold,
-                    }
+                    Setpoint::CopterStop(self.copter_stop(kin))
                 }
                 Setpoint::CopterAttitude { .. } => Setpoint::CopterAttitude {
                     roll: 0.0,
                     pitch: 0.0,
-                    yaw: YawCmd::Rate(0.0),
+                    yaw: YawCmd::Hold,
                     vertical: Vertical::ClimbRate(0.0),
                 },
                 other => other,
             };
         }
-        if self.kind != VehicleKind::Copter {
-            return;
+        match self.kind {
+            VehicleKind::Rover => self.rover_tick(kin),
+            VehicleKind::Copter => self.copter_tick(t, kin, out),
         }
-        if let Some(alt) = self.takeoff_alt {
-            if kin.p.z >= alt - 0.3 || !self.armed {
-                self.takeoff_alt = None;
+    }
+
+    /// Rover: a guided position reached, or home reached in RTL, starts a loiter there.
+    fn rover_tick(&mut self, kin: &Kinematics) {
+        let radius = self.params.get("WP_RADIUS", 2.0);
+        let stop = rover_stopping_point(kin.p.xy(), kin.v.xy());
+        if let Setpoint::RoverPosition { ne } = self.setpoint {
+            if self.mode == ROVER_GUIDED && (ne - kin.p.xy()).norm() <= radius {
+                self.setpoint = Setpoint::RoverLoiter { ne: stop };
             }
         }
-        self.auto_disarm(t, kin, out);
-        if self.mode == COPTER_RTL && !self.rtl_landing {
+        if self.mode == ROVER_RTL && self.rover_rtl_loiter.is_none() {
             if let Some(home) = self.home {
-                if (home.xy() - kin.p.xy()).norm() < 1.0 && kin.v.xy().norm() < 0.5 {
-                    self.rtl_landing = true;
+                if (home.xy() - kin.p.xy()).norm() <= radius {
+                    self.rover_rtl_loiter = Some(stop);
                 }
             }
-        }
-        let landing = self.mode == COPTER_LAND || (self.mode == COPTER_RTL && self.rtl_landing);
-        if self.armed && landing && kin.on_ground {
-            let since = *self.landed_since.get_or_insert(t);
-            if t - since >= 1.0 {
-                self.disarm();
-                say(
-                    out,
-                    MavSeverity::MAV_SEVERITY_INFO,
-                    "Land complete, disarming",
-                );
-            }
-        } else {
-            self.landed_since = None;
         }
     }
 
@@ -330,46 +337,52 @@ impl Autopilot {
         self.home_alt_msl = Some(reported_alt.unwrap_or(self.geo_alt_m + kin.p.z));
     }
 
-    /// Copter: armed on the ground without a takeoff for DISARM_DELAY seconds disarms.
-    fn auto_disarm(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
-        let lifting = self.takeoff_alt.is_some()
-            || (self.mode == COPTER_GUIDED
-                && matches!(self.setpoint, Setpoint::CopterAttitude { .. }));
-        if !(self.armed && kin.on_ground && !lifting) {
-            self.idle_since = None;
-            return;
-        }
-        let since = *self.idle_since.get_or_insert(t);
-        let delay = self.params.get("DISARM_DELAY", 10.0);
-        if delay > 0.0 && t - since >= delay {
-            self.disarm();
-            say(out, MavSeverity::MAV_SEVERITY_INFO, "Disarming motors");
-        }
-    }
-
     /// A takeoff is under way (EXTENDED_SYS_STATE reports TAKEOFF).
     pub fn takeoff_in_progress(&self) -> bool {
         self.takeoff_alt.is_some()
+    }
+
+    /// The copter's RC throttle (channel 3) PWM, the boats' neutral 1500.
+    pub fn rc_throttle_pwm(&self) -> u16 {
+        match self.kind {
+            VehicleKind::Rover => 1500,
+            VehicleKind::Copter => self.throttle_stick.pwm(),
+        }
     }
 
     fn disarm(&mut self) {
         self.armed = false;
         self.idle_since = None;
         self.takeoff_alt = None;
-        self.landed_since = None;
         self.setpoint = Setpoint::None;
         self.expiry = None;
     }
 
     /// Takes a decoded target and starts its time-out.
-    fn apply(&mut self, t: f64, d: Decoded) {
-        self.setpoint = d.setpoint;
+    fn apply(&mut self, t: f64, kin: &Kinematics, d: Decoded) {
+        self.setpoint = match d.setpoint {
+            Setpoint::CopterHalt => Setpoint::CopterStop(self.copter_stop(kin)),
+            other => other,
+        };
         self.expiry = match d.expiry {
             Expiry::Never => None,
-            Expiry::Velocity => Some(t + self.timeouts.velocity_s),
-            Expiry::Attitude => Some(t + self.timeouts.attitude_s),
-            Expiry::Manual => Some(t + self.timeouts.manual_s),
+            Expiry::Velocity | Expiry::Attitude => Some(t + self.guided_timeout_s()),
+            Expiry::Manual => Some(t + self.manual_timeout_s),
         };
+    }
+
+    /// The guided target time-out (s): Copter MAX(GUID_TIMEOUT, 0.1), Rover its fixed one.
+    fn guided_timeout_s(&self) -> f64 {
+        match self.kind {
+            VehicleKind::Rover => self.rover_guided_timeout_s,
+            VehicleKind::Copter => self.params.get("GUID_TIMEOUT", 3.0).max(0.1),
+        }
+    }
+
+    /// The copter's stop from `kin` at GUIDED's limits (WPNAV_ACCEL, WPNAV_ACCEL_Z).
+    fn copter_stop(&self, kin: &Kinematics) -> Stopping {
+        let accel = self.params.get("WPNAV_ACCEL", 250.0) / 100.0;
+        Stopping::new(kin.p, kin.v, self.now, accel, COPTER_DECEL_Z)
     }
 
     /// Sets `mode` or explains why not (STATUSTEXT). ACCEPTED or FAILED.
@@ -395,21 +408,46 @@ impl Autopilot {
             return MavResult::MAV_RESULT_FAILED;
         }
         if self.mode != mode {
-            self.mode = mode;
-            self.setpoint = match self.kind {
-                VehicleKind::Rover if mode == ROVER_GUIDED => {
-                    Setpoint::RoverStop { heading: kin.yaw }
-                }
-                _ => Setpoint::None,
-            };
-            self.expiry = None;
-            self.anchor = Some(kin.p);
-            self.rtl_landing = false;
-            if mode == COPTER_LAND || mode == COPTER_RTL {
-                self.takeoff_alt = None;
-            }
+            self.enter_mode(mode, kin);
         }
         MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// Enters `mode` (a change): each mode starts where the vehicle stops.
+    fn enter_mode(&mut self, mode: u32, kin: &Kinematics) {
+        self.mode = mode;
+        self.expiry = None;
+        self.anchor = Some(kin.p);
+        self.takeoff_alt = None;
+        self.rtl = None;
+        self.rover_rtl_loiter = None;
+        self.hold = None;
+        let now = self.now;
+        self.climb_entry = (now, kin.v.z);
+        self.setpoint = Setpoint::None;
+        match self.kind {
+            VehicleKind::Rover => {
+                let stop = rover_stopping_point(kin.p.xy(), kin.v.xy());
+                match mode {
+                    ROVER_GUIDED => self.setpoint = Setpoint::RoverLoiter { ne: stop },
+                    ROVER_LOITER => self.anchor = Some(Vector3::new(stop.x, stop.y, kin.p.z)),
+                    _ => {}
+                }
+            }
+            VehicleKind::Copter => {
+                let guided = self.copter_stop(kin);
+                match mode {
+                    COPTER_GUIDED => self.setpoint = Setpoint::CopterStop(guided),
+                    COPTER_LOITER => self.hold = Some(guided),
+                    COPTER_BRAKE => {
+                        self.hold = Some(Stopping::new(kin.p, kin.v, now, BRAKE_DECEL, BRAKE_DECEL))
+                    }
+                    COPTER_LAND => self.anchor = Some(guided.point()),
+                    COPTER_RTL => self.rtl = Some(self.rtl_start(kin)),
+                    _ => {}
+                }
+            }
+        }
     }
 
     /// Full thrust of the copter (N).
@@ -420,6 +458,15 @@ impl Autopilot {
     /// The `force` profile's full-scale forces.
     pub fn tau_max(&self) -> Vector3<f64> {
         self.tau_max
+    }
+
+    /// The copter's horizontal acceleration limit now (m/s/s): BRAKE's 7.5, else 5.
+    pub fn accel_xy_max(&self) -> f64 {
+        if self.kind == VehicleKind::Copter && self.mode == COPTER_BRAKE {
+            BRAKE_DECEL
+        } else {
+            5.0
+        }
     }
 }
 
@@ -491,7 +538,7 @@ mod tests {
     }
 
     #[test]
-    fn copter_velocity_target_times_out_into_hold() {
+    fn copter_velocity_target_times_out_into_a_stop() {
         let (mut ap, kin) = ready(VehicleKind::Copter);
         assert_eq!(
             cmd(&mut ap, &kin, MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 4.0),
@@ -504,7 +551,11 @@ mod tests {
         ap.tick(3.9, &kin, &mut out);
         assert!(matches!(ap.setpoint, Setpoint::CopterVelocity { .. }));
         ap.tick(4.1, &kin, &mut out);
-        assert!(matches!(ap.setpoint, Setpoint::CopterPosition { .. }));
+        assert!(matches!(ap.setpoint, Setpoint::CopterStop(_)));
+        // GUID_TIMEOUT wins over the plant's default.
+        ap.params.set("GUID_TIMEOUT", 1.0);
+        ap.handle(5.0, &kin, 7, &gcs(), &target(0x0DC7, 1.0), &mut out);
+        assert_eq!(ap.expiry, Some(6.0));
     }
 
     #[test]
