@@ -39,8 +39,9 @@
 //!   vehicle kind ([`setpoint::rover`], [`setpoint::copter`]).
 //! * [`vehicle`]: per-vehicle autopilot state machine; its [`vehicle::commands`] (command
 //!   execution, pre-arm checks), [`vehicle::messages`] (SET_MODE, targets, parameters,
-//!   stream requests), [`vehicle::copter`] (the copter's
-//!   flight phases) and [`vehicle::demand`] (what the loops run, per vehicle kind).
+//!   stream requests, the ground station's heartbeat), [`vehicle::copter`] (the copter's
+//!   flight phases), [`vehicle::failsafe`] (the GCS failsafe) and [`vehicle::demand`] (what
+//!   the loops run, per vehicle kind).
 //! * [`guidance`]: the autopilot's inner loops (boat speed/heading, copter pos/vel/att).
 //! * [`telemetry`]: streams, intervals and message construction.
 //! * [`plant`]: the world plus every autopilot on one simulated clock (synchronous).

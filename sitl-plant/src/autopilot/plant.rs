@@ -227,6 +227,7 @@ impl Plant {
             actuator_fault: self.actuator_fault(v),
             throttle,
             rc_throttle_pwm: ap.rc_throttle_pwm(),
+            critical: ap.critical(),
         }
     }
 

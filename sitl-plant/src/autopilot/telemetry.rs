@@ -24,7 +24,8 @@
 //! * LOCAL_POSITION_NED is relative to the vehicle's EKF origin and is not sent before there
 //!   is one.
 //!
-//! HEARTBEAT.system_status: Rover CALIBRATING while booting, STANDBY in HOLD, ACTIVE
+//! HEARTBEAT.system_status: CRITICAL while a failsafe is on (Copter: the GCS failsafe set,
+//! Rover: triggered), else Rover CALIBRATING while booting, STANDBY in HOLD, ACTIVE
 //! otherwise (armed or not); Copter BOOT while booting, ACTIVE when armed and in the air,
 //! STANDBY otherwise. EXTENDED_SYS_STATE (on request): Rover landed_state UNDEFINED; Copter
 //! vtol_state MC with ON_GROUND / TAKEOFF / IN_AIR / LANDING.
@@ -226,6 +227,8 @@ pub struct View<'a> {
     pub throttle: f64,
     /// The RC throttle (channel 3) PWM the vehicle reads.
     pub rc_throttle_pwm: u16,
+    /// A failsafe is on (HEARTBEAT reports CRITICAL).
+    pub critical: bool,
 }
 
 fn boot_ms(t: f64) -> u32 {
@@ -273,6 +276,9 @@ pub fn sensor_health(kind: VehicleKind, ready: bool, actuator_fault: bool) -> Ma
 
 /// HEARTBEAT.system_status as each firmware reports it.
 fn system_status(view: &View<'_>) -> MavState {
+    if view.critical {
+        return MavState::MAV_STATE_CRITICAL;
+    }
     match view.kind {
         VehicleKind::Rover if !view.booted => MavState::MAV_STATE_CALIBRATING,
         VehicleKind::Rover if view.mode == RoverMode::ROVER_MODE_HOLD as u32 => {

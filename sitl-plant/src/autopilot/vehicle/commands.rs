@@ -4,11 +4,12 @@
 //! * Modes by MAV_CMD_DO_SET_MODE, NAV_LAND (Copter) and NAV_RETURN_TO_LAUNCH.
 //! * Arming (400) is refused with MAV_RESULT_FAILED until ready, with ArduPilot's reason
 //!   ("Arm: AHRS: waiting for home" before the GPS fix; then Rover "Arm: AHRS: not using
-//!   configured AHRS type", Copter "Arm: Need Position Estimate"); then the mode's ("Arm:
-//!   RTL mode not armable" for Copter RTL, LAND and BRAKE, "Arm: Mode not armable" for Rover
-//!   RTL), every failing check reported (CRITICAL). Force (param2 = 21196) skips the checks.
-//!   Arming and disarming are announced ("Throttle armed" / "Arming motors", "Throttle
-//!   disarmed" / "Disarming motors"). A flying copter refuses to disarm unless forced.
+//!   configured AHRS type", Copter "Arm: Need Position Estimate"); every failing check
+//!   reported (CRITICAL): the copter's GCS failsafe ("Arm: GCS failsafe on") and the
+//!   mode's ("Arm: RTL mode not armable" for Copter RTL, LAND and BRAKE, "Arm: Mode not
+//!   armable" for Rover RTL). Force (param2 = 21196) skips the checks. Arming and disarming
+//!   are announced ("Throttle armed" / "Arming motors", "Throttle disarmed" / "Disarming
+//!   motors"). A flying copter refuses to disarm unless forced.
 //! * SET_MESSAGE_INTERVAL faster than 0.8 x SCHED_LOOP_RATE is DENIED with "Requested rate
 //!   for message ID <id> too fast. Increase SCHED_LOOP_RATE" (two STATUSTEXT chunks) and the
 //!   stream keeps its interval; a message the plant cannot produce is DENIED with "No
@@ -241,10 +242,43 @@ impl Autopilot {
         MavResult::MAV_RESULT_ACCEPTED
     }
 
-    /// What refuses arming once the position estimate is ready: the mode (ArduPilot runs
-    /// every check and reports each failure).
+    /// The firmware's pre-arm report (`AP_Arming::update`, 1 Hz): while disarmed, each failing
+    /// check as "PreArm: <reason>" (CRITICAL) every 30 s, and within 4 s of the checks
+    /// starting to fail (so right after a disarm). Not before the position estimate: the
+    /// plant's compressed start would make it a different timeline from the firmware's.
+    pub(super) fn prearm_report(&mut self, t: f64, out: &mut Vec<Action>) {
+        let failures = if self.armed || !self.ready {
+            Vec::new()
+        } else {
+            self.pre_arm_failures()
+        };
+        let r = &mut self.prearm;
+        if !failures.is_empty() && r.last_passed {
+            r.report_now = true;
+        }
+        r.last_passed = failures.is_empty();
+        let since = t - r.last_display;
+        if !((r.report_now && since > 4.0) || since > 30.0) {
+            return;
+        }
+        r.report_now = false;
+        r.last_display = t;
+        for why in failures {
+            say(
+                out,
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                &format!("PreArm: {why}"),
+            );
+        }
+    }
+
+    /// What refuses arming once the position estimate is ready: the copter's GCS failsafe,
+    /// the mode (ArduPilot runs every check and reports each failure).
     fn pre_arm_failures(&self) -> Vec<String> {
         let mut failures = Vec::new();
+        if self.gcs_failsafe_on() {
+            failures.push("GCS failsafe on".to_owned());
+        }
         let not_armable = match self.kind {
             VehicleKind::Copter => matches!(self.mode, COPTER_RTL | COPTER_LAND | COPTER_BRAKE)
                 .then(|| format!("{} mode not armable", mode_name(self.kind, self.mode))),

@@ -17,7 +17,8 @@
 //!   never below the current altitude; fly home; hover RTL_LOIT_TIME; land; disarm on
 //!   landing.
 //! * LAND (`ModeLand`): descend at LAND_SPEED_HIGH (0: WPNAV_SPEED_DN) above LAND_ALT_LOW,
-//!   LAND_SPEED below; disarm on landing.
+//!   LAND_SPEED below; a failsafe's land first holds its altitude for 4 s from entering LAND
+//!   (`LAND_WITH_DELAY_MS`); disarm on landing.
 
 use mavlink::dialects::ardupilotmega::MavSeverity;
 use nalgebra::Vector3;
@@ -29,6 +30,8 @@ use crate::autopilot::outbox::{say, Action};
 
 /// On the ground this long is landed (s, as measured on SITL).
 const LAND_DETECT_S: f64 = 2.0;
+/// A failsafe's LAND holds its altitude this long after entering LAND (s).
+pub(super) const LAND_PAUSE_S: f64 = 4.0;
 /// The cone near home never lowers the return altitude below current + this (m,
 /// `RTL_ABS_MIN_CLIMB`).
 const RTL_ABS_MIN_CLIMB_M: f64 = 2.5;

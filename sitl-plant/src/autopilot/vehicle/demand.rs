@@ -155,10 +155,16 @@ impl Autopilot {
                 // Mid-stick is about hover thrust: the altitude roughly held.
                 ThrottleStick::Mid => level(Vertical::ClimbRate(0.0)),
             },
-            COPTER_LAND => CopterDemand::Descend {
-                ne: here.xy(),
-                rate: self.land_rate(kin.p.z),
-            },
+            COPTER_LAND => {
+                if self.land_pause_until.is_some_and(|u| self.now < u) {
+                    hold(here)
+                } else {
+                    CopterDemand::Descend {
+                        ne: here.xy(),
+                        rate: self.land_rate(kin.p.z),
+                    }
+                }
+            }
             COPTER_RTL => {
                 let home = self.home.unwrap_or(kin.p);
                 match self.rtl {

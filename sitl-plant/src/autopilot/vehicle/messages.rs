@@ -7,6 +7,9 @@
 //! `GCS_MAVLINK::handle_timesync` does: tc1 = the vehicle's time since boot in ns, the clock
 //! of its `time_boot_ms`, taken on arrival; ts1 echoed; to the requester only, so the answer
 //! goes back through the link's impairment). Messages for another system are ignored.
+//!
+//! A HEARTBEAT, an RC_CHANNELS_OVERRIDE or a MANUAL_CONTROL for this vehicle from system
+//! MAV_GCS_SYSID tells the GCS failsafe that the ground station is there; nothing else does.
 
 // SET_MODE and REQUEST_DATA_STREAM are deprecated in MAVLink but ArduPilot and pymavlink
 // still use them: the emulator must speak them.
@@ -42,6 +45,15 @@ impl Autopilot {
             if target != 0 && target != self.sysid {
                 return;
             }
+        }
+        let from_gcs = header.system_id == self.params.get("MAV_GCS_SYSID", 255.0) as u32;
+        let seen = match msg {
+            MavMessage::HEARTBEAT(_) | MavMessage::RC_CHANNELS_OVERRIDE(_) => from_gcs,
+            MavMessage::MANUAL_CONTROL(mc) => from_gcs && mc.target == self.sysid,
+            _ => false,
+        };
+        if seen {
+            self.gcs_seen(t);
         }
         match msg {
             MavMessage::COMMAND_LONG(c) => {

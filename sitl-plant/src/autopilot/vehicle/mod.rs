@@ -1,21 +1,23 @@
 //! # One vehicle's autopilot: the state machine of ArduPilot Rover (boat frame) or Copter
 //!
 //! The vehicle's state (mode, arming, readiness, home and EKF origin, the guided target and
-//! its time-out) and its per-step housekeeping ([`Autopilot::tick`]): booting, the GPS fix
-//! and the position estimate, target time-outs, arrivals, the copter's flight phases and
-//! auto-disarm. Mode changes and target application live here too, since commands and
-//! messages both lead to them.
+//! its time-out, the GCS failsafe) and its per-step housekeeping ([`Autopilot::tick`]):
+//! booting, the GPS fix and the position estimate, target time-outs, arrivals, the copter's
+//! flight phases and auto-disarm, the failsafe check. Mode changes and target application
+//! live here too, since commands, messages and the failsafe all lead to them.
 //!
 //! Layout:
 //!
 //! * this file: [`Autopilot`], its state and housekeeping, mode changes.
 //! * [`copter`]: the copter's flight phases: the land detector, takeoff, RTL's stages, LAND's
-//!   speeds, the pilot's throttle stick, the ground auto-disarm.
+//!   pause and speeds, the pilot's throttle stick, the ground auto-disarm.
 //! * [`commands`]: executing COMMAND_LONG / COMMAND_INT (decoded in `autopilot::command`):
 //!   modes, arming and its pre-arm checks, takeoff, stream intervals, message requests, each
 //!   answered with a COMMAND_ACK.
 //! * [`messages`]: every other message the vehicle reads: SET_MODE, guided targets (decoded
-//!   in `autopilot::setpoint`), MANUAL_CONTROL, parameters, REQUEST_DATA_STREAM.
+//!   in `autopilot::setpoint`), MANUAL_CONTROL, parameters, REQUEST_DATA_STREAM, and the
+//!   ground station's heartbeat.
+//! * [`failsafe`]: the GCS failsafe, per vehicle kind.
 //! * [`demand`]: what the guidance loops run this step, per vehicle kind.
 //!
 //! Behaviour that mirrors ArduPilot (docs/plant-fidelity.md: each behaviour as the firmware
@@ -31,6 +33,8 @@
 //!   is ready. Entering a mode starts it where the vehicle stops (`autopilot::braking`):
 //!   Copter GUIDED and LOITER brake at WPNAV_ACCEL, BRAKE at 7.5 m/s/s; Rover GUIDED and
 //!   LOITER loiter at the stopping point.
+//! * Pre-arm: while disarmed (and ready), every failing arming check is reported as
+//!   "PreArm: <reason>" every 30 s and right after the checks start failing.
 //! * Time-outs: Copter velocity, acceleration and attitude targets after GUID_TIMEOUT (the
 //!   copter then brakes to a stop and hovers, or levels and holds its altitude); Rover speed,
 //!   heading and turn-rate targets after its fixed 3 s (`guided_timeout_s`; the boat then
@@ -40,6 +44,7 @@
 pub mod commands;
 pub mod copter;
 pub mod demand;
+pub mod failsafe;
 pub mod messages;
 
 use ardupilot::{mode_name, requires_position, VehicleKind};
@@ -59,9 +64,11 @@ use super::params::Params;
 use super::setpoint::{Decoded, Expiry, Setpoint};
 use super::telemetry::Streams;
 use copter::RtlStage;
+use failsafe::GcsFailsafe;
 
 // Custom-mode numbers the state machine branches on (the dialect's values).
 const ROVER_MANUAL: u32 = RoverMode::ROVER_MODE_MANUAL as u32;
+const ROVER_HOLD: u32 = RoverMode::ROVER_MODE_HOLD as u32;
 const ROVER_INITIALISING: u32 = RoverMode::ROVER_MODE_INITIALIZING as u32;
 const ROVER_LOITER: u32 = RoverMode::ROVER_MODE_LOITER as u32;
 const ROVER_RTL: u32 = RoverMode::ROVER_MODE_RTL as u32;
@@ -86,6 +93,39 @@ fn initial_rover_mode(params: &Params) -> u32 {
     } else {
         ROVER_MANUAL
     }
+}
+
+/// A task the firmware's scheduler runs at a fixed rate: due at most once per period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Periodic {
+    period_s: f64,
+    next_s: f64,
+}
+
+impl Periodic {
+    fn every(period_s: f64) -> Self {
+        Self {
+            period_s,
+            next_s: 0.0,
+        }
+    }
+
+    /// Whether the task runs at `t` (and schedules the next run).
+    fn due(&mut self, t: f64) -> bool {
+        if t + 1e-9 < self.next_s {
+            return false;
+        }
+        self.next_s = (self.next_s + self.period_s).max(t);
+        true
+    }
+}
+
+/// The periodic pre-arm report's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PrearmReport {
+    last_display: f64,
+    last_passed: bool,
+    report_now: bool,
 }
 
 /// One vehicle's autopilot state.
@@ -114,6 +154,10 @@ pub struct Autopilot {
     rtl: Option<RtlStage>,
     /// Rover RTL: arrived, loitering about this point.
     rover_rtl_loiter: Option<nalgebra::Vector2<f64>>,
+    /// Copter LAND holds its altitude until then (a failsafe's land with pause).
+    land_pause_until: Option<f64>,
+    /// When the copter entered LAND (the pause counts from it).
+    land_started: f64,
     /// On the ground since (the copter's land detector).
     ground_since: Option<f64>,
     /// When the mode was entered and the climb rate then (the pilot's climb is shaped from it).
@@ -134,6 +178,10 @@ pub struct Autopilot {
     pub streams: Streams,
     /// The simulated time of the last tick or message.
     now: f64,
+    gcs: GcsFailsafe,
+    gcs_check: Periodic,
+    prearm: PrearmReport,
+    prearm_check: Periodic,
     ready_after_s: f64,
     gps_fix_after_s: f64,
     startup_mode_after_s: f64,
@@ -171,6 +219,11 @@ impl Autopilot {
             VehicleKind::Rover => ROVER_INITIALISING,
             VehicleKind::Copter => COPTER_STABILIZE,
         };
+        // The firmware's scheduler rates: Copter checks the GCS at 3 Hz, Rover at 10 Hz.
+        let gcs_hz = match kind {
+            VehicleKind::Rover => 10.0,
+            VehicleKind::Copter => 3.0,
+        };
         Self {
             kind,
             sysid,
@@ -186,6 +239,8 @@ impl Autopilot {
             takeoff_alt: None,
             rtl: None,
             rover_rtl_loiter: None,
+            land_pause_until: None,
+            land_started: 0.0,
             // Booting on the ground, the copter is landed from the start.
             ground_since: Some(f64::NEG_INFINITY),
             climb_entry: (0.0, 0.0),
@@ -198,6 +253,14 @@ impl Autopilot {
             params,
             streams: Streams::defaults(kind),
             now: 0.0,
+            gcs: GcsFailsafe::default(),
+            gcs_check: Periodic::every(1.0 / gcs_hz),
+            prearm: PrearmReport {
+                last_display: 0.0,
+                last_passed: true,
+                report_now: false,
+            },
+            prearm_check: Periodic::every(1.0),
             ready_after_s: cfg.ready_after_s,
             gps_fix_after_s: cfg.gps_fix_after_s.min(cfg.ready_after_s),
             startup_mode_after_s: cfg.startup_mode_after_s,
@@ -218,7 +281,7 @@ impl Autopilot {
     }
 
     /// Per-step housekeeping at simulated time `t`: readiness, target time-outs, arrivals,
-    /// the copter's flight phases.
+    /// the copter's flight phases, the GCS failsafe.
     pub fn tick(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
         self.now = t;
         if !self.booted && t >= self.startup_mode_after_s {
@@ -296,6 +359,13 @@ impl Autopilot {
             VehicleKind::Rover => self.rover_tick(kin),
             VehicleKind::Copter => self.copter_tick(t, kin, out),
         }
+        if self.gcs_check.due(t) {
+            self.gcs_failsafe_check(t, kin, out);
+        }
+        self.rover_radio_check(t, kin, out);
+        if self.prearm_check.due(t) {
+            self.prearm_report(t, out);
+        }
     }
 
     /// Rover: a guided position reached, or home reached in RTL, starts a loiter there.
@@ -340,6 +410,11 @@ impl Autopilot {
     /// A takeoff is under way (EXTENDED_SYS_STATE reports TAKEOFF).
     pub fn takeoff_in_progress(&self) -> bool {
         self.takeoff_alt.is_some()
+    }
+
+    /// Whether the vehicle reports MAV_STATE_CRITICAL (a failsafe is on).
+    pub fn critical(&self) -> bool {
+        self.gcs.critical(self.kind)
     }
 
     /// The copter's RC throttle (channel 3) PWM, the boats' neutral 1500.
@@ -421,6 +496,7 @@ impl Autopilot {
         self.takeoff_alt = None;
         self.rtl = None;
         self.rover_rtl_loiter = None;
+        self.land_pause_until = None;
         self.hold = None;
         let now = self.now;
         self.climb_entry = (now, kin.v.z);
@@ -442,12 +518,22 @@ impl Autopilot {
                     COPTER_BRAKE => {
                         self.hold = Some(Stopping::new(kin.p, kin.v, now, BRAKE_DECEL, BRAKE_DECEL))
                     }
-                    COPTER_LAND => self.anchor = Some(guided.point()),
+                    COPTER_LAND => {
+                        self.anchor = Some(guided.point());
+                        self.land_started = now;
+                    }
                     COPTER_RTL => self.rtl = Some(self.rtl_start(kin)),
                     _ => {}
                 }
             }
         }
+    }
+
+    /// A mode change the vehicle makes itself (the failsafe): the same checks as a
+    /// commanded one; whether it took.
+    fn set_mode_internal(&mut self, mode: u32, kin: &Kinematics, out: &mut Vec<Action>) -> bool {
+        implemented(self.kind, mode)
+            && self.try_set_mode(mode, kin, out) == MavResult::MAV_RESULT_ACCEPTED
     }
 
     /// Full thrust of the copter (N).
