@@ -134,8 +134,9 @@ pub struct PlantConfig {
     /// (about 0) until the EKF uses GPS, above sea level after. A boat armed within 5 s of
     /// the EKF using GPS (as a ground station arming as soon as it can does) keeps a home at
     /// about 0 m, so its GLOBAL_POSITION_INT.relative_alt reads the home's height above sea
-    /// level (about +584 m at the default home). `false`: home at the position fix,
-    /// relative_alt the height above it.
+    /// level (about +584 m at the default home). `false`: the same home updates, with the
+    /// altitude read above sea level from the fix on, so relative_alt is the height above
+    /// home.
     pub rover_home_alt_quirk: bool,
     /// The boats have a sideways thruster that the autopilot's sway loop uses (the paper's
     /// fully actuated hull, `force` profile included). `false`: like ArduPilot's motorboat,

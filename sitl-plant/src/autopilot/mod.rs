@@ -32,6 +32,8 @@
 //!   targets.
 //! * [`braking`]: how each firmware brings its vehicle to a stop (the copter's stopping
 //!   reference, the boat's stopping point).
+//! * [`fence`]: the geofence library's state and checks (circle, altitude limits, breaches,
+//!   pre-arm).
 //! * [`kinematics`]: what the autopilot sees of its vehicle.
 //! * [`outbox`]: what an autopilot wants sent, and to whom.
 //! * [`command`]: COMMAND_LONG / COMMAND_INT decoding and the COMMAND_ACK.
@@ -40,8 +42,8 @@
 //! * [`vehicle`]: per-vehicle autopilot state machine; its [`vehicle::commands`] (command
 //!   execution, pre-arm checks), [`vehicle::messages`] (SET_MODE, targets, parameters,
 //!   stream requests, the ground station's heartbeat), [`vehicle::copter`] (the copter's
-//!   flight phases), [`vehicle::failsafe`] (the GCS failsafe) and [`vehicle::demand`] (what
-//!   the loops run, per vehicle kind).
+//!   flight phases), [`vehicle::failsafe`] (the GCS failsafe), [`vehicle::fence`] (breach
+//!   responses) and [`vehicle::demand`] (what the loops run, per vehicle kind).
 //! * [`guidance`]: the autopilot's inner loops (boat speed/heading, copter pos/vel/att).
 //! * [`telemetry`]: streams, intervals and message construction.
 //! * [`plant`]: the world plus every autopilot on one simulated clock (synchronous).
@@ -61,6 +63,7 @@ pub mod command;
 pub mod config;
 pub mod connection;
 pub mod control;
+pub mod fence;
 pub mod guidance;
 pub mod impair;
 pub mod kinematics;

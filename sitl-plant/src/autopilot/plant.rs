@@ -228,6 +228,7 @@ impl Plant {
             throttle,
             rc_throttle_pwm: ap.rc_throttle_pwm(),
             critical: ap.critical(),
+            fence: ap.fence_report(),
         }
     }
 

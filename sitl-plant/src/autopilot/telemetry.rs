@@ -6,8 +6,8 @@
 //! message's interval (-1 stops it, 0 restores the default); REQUEST_DATA_STREAM sets a
 //! group's rate (ArduPilot's grouping: EXTENDED_STATUS = SYS_STATUS, GPS_RAW_INT;
 //! POSITION = GLOBAL_POSITION_INT, LOCAL_POSITION_NED; EXTRA1 = ATTITUDE; EXTRA2 = VFR_HUD;
-//! EXTRA3 = SYSTEM_TIME, EKF_STATUS_REPORT; RC_CHANNELS = RC_CHANNELS). Intervals are per
-//! vehicle, shared by all of its
+//! EXTRA3 = SYSTEM_TIME, EKF_STATUS_REPORT; EXTENDED_STATUS also FENCE_STATUS, RC_CHANNELS =
+//! RC_CHANNELS). Intervals are per vehicle, shared by all of its
 //! clients (ArduPilot keeps them per link). HOME_POSITION and GPS_GLOBAL_ORIGIN are sent once
 //! when the position estimate becomes ready, and on request (MAV_CMD_REQUEST_MESSAGE).
 //!
@@ -32,7 +32,8 @@
 //!
 //! RC_CHANNELS: what SITL feeds with no transmitter (8 channels: 1500, 1500, throttle, 1500,
 //! 1800, 1000, 1000, 1800; the throttle 1000 on the copter, 1500 on a boat; rssi 255);
-//! Rover streams it at 1 Hz like its status set.
+//! Rover streams it at 1 Hz like its status set. FENCE_STATUS: only while a fence is
+//! enabled (streamed then with the boats' status set), and once when a breach begins.
 
 // SET_MODE, REQUEST_DATA_STREAM, BODY_NED frames and friends are deprecated in MAVLink but
 // ArduPilot and pymavlink still use them: the emulator must speak them.
@@ -41,20 +42,21 @@
 use ardupilot::{base_mode, GeoPlane, VehicleKind};
 use controller::angle::{wrap_2pi, wrap_angle};
 use mavlink::dialects::ardupilotmega::{
-    CopterMode, EkfStatusFlags, GpsFixType, MavAutopilot, MavLandedState, MavMessage,
-    MavProtocolCapability, MavState, MavSysStatusSensor, MavVtolState, RoverMode, ATTITUDE_DATA,
-    AUTOPILOT_VERSION_DATA, EKF_STATUS_REPORT_DATA, EXTENDED_SYS_STATE_DATA,
-    GLOBAL_POSITION_INT_DATA, GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA,
-    HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, RC_CHANNELS_DATA, SYSTEM_TIME_DATA,
-    SYS_STATUS_DATA, VFR_HUD_DATA,
+    CopterMode, EkfStatusFlags, FenceBreach, FenceMitigate, GpsFixType, MavAutopilot,
+    MavLandedState, MavMessage, MavProtocolCapability, MavState, MavSysStatusSensor, MavVtolState,
+    RoverMode, ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, EKF_STATUS_REPORT_DATA,
+    EXTENDED_SYS_STATE_DATA, FENCE_STATUS_DATA, GLOBAL_POSITION_INT_DATA, GPS_GLOBAL_ORIGIN_DATA,
+    GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
+    RC_CHANNELS_DATA, SYSTEM_TIME_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
 };
 use mavlink::MessageData;
 use nalgebra::Vector3;
 
 use super::axes::{euler_to_quaternion, flip_vertical, world_to_ned};
+use super::fence::{FenceReport, ALT_MAX, ALT_MIN, CIRCLE, POLYGON};
 
 /// Every message id [`build`] knows.
-pub const PRODUCIBLE: [u32; 14] = [
+pub const PRODUCIBLE: [u32; 15] = [
     HEARTBEAT_DATA::ID,
     SYS_STATUS_DATA::ID,
     SYSTEM_TIME_DATA::ID,
@@ -69,6 +71,7 @@ pub const PRODUCIBLE: [u32; 14] = [
     HOME_POSITION_DATA::ID,
     EXTENDED_SYS_STATE_DATA::ID,
     RC_CHANNELS_DATA::ID,
+    FENCE_STATUS_DATA::ID,
 ];
 
 /// Whether [`build`] can produce message `id`.
@@ -88,9 +91,14 @@ pub fn stream_group(stream_id: u8) -> &'static [u32] {
             VFR_HUD_DATA::ID,
             SYSTEM_TIME_DATA::ID,
             EKF_STATUS_REPORT_DATA::ID,
+            FENCE_STATUS_DATA::ID,
             RC_CHANNELS_DATA::ID,
         ],
-        2 => &[SYS_STATUS_DATA::ID, GPS_RAW_INT_DATA::ID],
+        2 => &[
+            SYS_STATUS_DATA::ID,
+            GPS_RAW_INT_DATA::ID,
+            FENCE_STATUS_DATA::ID,
+        ],
         3 => &[RC_CHANNELS_DATA::ID],
         6 => &[GLOBAL_POSITION_INT_DATA::ID, LOCAL_POSITION_NED_DATA::ID],
         10 => &[ATTITUDE_DATA::ID],
@@ -142,7 +150,8 @@ impl Streams {
                 | GLOBAL_POSITION_INT_DATA::ID
                 | VFR_HUD_DATA::ID
                 | EKF_STATUS_REPORT_DATA::ID
-                | RC_CHANNELS_DATA::ID,
+                | RC_CHANNELS_DATA::ID
+                | FENCE_STATUS_DATA::ID,
             ) => Some(1.0),
             _ => None,
         }
@@ -229,6 +238,8 @@ pub struct View<'a> {
     pub rc_throttle_pwm: u16,
     /// A failsafe is on (HEARTBEAT reports CRITICAL).
     pub critical: bool,
+    /// The fence's state, while a fence is enabled.
+    pub fence: Option<FenceReport>,
 }
 
 fn boot_ms(t: f64) -> u32 {
@@ -514,6 +525,25 @@ pub fn build(id: u32, view: &View<'_>) -> Option<MavMessage> {
             rssi: 255,
             ..Default::default()
         }),
+        FENCE_STATUS_DATA::ID => {
+            let f = view.fence?;
+            let breach_type = if f.breached & (CIRCLE | POLYGON) != 0 {
+                FenceBreach::FENCE_BREACH_BOUNDARY
+            } else if f.breached & ALT_MAX != 0 {
+                FenceBreach::FENCE_BREACH_MAXALT
+            } else if f.breached & ALT_MIN != 0 {
+                FenceBreach::FENCE_BREACH_MINALT
+            } else {
+                FenceBreach::FENCE_BREACH_NONE
+            };
+            MavMessage::FENCE_STATUS(FENCE_STATUS_DATA {
+                breach_time: f.breach_time_ms,
+                breach_count: f.breach_count,
+                breach_status: u8::from(f.breached != 0),
+                breach_type,
+                breach_mitigation: FenceMitigate::FENCE_MITIGATE_NONE,
+            })
+        }
         AUTOPILOT_VERSION_DATA::ID => MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
             capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT

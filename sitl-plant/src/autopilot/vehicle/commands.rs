@@ -4,8 +4,9 @@
 //! * Modes by MAV_CMD_DO_SET_MODE, NAV_LAND (Copter) and NAV_RETURN_TO_LAUNCH.
 //! * Arming (400) is refused with MAV_RESULT_FAILED until ready, with ArduPilot's reason
 //!   ("Arm: AHRS: waiting for home" before the GPS fix; then Rover "Arm: AHRS: not using
-//!   configured AHRS type", Copter "Arm: Need Position Estimate"); every failing check
-//!   reported (CRITICAL): the copter's GCS failsafe ("Arm: GCS failsafe on") and the
+//!   configured AHRS type", Copter "Arm: Need Position Estimate"); then, every failing check
+//!   reported (CRITICAL), the fence's ("Arm: Vehicle breaching Circle fence", "Arm: Fence
+//!   requires position", ...), the copter's GCS failsafe ("Arm: GCS failsafe on") and the
 //!   mode's ("Arm: RTL mode not armable" for Copter RTL, LAND and BRAKE, "Arm: Mode not
 //!   armable" for Rover RTL). Force (param2 = 21196) skips the checks. Arming and disarming
 //!   are announced ("Throttle armed" / "Arming motors", "Throttle disarmed" / "Disarming
@@ -272,10 +273,13 @@ impl Autopilot {
         }
     }
 
-    /// What refuses arming once the position estimate is ready: the copter's GCS failsafe,
-    /// the mode (ArduPilot runs every check and reports each failure).
+    /// What refuses arming once the position estimate is ready: the fence, the copter's GCS
+    /// failsafe, the mode (ArduPilot runs every check and reports each failure).
     fn pre_arm_failures(&self) -> Vec<String> {
         let mut failures = Vec::new();
+        if let Some(why) = self.fence_pre_arm_failure() {
+            failures.push(why);
+        }
         if self.gcs_failsafe_on() {
             failures.push("GCS failsafe on".to_owned());
         }

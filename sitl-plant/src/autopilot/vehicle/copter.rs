@@ -13,9 +13,9 @@
 //!   for DISARM_DELAY s disarms ("Disarming motors"). With the stick at mid there is no
 //!   throttle-zero, so no auto-disarm.
 //! * RTL (`ModeRTL`): climb to the return altitude, MAX(RTL_ALT, current + RTL_CLIMB_MIN),
-//!   lowered near home by RTL_CONE_SLOPE (to no less than 2.5 m above the current altitude),
-//!   never below the current altitude; fly home; hover RTL_LOIT_TIME; land; disarm on
-//!   landing.
+//!   lowered near home by RTL_CONE_SLOPE (to no less than 2.5 m above the current altitude)
+//!   and to FENCE_ALT_MAX - FENCE_MARGIN when the altitude fence is on, never below the
+//!   current altitude; fly home; hover RTL_LOIT_TIME; land; disarm on landing.
 //! * LAND (`ModeLand`): descend at LAND_SPEED_HIGH (0: WPNAV_SPEED_DN) above LAND_ALT_LOW,
 //!   LAND_SPEED below; a failsafe's land first holds its altitude for 4 s from entering LAND
 //!   (`LAND_WITH_DELAY_MS`); disarm on landing.
@@ -113,6 +113,9 @@ impl Autopilot {
         if slope >= RTL_MIN_CONE_SLOPE {
             let dist = (home.xy() - origin.xy()).norm();
             target = target.min((dist * slope).max(current + RTL_ABS_MIN_CLIMB_M));
+        }
+        if let Some(cap) = self.fence.safe_alt_max(&self.fence_params()) {
+            target = target.min(cap);
         }
         let alt = home.z + target.max(current);
         RtlStage::Climb {

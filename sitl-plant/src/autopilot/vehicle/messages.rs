@@ -10,6 +10,8 @@
 //!
 //! A HEARTBEAT, an RC_CHANNELS_OVERRIDE or a MANUAL_CONTROL for this vehicle from system
 //! MAV_GCS_SYSID tells the GCS failsafe that the ground station is there; nothing else does.
+//! A Copter position target outside an enabled fence is dropped, the previous target kept
+//! (`ModeGuided::set_destination` refuses it and the message handler ignores that).
 
 // SET_MODE and REQUEST_DATA_STREAM are deprecated in MAVLink but ArduPilot and pymavlink
 // still use them: the emulator must speak them.
@@ -26,7 +28,7 @@ use crate::autopilot::command::{ack, Command};
 use crate::autopilot::kinematics::Kinematics;
 use crate::autopilot::modes::accepts_guided_targets;
 use crate::autopilot::outbox::{say, Action, ClientId, Dest};
-use crate::autopilot::setpoint::{copter, rover};
+use crate::autopilot::setpoint::{copter, rover, Decoded, Setpoint};
 use crate::autopilot::telemetry;
 
 impl Autopilot {
@@ -94,11 +96,14 @@ impl Autopilot {
                             Err(e) => say(out, MavSeverity::MAV_SEVERITY_WARNING, &e.to_string()),
                         }
                     }
-                    VehicleKind::Copter => {
-                        if let Some(d) = copter::position_target(kin, &origin, sp) {
-                            self.apply(t, kin, d);
-                        }
-                    }
+                    VehicleKind::Copter => match copter::position_target(kin, &origin, sp) {
+                        Some(Decoded {
+                            setpoint: Setpoint::CopterPosition { p, .. },
+                            ..
+                        }) if !self.fence_allows(&p) => {}
+                        Some(d) => self.apply(t, kin, d),
+                        None => {}
+                    },
                 }
             }
             MavMessage::SET_ATTITUDE_TARGET(at) if accepts_guided_targets(self.kind, self.mode) => {

@@ -1,10 +1,11 @@
 //! # One vehicle's autopilot: the state machine of ArduPilot Rover (boat frame) or Copter
 //!
 //! The vehicle's state (mode, arming, readiness, home and EKF origin, the guided target and
-//! its time-out, the GCS failsafe) and its per-step housekeeping ([`Autopilot::tick`]):
-//! booting, the GPS fix and the position estimate, target time-outs, arrivals, the copter's
-//! flight phases and auto-disarm, the failsafe check. Mode changes and target application
-//! live here too, since commands, messages and the failsafe all lead to them.
+//! its time-out, the GCS failsafe and the fence) and its per-step housekeeping
+//! ([`Autopilot::tick`]): booting, the GPS fix and the position estimate, target time-outs,
+//! arrivals, the copter's flight phases and auto-disarm, the failsafe and fence checks. Mode
+//! changes and target application live here too, since commands, messages, the failsafe and
+//! the fence all lead to them.
 //!
 //! Layout:
 //!
@@ -18,6 +19,7 @@
 //!   in `autopilot::setpoint`), MANUAL_CONTROL, parameters, REQUEST_DATA_STREAM, and the
 //!   ground station's heartbeat.
 //! * [`failsafe`]: the GCS failsafe, per vehicle kind.
+//! * [`fence`]: the fence checks and each vehicle's breach response.
 //! * [`demand`]: what the guidance loops run this step, per vehicle kind.
 //!
 //! Behaviour that mirrors ArduPilot (docs/plant-fidelity.md: each behaviour as the firmware
@@ -45,6 +47,7 @@ pub mod commands;
 pub mod copter;
 pub mod demand;
 pub mod failsafe;
+pub mod fence;
 pub mod messages;
 
 use ardupilot::{mode_name, requires_position, VehicleKind};
@@ -56,6 +59,7 @@ use nalgebra::Vector3;
 
 use super::braking::{rover_stopping_point, Stopping, BRAKE_DECEL, COPTER_DECEL_Z};
 use super::config::{LocalOrigin, PlantConfig, ThrottleStick};
+use super::fence::Fence;
 use super::guidance::{Vertical, YawCmd};
 use super::kinematics::Kinematics;
 use super::modes::implemented;
@@ -180,6 +184,9 @@ pub struct Autopilot {
     now: f64,
     gcs: GcsFailsafe,
     gcs_check: Periodic,
+    fence: Fence,
+    fence_update: Periodic,
+    fence_check: Periodic,
     prearm: PrearmReport,
     prearm_check: Periodic,
     ready_after_s: f64,
@@ -219,10 +226,11 @@ impl Autopilot {
             VehicleKind::Rover => ROVER_INITIALISING,
             VehicleKind::Copter => COPTER_STABILIZE,
         };
-        // The firmware's scheduler rates: Copter checks the GCS at 3 Hz, Rover at 10 Hz.
-        let gcs_hz = match kind {
-            VehicleKind::Rover => 10.0,
-            VehicleKind::Copter => 3.0,
+        // The firmware's scheduler rates: Copter checks the GCS at 3 Hz and the fence at
+        // 25 Hz, Rover both at 10 Hz; the fence library updates at 10 Hz.
+        let (gcs_hz, fence_hz) = match kind {
+            VehicleKind::Rover => (10.0, 10.0),
+            VehicleKind::Copter => (3.0, 25.0),
         };
         Self {
             kind,
@@ -255,6 +263,9 @@ impl Autopilot {
             now: 0.0,
             gcs: GcsFailsafe::default(),
             gcs_check: Periodic::every(1.0 / gcs_hz),
+            fence: Fence::default(),
+            fence_update: Periodic::every(0.1),
+            fence_check: Periodic::every(1.0 / fence_hz),
             prearm: PrearmReport {
                 last_display: 0.0,
                 last_passed: true,
@@ -281,7 +292,7 @@ impl Autopilot {
     }
 
     /// Per-step housekeeping at simulated time `t`: readiness, target time-outs, arrivals,
-    /// the copter's flight phases, the GCS failsafe.
+    /// the copter's flight phases, the GCS failsafe and the fence.
     pub fn tick(&mut self, t: f64, kin: &Kinematics, out: &mut Vec<Action>) {
         self.now = t;
         if !self.booted && t >= self.startup_mode_after_s {
@@ -290,17 +301,17 @@ impl Autopilot {
         if !self.gps_fix && t >= self.gps_fix_after_s {
             self.gps_fix = true;
         }
-        let rover_home = self.kind == VehicleKind::Rover && self.rover_home_alt_quirk;
-        if rover_home
+        if self.kind == VehicleKind::Rover
             && self.gps_fix
             && !self.armed
             && self
                 .home_updated_at
                 .is_none_or(|u| t - u >= ROVER_HOME_UPDATE_S)
         {
-            // Rover takes home from the fix on and moves it while disarmed, with the altitude
-            // it reads then: relative to the start until the EKF uses GPS.
-            let alt = if self.ready {
+            // Rover takes home from the fix on and moves it while disarmed (the fence's circle
+            // follows it), with the altitude it reads then: relative to the start until the
+            // EKF uses GPS (the quirk).
+            let alt = if self.ready || !self.rover_home_alt_quirk {
                 self.geo_alt_m + kin.p.z
             } else {
                 kin.p.z
@@ -363,6 +374,12 @@ impl Autopilot {
             self.gcs_failsafe_check(t, kin, out);
         }
         self.rover_radio_check(t, kin, out);
+        if self.fence_update.due(t) {
+            self.fence.update(&self.fence_params());
+        }
+        if self.fence_check.due(t) {
+            self.fence_tick(t, kin, out);
+        }
         if self.prearm_check.due(t) {
             self.prearm_report(t, out);
         }
@@ -483,13 +500,15 @@ impl Autopilot {
             return MavResult::MAV_RESULT_FAILED;
         }
         if self.mode != mode {
-            self.enter_mode(mode, kin);
+            self.enter_mode(mode, kin, out);
         }
         MavResult::MAV_RESULT_ACCEPTED
     }
 
-    /// Enters `mode` (a change): each mode starts where the vehicle stops.
-    fn enter_mode(&mut self, mode: u32, kin: &Kinematics) {
+    /// Enters `mode` (a change): each mode starts where the vehicle stops; a change while a
+    /// fence is breached starts the fence's manual recovery (Rover always, Copter unless
+    /// FENCE_ACTION is report-only).
+    fn enter_mode(&mut self, mode: u32, kin: &Kinematics, out: &mut Vec<Action>) {
         self.mode = mode;
         self.expiry = None;
         self.anchor = Some(kin.p);
@@ -527,9 +546,17 @@ impl Autopilot {
                 }
             }
         }
+        let recovery = self.kind == VehicleKind::Rover || self.fence_params().action != 0;
+        if recovery && self.fence.manual_recovery_start(now) {
+            say(
+                out,
+                MavSeverity::MAV_SEVERITY_INFO,
+                "Manual recovery started",
+            );
+        }
     }
 
-    /// A mode change the vehicle makes itself (the failsafe): the same checks as a
+    /// A mode change the vehicle makes itself (failsafe, fence): the same checks as a
     /// commanded one; whether it took.
     fn set_mode_internal(&mut self, mode: u32, kin: &Kinematics, out: &mut Vec<Action>) -> bool {
         implemented(self.kind, mode)
