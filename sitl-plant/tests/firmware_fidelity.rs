@@ -796,6 +796,7 @@ async fn failsafe_fence_and_pilot_parameters_read_ardupilots_defaults_and_a_set_
         ("DISARM_DELAY", 10.0, I8),
         ("RTL_ALT", 1500.0, I32),
         ("LAND_SPEED", 50.0, I16),
+        ("WPNAV_SPEED", 1000.0, R),
     ];
     let boat_only = [
         ("FS_OPTIONS", 0.0, I32),

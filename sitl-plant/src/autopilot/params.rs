@@ -90,7 +90,7 @@ impl Params {
                 p("DISARM_DELAY", 10.0, I8),
                 p("GUID_OPTIONS", 0.0, I),
                 p("GUID_TIMEOUT", 3.0, R),
-                p("WPNAV_SPEED", 500.0, R),
+                p("WPNAV_SPEED", 1000.0, R),
                 p("WPNAV_SPEED_UP", 250.0, R),
                 p("WPNAV_SPEED_DN", 150.0, R),
                 p("WPNAV_ACCEL", 250.0, R),

@@ -320,7 +320,7 @@ impl Plant {
                         let lim = CopterLimits {
                             thrust_max: ap.thrust_max(),
                             tilt_max: (ap.params.get("ANGLE_MAX", 3000.0) / 100.0).to_radians(),
-                            speed_xy: ap.params.get("WPNAV_SPEED", 500.0) / 100.0,
+                            speed_xy: ap.params.get("WPNAV_SPEED", 1000.0) / 100.0,
                             speed_up: ap.params.get("WPNAV_SPEED_UP", 250.0) / 100.0,
                             speed_down: ap.params.get("WPNAV_SPEED_DN", 150.0) / 100.0,
                             accel_xy: ap.accel_xy_max(),
