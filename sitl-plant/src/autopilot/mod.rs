@@ -30,30 +30,40 @@
 //! * [`params`]: the emulated parameters (GUID_OPTIONS, WP_SPEED, ...).
 //! * [`modes`]: which of the firmware's modes the plant implements, which take guided
 //!   targets.
+//! * [`braking`]: how each firmware brings its vehicle to a stop (the copter's stopping
+//!   reference, the boat's stopping point).
+//! * [`fence`]: the geofence library's state and checks (circle, altitude limits, breaches,
+//!   pre-arm).
 //! * [`kinematics`]: what the autopilot sees of its vehicle.
 //! * [`outbox`]: what an autopilot wants sent, and to whom.
 //! * [`command`]: COMMAND_LONG / COMMAND_INT decoding and the COMMAND_ACK.
 //! * [`setpoint`]: guided and manual targets decoded like each firmware reads them, per
 //!   vehicle kind ([`setpoint::rover`], [`setpoint::copter`]).
 //! * [`vehicle`]: per-vehicle autopilot state machine; its [`vehicle::commands`] (command
-//!   execution), [`vehicle::messages`] (SET_MODE, targets, parameters, stream requests) and
-//!   [`vehicle::demand`] (what the loops run, per vehicle kind).
+//!   execution, pre-arm checks), [`vehicle::messages`] (SET_MODE, targets, parameters,
+//!   stream requests, the ground station's heartbeat), [`vehicle::copter`] (the copter's
+//!   flight phases), [`vehicle::failsafe`] (the GCS failsafe), [`vehicle::fence`] (breach
+//!   responses) and [`vehicle::demand`] (what the loops run, per vehicle kind).
 //! * [`guidance`]: the autopilot's inner loops (boat speed/heading, copter pos/vel/att).
 //! * [`telemetry`]: streams, intervals and message construction.
 //! * [`plant`]: the world plus every autopilot on one simulated clock (synchronous).
 //! * [`client`]: [`PlantClient`], driving a running plant from other tasks.
 //! * [`server`]: TCP/UDP endpoints and the simulation task ([`spawn_plant`]).
+//! * [`connection`]: one client connection: its link view and the TCP and UDP tasks.
 //! * [`control`]: the optional JSON-lines control socket (status, lock-step, faults).
 //!
-//! Module dependencies go one way: `server` -> {`control`, `client`} -> `plant` ->
-//! {`vehicle`, `telemetry`, `guidance`} -> the decoders and facts below them.
+//! Module dependencies go one way: `server` -> {`connection`, `control`, `client`} ->
+//! `plant` -> {`vehicle`, `telemetry`, `guidance`} -> the decoders and facts below them.
 
 pub mod axes;
+pub mod braking;
 pub mod client;
 pub mod clock;
 pub mod command;
 pub mod config;
+pub mod connection;
 pub mod control;
+pub mod fence;
 pub mod guidance;
 pub mod impair;
 pub mod kinematics;
@@ -68,6 +78,6 @@ pub mod telemetry;
 pub mod vehicle;
 
 pub use ardupilot::VehicleKind;
-pub use config::{InstanceSigning, LocalOrigin, PlantConfig};
+pub use config::{InstanceSigning, LocalOrigin, PlantConfig, ThrottleStick};
 pub use plant::{Plant, VehicleStatus};
 pub use server::{spawn_plant, PlantClient, PlantError, PlantHandle};

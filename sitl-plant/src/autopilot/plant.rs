@@ -226,6 +226,9 @@ impl Plant {
             geo: &self.geo,
             actuator_fault: self.actuator_fault(v),
             throttle,
+            rc_throttle_pwm: ap.rc_throttle_pwm(),
+            critical: ap.critical(),
+            fence: ap.fence_report(),
         }
     }
 
@@ -317,10 +320,10 @@ impl Plant {
                         let lim = CopterLimits {
                             thrust_max: ap.thrust_max(),
                             tilt_max: (ap.params.get("ANGLE_MAX", 3000.0) / 100.0).to_radians(),
-                            speed_xy: ap.params.get("WPNAV_SPEED", 500.0) / 100.0,
+                            speed_xy: ap.params.get("WPNAV_SPEED", 1000.0) / 100.0,
                             speed_up: ap.params.get("WPNAV_SPEED_UP", 250.0) / 100.0,
                             speed_down: ap.params.get("WPNAV_SPEED_DN", 150.0) / 100.0,
-                            accel_xy: 5.0,
+                            accel_xy: ap.accel_xy_max(),
                             yaw_rate_max: 1.5,
                         };
                         let input = ctrl.step(&uav.measurement(), &uav.params, d, &lim, dt);

@@ -7,6 +7,11 @@
 //! `GCS_MAVLINK::handle_timesync` does: tc1 = the vehicle's time since boot in ns, the clock
 //! of its `time_boot_ms`, taken on arrival; ts1 echoed; to the requester only, so the answer
 //! goes back through the link's impairment). Messages for another system are ignored.
+//!
+//! A HEARTBEAT, an RC_CHANNELS_OVERRIDE or a MANUAL_CONTROL for this vehicle from system
+//! MAV_GCS_SYSID tells the GCS failsafe that the ground station is there; nothing else does.
+//! A Copter position target outside an enabled fence is dropped, the previous target kept
+//! (`ModeGuided::set_destination` refuses it and the message handler ignores that).
 
 // SET_MODE and REQUEST_DATA_STREAM are deprecated in MAVLink but ArduPilot and pymavlink
 // still use them: the emulator must speak them.
@@ -23,7 +28,7 @@ use crate::autopilot::command::{ack, Command};
 use crate::autopilot::kinematics::Kinematics;
 use crate::autopilot::modes::accepts_guided_targets;
 use crate::autopilot::outbox::{say, Action, ClientId, Dest};
-use crate::autopilot::setpoint::{copter, rover};
+use crate::autopilot::setpoint::{copter, rover, Decoded, Setpoint};
 use crate::autopilot::telemetry;
 
 impl Autopilot {
@@ -37,10 +42,20 @@ impl Autopilot {
         msg: &MavMessage,
         out: &mut Vec<Action>,
     ) {
+        self.now = t;
         if let Some(target) = mavlink::Message::target_system_id(msg) {
             if target != 0 && target != self.sysid {
                 return;
             }
+        }
+        let from_gcs = header.system_id == self.params.get("MAV_GCS_SYSID", 255.0) as u32;
+        let seen = match msg {
+            MavMessage::HEARTBEAT(_) | MavMessage::RC_CHANNELS_OVERRIDE(_) => from_gcs,
+            MavMessage::MANUAL_CONTROL(mc) => from_gcs && mc.target == self.sysid,
+            _ => false,
+        };
+        if seen {
+            self.gcs_seen(t);
         }
         match msg {
             MavMessage::COMMAND_LONG(c) => {
@@ -76,16 +91,19 @@ impl Autopilot {
                     VehicleKind::Rover => {
                         let speed_max = self.params.get("WP_SPEED", 3.0);
                         match rover::position_target(kin, &origin, sp, speed_max) {
-                            Ok(Some(d)) => self.apply(t, d),
+                            Ok(Some(d)) => self.apply(t, kin, d),
                             Ok(None) => {}
                             Err(e) => say(out, MavSeverity::MAV_SEVERITY_WARNING, &e.to_string()),
                         }
                     }
-                    VehicleKind::Copter => {
-                        if let Some(d) = copter::position_target(kin, &origin, sp) {
-                            self.apply(t, d);
-                        }
-                    }
+                    VehicleKind::Copter => match copter::position_target(kin, &origin, sp) {
+                        Some(Decoded {
+                            setpoint: Setpoint::CopterPosition { p, .. },
+                            ..
+                        }) if !self.fence_allows(&p) => {}
+                        Some(d) => self.apply(t, kin, d),
+                        None => {}
+                    },
                 }
             }
             MavMessage::SET_ATTITUDE_TARGET(at) if accepts_guided_targets(self.kind, self.mode) => {
@@ -94,7 +112,7 @@ impl Autopilot {
                     VehicleKind::Copter => copter::attitude_target(&self.params, at),
                 };
                 if let Some(d) = decoded {
-                    self.apply(t, d);
+                    self.apply(t, kin, d);
                 }
             }
             MavMessage::MANUAL_CONTROL(mc)
@@ -103,7 +121,7 @@ impl Autopilot {
                     && self.mode == ROVER_MANUAL =>
             {
                 let d = rover::manual_control(&self.tau_max, mc);
-                self.apply(t, d);
+                self.apply(t, kin, d);
             }
             MavMessage::PARAM_SET(ps) => {
                 let name = ps.param_id.to_str().unwrap_or("").to_owned();
