@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs everything a fresh machine needs for the tests (idempotent):
 #   * Debian's chromium and chromium-driver (the dashboard's browser test),
-#   * a Python venv at .venv with pymavlink and pytest (tests/python/requirements.txt),
+#   * a Python venv at .venv with pymavlink and pytest (tests/python/requirements.txt) and
+#     numpy for the Python reference of scripts/speed-vs-python.sh
+#     (scripts/reference/requirements.txt),
 #   * the Rust crates (cargo fetch).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,9 +18,9 @@ if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; the
   fi
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink, pytest, schemathesis" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink, pytest, schemathesis, numpy" 2>/dev/null; then
   python3 -m venv .venv
-  .venv/bin/pip install -q -r tests/python/requirements.txt
+  .venv/bin/pip install -q -r tests/python/requirements.txt -r scripts/reference/requirements.txt
 fi
 
 cargo fetch --locked -q
