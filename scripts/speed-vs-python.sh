@@ -18,7 +18,7 @@
 #                cases of the Monte-Carlo sections: improved, cases 1-3 cycling), every core
 #
 # Each command is timed by hyperfine (one run per call, no shell) when it is installed,
-# else by this script's own loop (wall clock from time.perf_counter, CPU from the child's
+# else (or with NO_HYPERFINE=1) by this script's own loop (wall clock from time.perf_counter, CPU from the child's
 # rusage). It prints, per command, the median and min-max of the wall time and of the CPU
 # time (user + system), per process and per 30-s run (a Monte-Carlo process's time over
 # MC_RUNS), the load average sampled around every run, and the ratio of the Python's median
@@ -49,6 +49,7 @@ SCRATCH="$(mktemp -d)"
 trap 'rm -rf "$SCRATCH"' EXIT
 
 HYPERFINE="$(command -v hyperfine || true)"
+[ -z "${NO_HYPERFINE:-}" ] || HYPERFINE=""
 
 exec "$PY" - "$PY" "$BRIDGE" "$REPS" "$MC_RUNS" "$OUT" "$SCRATCH" "$HYPERFINE" <<'EOF'
 import json
