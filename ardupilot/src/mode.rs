@@ -78,6 +78,7 @@ pub const ROVER_GUIDED: Mode = Mode::rover(RoverMode::ROVER_MODE_GUIDED, "GUIDED
 pub const COPTER_GUIDED: Mode = Mode::copter(CopterMode::COPTER_MODE_GUIDED, "GUIDED");
 pub const COPTER_LOITER: Mode = Mode::copter(CopterMode::COPTER_MODE_LOITER, "LOITER");
 pub const COPTER_LAND: Mode = Mode::copter(CopterMode::COPTER_MODE_LAND, "LAND");
+pub const COPTER_BRAKE: Mode = Mode::copter(CopterMode::COPTER_MODE_BRAKE, "BRAKE");
 pub const COPTER_RTL: Mode = Mode::copter(CopterMode::COPTER_MODE_RTL, "RTL");
 
 /// The name of custom mode `m` of a vehicle of `kind`, as the dialect spells it

@@ -37,6 +37,9 @@ pub const MASK_VELOCITY: u16 = 0x0DC7;
 pub const MASK_COPTER_VELOCITY_YAW: u16 = 0x09C7;
 /// SET_ATTITUDE_TARGET: ignore the three body rates (quaternion + thrust).
 pub const MASK_ATTITUDE: u8 = 0x07;
+/// SET_POSITION_TARGET type mask: position and yaw used; velocity, acceleration and yaw
+/// rate ignored (bits 3-8 and 11).
+pub const MASK_POSITION_YAW: u16 = 0x09F8;
 
 fn finite_or_zero(x: f64) -> f32 {
     if x.is_finite() {
@@ -148,6 +151,24 @@ pub fn usv_velocity_command(
 pub fn uav_velocity(target: u8, time_boot_ms: u32, v_up: &Vector3<f64>) -> MavMessage {
     let v = crate::geo::up_to_ned(v_up);
     velocity_target(target, time_boot_ms, v, 0.0, 0.0, MASK_VELOCITY)
+}
+
+/// A hold: SET_POSITION_TARGET_LOCAL_NED with the position `ned` (the vehicle's own local
+/// NED, m) and the yaw (rad) only; velocities, accelerations and the yaw rate ignored.
+/// ArduCopter GUIDED holds such a target indefinitely (no GUID_TIMEOUT for positions).
+pub fn position_target(target: u8, time_boot_ms: u32, ned: [f32; 3], yaw: f32) -> MavMessage {
+    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms,
+        x: ned[0],
+        y: ned[1],
+        z: ned[2],
+        yaw,
+        type_mask: PositionTargetTypemask::from_bits_truncate(MASK_POSITION_YAW),
+        target_system: target,
+        target_component: AUTOPILOT,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        ..Default::default()
+    })
 }
 
 /// SET_POSITION_TARGET_LOCAL_NED in LOCAL_NED; what `mask` ignores is sent as zero anyway.

@@ -90,6 +90,10 @@ pub enum ControlEvent {
     Running { resume: bool },
     /// A live formation change.
     Formation { formation: FormationDef },
+    /// A boat (lost) left the formation; the others go on.
+    Left { sysid: u8 },
+    /// A boat back in the formation from the offset `at` (the formation's axes), to its slot.
+    Rejoined { sysid: u8, at: [f64; 2] },
     /// A control tick; `stale` is the failsafe's verdict (the tick paused).
     Tick { stale: Option<String> },
     /// The second line of segment `index` (from 1) of a rotated recording: the events
@@ -375,7 +379,11 @@ impl Carry {
                 }
             }
             ControlEvent::Running { resume } => self.running = Some(*resume),
-            ControlEvent::Tick { .. } | ControlEvent::Segment { .. } => {}
+            // A later segment's controller starts with every boat in the formation.
+            ControlEvent::Tick { .. }
+            | ControlEvent::Segment { .. }
+            | ControlEvent::Left { .. }
+            | ControlEvent::Rejoined { .. } => {}
         }
     }
 

@@ -393,6 +393,16 @@ fn replay_traced(
                     c.set_formation(formation).map_err(anyhow::Error::msg)?;
                 }
             }
+            ControlEvent::Left { sysid } => {
+                if let Some(c) = control.as_mut() {
+                    c.leave(*sysid);
+                }
+            }
+            ControlEvent::Rejoined { sysid, at } => {
+                if let Some(c) = control.as_mut() {
+                    c.rejoin_at(*sysid, *at).map_err(anyhow::Error::msg)?;
+                }
+            }
             ControlEvent::Tick { stale } => {
                 let Some(c) = control.as_mut() else {
                     bail!("a tick before any mission");

@@ -83,6 +83,7 @@ fn status(simulated: bool) -> Status {
         simulated,
         pending: Vec::new(),
         gcs_refused: 0,
+        formation: Default::default(),
     }
 }
 

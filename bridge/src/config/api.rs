@@ -87,7 +87,8 @@ impl fmt::Debug for ApiConfig {
 pub struct Limits {
     /// Largest |offset| of a USV or of the UAV from the formation centre (m).
     pub max_offset_m: f64,
-    /// Two USV offsets closer than this are the same point (m).
+    /// The least minimum separation a formation may ask for (m): below it two boats are
+    /// the same point.
     pub min_separation_m: f64,
     /// Highest UAV altitude above the mission origin (m); the lowest is > 0.
     pub max_altitude_m: f64,

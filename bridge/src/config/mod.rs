@@ -25,8 +25,8 @@ mod vehicles;
 
 pub use api::{ApiConfig, Limits};
 pub use safety::{
-    FailsafeConfig, FenceAction, GeofenceConfig, StopConfig, TimeoutConfig, UavBreach, UavStop,
-    UsvStop,
+    FailsafeConfig, FenceAction, GeofenceConfig, GroundStationLoss, OnLost, StopConfig,
+    TimeoutConfig, UavBreach, UavGcsLoss, UavStop, UsvGcsLoss, UsvStop,
 };
 pub use vehicles::{GcsConfig, StreamConfig, VehicleConfig};
 

@@ -72,6 +72,89 @@ pub struct FailsafeConfig {
     pub uav_max_speed_m_s: f64,
     /// What the copter does on a geofence or divergence breach (the boats HOLD).
     pub uav_breach: UavBreach,
+    /// A pilot with an RC transmitter stands by the copter: its holds may be LOITER (whose
+    /// climb rate is the pilot's throttle stick). Without one (the default) LOITER would
+    /// take the stick at its bottom and descend until the copter lands and disarms itself,
+    /// so a hold keeps the copter in GUIDED on a position target.
+    pub rc_pilot: bool,
+    /// The divergence guard judges a vehicle once its tracking error has been within this
+    /// (m) in the run: before that it is still forming up, not diverging.
+    pub formed_m: f64,
+    /// A boat lost while the mission runs: hold the mission (every vehicle to its hold), or
+    /// continue with the boats left (the next boat in formation order leads if the leader
+    /// is lost, the copter centres on those left; the lost boat rejoins its slot when it is
+    /// back). A lost copter always holds.
+    pub on_lost: OnLost,
+    /// What each vehicle's own autopilot does if it hears no ground station (the bridge
+    /// gone): set on the vehicles when the mission is prepared, given back when it stops.
+    pub on_ground_station_loss: GroundStationLoss,
+}
+
+/// What the mission does when a boat is lost while it runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum OnLost {
+    /// Every vehicle to its hold; the operator resumes once the boat is back.
+    #[default]
+    Hold,
+    /// The others go on; the boat rejoins when it is back.
+    Continue,
+}
+
+/// The vehicles' own GCS failsafe (`[failsafe] on_ground_station_loss`): what each does
+/// when it hears no heartbeat of the bridge for `timeout_s` (ArduPilot's FS_GCS_ENABLE,
+/// FS_GCS_TIMEOUT; Rover's FS_ACTION).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GroundStationLoss {
+    pub usv: UsvGcsLoss,
+    pub uav: UavGcsLoss,
+    /// FS_GCS_TIMEOUT (s, 2..=120).
+    pub timeout_s: f64,
+}
+
+impl Default for GroundStationLoss {
+    fn default() -> Self {
+        Self {
+            usv: UsvGcsLoss::Hold,
+            uav: UavGcsLoss::Rtl,
+            timeout_s: 5.0,
+        }
+    }
+}
+
+/// A boat's own action on losing the ground station.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UsvGcsLoss {
+    /// HOLD: the motors stop where the boat is (FS_ACTION 2). It drifts, but a boat whose
+    /// ground station is gone does not drive into its neighbours or the shore on a course
+    /// nobody watches.
+    #[default]
+    Hold,
+    /// LOITER: it keeps station on its own (FS_ACTION 6).
+    Loiter,
+    /// RTL: back to where it was armed (FS_ACTION 1).
+    Rtl,
+    /// Leave the vehicle's own setting as it is.
+    None,
+}
+
+/// The copter's own action on losing the ground station.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UavGcsLoss {
+    /// RTL: climb to RTL_ALT, fly to where it took off and land (FS_GCS_ENABLE 1). A copter
+    /// cannot hover until someone comes back (its battery), and over water the launch point
+    /// is the one place known to be safe to land.
+    #[default]
+    Rtl,
+    /// LAND where it is (FS_GCS_ENABLE 5).
+    Land,
+    /// BRAKE, holding position until commanded (FS_GCS_ENABLE 7, "Brake or Land").
+    Brake,
+    /// Leave the vehicle's own setting as it is.
+    None,
 }
 
 impl Default for FailsafeConfig {
@@ -86,6 +169,10 @@ impl Default for FailsafeConfig {
             usv_max_speed_m_s: 5.0,
             uav_max_speed_m_s: 12.0,
             uav_breach: UavBreach::default(),
+            rc_pilot: false,
+            formed_m: 1.0,
+            on_lost: OnLost::default(),
+            on_ground_station_loss: GroundStationLoss::default(),
         }
     }
 }
@@ -94,8 +181,13 @@ impl Default for FailsafeConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum UavBreach {
-    /// LOITER: the autopilot holds its position (ArduCopter's own loops, not the law's).
+    /// GUIDED on a position target where it is: the autopilot holds position and altitude
+    /// with nobody at the sticks.
     #[default]
+    Hold,
+    /// BRAKE: stop and hold position and altitude (no pilot input either).
+    Brake,
+    /// LOITER: only with `rc_pilot` (its climb rate is the pilot's throttle stick).
     Loiter,
     /// RTL: back to its launch point, and land there.
     Rtl,
@@ -125,6 +217,12 @@ pub struct GeofenceConfig {
     /// (the default): never; it drops the vehicle, so only whoever owns the airspace below
     /// should turn it on. 0 terminates at the fence.
     pub terminate_beyond_m: Option<f64>,
+    /// Give the fence to the vehicles too (FENCE_* parameters, set when the mission is
+    /// prepared, given back when it stops), so that their autopilots keep it with the
+    /// bridge gone: a circle of twice `radius_m` about each vehicle's home (which contains
+    /// the bridge's circle for any vehicle armed inside it) and, on the copter, `ceiling_m`
+    /// plus FENCE_MARGIN. The bridge's own fence is met first.
+    pub firmware: bool,
 }
 
 impl Default for GeofenceConfig {
@@ -136,6 +234,7 @@ impl Default for GeofenceConfig {
             action: FenceAction::default(),
             give_up_m: 100.0,
             terminate_beyond_m: None,
+            firmware: true,
         }
     }
 }

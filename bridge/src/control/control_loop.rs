@@ -217,6 +217,73 @@ impl ControlLoop {
         }
     }
 
+    /// Boat `sysid` leaves the formation (lost): the others go on without it.
+    pub fn leave(&mut self, sysid: u8) {
+        if let Some(i) = self.roles.usvs.iter().position(|s| *s == sysid) {
+            self.formation.leave(i);
+        }
+    }
+
+    /// Whether the formation can go on without boat `sysid`: it is a boat, and another boat
+    /// is still in the formation.
+    pub fn can_continue_without(&self, sysid: u8) -> bool {
+        let Some(i) = self.roles.usvs.iter().position(|s| *s == sysid) else {
+            return false;
+        };
+        self.formation
+            .active()
+            .iter()
+            .enumerate()
+            .any(|(k, a)| *a && k != i)
+    }
+
+    /// Boat `sysid` is back: it rejoins its slot from where it is now (its position in `reg`
+    /// against the acting leader's). Returns the offset it rejoined from, for the record.
+    pub fn rejoin(&mut self, sysid: u8, reg: &Registry) -> Result<[f64; 2], ConfigError> {
+        let leader = self
+            .formation
+            .acting_leader()
+            .and_then(|l| self.roles.usvs.get(l))
+            .and_then(|id| reg.snapshot_usv(*id));
+        let boat = reg.snapshot_usv(sysid);
+        let (Some(leader), Some(boat)) = (leader, boat) else {
+            return Err(ConfigError::Invalid(format!(
+                "boat {sysid} or the leader has no position"
+            )));
+        };
+        let at = self
+            .formation
+            .offset_of(boat.position(), leader.position())
+            .ok_or_else(|| ConfigError::Invalid("no boat leads".into()))?;
+        self.rejoin_at(sysid, [at.x, at.y])?;
+        Ok([at.x, at.y])
+    }
+
+    /// Boat `sysid` rejoins its slot from the offset `at` (a replay of [`Self::rejoin`]).
+    pub fn rejoin_at(&mut self, sysid: u8, at: [f64; 2]) -> Result<(), ConfigError> {
+        let i = self
+            .roles
+            .usvs
+            .iter()
+            .position(|s| *s == sysid)
+            .ok_or_else(|| ConfigError::Invalid(format!("no boat {sysid}")))?;
+        self.formation.rejoin(i, Vector2::from(at))
+    }
+
+    /// Whether a transition (a formation change, the forming up, a rejoin) is under way.
+    pub fn in_transition(&self) -> bool {
+        self.formation.transition().is_some()
+    }
+
+    /// The boats in the formation (formation order) and the one that leads.
+    pub fn members(&self) -> (&[bool], Option<u8>) {
+        let lead = self
+            .formation
+            .acting_leader()
+            .and_then(|l| self.roles.usvs.get(l).copied());
+        (self.formation.active(), lead)
+    }
+
     /// A live formation change: the controller keeps its states; the UAV's funnel restarts
     /// from the new error (`Formation::set_formation`), with the formation's slew.
     pub fn set_formation(&mut self, def: &FormationDef) -> Result<(), ConfigError> {

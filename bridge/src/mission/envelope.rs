@@ -4,8 +4,10 @@
 //! * geofence (`[geofence]`): horizontal distance from the mission plane's origin within
 //!   `radius_m`, height above the vehicle's own origin below `ceiling_m`;
 //! * divergence guard (`[failsafe]`): the controller's tracking error (a boat's formation
-//!   error |e_p|, the copter's |e|) within its bound once it has been within it since the run
-//!   began; the copter's funnel width within the same bound once it has been (re-anchored
+//!   error |e_p|, the copter's |e|) within its bound once the vehicle has formed up (its
+//!   error within `formed_m`) in the run (a boat's error is from its slot as it moves, along
+//!   a formation change too: the guard judges the transition, not the final slot); a boat
+//!   out of the formation (lost, rejoining) is not judged; the copter's funnel width within the same bound once it has been (re-anchored
 //!   around a growing error, the funnel would keep any error "inside"); no more than
 //!   `max_reanchors` funnel re-anchors within `reanchor_window_s`; the speed within the
 //!   vehicle's bound.
@@ -29,7 +31,8 @@ pub struct Guard {
     /// The control steps taken when the run began: the controller's status counts only
     /// after a step of this run.
     ticks_at_entry: u64,
-    /// Per boat (formation order): its error has been within the bound in this run.
+    /// The boats in formation order, with whether each has formed up in this run.
+    usvs: Vec<u8>,
     usv_inside: Vec<bool>,
     uav_inside: bool,
     /// The copter's funnel has been within its error bound in this run.
@@ -47,23 +50,34 @@ fn violation(sysid: u8, what: &str, message: String) -> Violation {
 }
 
 impl Guard {
-    /// A guard for a run of `usvs` boats starting after `ticks` control steps.
-    pub fn new(usvs: usize, ticks: u64) -> Self {
+    /// A guard for a run of the boats `usvs` (formation order) starting after `ticks` control
+    /// steps.
+    pub fn new(usvs: &[u8], ticks: u64) -> Self {
         Self {
             ticks_at_entry: ticks,
-            usv_inside: vec![false; usvs],
+            usvs: usvs.to_vec(),
+            usv_inside: vec![false; usvs.len()],
             uav_inside: false,
             funnel_inside: false,
             reanchors: VecDeque::new(),
         }
     }
 
+    /// Boat `sysid` rejoined the formation: judged again once it has formed up.
+    pub fn rejoined(&mut self, sysid: u8) {
+        if let Some(i) = self.usvs.iter().position(|s| *s == sysid) {
+            self.usv_inside[i] = false;
+        }
+    }
+
     /// The first breach of the envelope, if any: the registry's latest positions and
-    /// velocities, and the controller's `status` after `ticks` steps.
+    /// velocities, and the controller's `status` after `ticks` steps; the boats `out` of the
+    /// formation are not judged on their error.
     #[allow(clippy::too_many_arguments)] // one call per housekeeping tick; a struct would only rename them
     pub fn check(
         &mut self,
         roles: &Roles,
+        out: &[u8],
         reg: &Registry,
         status: &FormationStatus,
         ticks: u64,
@@ -83,19 +97,21 @@ impl Guard {
             return None;
         }
         for (i, &sysid) in roles.usvs.iter().enumerate() {
-            if !roles.commands(sysid) {
+            if !roles.commands(sysid) || out.contains(&sysid) {
                 continue;
             }
             let (Some(s), Some(inside)) = (status.usvs.get(i), self.usv_inside.get_mut(i)) else {
                 continue;
             };
-            if let Some(v) = error(sysid, s.e_p.norm(), fs.usv_max_error_m, inside) {
+            let bounds = (fs.formed_m, fs.usv_max_error_m);
+            if let Some(v) = error(sysid, s.e_p.norm(), bounds, inside) {
                 return Some(v);
             }
         }
         let sysid = roles.uav?;
         let u = &status.uav;
-        if let Some(v) = error(sysid, u.e.norm(), fs.uav_max_error_m, &mut self.uav_inside) {
+        let bounds = (fs.formed_m, fs.uav_max_error_m);
+        if let Some(v) = error(sysid, u.e.norm(), bounds, &mut self.uav_inside) {
             return Some(v);
         }
         // A funnel re-anchored wider and wider keeps any error "inside": its width is held
@@ -137,8 +153,10 @@ impl Guard {
     }
 }
 
-/// A tracking error beyond `bound` once it has been within it (`inside`).
-fn error(sysid: u8, e: f64, bound: f64, inside: &mut bool) -> Option<Violation> {
+/// A tracking error beyond `bound` once the vehicle has formed up (`inside`: its error has
+/// been within `formed`). `bounds` = (formed, bound).
+fn error(sysid: u8, e: f64, bounds: (f64, f64), inside: &mut bool) -> Option<Violation> {
+    let (formed, bound) = bounds;
     if !e.is_finite() {
         return Some(violation(
             sysid,
@@ -146,8 +164,8 @@ fn error(sysid: u8, e: f64, bound: f64, inside: &mut bool) -> Option<Violation> 
             "tracking error not finite".into(),
         ));
     }
+    *inside |= e <= formed;
     if e <= bound {
-        *inside = true;
         return None;
     }
     (*inside).then(|| {
@@ -262,23 +280,32 @@ mod tests {
         };
         let fence = GeofenceConfig::default();
         let reg = registry();
-        let mut g = Guard::new(1, 10);
+        let mut g = Guard::new(&[1], 10);
         let now = Instant::now();
         // The status before a step of this run is not looked at.
         let far = status(100.0, 0.0, 0);
-        assert_eq!(g.check(&roles(), &reg, &far, 10, &fence, &fs, now), None);
+        assert_eq!(
+            g.check(&roles(), &[], &reg, &far, 10, &fence, &fs, now),
+            None
+        );
         // Converging from far: not a divergence.
-        assert_eq!(g.check(&roles(), &reg, &far, 11, &fence, &fs, now), None);
+        assert_eq!(
+            g.check(&roles(), &[], &reg, &far, 11, &fence, &fs, now),
+            None
+        );
         let ok = status(1.0, 0.5, 0);
-        assert_eq!(g.check(&roles(), &reg, &ok, 12, &fence, &fs, now), None);
+        assert_eq!(
+            g.check(&roles(), &[], &reg, &ok, 12, &fence, &fs, now),
+            None
+        );
         let away = status(1.0, fs.uav_max_error_m + 1.0, 0);
         let v = g
-            .check(&roles(), &reg, &away, 13, &fence, &fs, now)
+            .check(&roles(), &[], &reg, &away, 13, &fence, &fs, now)
             .unwrap();
         assert_eq!(v.id, "vehicle.5.error");
         let bound = format!("beyond the bound {:.1} m", fs.uav_max_error_m);
         assert!(v.message.contains(&bound), "{}", v.message);
-        let mut g = Guard::new(1, 0);
+        let mut g = Guard::new(&[1], 0);
         let mut t = now;
         // Re-anchors at 1 Hz: within the window's count, then beyond it.
         let mut got = None;
@@ -286,6 +313,7 @@ mod tests {
             t += Duration::from_millis(500);
             got = g.check(
                 &roles(),
+                &[],
                 &reg,
                 &status(1.0, 0.5, k / 2),
                 1 + k,
@@ -313,9 +341,11 @@ mod tests {
             p: Vector3::new(0.0, 0.0, -(fence.ceiling_m + 5.0)),
             v: Vector3::zeros(),
         });
-        let mut g = Guard::new(1, 0);
+        let mut g = Guard::new(&[1], 0);
         let ok = status(0.0, 0.0, 0);
-        let v = g.check(&roles(), &reg, &ok, 0, &fence, &fs, now).unwrap();
+        let v = g
+            .check(&roles(), &[], &reg, &ok, 0, &fence, &fs, now)
+            .unwrap();
         assert_eq!(v.id, "vehicle.5.ceiling");
         assert!(v.message.contains("ceiling 30.0 m"), "{}", v.message);
         let c = reg.get_mut(5).unwrap();
@@ -324,7 +354,9 @@ mod tests {
             p: Vector3::zeros(),
             v: Vector3::new(0.0, 0.0, 80.0),
         });
-        let v = g.check(&roles(), &reg, &ok, 0, &fence, &fs, now).unwrap();
+        let v = g
+            .check(&roles(), &[], &reg, &ok, 0, &fence, &fs, now)
+            .unwrap();
         assert_eq!(v.id, "vehicle.5.speed");
         assert!(v.message.contains("80.0 m/s"), "{}", v.message);
     }

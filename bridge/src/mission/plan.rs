@@ -2,7 +2,10 @@
 //! external leader only watched) and, from their actuation profiles and `[stop]`, the steps
 //! that prepare, hold and stop each one, and what each must stay while running.
 
-use crate::config::{Config, StopConfig, UavBreach, UavStop, UsvStop};
+use crate::config::{
+    Config, GeofenceConfig, GroundStationLoss, StopConfig, UavBreach, UavGcsLoss, UavStop,
+    UsvGcsLoss, UsvStop,
+};
 use crate::firmware::{self, Mode};
 use crate::geo::MissionPlane;
 use crate::mission::prepare::{airborne, Job, Step};
@@ -50,7 +53,22 @@ pub struct Plan {
     pub stop: StopConfig,
     /// What the copter does on a breach of its flight envelope (`failsafe.uav_breach`).
     pub uav_breach: UavBreach,
+    /// An RC pilot stands by the copter (`failsafe.rc_pilot`): its holds may be LOITER.
+    pub rc_pilot: bool,
+    /// The vehicles' own failsafe on losing the bridge (`failsafe.on_ground_station_loss`).
+    pub gcs_loss: GroundStationLoss,
+    /// The geofence, given to the vehicles when `firmware` says so.
+    pub fence: GeofenceConfig,
 }
+
+/// ArduPilot's FENCE_TYPE bits: the altitude ceiling and the circle about home.
+const FENCE_ALT_MAX: f32 = 1.0;
+const FENCE_CIRCLE: f32 = 2.0;
+/// FENCE_RADIUS and FENCE_ALT_MAX's ranges (m).
+const FENCE_RADIUS_RANGE: (f64, f64) = (30.0, 10_000.0);
+const FENCE_ALT_RANGE: (f64, f64) = (10.0, 1000.0);
+/// FENCE_MARGIN's default (m): the copter's ceiling is this above the bridge's.
+const FENCE_MARGIN_M: f64 = 2.0;
 
 impl Plan {
     /// The mode vehicle `sysid` is flown in, or none for an external leader.
@@ -68,6 +86,11 @@ impl Plan {
         let Some(mode) = self.control_mode(sysid) else {
             return steps;
         };
+        steps.extend(
+            self.failsafe_params(sysid)
+                .into_iter()
+                .map(|(name, value)| Step::SetParam { name, value }),
+        );
         steps.push(Step::Mode(mode));
         let uav = self.roles.is_uav(sysid);
         if uav && self.uav.thrust_is_thrust() {
@@ -88,31 +111,108 @@ impl Plan {
         steps
     }
 
+    /// The parameters that arm vehicle `sysid`'s own failsafes, in the order they are set:
+    /// its GCS failsafe (`on_ground_station_loss`: the timeout and the action before the
+    /// enable) and, with `geofence.firmware`, the fence (its bounds before FENCE_ENABLE).
+    /// The circle is about each vehicle's home, twice the bridge's radius: it contains the
+    /// bridge's circle (about the mission's origin) for any vehicle armed inside that.
+    pub fn failsafe_params(&self, sysid: u8) -> Vec<(&'static str, f32)> {
+        let uav = self.roles.is_uav(sysid);
+        let timeout = self.gcs_loss.timeout_s as f32;
+        let mut p = Vec::new();
+        if uav {
+            let action = match self.gcs_loss.uav {
+                UavGcsLoss::Rtl => Some(1.0),
+                UavGcsLoss::Land => Some(5.0),
+                UavGcsLoss::Brake => Some(7.0),
+                UavGcsLoss::None => None,
+            };
+            if let Some(a) = action {
+                p.extend([("FS_GCS_TIMEOUT", timeout), ("FS_GCS_ENABLE", a)]);
+            }
+        } else {
+            let action = match self.gcs_loss.usv {
+                UsvGcsLoss::Hold => Some(2.0),
+                UsvGcsLoss::Loiter => Some(6.0),
+                UsvGcsLoss::Rtl => Some(1.0),
+                UsvGcsLoss::None => None,
+            };
+            if let Some(a) = action {
+                p.extend([
+                    ("FS_GCS_TIMEOUT", timeout),
+                    ("FS_ACTION", a),
+                    ("FS_GCS_ENABLE", 1.0),
+                ]);
+            }
+        }
+        let f = &self.fence;
+        if f.enabled && f.firmware {
+            let radius = (2.0 * f.radius_m).clamp(FENCE_RADIUS_RANGE.0, FENCE_RADIUS_RANGE.1);
+            if uav {
+                let ceiling =
+                    (f.ceiling_m + FENCE_MARGIN_M).clamp(FENCE_ALT_RANGE.0, FENCE_ALT_RANGE.1);
+                let action = match f.action {
+                    crate::config::FenceAction::Rtl => 1.0,
+                    crate::config::FenceAction::Land => 2.0,
+                };
+                p.extend([
+                    ("FENCE_TYPE", FENCE_ALT_MAX + FENCE_CIRCLE),
+                    ("FENCE_RADIUS", radius as f32),
+                    ("FENCE_ALT_MAX", ceiling as f32),
+                    ("FENCE_ACTION", action),
+                ]);
+            } else {
+                // A boat beyond the fence stops (HOLD), as a breach of the bridge's does.
+                p.extend([
+                    ("FENCE_TYPE", FENCE_CIRCLE),
+                    ("FENCE_RADIUS", radius as f32),
+                    ("FENCE_ACTION", 2.0),
+                ]);
+            }
+            p.push(("FENCE_ENABLE", 1.0));
+        }
+        p
+    }
+
+    /// The copter's hold with nobody at the sticks: GUIDED, on a position target where it is
+    /// (ArduCopter holds it indefinitely, position and altitude).
+    fn copter_position_hold(sysid: u8) -> Job {
+        Job::new(
+            sysid,
+            vec![Step::Mode(firmware::COPTER_GUIDED), Step::HoldPosition],
+        )
+    }
+
     /// On a breach of the flight envelope: boats HOLD, the copter `uav_breach`; none for an
     /// external leader.
     pub fn breach_job(&self, sysid: u8) -> Option<Job> {
         self.control_mode(sysid)?;
-        let mode = if self.roles.is_uav(sysid) {
-            match self.uav_breach {
-                UavBreach::Loiter => firmware::COPTER_LOITER,
-                UavBreach::Rtl => firmware::COPTER_RTL,
-                UavBreach::Land => firmware::COPTER_LAND,
-            }
-        } else {
-            firmware::ROVER_HOLD
+        if !self.roles.is_uav(sysid) {
+            return Some(Job::new(sysid, vec![Step::Mode(firmware::ROVER_HOLD)]));
+        }
+        let mode = match self.uav_breach {
+            UavBreach::Hold => return Some(Self::copter_position_hold(sysid)),
+            UavBreach::Brake => firmware::COPTER_BRAKE,
+            UavBreach::Loiter => firmware::COPTER_LOITER,
+            UavBreach::Rtl => firmware::COPTER_RTL,
+            UavBreach::Land => firmware::COPTER_LAND,
         };
         Some(Job::new(sysid, vec![Step::Mode(mode)]))
     }
 
-    /// LOITER for `sysid` (copter or boat); none for an external leader.
+    /// Every other hold of `sysid`: a boat LOITERs (Rover's LOITER keeps station with no
+    /// pilot); the copter holds position in GUIDED, or LOITERs where an RC pilot stands by
+    /// (`rc_pilot`); none for an external leader.
     pub fn hold_job(&self, sysid: u8) -> Option<Job> {
         self.control_mode(sysid)?;
-        let mode = if self.roles.is_uav(sysid) {
-            firmware::COPTER_LOITER
+        if !self.roles.is_uav(sysid) {
+            return Some(Job::new(sysid, vec![Step::Mode(firmware::ROVER_LOITER)]));
+        }
+        Some(if self.rc_pilot {
+            Job::new(sysid, vec![Step::Mode(firmware::COPTER_LOITER)])
         } else {
-            firmware::ROVER_LOITER
-        };
-        Some(Job::new(sysid, vec![Step::Mode(mode)]))
+            Self::copter_position_hold(sysid)
+        })
     }
 
     /// The steps that leave vehicle `sysid` safe when the mission stops (`[stop]`): boats
@@ -201,6 +301,9 @@ impl Plan {
             uav: UavProfile::from_config(mission, &cfg.scaling),
             stop: cfg.stop.clone(),
             uav_breach: cfg.failsafe.uav_breach,
+            rc_pilot: cfg.failsafe.rc_pilot,
+            gcs_loss: cfg.failsafe.on_ground_station_loss,
+            fence: cfg.geofence.clone(),
         }
     }
 }
@@ -223,6 +326,9 @@ mod tests {
             uav: UavProfile::Attitude { thrust_max_n: 20.0 },
             stop: StopConfig::default(),
             uav_breach: UavBreach::Land,
+            rc_pilot: false,
+            gcs_loss: GroundStationLoss::default(),
+            fence: GeofenceConfig::default(),
         }
     }
 
@@ -239,13 +345,95 @@ mod tests {
         let p = plan(false);
         let steps = p.prepare_steps(5, &registry(), 5.0);
         assert_eq!(steps.first(), Some(&Step::Telemetry));
-        assert_eq!(steps.get(1), Some(&Step::Mode(firmware::COPTER_GUIDED)));
+        // Its own failsafes armed (the GCS failsafe, the fence) before the mode and arming.
+        let params = p.failsafe_params(5);
+        let at = 1 + params.len();
+        assert_eq!(steps.get(at), Some(&Step::Mode(firmware::COPTER_GUIDED)));
+        assert!(steps[1..at]
+            .iter()
+            .all(|s| matches!(s, Step::SetParam { .. })));
         assert!(steps.contains(&thrust_as_thrust(true)));
         assert!(matches!(steps.last(), Some(Step::Takeoff { altitude }) if *altitude == 5.0));
         assert!(p.stop_steps(5).contains(&thrust_as_thrust(false)));
         let breach = |id| p.breach_job(id).and_then(|j| j.current().cloned());
         assert_eq!(breach(5), Some(Step::Mode(firmware::COPTER_LAND)));
         assert_eq!(breach(1), Some(Step::Mode(firmware::ROVER_HOLD)));
+    }
+
+    /// The vehicles' own failsafes: the GCS failsafe's timeout and action before its enable,
+    /// the fence's bounds before FENCE_ENABLE; the defaults: boats HOLD, the copter RTL, the
+    /// circle twice the bridge's radius, the copter's ceiling the bridge's plus the margin.
+    #[test]
+    fn the_vehicles_own_failsafes_are_the_configured_ones_enable_last() {
+        let p = plan(false);
+        let boat = p.failsafe_params(1);
+        assert_eq!(
+            boat,
+            vec![
+                ("FS_GCS_TIMEOUT", 5.0),
+                ("FS_ACTION", 2.0),
+                ("FS_GCS_ENABLE", 1.0),
+                ("FENCE_TYPE", 2.0),
+                ("FENCE_RADIUS", 1000.0),
+                ("FENCE_ACTION", 2.0),
+                ("FENCE_ENABLE", 1.0),
+            ]
+        );
+        let copter = p.failsafe_params(5);
+        assert_eq!(
+            copter,
+            vec![
+                ("FS_GCS_TIMEOUT", 5.0),
+                ("FS_GCS_ENABLE", 1.0),
+                ("FENCE_TYPE", 3.0),
+                ("FENCE_RADIUS", 1000.0),
+                ("FENCE_ALT_MAX", 32.0),
+                ("FENCE_ACTION", 1.0),
+                ("FENCE_ENABLE", 1.0),
+            ]
+        );
+        let mut p = plan(false);
+        p.gcs_loss.usv = UsvGcsLoss::None;
+        p.gcs_loss.uav = UavGcsLoss::Brake;
+        p.fence.firmware = false;
+        assert!(p.failsafe_params(1).is_empty());
+        assert_eq!(
+            p.failsafe_params(5),
+            vec![("FS_GCS_TIMEOUT", 5.0), ("FS_GCS_ENABLE", 7.0)]
+        );
+        // An external leader is not commanded: nothing is set on it.
+        assert!(!plan(true)
+            .prepare_steps(1, &registry(), 5.0)
+            .iter()
+            .any(|s| matches!(s, Step::SetParam { .. })));
+    }
+
+    /// No hold puts the copter in LOITER unless a pilot stands by: with the throttle stick
+    /// at its bottom LOITER descends and lands.
+    #[test]
+    fn every_hold_keeps_the_copter_in_guided_on_a_position_unless_a_pilot_stands_by() {
+        let mut p = plan(false);
+        let steps = |j: Option<Job>| -> Vec<Step> {
+            j.map(|j| j.steps().cloned().collect()).unwrap_or_default()
+        };
+        let guided_hold = vec![Step::Mode(firmware::COPTER_GUIDED), Step::HoldPosition];
+        assert_eq!(steps(p.hold_job(5)), guided_hold);
+        p.uav_breach = UavBreach::Hold;
+        assert_eq!(steps(p.breach_job(5)), guided_hold);
+        p.uav_breach = UavBreach::Brake;
+        assert_eq!(
+            p.breach_job(5).and_then(|j| j.current().cloned()),
+            Some(Step::Mode(firmware::COPTER_BRAKE))
+        );
+        assert_eq!(
+            p.hold_job(1).and_then(|j| j.current().cloned()),
+            Some(Step::Mode(firmware::ROVER_LOITER))
+        );
+        p.rc_pilot = true;
+        assert_eq!(
+            p.hold_job(5).and_then(|j| j.current().cloned()),
+            Some(Step::Mode(firmware::COPTER_LOITER))
+        );
     }
 
     #[test]

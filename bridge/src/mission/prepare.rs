@@ -17,6 +17,12 @@
 //!   even when its COMMAND_ACK was lost). A copter already in the air when the step
 //!   begins (a start while an earlier stop still lands it) is not asked (ArduCopter refuses
 //!   "already flying"): the step is done and the law climbs it to the formation altitude.
+//! * `SetParam`: a parameter to a value (PARAM_REQUEST_READ first, its value kept as the
+//!   one to give back: [`Job::originals`]; then PARAM_SET), confirmed by PARAM_VALUE; a
+//!   value already in force is done at once (a resume finds it set).
+//! * `HoldPosition`: the copter's position and yaw now, as a GUIDED position target
+//!   (SET_POSITION_TARGET_LOCAL_NED, position only: ArduCopter holds it indefinitely),
+//!   sent a few times a second apart (a lossy link loses one).
 //! * `Slow`: wait until the vehicle's ground speed is below a bound (a boat stopping in HOLD
 //!   before it is disarmed).
 //! * `Disarmed`: wait until the vehicle disarms itself (a copter after LAND).
@@ -55,6 +61,13 @@ pub enum Step {
         /// Set the bit (true) or clear it.
         on: bool,
     },
+    /// A parameter to `value`.
+    SetParam {
+        name: &'static str,
+        value: f32,
+    },
+    /// Hold position and altitude where the copter is (GUIDED).
+    HoldPosition,
     Arm,
     /// Climb to `altitude` (above the vehicle's own origin, m).
     Takeoff {
@@ -75,10 +88,26 @@ pub enum Step {
 /// What a step wants sent.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Out {
-    Command { cmd: MavCmd, params: [f32; 7] },
-    ParamRead { name: &'static str },
-    ParamSet { name: &'static str, value: f32 },
+    Command {
+        cmd: MavCmd,
+        params: [f32; 7],
+    },
+    ParamRead {
+        name: &'static str,
+    },
+    ParamSet {
+        name: &'static str,
+        value: f32,
+    },
+    /// A GUIDED position target in the vehicle's own local NED (m) with its yaw (rad).
+    PositionTarget {
+        ned: [f32; 3],
+        yaw: f32,
+    },
 }
+
+/// How many times, a second apart, a hold's position target is sent.
+pub const HOLD_TARGET_SENDS: u32 = 3;
 
 /// A job's verdict after a poll.
 #[derive(Debug, Clone, PartialEq)]
@@ -100,6 +129,9 @@ struct Progress {
     refusal: Option<String>,
     /// A COMMAND_ACK ACCEPTED was received for this step.
     accepted: bool,
+    /// The position target a hold keeps (the vehicle's own local NED, m; yaw, rad): where
+    /// it was when the hold began.
+    hold: Option<([f32; 3], f32)>,
 }
 
 impl Progress {
@@ -113,6 +145,7 @@ impl Progress {
             backoff: Duration::from_secs(1),
             refusal: None,
             accepted: false,
+            hold: None,
         }
     }
 }
@@ -130,6 +163,9 @@ pub struct Job {
     /// When arming was confirmed: kept while the later steps run.
     armed: Option<Instant>,
     redo: u32,
+    /// Parameters found at another value than the one set, with the value found: what a
+    /// stop gives back.
+    originals: Vec<(&'static str, f32)>,
 }
 
 fn step_name(s: &Step) -> String {
@@ -139,6 +175,8 @@ fn step_name(s: &Step) -> String {
         Step::Param { name, bit, on } => {
             format!("{name} bit {bit} {}", if *on { "set" } else { "cleared" })
         }
+        Step::SetParam { name, value } => format!("{name} to {value}"),
+        Step::HoldPosition => "holding position".into(),
         Step::Arm => "arming".into(),
         Step::Takeoff { altitude } => format!("takeoff to {altitude:.1} m"),
         Step::Slow { speed } => format!("slowing below {speed:.1} m/s"),
@@ -159,7 +197,14 @@ impl Job {
             mode: None,
             armed: None,
             redo: 0,
+            originals: Vec::new(),
         }
+    }
+
+    /// The parameters this job set and the values they had before (taken: each is
+    /// reported once).
+    pub fn take_originals(&mut self) -> Vec<(&'static str, f32)> {
+        std::mem::take(&mut self.originals)
     }
 
     pub fn is_done(&self) -> bool {
@@ -173,6 +218,11 @@ impl Job {
     /// The step being worked on.
     pub fn current(&self) -> Option<&Step> {
         self.steps.front()
+    }
+
+    /// The steps left, the current first.
+    pub fn steps(&self) -> impl Iterator<Item = &Step> {
+        self.steps.iter()
     }
 
     /// What the job waits for, for the status: "sysid 5: takeoff to 10.0 m".
@@ -239,6 +289,15 @@ impl Job {
                 continue;
             }
             let p = self.cur.get_or_insert_with(|| Progress::new(now));
+            if let Step::SetParam { name, value } = step {
+                // The value found before the first set: what a stop gives back.
+                let found = v.params.get(name).map(|(_, x)| *x);
+                let first =
+                    p.last_sent.is_none() && !self.originals.iter().any(|(n, _)| *n == name);
+                if let Some(x) = found.filter(|x| first && !same_param(*x, value)) {
+                    self.originals.push((name, x));
+                }
+            }
             match poll_step(&step, p, v, height, now, t, out) {
                 Poll::Done => {
                     tracing::info!(sysid = self.sysid, step = %step_name(&step), "step confirmed");
@@ -274,6 +333,12 @@ pub fn airborne(v: &Vehicle) -> bool {
         Some(L::MAV_LANDED_STATE_ON_GROUND) => false,
         _ => v.height().is_some_and(|h| h > 1.0),
     }
+}
+
+/// Whether two parameter values are the same (PARAM_VALUE carries a float; an integer
+/// parameter comes back exact, a real one within its float rounding).
+pub fn same_param(a: f32, b: f32) -> bool {
+    (a - b).abs() <= 1e-4 * a.abs().max(b.abs()).max(1.0)
 }
 
 fn secs(d: f64) -> Duration {
@@ -459,6 +524,54 @@ fn poll_step(
                 });
                 p.sends += 1;
                 p.next_send = now + secs(t.ack_s);
+            }
+            Poll::Busy
+        }
+        Step::SetParam { name, value } => {
+            let known = v.params.get(*name).map(|(at, x)| (*at, *x));
+            // Confirmed by a PARAM_VALUE after our PARAM_SET, or found so at once.
+            if let Some((at, x)) = known {
+                if same_param(x, *value) && (p.sends == 0 || p.last_sent.is_some_and(|s| at >= s)) {
+                    return Poll::Done;
+                }
+            }
+            if timed_out(p, now, t.param_s) {
+                let seen = known.map_or("no PARAM_VALUE".into(), |(_, x)| format!("it reads {x}"));
+                return Poll::Failed(format!(
+                    "{name} could not be set to {value} within {:.0} s ({seen})",
+                    t.param_s
+                ));
+            }
+            if now >= p.next_send {
+                out.push(match known {
+                    Some(_) => Out::ParamSet {
+                        name,
+                        value: *value,
+                    },
+                    None => Out::ParamRead { name },
+                });
+                if known.is_some() {
+                    p.last_sent = Some(now);
+                }
+                p.sends += 1;
+                p.next_send = now + secs(t.ack_s);
+            }
+            Poll::Busy
+        }
+        Step::HoldPosition => {
+            if p.sends >= HOLD_TARGET_SENDS {
+                return Poll::Done;
+            }
+            if p.hold.is_none() {
+                let (Some(l), Some(yaw)) = (v.local, v.yaw()) else {
+                    return Poll::Failed("no position to hold".into());
+                };
+                p.hold = Some(([l.p.x as f32, l.p.y as f32, l.p.z as f32], yaw as f32));
+            }
+            if let (true, Some((ned, yaw))) = (now >= p.next_send, p.hold) {
+                out.push(Out::PositionTarget { ned, yaw });
+                p.sends += 1;
+                p.next_send = now + Duration::from_secs(1);
             }
             Poll::Busy
         }
@@ -709,6 +822,133 @@ mod tests {
             "{gaps:?}"
         );
         assert!(sends.len() <= 7, "{sends:?}");
+    }
+
+    /// A parameter set to a value: read first, the value found kept to give back, set,
+    /// confirmed by a PARAM_VALUE after the set; a value already in force is done at once
+    /// and nothing is kept.
+    #[tokio::test(start_paused = true)]
+    async fn a_parameter_is_read_kept_set_and_confirmed() {
+        let mut v = vehicle();
+        let step = Step::SetParam {
+            name: "FS_GCS_ENABLE",
+            value: 1.0,
+        };
+        let mut job = Job::new(3, vec![step.clone()]);
+        let mut out = Vec::new();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert_eq!(
+            out,
+            vec![Out::ParamRead {
+                name: "FS_GCS_ENABLE"
+            }]
+        );
+        v.params
+            .insert("FS_GCS_ENABLE".into(), (Instant::now(), 0.0));
+        tokio::time::advance(Duration::from_millis(1100)).await;
+        out.clear();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        assert_eq!(
+            out,
+            vec![Out::ParamSet {
+                name: "FS_GCS_ENABLE",
+                value: 1.0
+            }]
+        );
+        assert_eq!(job.take_originals(), vec![("FS_GCS_ENABLE", 0.0)]);
+        tokio::time::advance(Duration::from_millis(50)).await;
+        v.params
+            .insert("FS_GCS_ENABLE".into(), (Instant::now(), 1.0));
+        out.clear();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+        assert!(job.take_originals().is_empty(), "reported once");
+        // Already so: done at once, nothing to give back.
+        let mut again = Job::new(3, vec![step]);
+        assert_eq!(
+            again.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+        assert!(again.take_originals().is_empty());
+        // Never confirmed: the failure names the parameter.
+        let mut stuck = Job::new(
+            3,
+            vec![Step::SetParam {
+                name: "FENCE_ENABLE",
+                value: 1.0,
+            }],
+        );
+        v.params
+            .insert("FENCE_ENABLE".into(), (Instant::now(), 0.0));
+        let mut verdict = Poll::Busy;
+        for _ in 0..20 {
+            out.clear();
+            verdict = stuck.poll(&v, None, Instant::now(), &t(), &mut out);
+            if verdict != Poll::Busy {
+                break;
+            }
+            tokio::time::advance(Duration::from_secs(1)).await;
+        }
+        let Poll::Failed(why) = verdict else {
+            panic!("{verdict:?}")
+        };
+        assert!(
+            why.contains("FENCE_ENABLE") && why.contains("it reads 0"),
+            "{why}"
+        );
+    }
+
+    /// The copter's hold: its position and yaw when the hold began, sent a few times.
+    #[tokio::test(start_paused = true)]
+    async fn a_hold_sends_where_the_copter_was_a_few_times() {
+        let mut v = vehicle();
+        v.local = Some(crate::registry::LocalSample {
+            at: Instant::now(),
+            p: nalgebra::Vector3::new(1.0, 2.0, -10.0),
+            v: nalgebra::Vector3::zeros(),
+        });
+        v.attitude = Some(crate::registry::AttitudeSample {
+            roll: 0.0,
+            pitch: 0.0,
+            yaw: 0.5,
+            yaw_rate: 0.0,
+        });
+        let mut job = Job::new(5, vec![Step::HoldPosition]);
+        let mut sent = Vec::new();
+        for _ in 0..10 {
+            let mut out = Vec::new();
+            let verdict = job.poll(&v, Some(10.0), Instant::now(), &t(), &mut out);
+            sent.extend(out);
+            if verdict == Poll::Done {
+                break;
+            }
+            // It drifts meanwhile: the target stays where it was.
+            if let Some(l) = v.local.as_mut() {
+                l.p.z += 0.3;
+            }
+            tokio::time::advance(Duration::from_millis(500)).await;
+        }
+        let want = Out::PositionTarget {
+            ned: [1.0, 2.0, -10.0],
+            yaw: 0.5,
+        };
+        assert_eq!(sent, vec![want.clone(); HOLD_TARGET_SENDS as usize]);
+        assert!(job.is_done());
+        let mut blind = Job::new(5, vec![Step::HoldPosition]);
+        v.local = None;
+        let mut out = Vec::new();
+        assert!(matches!(
+            blind.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Failed(_)
+        ));
     }
 
     #[tokio::test(start_paused = true)]

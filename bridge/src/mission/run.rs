@@ -15,6 +15,8 @@ use controller::status::FormationStatus;
 use crate::config::{FailsafeConfig, GeofenceConfig, TimeoutConfig};
 use crate::mission::envelope::Guard;
 use crate::mission::fence::{self, Escalation};
+use crate::mission::members::Members;
+use crate::mission::params::Originals;
 use crate::mission::plan::Plan;
 use crate::mission::prepare::{Job, Out, Poll};
 use crate::mission::state::{self, Event};
@@ -63,6 +65,10 @@ pub struct MissionRun {
     left_alone: Option<u8>,
     /// The copter's rung of the geofence's escalation in the current hold.
     fence: Escalation,
+    /// Who is in the formation (boats lost while it runs may leave it and rejoin).
+    members: Members,
+    /// The vehicles' parameters the bridge set, with the values to give back at the stop.
+    originals: Originals,
 }
 
 impl MissionRun {
@@ -76,11 +82,13 @@ impl MissionRun {
             watch: Vec::new(),
             watch_since: now,
             vehicle_alarms: Vec::new(),
-            guard: Guard::new(0, 0),
+            guard: Guard::new(&[], 0),
             breach: false,
             hands_off: None,
             left_alone: None,
             fence: Escalation::default(),
+            members: Members::default(),
+            originals: Originals::default(),
         }
     }
 
@@ -166,6 +174,7 @@ impl MissionRun {
             .map(|v| Job::new(v.sysid, plan.prepare_steps(v.sysid, reg, takeoff_altitude)))
             .collect();
         self.purpose = Purpose::Prepare { resume };
+        self.members.clear();
         if !resume {
             self.vehicle_alarms.clear();
         }
@@ -187,13 +196,22 @@ impl MissionRun {
 
     /// Stopped (by the operator or at shutdown): every armed vehicle to its safe state; a
     /// disarmed one is left as it is.
+    /// Every vehicle's parameters the bridge changed are given back, after its stop steps.
     fn start_stop_jobs(&mut self, plan: &Plan, reg: &Registry) {
-        self.jobs = reg
-            .vehicles
-            .iter()
-            .filter(|v| v.armed)
-            .map(|v| Job::new(v.sysid, plan.stop_steps(v.sysid)))
-            .collect();
+        self.members.clear();
+        let mut jobs = Vec::new();
+        for v in &reg.vehicles {
+            let mut steps = if v.armed {
+                plan.stop_steps(v.sysid)
+            } else {
+                Vec::new()
+            };
+            steps.extend(self.originals.restore_steps(v.sysid));
+            if !steps.is_empty() {
+                jobs.push(Job::new(v.sysid, steps));
+            }
+        }
+        self.jobs = jobs;
         self.purpose = Purpose::BestEffort;
     }
 
@@ -217,7 +235,7 @@ impl MissionRun {
     ) {
         self.watch = plan.expectations(reg);
         self.watch_since = now;
-        self.guard = Guard::new(plan.roles.usvs.len(), ticks);
+        self.guard = Guard::new(&plan.roles.usvs, ticks);
         let why = if resume { "resumed" } else { "prepared" };
         self.transition(Event::Prepared, Some(why.into()), now, plan, reg);
     }
@@ -246,9 +264,13 @@ impl MissionRun {
         if self.state != MissionState::Running {
             return None;
         }
+        let members = &self.members;
         let w = self.watch.iter().find_map(|e| {
+            if members.is_out(e.sysid) {
+                return None;
+            }
             let v = reg.get(e.sysid)?;
-            watch::check(e, v, self.watch_since)
+            watch::check(e, v, members.watched_from(e.sysid, self.watch_since))
         })?;
         tracing::warn!(alarm = %w.id, reason = %w.message, "vehicle left its prepared state");
         // Left its mode or disarmed: whoever did it has the vehicle; the hold does not take
@@ -317,10 +339,16 @@ impl MissionRun {
         if self.state != MissionState::Running {
             return false;
         }
-        let Some(w) = self
-            .guard
-            .check(&plan.roles, reg, status, ticks, fence, fs, now)
-        else {
+        let Some(w) = self.guard.check(
+            &plan.roles,
+            self.members.out(),
+            reg,
+            status,
+            ticks,
+            fence,
+            fs,
+            now,
+        ) else {
             return false;
         };
         tracing::warn!(alarm = %w.id, reason = %w.message, "flight envelope breached");
@@ -386,7 +414,9 @@ impl MissionRun {
             let Some(v) = reg.get(job.sysid) else {
                 continue;
             };
-            match job.poll(v, v.height(), now, t, &mut o) {
+            let verdict = job.poll(v, v.height(), now, t, &mut o);
+            self.originals.note(job.sysid, job.take_originals());
+            match verdict {
                 Poll::Done => {}
                 Poll::Busy => all_done = false,
                 Poll::Failed(why) => {
@@ -425,7 +455,55 @@ impl MissionRun {
 
     /// What the jobs wait for, for the status.
     pub fn pending(&self) -> Vec<String> {
-        self.jobs.iter().filter_map(Job::describe).collect()
+        self.jobs
+            .iter()
+            .filter_map(Job::describe)
+            .chain(self.members.pending())
+            .collect()
+    }
+
+    /// While running, boat `sysid` (lost) leaves the formation; the others go on. Its guard
+    /// starts afresh when it rejoins.
+    pub fn leave(&mut self, sysid: u8) {
+        self.members.leave(sysid);
+    }
+
+    /// Whether boat `sysid` is out of the formation.
+    pub fn is_out(&self, sysid: u8) -> bool {
+        self.members.is_out(sysid)
+    }
+
+    /// The boats out of the formation.
+    pub fn out(&self) -> &[u8] {
+        self.members.out()
+    }
+
+    /// Boat `sysid`, out of the formation, is back while running: it is prepared again on its
+    /// own (`plan`'s steps, the copter's takeoff altitude `altitude`).
+    pub fn rejoin(&mut self, sysid: u8, plan: &Plan, reg: &Registry, altitude: f64) {
+        if self.state == MissionState::Running {
+            self.members
+                .back(sysid, plan.prepare_steps(sysid, reg, altitude));
+        }
+    }
+
+    /// Advances the rejoining boats' preparations (sending to `out`); the boats prepared,
+    /// back in the formation from `now` (their envelope guarded afresh).
+    pub fn poll_rejoins(
+        &mut self,
+        reg: &Registry,
+        now: Instant,
+        t: &TimeoutConfig,
+        out: &mut Vec<(u8, Out)>,
+    ) -> Vec<u8> {
+        if self.state != MissionState::Running {
+            return Vec::new();
+        }
+        let back = self.members.poll(reg, now, t, out, &mut self.originals);
+        for id in &back {
+            self.guard.rejoined(*id);
+        }
+        back
     }
 
     /// The alarms of vehicles that left their prepared state.
@@ -460,6 +538,9 @@ mod tests {
             uav: UavProfile::Attitude { thrust_max_n: 20.0 },
             stop: StopConfig::default(),
             uav_breach: crate::config::UavBreach::Loiter,
+            rc_pilot: true,
+            gcs_loss: Default::default(),
+            fence: Default::default(),
         }
     }
 

@@ -94,6 +94,25 @@ pub struct Status {
     /// a GCS not in `[gcs] command_sysids`.
     #[serde(default)]
     pub gcs_refused: u64,
+    /// Who is in the formation and how far apart the boats are.
+    #[serde(default)]
+    pub formation: FormationStatus,
+}
+
+/// The formation as flown: who leads, who is out (lost, rejoining), and the boats'
+/// separation from their own positions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema, Default)]
+pub struct FormationStatus {
+    /// The boat that leads (the first in formation order still in the formation).
+    pub leader: Option<u8>,
+    /// The boats out of the formation (lost, or preparing to rejoin).
+    pub out: Vec<u8>,
+    /// A formation change (or the forming up of a run, or a rejoin) under way.
+    pub transition: bool,
+    /// The smallest distance between two boats in the formation now (m).
+    pub separation_m: Option<f64>,
+    /// The smallest since the mission last started (m).
+    pub min_separation_m: Option<f64>,
 }
 
 /// An alarm in plain words.

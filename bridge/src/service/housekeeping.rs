@@ -7,12 +7,14 @@ use mavlink::dialects::ardupilotmega::GPS_GLOBAL_ORIGIN_DATA;
 use mavlink::MessageData;
 use tokio::time::Duration;
 
+use crate::config::OnLost;
 use crate::failsafe::{self, Change};
 use crate::mavmsg;
 use crate::mission::prepare::Out;
 use crate::mission::run::Outcome;
 use crate::mission::state::Event;
 use crate::model::MissionState;
+use crate::recorder::ControlEvent;
 use crate::streams::Ask;
 
 use super::state::MissionTask;
@@ -53,7 +55,19 @@ impl MissionTask {
                 Change::Lost { sysid, reason } => {
                     tracing::warn!(sysid, %reason, "vehicle lost");
                     self.run.on_lost(sysid);
-                    if matches!(
+                    let running = self.run.state() == MissionState::Running;
+                    let go_on = running
+                        && self.cfg.failsafe.on_lost == OnLost::Continue
+                        && (self.run.is_out(sysid)
+                            || self.flight.control().can_continue_without(sysid));
+                    if go_on {
+                        if !self.run.is_out(sysid) {
+                            tracing::warn!(sysid, "the formation goes on without it");
+                            self.flight.control_mut().leave(sysid);
+                            self.run.leave(sysid);
+                            self.record_event(now, ControlEvent::Left { sysid });
+                        }
+                    } else if matches!(
                         self.run.state(),
                         MissionState::Running | MissionState::Preparing
                     ) {
@@ -62,8 +76,15 @@ impl MissionTask {
                     }
                 }
                 Change::Back { sysid } => {
-                    tracing::info!(sysid, "vehicle back; resume to continue");
-                    self.run.on_back(sysid, self.flight.plan());
+                    if self.run.state() == MissionState::Running && self.run.is_out(sysid) {
+                        tracing::info!(sysid, "boat back: preparing it to rejoin");
+                        let altitude = self.flight.takeoff_altitude();
+                        self.run
+                            .rejoin(sysid, self.flight.plan(), &self.registry, altitude);
+                    } else {
+                        tracing::info!(sysid, "vehicle back; resume to continue");
+                        self.run.on_back(sysid, self.flight.plan());
+                    }
                 }
             }
         }
@@ -91,11 +112,30 @@ impl MissionTask {
             self.flight.plan(),
             &mut outs,
         );
+        let back = self
+            .run
+            .poll_rejoins(&self.registry, now, &self.cfg.timeouts, &mut outs);
+        for sysid in back {
+            match self.flight.control_mut().rejoin(sysid, &self.registry) {
+                Ok(at) => {
+                    tracing::info!(sysid, from = ?at, "boat rejoins its slot");
+                    self.record_event(now, ControlEvent::Rejoined { sysid, at });
+                }
+                Err(e) => {
+                    tracing::warn!(sysid, error = %e, "boat cannot rejoin: it stays out");
+                    self.run.leave(sysid);
+                }
+            }
+        }
         for (sysid, o) in outs {
             let msg = match o {
                 Out::Command { cmd, params } => mavmsg::command_long(sysid, cmd, params),
                 Out::ParamRead { name } => mavmsg::param_request_read(sysid, name),
                 Out::ParamSet { name, value } => mavmsg::param_set(sysid, name, value),
+                Out::PositionTarget { ned, yaw } => {
+                    let boot_ms = self.clock.boot_ms(now);
+                    crate::adapters::position_target(sysid, boot_ms, ned, yaw)
+                }
             };
             self.send_to(sysid, &msg, now);
         }

@@ -12,8 +12,8 @@ use tokio::time::{Duration, Instant};
 
 use crate::mission::plan::Roles;
 use crate::model::{
-    Alarm, FaultReport, FormationDef, MissionDef, MissionState, Status, Telemetry, UavFaults,
-    UavTelemetry, UsvCommandTelemetry, UsvFaults, UsvTelemetry, VehicleStatus,
+    Alarm, FaultReport, FormationDef, FormationStatus, MissionDef, MissionState, Status, Telemetry,
+    UavFaults, UavTelemetry, UsvCommandTelemetry, UsvFaults, UsvTelemetry, VehicleStatus,
 };
 use crate::registry::Registry;
 
@@ -40,6 +40,9 @@ pub struct Publisher {
     rate_window: (Instant, u64),
     control_rate: f64,
     next_telemetry: Instant,
+    /// The smallest separation of the boats since the mission last started (m), and the
+    /// state it was seen in (a start begins it again).
+    min_separation: (Option<f64>, MissionState),
 }
 
 /// What the status and fault report are made of, at one instant.
@@ -58,6 +61,8 @@ pub struct View<'a> {
     pub simulated: bool,
     pub stale_s: f64,
     pub gcs_refused: u64,
+    /// The boats out of the formation.
+    pub out: &'a [u8],
 }
 
 impl Publisher {
@@ -79,6 +84,7 @@ impl Publisher {
             simulated,
             pending: Vec::new(),
             gcs_refused: 0,
+            formation: Default::default(),
         });
         Self {
             status: watch::channel(status).0,
@@ -90,6 +96,51 @@ impl Publisher {
             rate_window: (now, 0),
             control_rate: 0.0,
             next_telemetry: now,
+            min_separation: (None, MissionState::Idle),
+        }
+    }
+
+    /// The formation as flown: the control loop's members, the boats' separation from
+    /// their positions in the registry (those in the formation, while the mission is
+    /// active), its smallest since the start.
+    fn formation_status(&mut self, v: &View<'_>) -> FormationStatus {
+        let (active, leader) = v.control.members();
+        let out: Vec<u8> = v.out.to_vec();
+        let plane = v.registry.plane.as_ref();
+        let at: Vec<nalgebra::Vector3<f64>> = v
+            .roles
+            .usvs
+            .iter()
+            .enumerate()
+            .filter(|(i, id)| active.get(*i) != Some(&false) && !out.contains(id))
+            .filter_map(|(_, id)| v.registry.get(*id)?.position_ned(plane).map(|(p, _)| p))
+            .collect();
+        let mut sep: Option<f64> = None;
+        for (i, a) in at.iter().enumerate() {
+            for b in &at[i + 1..] {
+                let d = (a.xy() - b.xy()).norm();
+                sep = Some(sep.map_or(d, |s| s.min(d)));
+            }
+        }
+        let (mut min, last) = self.min_separation;
+        let active_state = matches!(v.state, MissionState::Running | MissionState::Holding);
+        if matches!(v.state, MissionState::Preparing)
+            && matches!(last, MissionState::Idle | MissionState::Stopped)
+        {
+            min = None;
+        }
+        if active_state {
+            if let Some(d) = sep {
+                min = Some(min.map_or(d, |m: f64| m.min(d)));
+            }
+        }
+        self.min_separation = (min, v.state);
+        FormationStatus {
+            leader,
+            out,
+            transition: v.control.in_transition(),
+            separation_m: sep,
+            min_separation_m: min,
         }
     }
 
@@ -155,6 +206,7 @@ impl Publisher {
             simulated: v.simulated,
             pending: v.pending.clone(),
             gcs_refused: v.gcs_refused,
+            formation: self.formation_status(v),
         };
         let report = self.fault_report(v);
         self.faults.send_replace(Arc::new(report));

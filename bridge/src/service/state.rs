@@ -281,6 +281,7 @@ impl MissionTask {
             simulated: self.simulated,
             stale_s: self.cfg.failsafe.stale_s,
             gcs_refused: self.passthrough.refused(),
+            out: self.run.out(),
         };
         self.publisher.publish(&view);
     }

@@ -37,7 +37,14 @@ impl MissionTask {
             return None;
         }
         let roles = &self.flight.plan().roles;
-        let ids = roles.usvs.iter().chain(roles.uav.iter()).copied();
+        // The boats out of the formation (lost) pause nobody.
+        let run = &self.run;
+        let ids = roles
+            .usvs
+            .iter()
+            .chain(roles.uav.iter())
+            .copied()
+            .filter(|id| !run.is_out(*id));
         let stale =
             failsafe::stale_sample(&self.registry, ids, &self.streams, &self.cfg.failsafe, now);
         let event = ControlEvent::Tick {

@@ -125,6 +125,26 @@ impl Config {
                 return Err(ConfigError::invalid(name, "must be > 0"));
             }
         }
+        if !pos(f.formed_m) || f.formed_m > f.usv_max_error_m.min(f.uav_max_error_m) {
+            return Err(ConfigError::invalid(
+                "failsafe.formed_m",
+                "must be > 0 and at most the error bounds",
+            ));
+        }
+        if f.uav_breach == crate::config::UavBreach::Loiter && !f.rc_pilot {
+            return Err(ConfigError::invalid(
+                "failsafe.uav_breach",
+                "loiter takes its climb rate from an RC pilot's throttle stick: with no pilot \
+                 (failsafe.rc_pilot = false) the copter descends and lands; use hold or brake",
+            ));
+        }
+        let gcs = &f.on_ground_station_loss;
+        if !(gcs.timeout_s.is_finite() && (2.0..=120.0).contains(&gcs.timeout_s)) {
+            return Err(ConfigError::invalid(
+                "failsafe.on_ground_station_loss.timeout_s",
+                "must be 2..=120 s (FS_GCS_TIMEOUT's range)",
+            ));
+        }
         if !pos(self.geofence.give_up_m) {
             return Err(ConfigError::invalid("geofence.give_up_m", "must be > 0"));
         }

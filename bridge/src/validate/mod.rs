@@ -112,6 +112,11 @@ impl Limits {
             Bound::items(&["FormationDef", "uav_offset"], 2, 2),
             Bound::abs(&["FormationDef", "uav_offset", "[]"], off),
             Bound::above(&["FormationDef", "altitude"], 0.0, self.max_altitude_m),
+            Bound::range(
+                &["FormationDef", "min_separation_m"],
+                self.min_separation_m,
+                self.max_offset_m,
+            ),
             Bound::range(&["MissionDef", "control_rate_hz"], c_lo, c_hi),
             Bound::range(&["MissionDef", "telemetry_rate_hz"], t_lo, t_hi),
             Bound::items(&["ReferenceDef", "@circle", "centre"], 2, 2),
@@ -243,15 +248,24 @@ pub fn formation(f: &FormationDef, usv_count: usize, limits: &Limits) -> Result<
             "the offset",
         )?;
     }
+    let sep = finite("min_separation_m", f.min_separation_m)?;
+    if sep < limits.min_separation_m || sep > limits.max_offset_m {
+        return Err(Invalid::new(
+            "min_separation_m",
+            format!(
+                "must be in [{}, {}] m",
+                limits.min_separation_m, limits.max_offset_m
+            ),
+        ));
+    }
     for (i, a) in f.usv_offsets.iter().enumerate() {
         for (j, b) in f.usv_offsets.iter().enumerate().skip(i + 1) {
             let d = (a[0] - b[0]).hypot(a[1] - b[1]);
-            if d < limits.min_separation_m {
+            if d < sep {
                 return Err(Invalid::new(
                     format!("usv_offsets[{j}]"),
                     format!(
-                        "coincides with usv_offsets[{i}] ({d:.2} m apart, at least {} m needed)",
-                        limits.min_separation_m
+                        "{d:.2} m from usv_offsets[{i}], closer than min_separation_m ({sep} m)"
                     ),
                 ));
             }

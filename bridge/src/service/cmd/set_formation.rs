@@ -4,7 +4,7 @@
 
 use tokio::time::Instant;
 
-use crate::model::{FormationDef, RequestError};
+use crate::model::{FormationDef, MissionState, RequestError};
 use crate::recorder::ControlEvent;
 use crate::validate;
 
@@ -15,6 +15,16 @@ use super::MissionTask;
 fn check(task: &MissionTask, def: &FormationDef) -> Result<(), RequestError> {
     let usvs = task.flight.plan().roles.usvs.len();
     validate::formation(def, usvs, &task.cfg.api.limits)?;
+    // The offsets' axes say what they mean: changing them under a moving formation would
+    // throw every slot across the water.
+    let state = task.run.state();
+    let flying = !matches!(state, MissionState::Idle | MissionState::Stopped);
+    if flying && def.axes != task.flight.formation().axes {
+        return Err(RequestError::Conflict {
+            state,
+            message: "the offsets' axes can only be changed when idle or stopped".into(),
+        });
+    }
     Ok(())
 }
 
@@ -25,12 +35,13 @@ pub(super) fn apply(
 ) -> Result<(), RequestError> {
     check(task, &def)?;
     // `Formation::set_formation` (through the control loop) checks the offsets' count again:
-    // that is the law's own invariant (its states are per boat), not a check of the request,
-    // and after `check` it cannot fail.
+    // that is the law's own invariant (its states are per boat), not a check of the request.
+    // It also plans the transition (no way keeping the boats apart: refused, naming the
+    // pair) and checks the formation against the route's turns (`controller::route`).
     task.flight
         .set_formation(def)
         .map_err(|e| RequestError::Invalid {
-            field: "formation".into(),
+            field: "usv_offsets".into(),
             message: e.to_string(),
         })?;
     let formation = task.flight.formation().clone();
