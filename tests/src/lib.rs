@@ -51,7 +51,7 @@ pub fn capture_logs() {
 /// ports unless given), no API, recording into `dir`.
 pub fn bridge_config(plant: &PlantConfig, dir: Option<&std::path::Path>) -> Config {
     let home = plant.home;
-    Config {
+    let mut cfg = Config {
         origin: Some(Geo {
             lat_deg: home.lat_deg,
             lon_deg: home.lon_deg,
@@ -63,7 +63,11 @@ pub fn bridge_config(plant: &PlantConfig, dir: Option<&std::path::Path>) -> Conf
             ..Default::default()
         },
         ..Config::default()
-    }
+    };
+    // The paper's law converges from where the boats are (what these suites measure); the
+    // forming up of a run is tested on its own.
+    cfg.controller.assemble = false;
+    cfg
 }
 
 /// Waits until `pred` holds for the status, at most `timeout`.
