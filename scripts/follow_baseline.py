@@ -11,6 +11,9 @@ GLOBAL_POSITION_INT.
     .venv/bin/python scripts/follow_baseline.py [--sitl-dir DIR] [--window 120] [--late 180]
                                                 [--out FILE.json]
 
+The SITL directory is --sitl-dir or ARDUPILOT_SITL_DIR (ardurover, arducopter,
+motorboat.parm, copter.parm); without one the script stops with an error.
+
 Every wait is bounded; the whole run ends by itself (--max-runtime, default 690 s), and the
 SITL children are killed in a `finally`.
 """
@@ -609,9 +612,9 @@ def run(rig, args, result):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sitl-dir", default=os.environ.get(
-        "ARDUPILOT_SITL_DIR", os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                           "..", "..", "shared", "ardupilot-sitl")))
+    ap.add_argument("--sitl-dir", default=os.environ.get("ARDUPILOT_SITL_DIR"),
+                    help="the ArduPilot SITL directory (ardurover, arducopter, motorboat.parm, "
+                         "copter.parm); default: ARDUPILOT_SITL_DIR")
     ap.add_argument("--window", type=float, default=120.0, help="window length, s")
     ap.add_argument("--late", type=float, default=180.0,
                     help="gap between the end of window A and the start of window B, s")
@@ -621,7 +624,14 @@ def main():
     ap.add_argument("--out", default="follow_baseline.json")
     ap.add_argument("--keep", action="store_true", help="keep the SITL working dirs")
     args = ap.parse_args()
+    if not args.sitl_dir:
+        ap.error("no ArduPilot SITL directory: set ARDUPILOT_SITL_DIR or pass --sitl-dir "
+                 "(README, \"Real ArduPilot\": how to build the binaries)")
     args.sitl_dir = os.path.abspath(args.sitl_dir)
+    missing = [f for f in ("ardurover", "arducopter", "motorboat.parm", "copter.parm")
+               if not os.path.exists(os.path.join(args.sitl_dir, f))]
+    if missing:
+        ap.error(f"{args.sitl_dir} lacks {', '.join(missing)}")
 
     result = {"command": " ".join(sys.argv), "timeline": {}, "scenario": {
         "home": HOME, "boat_offsets_ne_m": BOAT_OFFSETS, "copter_offset_ned_m":

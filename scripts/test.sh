@@ -4,15 +4,17 @@
 # pymavlink suite.
 #
 # Every step runs even when an earlier one failed (only the set-up is fatal); a summary at
-# the end lists each step as ok or FAILED with its wall time, and the script exits non-zero
-# when any step failed.
+# the end lists each step as ok, FAILED or NOT RUN with its wall time, and the script exits
+# non-zero when any step failed or could not run.
 #
 # Environment:
-#   ARDUPILOT_SITL_DIR  the ArduPilot SITL binaries (ardurover, arducopter); when unset, the
-#                       directory beside the repository is used if it is there.
-#   SKIP_SITL=1         skip everything against real firmware (a quicker local run): the
-#                       SITL step, and the pymavlink suite's real-SITL half (no SITL
-#                       directory is looked for and ARDUPILOT_SITL_DIR is unset).
+#   ARDUPILOT_SITL_DIR  the ArduPilot SITL directory: ardurover, arducopter, motorboat.parm
+#                       and copter.parm (README, "Real ArduPilot": how to get them). Nothing
+#                       else is looked for. Without it the real-firmware steps (the Rust
+#                       formation test and the pymavlink suite's real-SITL half) are NOT RUN,
+#                       listed so in the summary, and the script exits non-zero.
+#   SKIP_SITL=1         leave the real-firmware steps out on purpose (a quicker local run):
+#                       they are listed as NOT RUN (SKIP_SITL=1) and do not fail the run.
 #   CARGO_TARGET_DIR    honoured as by cargo (the pymavlink suite runs the binaries there).
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -50,59 +52,118 @@ sitl() {
     ardupilot_sitl_flies_and_holds_the_formation --nocapture
 }
 
+# pymavlink [PYTEST ARGS...]: the pymavlink suite against the debug binaries.
 pymavlink() {
   local bin="${CARGO_TARGET_DIR:-$PWD/target}/debug"
   SITL_PLANT_BIN="$bin/sitl-plant" BRIDGE_BIN="$bin/bridge" \
-    .venv/bin/python -m pytest -q tests/python
+    .venv/bin/python -m pytest -q -rs "$@"
 }
 
-# skip NAME WHY: a step not run, listed in the summary.
-skip() {
-  echo "==> $1: skipped ($2)"
+not_run=()
+
+# not_run NAME WHY: a step that could not run, listed loudly in the summary; it fails the
+# run unless the user opted out (SKIP_SITL=1).
+not_run() {
+  echo "==> $1: NOT RUN ($2)" >&2
   names+=("$1")
-  results+=("skipped")
   times+=(0)
+  if [ "${SKIP_SITL:-}" = "1" ]; then
+    results+=("NOT RUN (SKIP_SITL=1)")
+  else
+    results+=("NOT RUN")
+    not_run+=("$1: $2")
+  fi
+}
+
+# Why the real-firmware steps cannot run, if they cannot (empty when they can).
+sitl_missing() {
+  if [ "${SKIP_SITL:-}" = "1" ]; then
+    echo "SKIP_SITL=1"
+    return
+  fi
+  if [ -z "${ARDUPILOT_SITL_DIR:-}" ]; then
+    echo "ARDUPILOT_SITL_DIR is not set"
+    return
+  fi
+  local f
+  for f in ardurover arducopter motorboat.parm copter.parm; do
+    if [ ! -e "$ARDUPILOT_SITL_DIR/$f" ]; then
+      echo "ARDUPILOT_SITL_DIR=$ARDUPILOT_SITL_DIR has no $f"
+      return
+    fi
+  done
 }
 
 step "fmt" cargo fmt --all -- --check
 step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
 step "module cycles" python3 scripts/module-cycles.py \
   bridge/src sitl-plant/src controller/src experiment/src ardupilot/src
-# The service for real vehicles only (no sitl-plant, no experiment): type-checked and
-# linted; a check shares the clippy step's dependency metadata, a build would compile
-# every dependency a second time.
-step "bridge without the plant" cargo clippy -p bridge --no-default-features --all-targets \
-  --locked -- -D warnings
+# The service for real vehicles only (no sitl-plant, no experiment): linted, built and its
+# unit tests run (it compiles the bridge and its dependencies a second time, without the
+# plant's features).
+step "bridge without the plant: clippy" cargo clippy -p bridge --no-default-features \
+  --all-targets --locked -- -D warnings
+step "bridge without the plant: build" cargo build -p bridge --no-default-features --locked
+step "bridge without the plant: unit tests" cargo test -p bridge --no-default-features \
+  --lib --locked
 # Build first so that the Python suite finds the plant and bridge binaries (also when a
 # test suite below fails).
 step "build" cargo build --workspace --bins --locked
 step "cargo test" cargo test --workspace --locked --no-fail-fast -- --test-threads 2
 
-# The formation against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs), whenever the
-# binaries are there: ARDUPILOT_SITL_DIR, or the SITL directory beside the repository.
-if [ -n "${SKIP_SITL:-}" ]; then
+# Against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs and the pymavlink suite's
+# real-SITL half): only from ARDUPILOT_SITL_DIR.
+why=$(sitl_missing)
+if [ "${SKIP_SITL:-}" = "1" ]; then
+  # The pymavlink suite skips its real-SITL half without the variable.
   unset ARDUPILOT_SITL_DIR
-elif [ -z "${ARDUPILOT_SITL_DIR:-}" ] && [ -x ../shared/ardupilot-sitl/ardurover ]; then
-  ARDUPILOT_SITL_DIR=$(cd ../shared/ardupilot-sitl && pwd)
+elif [ -n "$why" ]; then
+  unset ARDUPILOT_SITL_DIR
+else
+  ARDUPILOT_SITL_DIR=$(cd "$ARDUPILOT_SITL_DIR" && pwd)
   export ARDUPILOT_SITL_DIR
 fi
-if [ -n "${SKIP_SITL:-}" ]; then
-  skip "ardupilot sitl" "SKIP_SITL is set"
-elif [ -n "${ARDUPILOT_SITL_DIR:-}" ]; then
-  step "ardupilot sitl" sitl
+if [ -n "$why" ]; then
+  not_run "ardupilot sitl" "$why"
 else
-  skip "ardupilot sitl" "ArduPilot SITL not found; set ARDUPILOT_SITL_DIR"
+  step "ardupilot sitl" sitl
 fi
 
-step "pymavlink" pymavlink
+# The pymavlink suite against the plant and the bridge, then its real-SITL half (the
+# conformance checks of tests/python/test_conformance.py against the firmware).
+step "pymavlink" pymavlink tests/python -k "not ardupilot"
+if [ -n "$why" ]; then
+  not_run "pymavlink real-SITL half" "$why"
+else
+  step "pymavlink real-SITL half" pymavlink tests/python/test_conformance.py -k ardupilot
+fi
 
 echo
 echo "Summary:"
 for i in "${!names[@]}"; do
-  printf '  %-26s %-18s %5d s\n' "${names[$i]}" "${results[$i]}" "${times[$i]}"
+  printf '  %-38s %-22s %5d s\n' "${names[$i]}" "${results[$i]}" "${times[$i]}"
 done
+if [ "${#not_run[@]}" -gt 0 ]; then
+  echo
+  echo "!!! NOT RUN: the steps against real ArduPilot SITL did not run:"
+  for r in "${not_run[@]}"; do
+    echo "!!!   $r"
+  done
+  echo "!!! Point ARDUPILOT_SITL_DIR at a directory holding ardurover, arducopter,"
+  echo "!!! motorboat.parm and copter.parm (README, \"Real ArduPilot\": how to build them),"
+  echo "!!! or leave them out on purpose with SKIP_SITL=1."
+fi
+if [ "${SKIP_SITL:-}" = "1" ]; then
+  echo
+  echo "!!! NOT RUN (SKIP_SITL=1): the formation test against real ArduPilot SITL and the"
+  echo "!!! pymavlink suite's real-SITL half were left out on request."
+fi
 if [ "$failed" -ne 0 ]; then
   echo "Some steps FAILED."
+  exit 1
+fi
+if [ "${#not_run[@]}" -gt 0 ]; then
+  echo "Some steps were NOT RUN."
   exit 1
 fi
 echo "All steps passed."

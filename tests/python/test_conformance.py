@@ -10,7 +10,9 @@ Targets (one boat + one copter each, started once per session):
 * ``ardupilot``: ``ardurover`` (motorboat, instance 20, TCP 25760, sysid 1) and
   ``arducopter`` (quad, instance 21, TCP 25770, sysid 2) from ``ARDUPILOT_SITL_DIR`` (with
   ``motorboat.parm`` and ``copter.parm``), each in its own temporary directory, killed at the
-  end. Skipped when the variable is unset. Arming is possible ~45 s after start there.
+  end. Skipped, with the reason, when the variable is unset (``scripts/test.sh`` then lists
+  this half as NOT RUN); a failure when it names a directory without those files. Arming is
+  possible ~45 s after start there.
 
 Every vehicle connection records everything it receives, so checks can look back at the
 start-up (positions before the GPS fix, the origin's arrival). Every wait is bounded.
@@ -223,7 +225,7 @@ def start_ardupilot(t):
     sitl = Path(SITL_DIR)
     missing = [n for n in need if not (sitl / n).exists()]
     if missing:
-        pytest.skip(f"ARDUPILOT_SITL_DIR={SITL_DIR} lacks {', '.join(missing)}")
+        pytest.fail(f"ARDUPILOT_SITL_DIR={SITL_DIR} lacks {', '.join(missing)}")
     ports = (25760, 25770)
     for port in ports:
         if not port_free(port):
