@@ -1,5 +1,6 @@
 //! Link loss: boat 2's link runs through a proxy; cutting it mid-mission makes the bridge
-//! mark the boat lost within the configured stale time and hold the mission (the others
+//! mark the boat lost once no frame of its own has come for the configured stale time (not
+//! before it, and not much after) and hold the mission (the others
 //! LOITER); a resume is refused while it is lost; after the link is restored the link
 //! reconnects by itself, the boat is back, the operator resumes and the formation is held
 //! again. Real plant, real sockets on 127.0.0.1, every wait bounded.
@@ -15,6 +16,14 @@ use tests::{
 };
 
 const STALE_S: f64 = 1.5;
+/// How much earlier than `STALE_S` after the cut the loss may be declared: the boat's last
+/// frame came before the cut, by at most a stream period (its streams run at 50 Hz and
+/// more, so some 20 ms; 0.1 s leaves room for a late frame).
+const EARLY_S: f64 = 0.1;
+/// How much later: the mission task checks the links at its ticks (100 Hz here) and the
+/// status is read as it changes; measured 1.61-1.70 s after the cut for a stale time of
+/// 1.5 s, 4 runs (docs/results.md, "Over MAVLink").
+const LATE_S: f64 = 0.5;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_cut_link_holds_the_mission_and_it_resumes_after_reconnect() {
@@ -45,8 +54,12 @@ async fn a_cut_link_holds_the_mission_and_it_resumes_after_reconnect() {
     println!("lost after {lost_after:.2} s (stale time {STALE_S} s): {reason}");
     assert!(reason.contains("vehicle 2 lost"), "{reason}");
     assert!(
-        lost_after <= STALE_S + 0.5,
-        "lost only after {lost_after} s"
+        lost_after >= STALE_S - EARLY_S,
+        "lost after {lost_after:.2} s, before the stale time of {STALE_S} s"
+    );
+    assert!(
+        lost_after <= STALE_S + LATE_S,
+        "lost only after {lost_after:.2} s (stale time {STALE_S} s)"
     );
     let v2 = s.vehicles.iter().find(|v| v.sysid == 2).expect("vehicle 2");
     assert!(v2.link.lost);
