@@ -417,10 +417,11 @@ fn set_param(port: u16, sysid: u8, name: &str, value: f32) -> Option<f32> {
 /// The paper's UAV law on the real copter: the `attitude` profile (PPC with adaptive
 /// compensation; SET_ATTITUDE_TARGET with GUID_OPTIONS bit 3, thrust as thrust), then one
 /// motor at `ARDUPILOT_SITL_MOTOR_MUL` (default 0.7) of its thrust (SITL's SIM_ENGINE_FAIL /
-/// SIM_ENGINE_MUL). Reports the funnel (clips, re-anchors), the estimates before and after
-/// the fault, the alarms raised before it and when the efficiency alarm on z came after it;
-/// asserts that the mission keeps running, that there is no efficiency alarm on z before the
-/// fault and that it comes after.
+/// SIM_ENGINE_MUL). Reports and asserts, in each phase, that the funnel holds (|e| inside
+/// it, 0 clips, 0 re-anchors) and the estimates before and after the fault (rhohat_z about
+/// 1 before, below 0.95 and 0.1 lower after; for the default 70 %, 0.75-0.9), that the
+/// mission keeps running, that no alarm is raised before the fault, that the efficiency
+/// alarm on z comes within 5 s of it and that no lateral efficiency alarm comes after it.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "needs ArduPilot SITL; run by hand (docs/results.md), about 4 minutes"]
 async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
@@ -441,8 +442,9 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
     let mut alarm_after: Option<f64> = None;
     let mut before = std::collections::BTreeSet::new();
     let mut next_print = Duration::ZERO;
-    // (phase, rho_hat_z, |e| / funnel max, clips, re-anchors) per frame.
-    let mut rows: Vec<(usize, f64, f64, u64, u64)> = Vec::new();
+    // (phase, rho_hat, |e| / funnel max, clips, re-anchors) per frame.
+    let mut rows: Vec<(usize, [f64; 3], f64, u64, u64)> = Vec::new();
+    let mut after = std::collections::BTreeSet::new();
     let t_run = tokio::time::Instant::now();
     while t_run.elapsed() < Duration::from_secs_f64(2.0 * phase_s) {
         let (f, _) = next_running_frame(&h, &mut rx).await;
@@ -451,8 +453,11 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
         let phase = usize::from(fault_at.is_some());
         if phase == 0 {
             before.extend(alarms.iter().cloned());
-        } else if alarm_after.is_none() && alarms.iter().any(|a| a == "uav.efficiency.z") {
-            alarm_after = fault_at.map(|t| t.elapsed().as_secs_f64());
+        } else {
+            after.extend(alarms.iter().cloned());
+            if alarm_after.is_none() && alarms.iter().any(|a| a == "uav.efficiency.z") {
+                alarm_after = fault_at.map(|t| t.elapsed().as_secs_f64());
+            }
         }
         if t_run.elapsed() >= next_print {
             next_print += Duration::from_secs(5);
@@ -470,7 +475,7 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
         let ratio = (0..3)
             .map(|k| u.error[k].abs() / u.funnel[k].max(1e-9))
             .fold(0.0, f64::max);
-        rows.push((phase, u.rho_hat[2], ratio, u.clips, u.reanchors));
+        rows.push((phase, u.rho_hat, ratio, u.clips, u.reanchors));
         if fault_at.is_none() && t_run.elapsed() >= Duration::from_secs_f64(phase_s) {
             let fail =
                 tokio::task::spawn_blocking(move || set_param(uav_port, 5, "SIM_ENGINE_FAIL", 1.0));
@@ -486,38 +491,95 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
             fault_at = Some(tokio::time::Instant::now());
         }
     }
-    for phase in 0..2 {
+    // Per phase: rho_hat_z over the second half (mean, min, max), the worst |e| / funnel,
+    // clips and re-anchors, and the range of the lateral estimates over the whole phase.
+    let mut rho_z_mean = [0.0; 2];
+    for (phase, rho_z) in rho_z_mean.iter_mut().enumerate() {
         let r: Vec<_> = rows.iter().filter(|r| r.0 == phase).collect();
+        assert!(r.len() > 100, "phase {phase}: only {} frames", r.len());
         let tail = &r[r.len() / 2..];
-        let rho: Vec<f64> = tail.iter().map(|r| r.1).collect();
-        let mean = rho.iter().sum::<f64>() / rho.len().max(1) as f64;
-        let worst = r.iter().map(|r| r.2).fold(0.0, f64::max);
-        let (c0, a0) = (r.first().map_or(0, |r| r.3), r.first().map_or(0, |r| r.4));
-        let (c1, a1) = (r.last().map_or(0, |r| r.3), r.last().map_or(0, |r| r.4));
-        println!(
-            "{}: rho_hat_z over the second half {mean:.3} (min {:.3}, max {:.3}); worst |e|/funnel {worst:.2}; clips {}, re-anchors {}",
-            if phase == 0 { "before the fault" } else { "after the fault" },
+        let rho: Vec<f64> = tail.iter().map(|r| r.1[2]).collect();
+        let mean = rho.iter().sum::<f64>() / rho.len() as f64;
+        let (lo, hi) = (
             rho.iter().copied().fold(f64::INFINITY, f64::min),
-            rho.iter().copied().fold(0.0, f64::max),
-            c1 - c0,
-            a1 - a0
+            rho.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         );
+        let lateral = |k: usize| {
+            r.iter()
+                .map(|r| r.1[k])
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x), b.max(x))
+                })
+        };
+        let (x, y) = (lateral(0), lateral(1));
+        let worst = r.iter().map(|r| r.2).fold(0.0, f64::max);
+        let clips = r[r.len() - 1].3 - r[0].3;
+        let reanchors = r[r.len() - 1].4 - r[0].4;
+        let name = if phase == 0 {
+            "before the fault"
+        } else {
+            "after the fault"
+        };
+        println!(
+            "{name}: rho_hat_z over the second half {mean:.3} (min {lo:.3}, max {hi:.3}); rho_hat_x {:.3}-{:.3}, rho_hat_y {:.3}-{:.3}; worst |e|/funnel {worst:.2}; clips {clips}, re-anchors {reanchors}",
+            x.0, x.1, y.0, y.1
+        );
+        // The funnel holds: the error stays inside it, the guard never clips and the
+        // improved law never re-anchors (docs/results.md, "The paper's UAV law on the real
+        // copter": 0 clips, 0 re-anchors, worst |e| / p 0.71-0.89 in every run recorded).
+        assert!(
+            worst < 1.0,
+            "{name}: |e| reached the funnel ({worst:.2} of it)"
+        );
+        assert_eq!(clips, 0, "{name}: the funnel clipped");
+        assert_eq!(reanchors, 0, "{name}: the funnel re-anchored");
+        *rho_z = mean;
     }
     println!(
-        "running {:.1} s after start; alarms before the fault: {before:?}; efficiency alarm on z {:?} s after the fault",
+        "running {:.1} s after start; alarms before the fault: {before:?}; after it: {after:?}; efficiency alarm on z {:?} s after the fault",
         t_start.elapsed().as_secs_f64(),
         alarm_after
     );
-    // The thrust axis is the one the motors answer directly; x and y go through ArduCopter's
-    // attitude loop (docs/results.md: the lateral estimates move in transients).
+    // No alarm at all before the fault (with the feedforward regressor and the excitation
+    // threshold the lateral estimates stay near 1: docs/results.md). The thrust axis is the
+    // one the motors answer directly: its estimate falls with the fault and its alarm comes
+    // within seconds (0.59-1.59 s recorded); x and y go through ArduCopter's attitude loop
+    // and raise no efficiency alarm after it either.
+    assert!(before.is_empty(), "alarms without a fault: {before:?}");
+    let lateral: Vec<_> = after
+        .iter()
+        .filter(|a| *a == "uav.efficiency.x" || *a == "uav.efficiency.y")
+        .collect();
     assert!(
-        !before.contains("uav.efficiency.z"),
-        "efficiency alarm on z without a fault"
+        lateral.is_empty(),
+        "lateral efficiency alarms after the motor fault: {lateral:?}"
+    );
+    let alarm_s = alarm_after.expect("no efficiency alarm on z after the motor fault");
+    assert!(
+        alarm_s <= 5.0,
+        "the efficiency alarm on z came {alarm_s:.2} s after the fault"
+    );
+    // Without the fault rhohat_z is about 1 (the thrust scale of config/ardupilot-sitl.toml);
+    // with one motor at 70 % it settles near 0.83 (the mixer also takes thrust from the weak
+    // motor's partner). Bounds with room for run-to-run spread, for the default fault.
+    assert!(
+        (0.95..=1.1).contains(&rho_z_mean[0]),
+        "rho_hat_z {:.3} without a fault",
+        rho_z_mean[0]
     );
     assert!(
-        alarm_after.is_some(),
-        "no efficiency alarm after the motor fault"
+        rho_z_mean[1] < 0.95 && rho_z_mean[1] < rho_z_mean[0] - 0.1,
+        "rho_hat_z {:.3} after the fault ({:.3} before)",
+        rho_z_mean[1],
+        rho_z_mean[0]
     );
+    if (mul - 0.7).abs() < 1e-6 {
+        assert!(
+            (0.75..=0.9).contains(&rho_z_mean[1]),
+            "rho_hat_z {:.3} after one motor at 70 %",
+            rho_z_mean[1]
+        );
+    }
     stop_and_check(&h, Some(5)).await;
     running.shutdown().await;
     drop(rig.children);
