@@ -12,7 +12,9 @@ GLOBAL_POSITION_INT.
                                                 [--out FILE.json]
 
 The SITL directory is --sitl-dir or ARDUPILOT_SITL_DIR (ardurover, arducopter,
-motorboat.parm, copter.parm); without one the script stops with an error.
+motorboat.parm, copter.parm); without one the script stops with an error. The windows are
+those of docs/results.md, "How the windows are measured": A is the --window s from the
+moment the hold is confirmed, B as long, from --late s after A ends.
 
 Every wait is bounded; the whole run ends by itself (--max-runtime, default 690 s), and the
 SITL children are killed in a `finally`.
@@ -593,6 +595,9 @@ def run(rig, args, result):
                           "confirmed_s_after_follow": round(t_held - t_follow, 1)}
         log(f"held: entered {held_since - t_follow:.1f} s after FOLLOW, "
             f"confirmed {t_held - t_follow:.1f} s")
+    # The windows of docs/results.md, "How the windows are measured" (the same in
+    # tests/tests/ardupilot_sitl.rs): A is the W s from the moment the hold is confirmed (the
+    # end of its 10 s), B the W s from W + L after that moment.
     result["timeline"]["window_a_start_s"] = round(t_a, 1)
     t_b = t_a + args.window + args.late
     t_end = t_b + args.window

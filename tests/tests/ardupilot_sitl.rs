@@ -15,16 +15,20 @@
 //!   running, then every vehicle armed in GUIDED and no alarm at every status;
 //! * held (every follower within 1 m of its slot, the copter within 1 m of the centroid and
 //!   0.5 m of its altitude, for 10 s) within 90 s of Start, as the bridge sees it;
-//! * over the steady-state window (`ARDUPILOT_SITL_WINDOW_S`, default 60 s): followers'
+//! * over the steady-state window A (`ARDUPILOT_SITL_WINDOW_S`, default 60 s): followers'
 //!   RMS <= 0.3 m and max <= 0.6 m, the copter's horizontal RMS <= 0.05 m and altitude RMS
 //!   <= 0.1 m, both as the bridge sees it and as a referee sees it from each vehicle's
 //!   own GLOBAL_POSITION_INT on its second port;
 //! * the stop leaves every vehicle as `[stop]` says: boats in HOLD and disarmed, the copter
 //!   landed and disarmed.
 //!
-//! `ARDUPILOT_SITL_LATE_S` (default 0: none) adds a second window that starts that many
-//! seconds after the first ends (docs/results.md: 180 s, as the heading-course gap of the
+//! `ARDUPILOT_SITL_LATE_S` (default 0: none) adds a window B of the same length that starts
+//! that many seconds after A ends (docs/results.md: 180 s, as the heading-course gap of the
 //! boats grows).
+//!
+//! The windows are those of docs/results.md, "How the windows are measured", the same as
+//! `scripts/follow_baseline.py`'s: A is the W s from the moment the hold is confirmed (the
+//! end of its 10 s), B the W s from W + L after that moment.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -105,6 +109,8 @@ struct Window {
     ref_followers: Vec<Vec<f64>>,
     ref_uav_h: Vec<f64>,
     ref_uav_z: Vec<f64>,
+    /// Seconds after the confirmed hold of the window's first and last bridge sample.
+    span: Option<(f64, f64)>,
 }
 
 impl Window {
@@ -134,6 +140,8 @@ impl Window {
                 "{name} ({who}): copter altitude RMS {z_rms:.3} m"
             );
         };
+        let (from, to) = self.span.unwrap_or_default();
+        println!("{name}: samples from {from:.1} s to {to:.1} s after the confirmed hold");
         assert!(self.uav_h.len() > 100, "{name}: too few bridge samples");
         assert!(
             self.ref_uav_h.len() > 100,
@@ -320,10 +328,13 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
             };
             if let Some(t) = held_since {
                 if now.duration_since(t) >= Duration::from_secs(10) {
-                    held_at = Some(t);
+                    // The hold is confirmed now: the windows are counted from here
+                    // (docs/results.md, "How the windows are measured").
+                    held_at = Some(now);
                     println!(
-                        "held from {:.1} s after start",
-                        t.duration_since(t_start).as_secs_f64()
+                        "held from {:.1} s after start (confirmed {:.1} s after start)",
+                        t.duration_since(t_start).as_secs_f64(),
+                        now.duration_since(t_start).as_secs_f64()
                     );
                 }
             }
@@ -333,6 +344,7 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
             );
             continue;
         };
+        // Seconds since the hold was confirmed: A is [0, W), B is [W + L, 2 W + L).
         let since = now.duration_since(at).as_secs_f64();
         let k = if since < window_s {
             0
@@ -344,6 +356,7 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
             break;
         };
         let w = &mut windows[k];
+        w.span = Some((w.span.map_or(since, |s| s.0), since));
         w.followers.resize(followers.len(), Vec::new());
         for (s, e) in w.followers.iter_mut().zip(&followers) {
             s.push(*e);
@@ -368,10 +381,12 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
             .map(|v| (v.sysid, v.link.message_rate_hz.round()))
             .collect::<Vec<_>>()
     );
-    windows[0].report_and_check(&format!("first {window_s:.0} s after held"));
+    windows[0].report_and_check(&format!(
+        "window A, {window_s:.0} s from the confirmed hold"
+    ));
     if late_s > 0.0 {
         windows[1].report_and_check(&format!(
-            "{window_s:.0} s from {late_s:.0} s after the first window"
+            "window B, {window_s:.0} s from {late_s:.0} s after A"
         ));
     }
 
