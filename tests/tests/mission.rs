@@ -20,6 +20,19 @@
 //! (BRIDGE_TEST_PINF=paper, 4 runs: UAV max abs(e) up to 4.2 cm of 5, 0 re-anchors), but with
 //! so thin a margin on a shared machine that this test asks 0.1 m.
 //!
+//! Besides holding, each test asserts its headline figures within bounds (`Expect`): the
+//! time from running to held, the UAV's largest |e| and the boats' RMS over the next 10 s,
+//! and the control rate. The margins come from measured runs (docs/results.md, "Over
+//! MAVLink"): 11 runs on 2026-12-24, debug build, `cargo test -p tests --test mission --
+//! --nocapture`, load average 10-19 (other builds and SITL rigs on the 2 cores). The full
+//! law held 2.6-3.1 s after running whenever it held; it kept the hold for the next 10 s in
+//! 5 runs (UAV max |e| 3.4-17.4 mm, boats' RMS at most 7.3 mm, 78.8-100.1 Hz) and lost it to
+//! the load in 6 (5-74 violations, or every vehicle stale at once). The velocity profiles
+//! passed 9 of the 11 (held 15.4-22.6 s after running, UAV max |e| 10.7-21.1 mm, boats' RMS
+//! at most 11 mm, 46.7-50.1 Hz; twice every vehicle went stale at once under the load). On a
+//! quiet machine with a release build (one test at a time) the full law's boats stay within
+//! 0.3-0.5 mm and its loop runs at 99.6-100.1 Hz.
+//!
 //! Env overrides for experiments: BRIDGE_TEST_RECORD (dir for tlog + CSV), BRIDGE_TEST_RATE
 //! (control and position stream rate, Hz), BRIDGE_TEST_PINF (m per axis, or `paper`),
 //! BRIDGE_TEST_VMAX (m/s).
@@ -34,9 +47,23 @@ use tests::{bridge_config, plant_config, wait_held};
 
 struct Setup {
     rate_hz: f64,
+    expect: Expect,
     /// The funnel's p_inf on every axis; `None`: the paper's funnel.
     p_inf: Option<f64>,
     speed_max: Option<f64>,
+}
+
+/// The bounds a run's figures must keep (see the module's doc for the measured runs).
+#[derive(Clone, Copy)]
+struct Expect {
+    /// Held at most this long after the mission runs (s).
+    held_within_s: f64,
+    /// The UAV's largest |e| on every axis over the 10 s after held (m).
+    uav_max_m: f64,
+    /// Every boat's RMS error over those 10 s (m).
+    usv_rms_m: f64,
+    /// The control rate at least this fraction of the configured one.
+    rate_fraction: f64,
 }
 
 fn env_f64(name: &str) -> Option<f64> {
@@ -85,6 +112,8 @@ async fn fly_and_hold(
     s: Setup,
     timeout: Duration,
 ) {
+    let expect = s.expect;
+    let rate_hz = env_f64("BRIDGE_TEST_RATE").unwrap_or(s.rate_hz);
     let running = start(usv, uav, s).await;
     let h = running.handle.clone();
     let t_run = h.status.borrow().since_s;
@@ -127,12 +156,46 @@ async fn fly_and_hold(
         st.violations, 0,
         "{name}: the formation was lost after it was held"
     );
+    let held_after = f.since_s - t_run;
+    assert!(
+        held_after <= expect.held_within_s,
+        "{name}: held only {held_after:.1} s after running (at most {} s)",
+        expect.held_within_s
+    );
+    for (k, e) in st.uav_max.iter().enumerate() {
+        assert!(
+            *e <= expect.uav_max_m,
+            "{name}: UAV |e| on axis {k} reached {e:.4} m (at most {} m)",
+            expect.uav_max_m
+        );
+    }
+    for (i, rms) in st.usv_rms.iter().enumerate() {
+        assert!(
+            *rms <= expect.usv_rms_m,
+            "{name}: boat {} RMS {rms:.4} m (at most {} m)",
+            i + 1,
+            expect.usv_rms_m
+        );
+    }
+    assert!(
+        status.control_rate_hz >= expect.rate_fraction * rate_hz,
+        "{name}: control loop at {:.1} Hz of {rate_hz} Hz",
+        status.control_rate_hz
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn force_and_attitude_profiles_hold_the_formation() {
     let setup = Setup {
         rate_hz: 100.0,
+        // Measured: held 2.8-3.1 s after running, UAV max |e| up to 17.4 mm, boats' RMS up
+        // to 7.3 mm, 78.8-100.1 Hz (module doc).
+        expect: Expect {
+            held_within_s: 6.0,
+            uav_max_m: 0.05,
+            usv_rms_m: 0.02,
+            rate_fraction: 0.6,
+        },
         p_inf: Some(0.2),
         speed_max: None,
     };
@@ -144,6 +207,14 @@ async fn force_and_attitude_profiles_hold_the_formation() {
 async fn velocity_profiles_hold_the_formation() {
     let setup = Setup {
         rate_hz: 50.0,
+        // Measured: held 15.4-22.6 s after running, UAV max |e| up to 21.1 mm in the
+        // 0.1 m funnel, boats' RMS up to 11 mm, 46.7-50.1 Hz (module doc).
+        expect: Expect {
+            held_within_s: 30.0,
+            uav_max_m: 0.05,
+            usv_rms_m: 0.02,
+            rate_fraction: 0.6,
+        },
         p_inf: Some(0.1),
         speed_max: Some(1.0),
     };
