@@ -23,12 +23,12 @@
 //! Besides holding, each test asserts its headline figures within bounds (`Expect`): the
 //! time from running to held, the UAV's largest |e| and the boats' RMS over the next 10 s,
 //! and the control rate. The margins come from measured runs (docs/results.md, "Over
-//! MAVLink"): 11 runs on 2026-12-24, debug build, `cargo test -p tests --test mission --
+//! MAVLink"): 12 runs on 2026-12-24, debug build, `cargo test -p tests --test mission --
 //! --nocapture`, load average 10-19 (other builds and SITL rigs on the 2 cores). The full
 //! law held 2.6-3.1 s after running whenever it held; it kept the hold for the next 10 s in
-//! 5 runs (UAV max |e| 3.4-17.4 mm, boats' RMS at most 7.3 mm, 78.8-100.1 Hz) and lost it to
+//! 6 runs (UAV max |e| 3.4-17.4 mm, boats' RMS at most 7.3 mm, 78.8-100.1 Hz) and lost it to
 //! the load in 6 (5-74 violations, or every vehicle stale at once). The velocity profiles
-//! passed 9 of the 11 (held 15.4-22.6 s after running, UAV max |e| 10.7-21.1 mm, boats' RMS
+//! passed 10 of the 12 (held 15.4-22.6 s after running, UAV max |e| 10.7-21.1 mm, boats' RMS
 //! at most 11 mm, 46.7-50.1 Hz; twice every vehicle went stale at once under the load). On a
 //! quiet machine with a release build (one test at a time) the full law's boats stay within
 //! 0.3-0.5 mm and its loop runs at 99.6-100.1 Hz.
