@@ -5,15 +5,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use crate::route::Route;
-
-/// eta_r and its first three time derivatives at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ReferenceSample {
-    pub p: Vector2<f64>,
-    pub v: Vector2<f64>,
-    pub a: Vector2<f64>,
-    pub j: Vector2<f64>,
-}
+pub use crate::types::ReferenceSample;
 
 /// The leader's reference trajectory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -86,3 +86,12 @@ pub struct FormationCommand {
     pub usvs: Vec<UsvCommand>,
     pub uav: UavCommand,
 }
+
+/// eta_r and its first three time derivatives at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ReferenceSample {
+    pub p: Vector2<f64>,
+    pub v: Vector2<f64>,
+    pub a: Vector2<f64>,
+    pub j: Vector2<f64>,
+}

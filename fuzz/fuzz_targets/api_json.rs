@@ -9,7 +9,7 @@
 #![no_main]
 
 use bridge::api::json::parse;
-use bridge::handle::{FormationDef, MissionDef, SimDisturbances, SimFaults};
+use bridge::model::{FormationDef, MissionDef, SimDisturbances, SimFaults};
 use bridge::validate::{self, Limits};
 use libfuzzer_sys::fuzz_target;
 use serde::de::DeserializeOwned;
@@ -44,7 +44,7 @@ fuzz_target!(|data: &[u8]| {
         }
         2 => {
             if let Ok(f) = parse::<SimFaults>(body) {
-                if validate::sim_faults(&f, usvs, &limits).is_ok() {
+                if validate::sim_faults(&f, usvs, true, &limits).is_ok() {
                     round_trip(&f);
                 }
             }

@@ -11,7 +11,7 @@
 
 #![no_main]
 
-use bridge::handle::VehicleKind;
+use bridge::model::VehicleKind;
 use bridge::link::Decoder;
 use bridge::registry::{Registry, Vehicle};
 use libfuzzer_sys::fuzz_target;
@@ -112,7 +112,7 @@ fuzz_target!(|data: &[u8]| {
     for v in &registry.vehicles {
         let _ = v.link_health(now, true);
         let _ = v.staleness(now, Duration::from_secs(1));
-        let _ = v.position_ned(registry.frame.as_ref());
+        let _ = v.position_ned(registry.plane.as_ref());
         let _ = registry.snapshot_usv(v.sysid);
         let _ = registry.snapshot_uav(v.sysid);
     }

@@ -370,7 +370,7 @@ mod tests {
 
     #[test]
     fn lookahead_in_toml() {
-        let text = "[plant]\n[controller]\nlookahead = { distance = 1.5 }\n[scaling]\nrover_velocity = \"course\"\n";
+        let text = "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n[controller]\nlookahead = { distance = 1.5 }\n[scaling]\nrover_velocity = \"course\"\n";
         let c = Config::from_toml(text, "t").unwrap();
         assert_eq!(c.controller.lookahead.map(|l| l.distance), Some(1.5));
         assert_eq!(c.controller.lookahead.map(|l| l.crab_filter_s), Some(0.5));
@@ -389,10 +389,10 @@ mod tests {
                 .unwrap()
                 .rho_regressor
         };
-        assert_eq!(formation("[plant]\n"), RhoRegressor::Feedforward);
-        let paper = "[plant]\n[controller]\nrho_regressor = \"force\"\n";
+        assert_eq!(formation("[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n"), RhoRegressor::Feedforward);
+        let paper = "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n[controller]\nrho_regressor = \"force\"\n";
         assert_eq!(formation(paper), RhoRegressor::Force);
-        let typo = "[plant]\n[controller]\nrho_regressor = \"forse\"\n";
+        let typo = "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n[controller]\nrho_regressor = \"forse\"\n";
         let e = Config::from_toml(typo, "t").unwrap_err().to_string();
         assert!(e.contains("rho_regressor") || e.contains("forse"), "{e}");
     }
@@ -407,12 +407,12 @@ mod tests {
             })
         };
         // The built-in model: 1 kg, g = 9.8.
-        let default = excitation("[plant]\n").unwrap();
+        let default = excitation("[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n").unwrap();
         assert!((default - 0.2 * 9.8).abs() < 1e-12, "{default}");
-        let paper = "[plant]\n[controller]\nrho_excitation_n = 0.0\n";
+        let paper = "[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n[controller]\nrho_excitation_n = 0.0\n";
         assert_eq!(excitation(paper).unwrap(), 0.0);
         for bad in ["-1.0", "nan", "inf", "1e9"] {
-            let text = format!("[plant]\n[controller]\nrho_excitation_n = {bad}\n");
+            let text = format!("[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n[controller]\nrho_excitation_n = {bad}\n");
             let e = excitation(&text).unwrap_err().to_string();
             assert!(e.contains("controller.rho_excitation_n"), "{bad}: {e}");
         }

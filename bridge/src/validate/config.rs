@@ -273,12 +273,12 @@ mod tests {
 
     #[test]
     fn fresh_time_must_be_below_the_stale_time() {
-        let e = Config::from_toml("[plant]\n[failsafe]\nstale_s = 1.0\nfresh_s = 1.0\n", "t")
+        let e = Config::from_toml("[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n[failsafe]\nstale_s = 1.0\nfresh_s = 1.0\n", "t")
             .unwrap_err()
             .to_string();
         assert!(e.contains("failsafe.fresh_s"), "{e}");
         let c =
-            Config::from_toml("[plant]\n[failsafe]\nstale_s = 1.0\nfresh_s = 0.2\n", "t").unwrap();
+            Config::from_toml("[[vehicles]]\nsysid = 1\nkind = \"usv\"\nendpoint = \"udpin://127.0.0.1:14550\"\n[formation]\nusv_offsets = [[0.0, 0.0]]\nuav_offset = [0.0, 0.0]\naltitude = 5.0\n[failsafe]\nstale_s = 1.0\nfresh_s = 0.2\n", "t").unwrap();
         assert_eq!(c.failsafe.fresh_s, 0.2);
     }
 }

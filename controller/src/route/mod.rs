@@ -36,7 +36,7 @@ mod turn;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use crate::reference::ReferenceSample;
+use crate::types::ReferenceSample;
 pub use limits::{check_turn, farthest_slot, RouteError, RouteLimits, INNER_SLOT_SPEED};
 use speed::{speed_profile, Piece};
 use turn::{turn_point, turn_table, unit_tangent_length};
