@@ -1,4 +1,4 @@
-//! Axes and the mission plane, in one place (spec, "Frames and units"):
+//! Axes and the mission plane, in one place (docs/control.md):
 //!
 //! * MAVLink LOCAL_NED (x north, y east, z down) <-> the controller's altitude-up axes
 //!   (north, east, altitude h = -z).

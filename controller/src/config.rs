@@ -1,12 +1,12 @@
-//! Every parameter of the laws, with the paper's values as defaults (spec, "The paper's
-//! experiment"). Values the paper does not give are marked so next to the field.
+//! Every parameter of the laws, with the paper's values as defaults (docs/control.md, the paper\'s
+//! experiment). Values the paper does not give are marked so next to the field.
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::reference::Reference;
 
-/// Which reading of the laws runs (spec: `paper` = as written plus the repairs **R**;
+/// Which reading of the laws runs (docs/control.md: `paper` = as written plus the repairs **R**;
 /// `improved` = plus the additions **I**).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -94,7 +94,7 @@ pub struct UsvGains {
     pub g_v2: f64,
     /// mu of eq 16: alpha = 1 +- mu, beta = 1 +- mu/2.
     pub mu: f64,
-    /// Regulariser of d/dt sig^a for a < 1 (spec **R**).
+    /// Regulariser of d/dt sig^a for a < 1 (**R**, docs/control.md).
     pub sig_eps: f64,
 }
 
@@ -116,7 +116,7 @@ impl Default for UsvGains {
 }
 
 /// Gains of the improved profile's model-prediction fixed-time disturbance observer
-/// (spec **I**). Ours: chosen so that the linearised error dynamics
+/// (**I**, docs/control.md). Ours: chosen so that the linearised error dynamics
 /// s^2 + l1 s + l3 have a double pole at about 5 rad/s (settling in about 1 s), well below
 /// the 200 Hz sampling of the paper's run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -138,7 +138,7 @@ impl Default for PredictionObserverGains {
     }
 }
 
-/// Per-vehicle USV actuator and speed limits (spec **I**). `None` = unlimited.
+/// Per-vehicle USV actuator and speed limits (**I**, docs/control.md). `None` = unlimited.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct UsvLimits {
     /// |tau_u|, |tau_v| (N) and |tau_r| (N m). Ours: a 20 kg hull with a small thruster pair.
@@ -243,7 +243,7 @@ impl Default for UavModel {
 #[serde(default, deny_unknown_fields)]
 pub struct FunnelParams {
     pub p_inf: Vector3<f64>,
-    /// p0_k = max(p0_scale |e_k(0)|, p0_min) (paper: 1.5; floor not given, spec **R**: 0.5 m).
+    /// p0_k = max(p0_scale |e_k(0)|, p0_min) (paper: 1.5; floor not given, **R**, docs/control.md: 0.5 m).
     pub p0_scale: f64,
     pub p0_min: f64,
     /// T_f (s), not given by the paper: 3 s.
@@ -284,7 +284,7 @@ pub struct UavGains {
     pub s_rho: f64,
     pub s_c: f64,
     pub s_d: f64,
-    /// Projection interval of rhohat (spec **R**).
+    /// Projection interval of rhohat (**R**, docs/control.md).
     pub rho_min: f64,
     pub rho_max: f64,
 }
@@ -334,7 +334,7 @@ impl Default for SmcGains {
     }
 }
 
-/// UAV force and tilt limits (spec **I**). `None` = unlimited.
+/// UAV force and tilt limits (**I**, docs/control.md). `None` = unlimited.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct UavLimits {
     /// Largest total thrust |F| (N). Ours: twice the hover thrust of the 1 kg airframe.

@@ -2,8 +2,7 @@
 //!
 //! The laws of *Fixed-time prescribed performance formation control of heterogeneous UAV-USV
 //! systems under actuator faults* (Liang, Zhou, Wang, Yang), with the repairs of its errors and
-//! the improvements that docs/results.md lists ("Known defects of the paper", "Choices the
-//! spec left open"). Pure and deterministic: no I/O, no clock, no async.
+//! the improvements that docs/control.md states and docs/results.md measures. Pure and deterministic: no I/O, no clock, no async.
 //! Every law is a struct with an explicit `step`; every state is serialisable for replay.
 //!
 //! Layout, one concept per file:

@@ -4,7 +4,7 @@
 //! fixed-size running figures (no allocation per push); [`MetricsAccumulator::finish`] turns
 //! them into [`Metrics`], which serialises to the `metrics.json` of the experiment command.
 //!
-//! Definitions (the spec's "Claims to test" are judged against them):
+//! Definitions (the claims of docs/results.md are judged against them):
 //!
 //! * USV figures are over the *worst vehicle*: at each sample the error is
 //!   `max_i |e_p,i|` (`status.usvs[i].e_p`). A NaN in any vehicle's error makes the worst
@@ -136,7 +136,7 @@ pub struct UavFinal {
     pub rho_hat: [f64; 3],
     pub c_hat: [f64; 3],
     pub d_hat: [f64; 3],
-    /// c_hat + d_hat, the identifiable sum (spec, "Known defects").
+    /// c_hat + d_hat, the identifiable sum (docs/control.md, "The paper's defects that stay").
     pub c_plus_d_hat: [f64; 3],
 }
 

@@ -56,7 +56,7 @@ pub fn sgn(x: f64) -> f64 {
 
 /// d/dt sig^a(x) for a signal x with derivative `dx`.
 ///
-/// For a >= 1 it is a |x|^(a-1) dx, continuous. For a < 1 it is singular at x = 0; the spec
+/// For a >= 1 it is a |x|^(a-1) dx, continuous. For a < 1 it is singular at x = 0; docs/control.md
 /// (**R**, "its derivative is needed by eq 25 and never defined") regularises it to
 /// a (x^2 + eps^2)^((a-1)/2) dx.
 #[inline]

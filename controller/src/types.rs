@@ -1,7 +1,7 @@
 //! Measurements in and commands out: the only data that crosses the boundary between the
 //! control laws and whatever moves the vehicles (the simulated plant or MAVLink).
 //!
-//! Frames (spec, "Frames and units"): horizontal x = north, y = east; yaw psi from north
+//! Frames (docs/control.md): horizontal x = north, y = east; yaw psi from north
 //! towards east; the UAV's vertical coordinate is altitude *up* (h = -z_ned). Conversions to
 //! and from MAVLink's NED live in the bridge, in one place.
 

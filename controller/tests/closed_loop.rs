@@ -1,5 +1,5 @@
 //! The paper's experiment in closed loop against the real plant (sitl-plant), checked against
-//! the claims of the spec that the issue requires to hold.
+//! the claims of docs/results.md that the improved profile makes hold.
 
 use controller::experiment::run;
 use controller::metrics::{Metrics, MetricsAccumulator, RunInfo};
@@ -112,7 +112,7 @@ fn improved_settles_from_100m_when_sampled_at_1ms() {
 }
 
 /// The paper profile's finding: its observers integrate the tracking error and wind up, so
-/// its settling time grows with the initial error (spec, USV **I**).
+/// its settling time grows with the initial error (docs/control.md, the USVs' **I**).
 #[test]
 fn paper_settling_time_grows_with_the_initial_error() {
     let t = |e: f64| {

@@ -1,4 +1,4 @@
-//! Property: no finite input ever yields a non-finite command (spec, guards **R**), in every
+//! Property: no finite input ever yields a non-finite command (docs/control.md, the guards **R**), in every
 //! case and profile, with and without limits, over many steps from arbitrary states.
 
 use controller::types::{FormationCommand, FormationMeasurement, UavMeasurement, UsvMeasurement};

@@ -29,7 +29,7 @@ impl ScenarioArg {
 pub enum ProfileArg {
     /// The paper's laws as written plus the repairs needed to make them well defined.
     Paper,
-    /// The paper's structure plus the spec's improvements.
+    /// The paper's structure plus docs/control.md's improvements.
     Improved,
 }
 

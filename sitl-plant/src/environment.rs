@@ -1,7 +1,7 @@
 //! The environment the vehicles move in, and the actuator faults injected into them.
 //!
 //! * Ocean current V_c(t) (inertial north/east, m/s): the USV position-loop disturbance of the
-//!   spec's USV kinematics (the paper's eq 4 has none).
+//!   USV kinematics of docs/control.md (the paper's eq 4 has none).
 //! * USV body force disturbance delta(t) (N, N, N m) of the USV dynamics (eq 6), plus waves as a
 //!   sum of sinusoids added to it. Wave phases not given are drawn once from the seed.
 //! * UAV wind force d_w(t) (N, north/east/up) of the UAV dynamics (eq 10).
@@ -208,9 +208,9 @@ impl EnvironmentConfig {
         }
     }
 
-    /// The paper scenario's environment (spec, "The paper's experiment"): V_c = [0.1, -0.05],
+    /// The paper scenario's environment (docs/control.md): V_c = [0.1, -0.05],
     /// delta(t) = [0.6 + 0.1 sin 0.3t, -0.4 + 0.1 cos 0.3t, 0.1 sin 0.2t], d_w = [0.05, -0.05,
-    /// -0.05], no waves. The current and delta are "not given" by the paper (spec values).
+    /// -0.05], no waves. The current and delta are "not given" by the paper (docs/control.md's values).
     pub fn paper() -> Self {
         Self {
             current: Signal2::constant(Vector2::new(0.1, -0.05)),

@@ -1,4 +1,4 @@
-//! Ready-made worlds: the paper's experiment (spec, "The paper's experiment"), its variant with a
+//! Ready-made worlds: the paper's experiment (docs/control.md), its variant with a
 //! prescribed initial error (claim 2, fixed time), and an N-boat fleet for the MAVLink plant.
 
 use nalgebra::{Vector2, Vector3};
@@ -107,7 +107,7 @@ impl Default for PaperScenario {
 impl PaperScenario {
     /// The paper's experiment: 4 USVs at eta = `[0, 0, 0]`, `[1, 1, 0]`, `[0, 2, 0]`,
     /// `[2, 2, 0]`, leader surge 0.5 m/s, M = diag(20, 15, 5), D = diag(2, 1.5, 0.8),
-    /// V_c = (0.1, -0.05), delta(t) of the spec, no waves; the UAV airborne at p = (2, 2, 5),
+    /// V_c = (0.1, -0.05), delta(t) of docs/control.md, no waves; the UAV airborne at p = (2, 2, 5),
     /// v = (0, 0, -0.5), rho = 0.9, c = 0.05 per axis from t = 0, d_w = (0.05, -0.05, -0.05).
     pub fn paper(seed: u64) -> Self {
         Self {

@@ -1,7 +1,7 @@
 //! The UAV: a translational point mass with an optional first-order attitude loop
 //! (spec, "UAV", Plant).
 //!
-//! * Eq. (10) with the spec's fault model: m dv/dt = rho ⊙ F + c + d_w(t) - n ⊙ v - m g e3,
+//! * Eq. (10) with docs/control.md's fault model: m dv/dt = rho ⊙ F + c + d_w(t) - n ⊙ v - m g e3,
 //!   dp/dt = v, altitude up: p = [north, east, altitude], v = [vn, ve, climb].
 //! * F is the force vector [north, east, up] (N). Gravity compensation is the controller's job.
 //! * rho (efficiency per axis, 0 < rho <= 1) and c (bias per axis, N) are faults with onsets,

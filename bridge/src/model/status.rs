@@ -132,7 +132,7 @@ pub struct UavFaults {
     pub rho_hat: [f64; 3],
     pub c_hat: [f64; 3],
     pub d_hat: [f64; 3],
-    /// chat + dhat: the only identifiable sum (spec, "Known defects").
+    /// chat + dhat: the only identifiable sum (docs/control.md, "The paper's defects that stay").
     pub c_plus_d_hat: [f64; 3],
     /// Alarm when rhohat drops below this (default 0.95).
     pub rho_threshold: f64,

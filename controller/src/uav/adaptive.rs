@@ -1,4 +1,4 @@
-//! The adaptive laws of eqs 48-50 (diagonal, spec **R**) with the projection of rhohat.
+//! The adaptive laws of eqs 48-50 (diagonal, **R**, docs/control.md) with the projection of rhohat.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! Eq 12, repaired (spec, "Known defects"): the thrust T = |F| and the roll and pitch that
+//! Eq 12, repaired (docs/control.md, "The paper's defects that stay"): the thrust T = |F| and the roll and pitch that
 //! point the thrust axis along F at the current yaw, in MAVLink's NED/FRD Euler convention
 //! (ZYX; roll right wing down positive, pitch nose up positive).
 

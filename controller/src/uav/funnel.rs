@@ -14,7 +14,7 @@ pub struct Funnel {
 }
 
 impl Funnel {
-    /// p0_k = max(p0_scale |e_k(0)|, p0_min) (spec **R**: the floor keeps p0_z > 0 when
+    /// p0_k = max(p0_scale |e_k(0)|, p0_min) (**R**, docs/control.md: the floor keeps p0_z > 0 when
     /// e_z(0) = 0), and never below pinf_k so that p stays non-increasing.
     pub fn new(e0: &Vector3<f64>, params: &FunnelParams) -> Self {
         let p0 = e0.zip_map(&params.p_inf, |e, pinf| {
@@ -60,7 +60,7 @@ impl EvolutionPath {
     }
 
     /// Y, dY/dt and d^2Y/dt^2 at time `t` since the path started. With n = 2 the path is C1,
-    /// not C2, at T_c (a known defect of the paper, see the spec).
+    /// not C2, at T_c (a known defect of the paper, see docs/control.md).
     pub fn eval(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         if t >= self.t_c {
             return (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());

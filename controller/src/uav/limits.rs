@@ -1,4 +1,4 @@
-//! The UAV's force and tilt limits (spec **I**): a multicopter pushes only along its thrust
+//! The UAV's force and tilt limits (**I**, docs/control.md): a multicopter pushes only along its thrust
 //! axis, tilts only so far, and has a largest thrust.
 
 use nalgebra::Vector3;

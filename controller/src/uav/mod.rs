@@ -1,4 +1,4 @@
-//! The UAV laws (section 3.2 and the spec's "UAV"): one translational point mass tracking the
+//! The UAV laws (section 3.2 and docs/control.md's "UAV"): one translational point mass tracking the
 //! formation centre at altitude H_d; the attitude loop is the autopilot's (eq 12 maps force
 //! to attitude, [`attitude`]).
 //!
@@ -8,7 +8,7 @@
 //! * [`adaptive`]: rhohat, chat, dhat (eqs 48-50) with the projection of rhohat;
 //! * [`ppc`]: the virtual and actual laws (eqs 41, 45): Cases 1 and 2;
 //! * [`smc`]: the fixed-time sliding-mode comparison: Case 3;
-//! * [`limits`]: force and tilt limits (spec **I**);
+//! * [`limits`]: force and tilt limits (**I**, docs/control.md);
 //! * [`attitude`]: the force-to-attitude inversion (eq 12, repaired).
 
 pub mod adaptive;
@@ -100,7 +100,7 @@ pub struct UavController {
     model: UavModel,
     funnel_params: FunnelParams,
     limits: Option<UavLimits>,
-    /// rho_0 of the sigma-modification (spec: paper 0, improved 1).
+    /// rho_0 of the sigma-modification (docs/control.md: paper 0, improved 1).
     rho_0: f64,
     /// Freeze the adaptation while the force saturates (improved).
     saturation_aware: bool,
@@ -214,7 +214,7 @@ impl UavController {
         };
         if !(force.iter().all(|f| f.is_finite()) && law_out.velocity.iter().all(|v| v.is_finite()))
         {
-            // The guard of the spec: never a non-finite command. Hold altitude on the model.
+            // The guard of docs/control.md: never a non-finite command. Hold altitude on the model.
             self.guarded += 1;
             force = self.hold_force();
             law_out.velocity = Vector3::zeros();

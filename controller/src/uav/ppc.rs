@@ -51,7 +51,7 @@ impl PpcLaw {
         // Eqs 42, 44.
         let (alpha_f, d_alpha_f) = self.filter.output(&alpha);
         let s = x.v - alpha_f;
-        // Eq 45 with gravity inside the bracket (spec R): F = rhohat^-1 ⊙ [...].
+        // Eq 45 with gravity inside the bracket (**R**, docs/control.md): F = rhohat^-1 ⊙ [...].
         let est = &self.estimates;
         let bracket = (-g.k2.component_mul(&s) + d_alpha_f) * m
             - est.c_hat

@@ -1,5 +1,5 @@
 //! Case 3: a fixed-time sliding-mode controller without PPC. The paper gives no law; this is
-//! the standard non-singular design the spec asks for:
+//! the standard non-singular design docs/control.md asks for:
 //!
 //! * sliding variable sigma = de/dt + l1 sig^1.5(e) + l2 phi(e), with phi a C1-patched
 //!   sig^0.5: phi(e) = sig^0.5(e) for |e| >= e0, and (3/2) e0^(-1/2) e - (1/2) e0^(-3/2) e|e|

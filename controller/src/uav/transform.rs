@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-/// The guard of the spec (**R**): |xi| is clipped below delta (1 - XI_GUARD).
+/// The guard of docs/control.md (**R**): |xi| is clipped below delta (1 - XI_GUARD).
 pub const XI_GUARD: f64 = 1e-6;
 
 /// Eq 36: logarithmic error transform, z = 0.5 ln((delta + xi)/(delta - xi)) = atanh(xi/delta).

@@ -18,7 +18,7 @@
 //! error is its lag while the crab changes (about L tau dbeta/dt), where a model fitted to
 //! the measured sway drifts when the sway also answers a time-varying force.
 //!
-//! Observers: `paper`, eq 27 on e_q (frozen while a limit clips, spec **I** anti-windup);
+//! Observers: `paper`, eq 27 on e_q (frozen while a limit clips, **I**, docs/control.md anti-windup);
 //! `improved`, the prediction-error observer on q with the model R1(psi) [u, L r] of the
 //! measured u and r, so that it estimates the sway the model leaves out.
 

@@ -1,14 +1,14 @@
-//! The USV laws (section 3.1 and the spec's "USV i"): fixed-time backstepping in three loops.
+//! The USV laws (section 3.1 and docs/control.md's "USV i"): fixed-time backstepping in three loops.
 //!
 //! * position loop (eqs 19-23): e_p, u_p, the desired body velocity v_d (eq 21) and its
-//!   analytic derivative (spec **R**);
+//!   analytic derivative (**R**, docs/control.md);
 //! * velocity loop (eqs 24-26): e_v, u_v and the surge/sway force (eq 25 with the coupling
 //!   term of eq 56);
-//! * yaw loop (spec **R**; the paper defines none): the same backstepping form on the heading;
+//! * yaw loop (**R**, docs/control.md; the paper defines none): the same backstepping form on the heading;
 //! * observers: the paper's tracking-error integrators (eqs 27-28) or the improved
 //!   prediction-error observer ([`observer`]).
 //!
-//! The profile picks the observers; the limits (spec **I**) apply when `saturation` is on.
+//! The profile picks the observers; the limits (**I**, docs/control.md) apply when `saturation` is on.
 //!
 //! With [`UsvOutput::SpeedTurnRate`] (the `velocity` profile of a Rover) the position loop
 //! runs on a look-ahead point instead and commands a speed and a turn rate
@@ -128,7 +128,7 @@ impl UsvController {
         }
     }
 
-    /// d/dt of [`Self::pow`]: the spec's regularised derivative (paper) or the exact one.
+    /// d/dt of [`Self::pow`]: docs/control.md's regularised derivative (paper) or the exact one.
     fn pow_dot(&self, x: f64, dx: f64, a: f64) -> f64 {
         if self.smooth {
             sig_smooth_dot(x, dx, a, self.gains.sig_eps)
@@ -195,7 +195,7 @@ impl UsvController {
         let du_p = self.pow_dot_v(&e_p, &de_p, a1) * g.k_p1
             + self.pow_dot_v(&e_p, &de_p, a2) * g.k_p2
             + d_hat_p_rate;
-        // Eq 21 and its analytic derivative (spec R).
+        // Eq 21 and its analytic derivative (**R**, docs/control.md).
         let w = target.point.v - u_p;
         let mut v_d = rot_t * w;
         let mut dv_d = r1t_dpsi(psi) * w * r + rot_t * (target.point.a - du_p);
@@ -227,7 +227,7 @@ impl UsvController {
             m2.component_mul(&(dv_d - u_v)) + Vector2::new(cor.x, cor.y) + d2.component_mul(&nu2)
                 - rot_t * e_p;
 
-        // Yaw loop (spec R).
+        // Yaw loop (**R**, docs/control.md).
         let h = target.heading;
         let e_psi = wrap_angle(psi - h.psi);
         let de_psi = r - h.dpsi;
@@ -249,7 +249,7 @@ impl UsvController {
             + damp.z * r
             - e_psi;
 
-        // Limits (spec I).
+        // Limits (**I**, docs/control.md).
         let tau_unsat = Vector3::new(tau_uv.x, tau_uv.y, tau_r);
         let mut tau = tau_unsat;
         if let Some(tau_max) = self.limits.and_then(|l| l.tau_max) {
@@ -258,7 +258,7 @@ impl UsvController {
         }
 
         if !(tau.iter().chain(v_d.iter()).all(|x| x.is_finite())) {
-            // The spec's guard: never a non-finite command, and no state is updated from it.
+            // docs/control.md's guard: never a non-finite command, and no state is updated from it.
             self.guard(out, st);
             return;
         }

@@ -3,7 +3,7 @@
 //! * [`TrackingErrorObserver`]: the paper's eqs 27-28, an integrator of the *tracking error*
 //!   (`paper` profile).
 //! * [`PredictionObserver`]: the `improved` profile's fixed-time disturbance observer driven by
-//!   the *model prediction error* (spec **I**): its error dynamics contain neither the control
+//!   the *model prediction error* (**I**, docs/control.md): its error dynamics contain neither the control
 //!   input nor the tracking error, so its transient does not depend on the initial error.
 
 use nalgebra::SVector;
