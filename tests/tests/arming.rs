@@ -31,6 +31,11 @@ async fn a_vehicle_that_refuses_to_arm_stops_the_mission_with_the_reason() {
     };
     cfg.formation.usv_offsets = vec![[0.0, 0.0]];
     cfg.timeouts.arm_s = 4.0;
+    // The fake answers no parameters: its own failsafes are left as they are (the arming's
+    // refusal is what this test is about; a parameter that cannot be set is refused by name:
+    // `mission::prepare`'s tests).
+    cfg.failsafe.on_ground_station_loss.usv = bridge::config::UsvGcsLoss::None;
+    cfg.geofence.firmware = false;
     tests::capture_logs();
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
