@@ -26,7 +26,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 /// Peak over mean rate of the quintic smoothstep 10 x^3 - 15 x^4 + 6 x^5.
-const SMOOTHSTEP_PEAK: f64 = 15.0 / 8.0;
+pub const SMOOTHSTEP_PEAK: f64 = 15.0 / 8.0;
 
 /// Offsets closer than this (m) are the same.
 const SAME_M: f64 = 1e-9;
@@ -99,7 +99,7 @@ pub struct OffsetSample {
 }
 
 /// s(x) = 10 x^3 - 15 x^4 + 6 x^5 and its first two derivatives, x in [0, 1].
-fn smoothstep(x: f64) -> (f64, f64, f64) {
+pub fn smoothstep(x: f64) -> (f64, f64, f64) {
     let x = x.clamp(0.0, 1.0);
     let x2 = x * x;
     (

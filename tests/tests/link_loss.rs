@@ -8,7 +8,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use bridge::model::{MissionState, Request, RequestError};
+use bridge::model::{MissionState, Request, RequestError, VehicleKind};
 use sitl_plant::autopilot::spawn_plant;
 use tests::{
     bridge_config, plant_config, start_mission, vehicles_with_proxy, wait_held, wait_state,
@@ -63,16 +63,36 @@ async fn a_cut_link_holds_the_mission_and_it_resumes_after_reconnect() {
     );
     let v2 = s.vehicles.iter().find(|v| v.sysid == 2).expect("vehicle 2");
     assert!(v2.link.lost);
-    // The others hold: boats and copter in LOITER (5).
+    // The others hold: the boats LOITER (Rover 5); the copter stays in GUIDED (4) on a
+    // position target (no pilot: LOITER would descend), and keeps its altitude.
     let s = wait_status(&h, Duration::from_secs(5), |s| {
         s.vehicles
             .iter()
             .filter(|v| v.sysid != 2)
-            .all(|v| v.custom_mode == 5)
+            .all(|v| match v.kind {
+                VehicleKind::Usv => v.custom_mode == 5,
+                VehicleKind::Uav => v.custom_mode == 4 && s.pending.is_empty(),
+            })
     })
     .await
-    .unwrap_or_else(|s| panic!("others not loitering: {:?}", s.vehicles));
+    .unwrap_or_else(|s| panic!("others not holding: {:?} {:?}", s.vehicles, s.pending));
     assert_eq!(s.state, MissionState::Holding);
+    let altitude = |s: &bridge::model::Status| {
+        s.vehicles
+            .iter()
+            .find(|v| v.kind == VehicleKind::Uav)
+            .and_then(|v| v.position_ned)
+            .map(|p| -p[2])
+    };
+    let held_at = altitude(&s).expect("the copter's altitude");
+    for _ in 0..5 {
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        let now = altitude(&h.status.borrow()).expect("the copter's altitude");
+        assert!(
+            (now - held_at).abs() < 0.5,
+            "the held copter went from {held_at:.2} m to {now:.2} m"
+        );
+    }
     // No resume while it is lost.
     match h.request(Request::Resume).await {
         Err(RequestError::Conflict { message, .. }) => {

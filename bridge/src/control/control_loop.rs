@@ -275,6 +275,11 @@ impl ControlLoop {
         self.formation.transition().is_some()
     }
 
+    /// How long the transition under way lasts in all (s), none without one.
+    pub fn transition_s(&self) -> Option<f64> {
+        self.formation.transition().map(|t| t.duration())
+    }
+
     /// The boats in the formation (formation order) and the one that leads.
     pub fn members(&self) -> (&[bool], Option<u8>) {
         let lead = self

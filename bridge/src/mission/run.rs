@@ -18,7 +18,7 @@ use crate::mission::fence::{self, Escalation};
 use crate::mission::members::Members;
 use crate::mission::params::Originals;
 use crate::mission::plan::Plan;
-use crate::mission::prepare::{Job, Out, Poll};
+use crate::mission::prepare::{airborne, Job, Out, Poll, Step};
 use crate::mission::state::{self, Event};
 use crate::mission::watch::{self, Expect, Violation};
 use crate::model::{Alarm, MissionState};
@@ -362,12 +362,15 @@ impl MissionRun {
         let Some(sysid) = plan.roles.uav.filter(|id| Some(*id) != self.left_alone) else {
             return false;
         };
-        if !fence.enabled {
-            return false;
-        }
         let Some(v) = reg.get(sysid).filter(|v| v.armed && !v.lost) else {
             return false;
         };
+        if self.grounded(sysid, v, t_s) {
+            return true;
+        }
+        if !fence.enabled {
+            return false;
+        }
         let Some(out) = fence::outside(v, reg.plane.as_ref(), fence) else {
             return false;
         };
@@ -394,6 +397,33 @@ impl MissionRun {
         true
     }
 
+    /// Holding: a copter that came down armed (it could not hold its altitude: a motor fault
+    /// beyond what it can lift) is landed and disarmed, once: GUIDED on the ground would keep
+    /// its motors reaching for the position it lost. True when it did.
+    fn grounded(&mut self, sysid: u8, v: &crate::registry::Vehicle, t_s: f64) -> bool {
+        let landing = self.jobs.iter().any(|j| {
+            j.sysid == sysid
+                && j.steps()
+                    .any(|s| matches!(s, Step::Mode(m) if *m == crate::firmware::COPTER_LAND))
+        });
+        if landing || airborne(v) || v.custom_mode == Some(crate::firmware::COPTER_LAND.number) {
+            return false;
+        }
+        let w = Violation {
+            sysid,
+            id: format!("vehicle.{sysid}.grounded"),
+            message: format!("vehicle {sysid}: came down while held: LAND, then disarmed"),
+        };
+        tracing::warn!(alarm = %w.id, reason = %w.message, "held copter on the ground");
+        self.raise(w, t_s);
+        self.jobs.retain(|j| j.sysid != sysid);
+        self.jobs.push(Job::new(
+            sysid,
+            vec![Step::Mode(crate::firmware::COPTER_LAND), Step::Disarmed],
+        ));
+        true
+    }
+
     /// Advances the jobs; what they send goes to `out`. A failed preparation stops the
     /// mission (returned as done: the transition is made here).
     pub fn poll_jobs(
@@ -415,7 +445,12 @@ impl MissionRun {
                 continue;
             };
             let verdict = job.poll(v, v.height(), now, t, &mut o);
-            self.originals.note(job.sysid, job.take_originals());
+            // What a preparation found is given back at the stop; a stop's own restores
+            // find the bridge's values and keep nothing.
+            let found = job.take_originals();
+            if matches!(self.purpose, Purpose::Prepare { .. }) {
+                self.originals.note(job.sysid, found);
+            }
             match verdict {
                 Poll::Done => {}
                 Poll::Busy => all_done = false,

@@ -118,7 +118,13 @@ impl MissionTask {
         for sysid in back {
             match self.flight.control_mut().rejoin(sysid, &self.registry) {
                 Ok(at) => {
-                    tracing::info!(sysid, from = ?at, "boat rejoins its slot");
+                    let c = self.flight.control();
+                    tracing::info!(
+                        sysid,
+                        from = ?at,
+                        transition_s = c.transition_s(),
+                        "boat rejoins its slot"
+                    );
                     self.record_event(now, ControlEvent::Rejoined { sysid, at });
                 }
                 Err(e) => {

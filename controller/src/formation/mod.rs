@@ -81,6 +81,14 @@ pub struct Formation {
     /// Each boat's offset and its derivatives this step (a buffer: no allocation per step).
     #[serde(default, skip)]
     offset_now: Vec<OffsetSample>,
+    /// The boats whose positions made the UAV's centre at the last step.
+    #[serde(default)]
+    centre_members: Vec<bool>,
+    /// A change of those boats moves the centre: the UAV glides from the old centre to the
+    /// new one (the shift at the change, the time into the glide, its duration) instead of
+    /// its target jumping.
+    #[serde(default)]
+    centre_shift: Option<(Vector2<f64>, f64, f64)>,
 }
 
 /// Where a change of the UAV's offset and altitude is going.
@@ -123,6 +131,8 @@ impl Formation {
             transition: None,
             active: vec![true; n],
             offset_now: fixed_offsets(&config.offsets),
+            centre_members: Vec::new(),
+            centre_shift: None,
             config,
             usvs,
             uav,
@@ -466,36 +476,66 @@ impl Formation {
                 &mut self.status.usvs[i],
             );
         }
-        let target = self.uav_target(m, lead, &h, uav_offset_rate, altitude_rate);
+        let target = self.uav_target(m, lead, &h, uav_offset_rate, altitude_rate, dt);
         self.uav
             .step(dt, m.t, &m.uav, &target, &mut out.uav, &mut self.status.uav);
     }
 
     /// Eq 30 over the boats in the formation (all of them, or all but the acting leader
-    /// while others are left), the UAV's offset in the formation's axes.
+    /// while others are left), the UAV's offset in the formation's axes. When the boats
+    /// counted change (one left, one rejoined), the centre would jump by the difference of
+    /// the two means: the UAV glides over it instead (a smoothstep at the formation's slew
+    /// rate, its rate fed forward).
     fn uav_target(
-        &self,
+        &mut self,
         m: &FormationMeasurement,
         lead: usize,
         h: &HeadingSample,
         offset_rate: Vector2<f64>,
         altitude_rate: f64,
+        dt: f64,
     ) -> UavTarget {
         let members = self.active.iter().filter(|a| **a).count();
-        let counted = |i: usize| {
-            self.active[i] && (self.config.centre_of == CentreOf::All || i != lead || members == 1)
+        let centre_of = self.config.centre_of;
+        let counted = |active: &[bool], i: usize| {
+            active.get(i) == Some(&true)
+                && (centre_of == CentreOf::All || i != lead || members == 1)
         };
-        let (mut p_c, mut v_c, mut a_c, mut k) =
-            (Vector2::zeros(), Vector2::zeros(), Vector2::zeros(), 0.0);
-        for (i, u) in m.usvs.iter().enumerate() {
-            if counted(i) {
-                p_c += u.position();
-                v_c += u.vel_ne;
-                a_c += u.acc_ne;
-                k += 1.0;
+        let mean = |active: &[bool]| {
+            let (mut p_c, mut v_c, mut a_c, mut k) =
+                (Vector2::zeros(), Vector2::zeros(), Vector2::zeros(), 0.0);
+            for (i, u) in m.usvs.iter().enumerate() {
+                if counted(active, i) {
+                    p_c += u.position();
+                    v_c += u.vel_ne;
+                    a_c += u.acc_ne;
+                    k += 1.0;
+                }
+            }
+            (p_c / k, v_c / k, a_c / k)
+        };
+        let (mut p_c, mut v_c, mut a_c) = mean(&self.active);
+        if !self.centre_members.is_empty() && self.centre_members != self.active {
+            let (before, _, _) = mean(&self.centre_members);
+            let shift = self.centre_shift.map_or(Vector2::zeros(), |(s0, at, dur)| {
+                s0 * (1.0 - crate::transition::smoothstep(at / dur).0)
+            });
+            let s0 = before + shift - p_c;
+            let dur = crate::transition::SMOOTHSTEP_PEAK * s0.norm() / self.config.slew.offset_m_s;
+            self.centre_shift =
+                (s0.iter().all(|x| x.is_finite()) && dur > 0.0).then_some((s0, 0.0, dur));
+        }
+        self.centre_members.clone_from(&self.active);
+        if let Some((s0, at, dur)) = self.centre_shift.as_mut() {
+            *at += dt.max(0.0);
+            let (s, ds, dds) = crate::transition::smoothstep(*at / *dur);
+            p_c += *s0 * (1.0 - s);
+            v_c -= *s0 * (ds / *dur);
+            a_c -= *s0 * (dds / (*dur * *dur));
+            if *at >= *dur {
+                self.centre_shift = None;
             }
         }
-        let (p_c, v_c, a_c) = (p_c / k, v_c / k, a_c / k);
         let mut a = Vector3::new(a_c.x, a_c.y, 0.0);
         let (o, o_rate) = match self.config.axes {
             OffsetAxes::Earth => (self.config.uav_offset, offset_rate),
@@ -780,13 +820,24 @@ mod envelope_tests {
             Default::default(),
             "the lost boat is not commanded"
         );
-        // The UAV centres on the three boats still in the formation.
-        let centre = (at[1] + at[2] + at[3]) / 3.0;
-        let target = f.status().uav.target;
-        assert!(
-            (Vector2::new(target.x, target.y) - centre).norm() < 1e-9,
-            "{target}"
+        // The UAV glides from the centre of four to the centre of the three still in the
+        // formation: no jump at the change, there once the glide is over.
+        let (four, three) = (
+            (at[0] + at[1] + at[2] + at[3]) / 4.0,
+            (at[1] + at[2] + at[3]) / 3.0,
         );
+        let xy = |f: &Formation| {
+            let t = f.status().uav.target;
+            Vector2::new(t.x, t.y)
+        };
+        assert!((xy(&f) - four).norm() < 0.01, "{}", xy(&f));
+        let glide = 15.0 / 8.0 * (four - three).norm() / f.config().slew.offset_m_s;
+        let mut t = 0.01;
+        while t < glide + 0.5 {
+            t += 0.05;
+            f.step(0.05, &standing(t, &at), &mut cmd);
+        }
+        assert!((xy(&f) - three).norm() < 1e-9, "{}", xy(&f));
         // Back 6 m away: it rejoins by a planned transition and ends in its slot.
         let back = f.offset_of(Vector2::new(-4.0, 0.0), at[1]).unwrap();
         assert_eq!(back, Vector2::new(-3.0, 0.0) + Vector2::new(-6.0, 0.0));
