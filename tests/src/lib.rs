@@ -170,19 +170,21 @@ pub async fn start_when_ready(
 /// Starts the service on `cfg` (and `plant`), then the mission as [`start_when_ready`]
 /// does (10 s for telemetry, 20 s to run); panics with the status when it does not run.
 pub async fn start_mission(cfg: Config, plant: Option<Arc<PlantHandle>>) -> service::Running {
-    start_mission_within(cfg, plant, Duration::from_secs(10)).await
+    start_mission_within(cfg, plant, Duration::from_secs(10), Duration::from_secs(20)).await
 }
 
-/// [`start_mission`] with `telemetry` for the first position and attitude of every vehicle.
+/// [`start_mission`] with `telemetry` for the first position and attitude of every vehicle
+/// and `preparation` for the mission to run after the start.
 pub async fn start_mission_within(
     cfg: Config,
     plant: Option<Arc<PlantHandle>>,
     telemetry: Duration,
+    preparation: Duration,
 ) -> service::Running {
     capture_logs();
     let running = service::start(cfg, plant).await.expect("service");
     let h = running.handle.clone();
-    start_when_ready(&h, telemetry, Duration::from_secs(20))
+    start_when_ready(&h, telemetry, preparation)
         .await
         .unwrap_or_else(|s| {
             panic!(

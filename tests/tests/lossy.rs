@@ -74,6 +74,13 @@ fn watch(
 /// of position and attitude at about 4.3 s; 20 s leaves room for a loaded CI machine
 /// (docs/reliability.md, "The first telemetry through the loss").
 const LOSSY_TELEMETRY: Duration = Duration::from_secs(20);
+/// How long the preparation may take through the loss: each vehicle confirms its seven GCS
+/// failsafe and fence parameters, its mode and its arming (the copter its take-off too) in
+/// turn, and a request or its answer lost costs a 1 s retry; at
+/// 0.64 per round trip that is about 1 s a step on average, more on a bad draw
+/// (docs/reliability.md, "The preparation through the loss"); 45 s leaves room for a
+/// loaded CI machine.
+const LOSSY_PREPARATION: Duration = Duration::from_secs(45);
 
 fn window() -> Duration {
     let s = std::env::var("BRIDGE_TEST_LOSSY_S")
@@ -130,7 +137,7 @@ async fn fly_through(loss: f64, delay_ms: f64, jitter_ms: f64) {
     cfg.vehicles = service::plant_vehicles(&pc, plant.tcp_ports());
     cfg.fly_full_law();
     let stale_s = cfg.failsafe.stale_s;
-    let running = start_mission_within(cfg, Some(plant), LOSSY_TELEMETRY).await;
+    let running = start_mission_within(cfg, Some(plant), LOSSY_TELEMETRY, LOSSY_PREPARATION).await;
     let h = running.handle.clone();
     let window = window();
     let (stop, stopped) = tokio::sync::oneshot::channel();

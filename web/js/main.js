@@ -143,7 +143,9 @@ async function action(name) {
 async function applyFormation(ev) {
   ev.preventDefault();
   const count = ui.formation ? ui.formation.usv_offsets.length : 0;
-  const body = readFormation(count);
+  // The editor shows the offsets and the altitude; the formation's other members (its axes,
+  // its minimum separation) are kept as they are, not reset to the API's defaults.
+  const body = { ...(ui.formation || {}), ...readFormation(count) };
   const r = await call("PUT", "/formation", body);
   say("formation-msg", r, "sent: the boats re-form");
   markField($("formation-form"), r.ok ? null : r.body && r.body.field);

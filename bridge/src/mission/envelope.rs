@@ -7,7 +7,9 @@
 //!   error |e_p|, the copter's |e|) within its bound once the vehicle has formed up (its
 //!   error within `formed_m`) in the run (a boat's error is from its slot as it moves, along
 //!   a formation change too: the guard judges the transition, not the final slot); a boat
-//!   out of the formation (lost, rejoining) is not judged; the copter's funnel width within the same bound once it has been (re-anchored
+//!   out of the formation (lost, rejoining) is not judged; the copter, whose target is the
+//!   boats' centre, is judged once every judged boat has formed up and then it has; the
+//!   copter's funnel width within the same bound once it has been (re-anchored
 //!   around a growing error, the funnel would keep any error "inside"); no more than
 //!   `max_reanchors` funnel re-anchors within `reanchor_window_s`; the speed within the
 //!   vehicle's bound.
@@ -96,6 +98,7 @@ impl Guard {
         if ticks <= self.ticks_at_entry {
             return None;
         }
+        let mut boats_formed = true;
         for (i, &sysid) in roles.usvs.iter().enumerate() {
             if !roles.commands(sysid) || out.contains(&sysid) {
                 continue;
@@ -107,17 +110,26 @@ impl Guard {
             if let Some(v) = error(sysid, s.e_p.norm(), bounds, inside) {
                 return Some(v);
             }
+            boats_formed &= *inside;
         }
         let sysid = roles.uav?;
         let u = &status.uav;
-        let bounds = (fs.formed_m, fs.uav_max_error_m);
+        // The copter's target is the boats' centre: while a boat forms up (at the start, after
+        // a resume, on a rejoin) that centre moves as fast as the boat, and the copter's error
+        // says nothing of the law yet. It is judged (only its error's finiteness before) from
+        // the step every judged boat has formed up on.
+        let bounds = if boats_formed {
+            (fs.formed_m, fs.uav_max_error_m)
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        };
         if let Some(v) = error(sysid, u.e.norm(), bounds, &mut self.uav_inside) {
             return Some(v);
         }
         // A funnel re-anchored wider and wider keeps any error "inside": its width is held
         // to the same bound as the error.
         let width = u.funnel.amax();
-        if width > fs.uav_max_error_m && self.funnel_inside {
+        if width > fs.uav_max_error_m && self.funnel_inside && boats_formed {
             return Some(violation(
                 sysid,
                 "funnel",
@@ -127,7 +139,7 @@ impl Guard {
                 ),
             ));
         }
-        self.funnel_inside |= width.is_finite() && width <= fs.uav_max_error_m;
+        self.funnel_inside |= boats_formed && width.is_finite() && width <= fs.uav_max_error_m;
         let window = Duration::from_secs_f64(fs.reanchor_window_s);
         self.reanchors.push_back((now, u.reanchors));
         while self
@@ -291,6 +303,12 @@ mod tests {
         // Converging from far: not a divergence.
         assert_eq!(
             g.check(&roles(), &[], &reg, &far, 11, &fence, &fs, now),
+            None
+        );
+        // The copter far from a centre that moves while the boat forms up: not judged yet.
+        let forming = status(fs.formed_m + 0.5, fs.uav_max_error_m + 1.0, 0);
+        assert_eq!(
+            g.check(&roles(), &[], &reg, &forming, 12, &fence, &fs, now),
             None
         );
         let ok = status(1.0, 0.5, 0);

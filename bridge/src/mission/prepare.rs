@@ -166,6 +166,10 @@ pub struct Job {
     /// Parameters found at another value than the one set, with the value found: what a
     /// stop gives back.
     originals: Vec<(&'static str, f32)>,
+    /// The values of every parameter the job sets were asked for at its first poll: each
+    /// set step then finds its value known and sends its PARAM_SET at once, instead of
+    /// waiting a round trip (on a lossy link, often a retry) for its own read.
+    read_ahead: bool,
 }
 
 fn step_name(s: &Step) -> String {
@@ -198,6 +202,7 @@ impl Job {
             armed: None,
             redo: 0,
             originals: Vec::new(),
+            read_ahead: false,
         }
     }
 
@@ -261,6 +266,20 @@ impl Job {
     ) -> Poll {
         if let Some(f) = &self.failed {
             return Poll::Failed(f.clone());
+        }
+        if !self.read_ahead {
+            self.read_ahead = true;
+            // A set step at the front reads its own value below.
+            let front = usize::from(matches!(self.steps.front(), Some(Step::SetParam { .. })));
+            let sets = self.steps.iter().skip(front).filter_map(|s| match s {
+                Step::SetParam { name, .. } => Some(*name),
+                _ => None,
+            });
+            for name in sets {
+                if !v.params.contains_key(name) {
+                    out.push(Out::ParamRead { name });
+                }
+            }
         }
         loop {
             let Some(step) = self.steps.front().cloned() else {
@@ -822,6 +841,31 @@ mod tests {
             "{gaps:?}"
         );
         assert!(sends.len() <= 7, "{sends:?}");
+    }
+
+    /// The values of every parameter a job sets are asked for at once, each once.
+    #[tokio::test(start_paused = true)]
+    async fn every_parameter_to_set_is_read_at_the_first_poll() {
+        let v = vehicle();
+        let set = |name| Step::SetParam { name, value: 1.0 };
+        let mut job = Job::new(
+            3,
+            vec![set("FS_GCS_TIMEOUT"), set("FS_ACTION"), set("FENCE_ENABLE")],
+        );
+        let mut out = Vec::new();
+        assert_eq!(
+            job.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        let mut read: Vec<_> = out
+            .iter()
+            .map(|o| match o {
+                Out::ParamRead { name } => *name,
+                other => panic!("not a read: {other:?}"),
+            })
+            .collect();
+        read.sort_unstable();
+        assert_eq!(read, ["FENCE_ENABLE", "FS_ACTION", "FS_GCS_TIMEOUT"]);
     }
 
     /// A parameter set to a value: read first, the value found kept to give back, set,

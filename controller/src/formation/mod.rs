@@ -131,7 +131,7 @@ impl Formation {
             transition: None,
             active: vec![true; n],
             offset_now: fixed_offsets(&config.offsets),
-            centre_members: Vec::new(),
+            centre_members: vec![true; n],
             centre_shift: None,
             config,
             usvs,
