@@ -6,6 +6,8 @@
 //! modules", which also gives the data flow; no module imports another that imports it
 //! back: `scripts/module-cycles.py bridge/src`):
 //!
+//! * [`clock`]: the one clock (whole microseconds on tokio's clock, or a replay's recorded
+//!   times) and the control tick's schedule ([`clock::ticker`]).
 //! * [`link`]: our MAVLink link type over tokio sockets (tcpout/tcpin/udpin/udpout/serial
 //!   URLs), frame codec (v1 + v2, malformed input skipped and counted); what a written frame
 //!   reports to an observer (`link::WriteHook`).
@@ -38,7 +40,7 @@
 //! * [`sim`]: the built-in plant's `/sim` requests (faults, disturbances, link impairment),
 //!   checked once against the configured fleet and applied to the plant (feature `plant`)
 //!   beside the mission task, never through it.
-//! * [`service`]: the mission task: its state and parts (clock, links, the mission in force,
+//! * [`service`]: the mission task: its state and parts (links, the mission in force,
 //!   publisher, pass-through policy), its router, control tick, timers and one command per
 //!   request; the clients' handle ([`service::BridgeHandle`]) and the measurement hooks.
 //! * [`api`]: the HTTP/WebSocket API (routes that only parse) and the dashboard.
@@ -58,6 +60,7 @@ pub mod adapters;
 pub mod api;
 #[cfg(feature = "plant")]
 pub mod bench;
+pub mod clock;
 pub mod config;
 pub mod control;
 pub mod failsafe;

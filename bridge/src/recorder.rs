@@ -5,7 +5,7 @@
 //! * `.tlog`: every MAVLink frame in and out (the standard telemetry log: an 8-byte
 //!   big-endian timestamp in microseconds since the Unix epoch, then the raw frame, repeated;
 //!   pymavlink's `mavutil.mavlink_connection("x.tlog")` reads it). The stamps are the
-//!   service clock's (`service::clock`), so they are the exact times the service saw.
+//!   service clock's (`crate::clock`), so they are the exact times the service saw.
 //! * `.csv`: the controller's state at each control step (`controller::record`'s columns:
 //!   `t` is the mission time, boats from 1).
 //! * `.control.jsonl`: what the control loop was told besides telemetry ([`ControlEvent`]),

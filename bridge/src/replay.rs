@@ -40,12 +40,12 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavlinkVersion, Message};
 use serde::{Deserialize, Serialize};
 
+use crate::clock::Clock;
 use crate::config::Config;
 use crate::control::{formation_config, ControlLoop, Tick};
 use crate::link::{codec, Decoder, Frame};
 use crate::mission::plan::{fleet, roles_of};
 use crate::recorder::{ControlEvent, Paths, Stamped};
-use crate::service::clock::Clock;
 
 /// `bridge replay` arguments.
 #[derive(Debug, Clone, clap::Args)]

@@ -11,9 +11,9 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use tokio::sync::mpsc;
 
+use crate::clock::Clock;
 use crate::config::Config;
 use crate::link::WriteHook;
-use crate::service::clock::Clock;
 use crate::service::hooks::{Hooks, Sent};
 use crate::service::{self, Plant, Running, StartError};
 

@@ -1,7 +1,7 @@
 //! The mission, sans-IO: its state machine ([`state`], pure transitions), who does what
 //! ([`plan`]: the vehicles' roles and, from their profiles, the steps that prepare, hold and
-//! stop each one), the preparation steps themselves ([`prepare`]: each confirmed, timed out
-//! and explained), what a vehicle must stay while the mission runs ([`watch`]), the flight
+//! stop each one), a vehicle's job of steps ([`prepare`]) and each step ([`step`]: confirmed,
+//! timed out and explained), what a vehicle must stay while the mission runs ([`watch`]), the flight
 //! envelope it must stay in ([`envelope`]: geofence, divergence guard), the escalation of a
 //! copter that goes on leaving the geofence while held ([`fence`]), who is in the formation
 //! ([`members`]: a boat lost may leave it and rejoin), the vehicles' parameters the bridge
@@ -15,4 +15,5 @@ pub mod plan;
 pub mod prepare;
 pub mod run;
 pub mod state;
+pub mod step;
 pub mod watch;

@@ -6,21 +6,18 @@
 //!
 //! * `flight.rs`: the mission in force, the one owner of its definition and formation, with
 //!   the plan and the control loop made from them.
-//! * [`clock`]: the one clock (whole microseconds on tokio's clock).
 //! * [`links`]: the links with their per-link state (sequence, MAVLink version heard).
 //! * [`publish`]: status, fault report and telemetry to the clients.
 //! * [`passthrough`]: the GCS pass-through's policy (what a ground station may change).
 //! * [`plant`]: the built-in plant behind the service (feature `plant`).
 //! * [`hooks`]: the optional measurement hooks (`bridge bench`, [`start_probed`]).
-//! * [`ticker`]: the control tick's schedule (a thread on the wall clock, or tokio's timer).
 //! * the control loop (`crate::control`), the mission run (`crate::mission::run`), the stream
 //!   negotiation (`crate::streams`), the failsafes (`crate::failsafe`) and the recorder task
-//!   (`crate::recorder`).
+//!   (`crate::recorder`), on the one clock and tick schedule (`crate::clock`).
 //!
 //! What the task does with them: the control tick (`tick.rs`), the 10 Hz and 1 Hz timers
 //! (`housekeeping.rs`), and the clients' requests, one command per file (`cmd/`).
 
-pub mod clock;
 mod cmd;
 mod flight;
 mod handle;
@@ -33,7 +30,6 @@ pub mod publish;
 mod state;
 mod task;
 mod tick;
-pub mod ticker;
 
 pub use handle::{BridgeHandle, Call};
 pub use plant::Plant;
@@ -45,9 +41,9 @@ use std::sync::Arc;
 use tokio::sync::{broadcast, mpsc, watch};
 use tokio::task::JoinHandle;
 
+use crate::clock::Clock;
 use crate::config::Config;
 use crate::model::MissionState;
-use clock::Clock;
 use hooks::Hooks;
 
 /// A running service.

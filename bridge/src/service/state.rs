@@ -24,13 +24,13 @@ use crate::recorder::{ControlEvent, Counts, Recorder, Stamped};
 use crate::registry::Registry;
 use crate::streams::Negotiation;
 
-use super::clock::Clock;
 use super::flight::Flight;
 use super::hooks::{Hooks, Sent};
 use super::links::Links;
 use super::passthrough::Passthrough;
 use super::publish::{Publisher, View};
-use super::ticker::Ticker;
+use crate::clock::ticker::Ticker;
+use crate::clock::Clock;
 
 /// Why the service could not start.
 #[derive(Debug, thiserror::Error)]

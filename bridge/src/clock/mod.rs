@@ -8,7 +8,9 @@
 
 use tokio::time::{Duration, Instant};
 
-use super::ticker::TickSource;
+pub mod ticker;
+
+use ticker::TickSource;
 
 /// Microseconds from the service's start.
 #[derive(Debug, Clone, Copy)]

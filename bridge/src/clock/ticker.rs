@@ -1,6 +1,6 @@
 //! The control tick's schedule: ticks due every period from the start, a missed one skipped.
 //!
-//! Two sources, chosen by the service's [`Clock`](super::clock::Clock):
+//! Two sources, chosen by the service's [`Clock`](super::Clock):
 //!
 //! * [`TickSource::Wall`], the live service: a thread of the ticker's own sleeps until each
 //!   tick with the operating system's high-resolution sleep and wakes the service task
