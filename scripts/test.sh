@@ -46,10 +46,24 @@ step() {
 }
 
 sitl() {
-  # The formation test only; the attitude profile with a motor fault is run by hand
-  # (docs/results.md): both fly the same SITL ports.
+  # The circle's formation test (the attitude profile with a motor fault is run by hand,
+  # docs/results.md: both fly the same SITL ports) and, beside it, the field envelope's two
+  # rigs (tests/tests/ardupilot_envelope.rs: SITL instances and ports of their own, so all
+  # three fly at once; their output follows the formation test's).
+  cargo test -p tests --test ardupilot_sitl --test ardupilot_envelope --locked --no-run || return 1
+  local log
+  log="${CARGO_TARGET_DIR:-$PWD/target}/ardupilot-envelope.log"
+  cargo test -p tests --test ardupilot_envelope --locked -- --ignored --test-threads 2 \
+    --nocapture >"$log" 2>&1 &
+  local envelope=$!
   cargo test -p tests --test ardupilot_sitl --locked -- --ignored --exact \
     ardupilot_sitl_flies_and_holds_the_formation --nocapture
+  local rc=$?
+  wait "$envelope"
+  local rc_envelope=$?
+  echo "==> ardupilot sitl: the field envelope (tests/tests/ardupilot_envelope.rs, exit $rc_envelope)"
+  cat "$log"
+  [ "$rc" -eq 0 ] && [ "$rc_envelope" -eq 0 ]
 }
 
 # pymavlink [PYTEST ARGS...]: the pymavlink suite against the debug binaries.
@@ -111,8 +125,8 @@ step "bridge without the plant: unit tests" cargo test -p bridge --no-default-fe
 step "build" cargo build --workspace --bins --locked
 step "cargo test" cargo test --workspace --locked --no-fail-fast -- --test-threads 2
 
-# Against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs and the pymavlink suite's
-# real-SITL half): only from ARDUPILOT_SITL_DIR.
+# Against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs, tests/tests/ardupilot_envelope.rs
+# and the pymavlink suite's real-SITL half): only from ARDUPILOT_SITL_DIR.
 why=$(sitl_missing)
 if [ "${SKIP_SITL:-}" = "1" ]; then
   # The pymavlink suite skips its real-SITL half without the variable.
