@@ -4,11 +4,14 @@
 //! bridge configurations the suites use, waiting on the bridge's status with a time-out, a
 //! TCP proxy whose link can be cut and restored, a fake autopilot that refuses to arm, and
 //! ([`referee`]) the formation's errors from real autopilots' own positions, ([`copter`]) the
-//! plant's copter followed after a fault.
+//! plant's copter followed after a fault, ([`sitl`]) real ArduPilot SITL rigs, ([`remote`]) the
+//! `bridge` binary as a child process, seen through its API.
 //! Everything binds 127.0.0.1 on ephemeral ports; every wait is bounded.
 
 pub mod copter;
 pub mod referee;
+pub mod remote;
+pub mod sitl;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -361,12 +364,14 @@ pub async fn wait_held(
 }
 
 /// A TCP proxy in front of `target` whose link can be cut (every connection closed, new ones
-/// refused) and restored, or muted one way (the vehicle's bytes dropped, the bridge's still
-/// delivered).
+/// refused) and restored, muted one way (the vehicle's bytes dropped, the bridge's still
+/// delivered), or silenced (every byte dropped both ways, the connection kept: a radio link
+/// gone quiet).
 pub struct Proxy {
     pub port: u16,
     enabled: watch::Sender<bool>,
     muted: watch::Sender<bool>,
+    silent: watch::Sender<bool>,
     task: JoinHandle<()>,
 }
 
@@ -376,6 +381,7 @@ impl Proxy {
         let port = listener.local_addr()?.port();
         let (enabled, rx) = watch::channel(true);
         let (muted, mute_rx) = watch::channel(false);
+        let (silent, silent_rx) = watch::channel(false);
         let task = tokio::spawn(async move {
             loop {
                 let Ok((client, _)) = listener.accept().await else {
@@ -390,13 +396,20 @@ impl Proxy {
                 };
                 let mut cut = rx.clone();
                 let mute = mute_rx.clone();
+                let (quiet_up, quiet_down) = (silent_rx.clone(), silent_rx.clone());
                 tokio::spawn(async move {
                     let (mut cr, mut cw) = client.into_split();
                     let (mut ur, mut uw) = upstream.into_split();
                     let a = async {
                         let mut buf = vec![0u8; 8192];
                         while let Ok(n) = cr.read(&mut buf).await {
-                            if n == 0 || uw.write_all(&buf[..n]).await.is_err() {
+                            if n == 0 {
+                                break;
+                            }
+                            if *quiet_up.borrow() {
+                                continue;
+                            }
+                            if uw.write_all(&buf[..n]).await.is_err() {
                                 break;
                             }
                         }
@@ -407,7 +420,7 @@ impl Proxy {
                             if n == 0 {
                                 break;
                             }
-                            if *mute.borrow() {
+                            if *mute.borrow() || *quiet_down.borrow() {
                                 continue;
                             }
                             if cw.write_all(&buf[..n]).await.is_err() {
@@ -427,6 +440,7 @@ impl Proxy {
             port,
             enabled,
             muted,
+            silent,
             task,
         })
     }
@@ -445,6 +459,12 @@ impl Proxy {
     /// the other direction stay up.
     pub fn mute_vehicle(&self, muted: bool) {
         let _ = self.muted.send(muted);
+    }
+
+    /// Drops (`true`) or passes again (`false`) every byte both ways; the connection stays
+    /// up, as a radio link that goes quiet and comes back.
+    pub fn silence(&self, silent: bool) {
+        let _ = self.silent.send(silent);
     }
 }
 

@@ -7,12 +7,17 @@
 //! GLOBAL_POSITION_INT at 10 Hz on its own channel (ArduPilot's stream rates
 //! are per channel, so the bridge's streams are not touched), and keeps the latest fix. The
 //! threads end when the autopilot's socket closes (the test kills the SITL processes).
+//!
+//! Its heartbeat is ground station 254's, never 255's: ArduPilot's GCS failsafe counts only
+//! its own ground station (`MAV_GCS_SYSID`, 255, the bridge), so the referee does not keep a
+//! vehicle's failsafe from firing when the bridge is gone. Besides the positions it keeps
+//! each vehicle's mode and arming (HEARTBEAT) with every change, and its STATUSTEXTs.
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use bridge::mavmsg::{gcs_heartbeat, set_message_interval};
-use mavlink::dialects::ardupilotmega::{MavMessage, GLOBAL_POSITION_INT_DATA};
+use mavlink::dialects::ardupilotmega::{MavMessage, MavModeFlag, GLOBAL_POSITION_INT_DATA};
 use mavlink::{MavConnection, MavHeader, MessageData};
 
 /// Metres per 1e-7 degree of latitude.
@@ -26,6 +31,35 @@ pub struct Fix {
     pub lon_e7: i32,
     /// Above the vehicle's home (m).
     pub relative_alt_m: f64,
+    /// Ground velocity north, east (m/s).
+    pub vel_ne: [f64; 2],
+}
+
+/// A vehicle's mode and arming, from its HEARTBEAT.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beat {
+    /// When this mode and arming were first seen.
+    pub since: Instant,
+    pub custom_mode: u32,
+    pub armed: bool,
+}
+
+/// What the referee keeps of one vehicle.
+#[derive(Debug, Clone, Default)]
+struct Seen {
+    fix: Option<Fix>,
+    /// Every mode and arming seen, in order (a new entry at each change).
+    beats: Vec<Beat>,
+    texts: Vec<(Instant, String)>,
+}
+
+/// A vehicle where the referee sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Place {
+    /// North, east in the plane asked for (m).
+    pub ne: [f64; 2],
+    /// Above the vehicle's home (m).
+    pub height_m: f64,
 }
 
 /// The formation's errors as the referee sees them.
@@ -41,14 +75,14 @@ pub struct Errors {
 
 /// The referee of `ports.len()` vehicles (boats first, the copter last).
 pub struct Referee {
-    fixes: Arc<Mutex<Vec<Option<Fix>>>>,
+    seen: Arc<Mutex<Vec<Seen>>>,
 }
 
 impl Referee {
     /// Connects to vehicle i (system id `sysids[i]`) on `127.0.0.1:ports[i]`, retrying for
     /// at most `connect_for`.
     pub fn start(ports: &[u16], sysids: &[u8], connect_for: Duration) -> Self {
-        let fixes = Arc::new(Mutex::new(vec![None; ports.len()]));
+        let fixes = Arc::new(Mutex::new(vec![Seen::default(); ports.len()]));
         for (i, (&port, &sysid)) in ports.iter().zip(sysids).enumerate() {
             let fixes = fixes.clone();
             std::thread::spawn(move || {
@@ -71,7 +105,7 @@ impl Referee {
                 let tx = conn.clone();
                 let got = fixes.clone();
                 std::thread::spawn(move || loop {
-                    let have = got.lock().map(|f| f[i].is_some()).unwrap_or(true);
+                    let have = got.lock().map(|f| f[i].fix.is_some()).unwrap_or(true);
                     if tx.send(&header, &gcs_heartbeat()).is_err() {
                         return;
                     }
@@ -87,12 +121,44 @@ impl Referee {
                             if h.system_id == u32::from(sysid) && (g.lat, g.lon) != (0, 0) =>
                         {
                             if let Ok(mut f) = fixes.lock() {
-                                f[i] = Some(Fix {
+                                f[i].fix = Some(Fix {
                                     at: Instant::now(),
                                     lat_e7: g.lat,
                                     lon_e7: g.lon,
                                     relative_alt_m: f64::from(g.relative_alt) / 1000.0,
+                                    vel_ne: [f64::from(g.vx) / 100.0, f64::from(g.vy) / 100.0],
                                 });
+                            }
+                        }
+                        Ok((h, MavMessage::HEARTBEAT(b)))
+                            if h.system_id == u32::from(sysid) && h.component_id == 1 =>
+                        {
+                            let armed = b
+                                .base_mode
+                                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                            if let Ok(mut f) = fixes.lock() {
+                                let beats = &mut f[i].beats;
+                                let same = beats.last().is_some_and(|l| {
+                                    l.custom_mode == b.custom_mode && l.armed == armed
+                                });
+                                if !same {
+                                    beats.push(Beat {
+                                        since: Instant::now(),
+                                        custom_mode: b.custom_mode,
+                                        armed,
+                                    });
+                                }
+                            }
+                        }
+                        Ok((h, MavMessage::STATUSTEXT(t))) if h.system_id == u32::from(sysid) => {
+                            let text = t
+                                .text
+                                .to_str()
+                                .unwrap_or_default()
+                                .trim_end_matches('\0')
+                                .to_string();
+                            if let Ok(mut f) = fixes.lock() {
+                                f[i].texts.push((Instant::now(), text));
                             }
                         }
                         Ok(_) => {}
@@ -113,7 +179,69 @@ impl Referee {
                 }
             });
         }
-        Self { fixes }
+        Self { seen: fixes }
+    }
+
+    /// Vehicle `i`'s latest fix.
+    pub fn fix(&self, i: usize) -> Option<Fix> {
+        self.seen.lock().ok()?.get(i)?.fix
+    }
+
+    /// Vehicle `i`'s mode and arming now (the last HEARTBEAT's).
+    pub fn beat(&self, i: usize) -> Option<Beat> {
+        self.seen.lock().ok()?.get(i)?.beats.last().copied()
+    }
+
+    /// Every mode and arming vehicle `i` was seen in, from `after` on (the one in force at
+    /// `after` first).
+    pub fn beats_since(&self, i: usize, after: Instant) -> Vec<Beat> {
+        let Ok(seen) = self.seen.lock() else {
+            return Vec::new();
+        };
+        let Some(v) = seen.get(i) else {
+            return Vec::new();
+        };
+        let first = v.beats.iter().rposition(|b| b.since <= after).unwrap_or(0);
+        v.beats[first..].to_vec()
+    }
+
+    /// Vehicle `i`'s STATUSTEXTs from `after` on.
+    pub fn texts_since(&self, i: usize, after: Instant) -> Vec<(Instant, String)> {
+        let Ok(seen) = self.seen.lock() else {
+            return Vec::new();
+        };
+        seen.get(i)
+            .map(|v| v.texts.iter().filter(|t| t.0 >= after).cloned().collect())
+            .unwrap_or_default()
+    }
+
+    /// Every vehicle's position now in `plane` (north, east, m), each fix carried forward
+    /// to this instant by its own ground velocity (the fixes of five vehicles at 10 Hz are
+    /// up to 0.1 s apart), and its height above its home (m); none unless every fix is
+    /// younger than `fresh`.
+    pub fn positions(&self, plane: &ardupilot::GeoPlane, fresh: Duration) -> Option<Vec<Place>> {
+        let now = Instant::now();
+        let seen = self.seen.lock().ok()?;
+        seen.iter()
+            .map(|v| {
+                let f = v.fix?;
+                let age = now.duration_since(f.at);
+                if age > fresh {
+                    return None;
+                }
+                let g = ardupilot::GlobalInt {
+                    lat: f.lat_e7,
+                    lon: f.lon_e7,
+                    alt_mm: 0,
+                };
+                let p = plane.global_int_to_ned(&g);
+                let dt = age.as_secs_f64();
+                Some(Place {
+                    ne: [p.x + f.vel_ne[0] * dt, p.y + f.vel_ne[1] * dt],
+                    height_m: f.relative_alt_m,
+                })
+            })
+            .collect()
     }
 
     /// The errors of the formation (`offsets` per boat, north-east; the copter's offset and
@@ -126,11 +254,11 @@ impl Referee {
         fresh: Duration,
     ) -> Option<Errors> {
         let fixes: Vec<Fix> = self
-            .fixes
+            .seen
             .lock()
             .ok()?
             .iter()
-            .copied()
+            .map(|v| v.fix)
             .collect::<Option<_>>()?;
         if fixes.iter().any(|f| f.at.elapsed() > fresh) || fixes.len() != offsets.len() + 1 {
             return None;

@@ -30,23 +30,15 @@
 //! `scripts/follow_baseline.py`'s: A is the W s from the moment the hold is confirmed (the
 //! end of its 10 s), B the W s from W + L after that moment.
 
-use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use bridge::config::Config;
-use bridge::link::Endpoint;
-use bridge::model::{MissionState, Request, VehicleKind};
+use bridge::model::VehicleKind;
 use bridge::service;
 use tests::referee::Referee;
-use tests::{wait_state, wait_status};
-
-const HOME: &str = "-35.363261,149.165230,584,0";
-/// Where a rig listens: TCP `base_port + 10 i`, SITL instances `first_instance + i`.
-#[derive(Clone, Copy)]
-struct Ports {
-    base_port: u16,
-    first_instance: u16,
-}
+use tests::sitl::{
+    env_secs, next_running_frame, rms_max, set_param, shipped_config, start_when_positioned,
+    stop_and_check, Ports, Rig,
+};
 
 /// The formation test's rig, and the attitude test's beside it (the two may run at once).
 const FORMATION: Ports = Ports {
@@ -57,48 +49,6 @@ const ATTITUDE: Ports = Ports {
     base_port: 15860,
     first_instance: 15,
 };
-
-fn spawn_sitl(
-    dir: &Path,
-    ports: Ports,
-    i: u16,
-    work: &Path,
-) -> std::io::Result<tokio::process::Child> {
-    let (bin, model, parm) = if i < 4 {
-        ("ardurover", "motorboat", "motorboat.parm")
-    } else {
-        ("arducopter", "quad", "copter.parm")
-    };
-    let cwd = work.join(format!("instance{i}"));
-    std::fs::create_dir_all(&cwd)?;
-    tokio::process::Command::new(dir.join(bin))
-        .args(["--model", model, "--speedup", "1"])
-        .args(["--base-port", &(ports.base_port + 10 * i).to_string()])
-        .args(["--instance", &(ports.first_instance + i).to_string()])
-        .args(["--sysid", &(i + 1).to_string()])
-        .args(["--home", HOME])
-        .arg("--defaults")
-        .arg(dir.join(parm))
-        .current_dir(&cwd)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .kill_on_drop(true)
-        .spawn()
-}
-
-fn env_secs(name: &str, default: f64) -> f64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
-/// RMS and max of a series.
-fn rms_max(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len().max(1) as f64;
-    let rms = (xs.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
-    (rms, xs.iter().copied().fold(0.0, f64::max))
-}
 
 /// One steady-state window's samples, from the bridge and from the referee.
 #[derive(Default)]
@@ -157,118 +107,10 @@ impl Window {
     }
 }
 
-/// Four boats and a copter, each SITL in its own directory (killed when dropped).
-struct Rig {
-    children: Vec<tokio::process::Child>,
-    _work: tempfile::TempDir,
-}
-
-impl Rig {
-    fn start(ports: Ports) -> Self {
-        let dir = std::env::var_os("ARDUPILOT_SITL_DIR")
-            .map(PathBuf::from)
-            .expect("set ARDUPILOT_SITL_DIR to the directory of ardurover and arducopter");
-        let work = tempfile::tempdir().expect("tempdir");
-        let children = (0..5u16)
-            .map(|i| spawn_sitl(&dir, ports, i, work.path()).expect("spawn SITL"))
-            .collect();
-        Self {
-            children,
-            _work: work,
-        }
-    }
-}
-
-/// `config/ardupilot-sitl.toml` as shipped, on the rig's ports, no API, no recording.
-fn shipped_config(ports: Ports) -> Config {
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let mut cfg = Config::from_file(&repo.join("config/ardupilot-sitl.toml")).expect("config");
-    for (i, v) in cfg.vehicles.iter_mut().enumerate() {
-        v.endpoint = Endpoint::TcpOut {
-            host: "127.0.0.1".into(),
-            port: ports.base_port + 10 * i as u16,
-        };
-    }
-    cfg.serve_api = false;
-    cfg.recording.dir = None;
-    cfg
-}
-
-/// Starts the mission once every vehicle has a position; returns when it runs.
-async fn start_when_positioned(h: &bridge::service::BridgeHandle) -> tokio::time::Instant {
-    let t_boot = tokio::time::Instant::now();
-    wait_status(h, Duration::from_secs(150), |s| {
-        s.vehicles.len() == 5
-            && s.vehicles
-                .iter()
-                .all(|v| v.position_ned.is_some() && v.yaw.is_some())
-    })
-    .await
-    .unwrap_or_else(|s| panic!("no position from every SITL instance: {:#?}", s.vehicles));
-    println!("positions after {:.1} s", t_boot.elapsed().as_secs_f64());
-    h.request(Request::Start).await.expect("start");
-    let t_start = tokio::time::Instant::now();
-    let s = wait_state(h, MissionState::Running, Duration::from_secs(150))
-        .await
-        .unwrap_or_else(|s| panic!("not running: {:?} {:?} {:?}", s.state, s.reason, s.pending));
-    println!(
-        "running {:.1} s after start: {:?}",
-        t_start.elapsed().as_secs_f64(),
-        s.vehicles
-            .iter()
-            .map(|v| (v.sysid, &v.mode, v.armed))
-            .collect::<Vec<_>>()
-    );
-    t_start
-}
-
-/// The next telemetry update (at most 3 s away) and the status with it; the mission must
-/// still be running.
-async fn next_running_frame(
-    h: &bridge::service::BridgeHandle,
-    rx: &mut tokio::sync::broadcast::Receiver<std::sync::Arc<bridge::model::Telemetry>>,
-) -> (
-    std::sync::Arc<bridge::model::Telemetry>,
-    std::sync::Arc<bridge::model::Status>,
-) {
-    let f = loop {
-        match tokio::time::timeout(Duration::from_secs(3), rx.recv()).await {
-            Ok(Ok(f)) => break f,
-            Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
-            Ok(Err(e)) => panic!("telemetry: {e}"),
-            Err(_) => panic!("no telemetry for 3 s"),
-        }
-    };
-    let st = h.status.borrow().clone();
-    assert_eq!(
-        st.state,
-        MissionState::Running,
-        "left running: {:?}",
-        st.reason
-    );
-    (f, st)
-}
-
-/// Stops the mission; checks that every vehicle ends disarmed, boats in HOLD, the copter
-/// in LAND.
-async fn stop_and_check(h: &bridge::service::BridgeHandle, uav_id: Option<u8>) {
-    let s = tests::stop_until_disarmed(h, Duration::from_secs(90)).await;
-    for v in &s.vehicles {
-        let want = if Some(v.sysid) == uav_id {
-            "LAND"
-        } else {
-            "HOLD"
-        };
-        assert_eq!(v.mode, want, "vehicle {} after the stop", v.sysid);
-        assert!(!v.armed, "vehicle {} still armed", v.sysid);
-    }
-    println!("stopped: every vehicle disarmed (boats HOLD, copter LAND)");
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "needs ArduPilot SITL; scripts/test.sh runs it when the SITL directory exists"]
 async fn ardupilot_sitl_flies_and_holds_the_formation() {
-    let rig = Rig::start(FORMATION);
+    let rig = Rig::start_at_one_home(FORMATION);
     let cfg = shipped_config(FORMATION);
     let offsets = cfg.formation.usv_offsets.clone();
     let (uav_offset, altitude) = (cfg.formation.uav_offset, cfg.formation.altitude);
@@ -278,9 +120,7 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
         .iter()
         .find(|v| v.kind == VehicleKind::Uav)
         .map(|v| v.sysid);
-    let referee_ports: Vec<u16> = (0..5u16)
-        .map(|i| FORMATION.base_port + 10 * i + 2)
-        .collect();
+    let referee_ports = rig.referee_ports();
 
     tests::capture_logs();
     let running = service::start(cfg, None).await.expect("service");
@@ -299,7 +139,7 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
     }
     let fresh = Duration::from_millis(500);
     loop {
-        let (f, st) = next_running_frame(&h, &mut rx).await;
+        let (f, st) = next_running_frame(&h.status, &mut rx).await;
         // Watched at every frame: running, every vehicle armed in GUIDED, no alarm.
         for v in &st.vehicles {
             assert!(
@@ -393,40 +233,7 @@ async fn ardupilot_sitl_flies_and_holds_the_formation() {
     // The stop: boats HOLD and disarmed once slow, the copter lands and disarms itself.
     stop_and_check(&h, uav_id).await;
     running.shutdown().await;
-    drop(rig.children);
-}
-
-/// Sets parameter `name` of vehicle `sysid` on its own connection (the third port of the
-/// SITL instance), confirmed by PARAM_VALUE; returns the value read back.
-fn set_param(port: u16, sysid: u8, name: &str, value: f32) -> Option<f32> {
-    use mavlink::dialects::ardupilotmega::{MavMessage, MavParamType, PARAM_SET_DATA};
-    use mavlink::{MavConnection, MavHeader};
-    let conn = mavlink::connect::<MavMessage>(&format!("tcpout:127.0.0.1:{port}")).ok()?;
-    let header = MavHeader {
-        system_id: 253,
-        component_id: 190,
-        sequence: 0,
-    };
-    let msg = MavMessage::PARAM_SET(PARAM_SET_DATA {
-        param_value: value,
-        target_system: sysid,
-        target_component: 1,
-        param_id: name.into(),
-        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-    });
-    let deadline = std::time::Instant::now() + Duration::from_secs(10);
-    while std::time::Instant::now() < deadline {
-        conn.send(&header, &msg).ok()?;
-        let until = std::time::Instant::now() + Duration::from_secs(1);
-        while std::time::Instant::now() < until {
-            if let Ok((_, MavMessage::PARAM_VALUE(p))) = conn.recv() {
-                if p.param_id.to_str().ok()?.trim_end_matches('\0') == name {
-                    return Some(p.param_value);
-                }
-            }
-        }
-    }
-    None
+    drop(rig);
 }
 
 /// The paper's UAV law on the real copter: the `attitude` profile (PPC with adaptive
@@ -440,14 +247,14 @@ fn set_param(port: u16, sysid: u8, name: &str, value: f32) -> Option<f32> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "needs ArduPilot SITL; run by hand (docs/results.md), about 4 minutes"]
 async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
-    let rig = Rig::start(ATTITUDE);
+    let rig = Rig::start_at_one_home(ATTITUDE);
     let mut cfg = shipped_config(ATTITUDE);
     cfg.mission.uav_actuation = bridge::model::UavActuation::Attitude;
     cfg.scaling.uav_thrust_max_n =
         env_secs("ARDUPILOT_SITL_THRUST_MAX_N", cfg.scaling.uav_thrust_max_n);
     let mul = env_secs("ARDUPILOT_SITL_MOTOR_MUL", 0.7) as f32;
     let phase_s = env_secs("ARDUPILOT_SITL_PHASE_S", 45.0);
-    let uav_port = ATTITUDE.base_port + 10 * 4 + 3;
+    let uav_port = ATTITUDE.third(4);
     tests::capture_logs();
     let running = service::start(cfg, None).await.expect("service");
     let h = running.handle.clone();
@@ -462,7 +269,7 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
     let mut after = std::collections::BTreeSet::new();
     let t_run = tokio::time::Instant::now();
     while t_run.elapsed() < Duration::from_secs_f64(2.0 * phase_s) {
-        let (f, _) = next_running_frame(&h, &mut rx).await;
+        let (f, _) = next_running_frame(&h.status, &mut rx).await;
         let u = f.uav.as_ref().expect("UAV frame");
         let alarms = tests::alarm_ids(&h);
         let phase = usize::from(fault_at.is_some());
@@ -597,5 +404,5 @@ async fn ardupilot_sitl_attitude_profile_with_a_motor_fault() {
     }
     stop_and_check(&h, Some(5)).await;
     running.shutdown().await;
-    drop(rig.children);
+    drop(rig);
 }
