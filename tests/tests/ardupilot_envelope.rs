@@ -327,9 +327,9 @@ impl Series {
             .collect()
     }
 
-    /// Prints the figures; asserts the followers' RMS and max and the copter's horizontal
-    /// RMS in both views, with enough samples.
-    fn report_and_check(&self, name: &str, what: &str, f_rms: f64, f_max: f64, c_rms: f64) {
+    /// Prints the figures; asserts the followers' RMS and max and (`c_rms` given) the
+    /// copter's horizontal RMS in both views, with enough samples.
+    fn report_and_check(&self, name: &str, what: &str, f_rms: f64, f_max: f64, c_rms: Option<f64>) {
         let (from, to) = self.span.unwrap_or_default();
         println!("{name}: {what}: samples from {from:.1} s to {to:.1} s");
         for (view, m) in [("bridge", &self.bridge), ("referee", &self.referee)] {
@@ -351,10 +351,12 @@ impl Series {
                 xs.len()
             );
             assert!(xs.len() > 50, "{name}: {what}: {view}: copter samples");
-            assert!(
-                rms <= c_rms,
-                "{name}: {what}: {view}: copter horizontal RMS {rms:.3} m (bound {c_rms})"
-            );
+            if let Some(c_rms) = c_rms {
+                assert!(
+                    rms <= c_rms,
+                    "{name}: {what}: {view}: copter horizontal RMS {rms:.3} m (bound {c_rms})"
+                );
+            }
         }
         let (z_rms, z_max) = rms_max(&self.uav_alt);
         let alt = self.ref_uav_height.clone();
@@ -425,7 +427,7 @@ async fn route_window(eye: &Eye, fo: &mut Follow, from: Instant, what: &str) -> 
         let l = eye.look(f, st);
         s.add(eye, &l, since);
     }
-    s.report_and_check(eye.name, what, 0.3, 0.6, 0.1);
+    s.report_and_check(eye.name, what, 0.3, 0.6, Some(0.1));
     s
 }
 
@@ -677,6 +679,8 @@ async fn lost_and_back(
     proxy.silence(true);
     println!("{name}: boat {id}'s link silenced");
     let mut s = Series::default();
+    // The rest from 10 s after the silence: the copter has re-centred on them by then.
+    let mut settled = Series::default();
     let mut out_at = None;
     let mut led_at = None;
     let mut uav_worst: f64 = 0.0;
@@ -708,6 +712,7 @@ async fn lost_and_back(
             // The rest, from the moment the boat is out of the formation.
             s.add(eye, &l, after);
             if after >= 10.0 {
+                settled.add(eye, &l, after);
                 let h = l
                     .ref_uav_h
                     .unwrap_or(f64::INFINITY)
@@ -732,7 +737,16 @@ async fn lost_and_back(
         out_at.is_some(),
         "{name}: {what}: never out of the formation"
     );
-    s.report_and_check(name, &format!("{what}, the rest"), 0.3, 0.6, 0.1);
+    // The followers within the route's bounds from the moment the boat is out; the copter
+    // glides to the new centroid meanwhile, so its RMS is judged from 10 s on.
+    s.report_and_check(name, &format!("{what}, the rest"), 0.3, 0.6, None);
+    settled.report_and_check(
+        name,
+        &format!("{what}, the rest from 10 s after the silence"),
+        0.3,
+        0.6,
+        Some(0.1),
+    );
     assert!(
         uav_worst <= 1.0,
         "{name}: {what}: the copter {uav_worst:.3} m from the others' centroid 10 s after the silence (bound 1 m)"
