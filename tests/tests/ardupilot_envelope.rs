@@ -34,8 +34,8 @@
 //!    referee's view of its mode): the copter in RTL within FS_GCS_TIMEOUT + 2 s of the
 //!    kill, each boat in HOLD within FS_GCS_TIMEOUT + FS_TIMEOUT (Rover's 1.5 s) + 2 s; then
 //!    a boat pushed beyond its own fence by a second ground station (system id 250: GUIDED,
-//!    position targets past FENCE_RADIUS) stops in HOLD (FENCE_ACTION 2) with the bridge
-//!    gone;
+//!    position targets 40 m past FENCE_RADIUS) is stopped by its own fence with the bridge
+//!    gone (at the fence, by Rover's avoidance, or in HOLD, FENCE_ACTION 2, once breached);
 //! 5. (leader's axes, `on_lost = "continue"`) a follower's link silenced for 20 s: the rest
 //!    within the bounds of 1 and the copter within 1 m of their centroid from 10 s after the
 //!    silence on, no hold; the leader's link silenced: a successor leads within 10 s
@@ -832,7 +832,9 @@ async fn killed(eye: &Eye, rig: &Rig, bridge: &mut BridgeProcess, cfg: &Config) 
 
 /// A second ground station (system id 250, on the boat's third port) puts boat `k` in
 /// GUIDED and sends it position targets beyond its own fence (FENCE_RADIUS about its
-/// home); the boat's fence must stop it (HOLD) with the bridge gone.
+/// home); the boat's own fence must stop it with the bridge gone: Rover in GUIDED stops at
+/// the fence (its avoidance, AVOID_ENABLE's default, treats the fence as a wall: measured,
+/// no breach and no mode change) or, breached, takes FENCE_ACTION (HOLD).
 async fn push_past_the_fence(eye: &Eye, rig: &Rig, cfg: &Config, k: usize) {
     use mavlink::dialects::ardupilotmega::{
         MavCmd, MavFrame, MavMessage, PositionTargetTypemask, COMMAND_LONG_DATA,
@@ -895,6 +897,11 @@ async fn push_past_the_fence(eye: &Eye, rig: &Rig, cfg: &Config, k: usize) {
     let mut crossed_at = None;
     let mut held_at = None;
     let mut farthest: f64 = 0.0;
+    // Rover's avoidance (AVOID_ENABLE's default includes the fence) treats the fence as a
+    // wall in GUIDED: the boat stops at it without a breach, and so without FENCE_ACTION.
+    // Stopped: within 1 m over the last 15 s, near or past the fence.
+    let mut track: std::collections::VecDeque<(f64, f64)> = Default::default();
+    let mut stopped_at = None;
     let mut last_send = None::<std::time::Instant>;
     while t0.elapsed() < Duration::from_secs(90) {
         let beat = eye.referee.beat(k);
@@ -911,9 +918,24 @@ async fn push_past_the_fence(eye: &Eye, rig: &Rig, cfg: &Config, k: usize) {
             last_send = Some(std::time::Instant::now());
         }
         if let Some(d) = dist(eye) {
+            let now = t0.elapsed().as_secs_f64();
             farthest = farthest.max(d);
             if crossed_at.is_none() && d > radius {
-                crossed_at = Some(t0.elapsed().as_secs_f64());
+                crossed_at = Some(now);
+            }
+            track.push_back((now, d));
+            while track.front().is_some_and(|(t, _)| now - t > 15.0) {
+                track.pop_front();
+            }
+            let (lo, hi) = track
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, d)| {
+                    (lo.min(*d), hi.max(*d))
+                });
+            let spanned = track.front().is_some_and(|(t, _)| now - t >= 14.5);
+            if stopped_at.is_none() && spanned && hi - lo < 1.0 && d > radius - 15.0 {
+                stopped_at = Some(now);
+                break;
             }
         }
         if held_at.is_none() && guided_at.is_some() && mode == Some(ROVER_HOLD) {
@@ -933,13 +955,24 @@ async fn push_past_the_fence(eye: &Eye, rig: &Rig, cfg: &Config, k: usize) {
         .map(|(t, s)| format!("{:.1} s {s}", t.duration_since(t0).as_secs_f64()))
         .collect();
     println!(
-        "{name}: the push: GUIDED {guided_at:?} s, beyond {radius:.0} m {crossed_at:?} s, HOLD {held_at:?} s after it began; farthest {farthest:.1} m from home; now {:.1} m; boat {id}'s messages {texts:?}",
+        "{name}: the push: GUIDED {guided_at:?} s, beyond {radius:.0} m {crossed_at:?} s, HOLD {held_at:?} s, stopped (within 1 m for 15 s) {stopped_at:?} s after it began; farthest {farthest:.1} m from home; now {:.1} m; boat {id}'s messages {texts:?}",
         dist(eye).unwrap_or(f64::NAN)
     );
     let guided = guided_at.unwrap_or_else(|| panic!("{name}: boat {id} never took GUIDED"));
-    let held = held_at.unwrap_or_else(|| {
-        panic!("{name}: boat {id} not stopped by its fence (farthest {farthest:.1} m from home)")
-    });
+    assert!(
+        farthest < radius + 10.0,
+        "{name}: boat {id} went {farthest:.1} m from home, toward its target {:.0} m beyond the fence",
+        40.0
+    );
+    let Some(held) = held_at else {
+        // Stopped at the fence by the firmware (the home it measures from is where the boat
+        // armed, a few metres from the configured one: hence the 10 m).
+        assert!(
+            stopped_at.is_some(),
+            "{name}: boat {id} neither in HOLD nor stopped at its fence (farthest {farthest:.1} m from home)"
+        );
+        return;
+    };
     let crossed = crossed_at.unwrap_or_else(|| {
         panic!("{name}: boat {id} in HOLD {held:.1} s after the push began, never beyond {radius:.0} m ({farthest:.1} m)")
     });
@@ -951,10 +984,6 @@ async fn push_past_the_fence(eye: &Eye, rig: &Rig, cfg: &Config, k: usize) {
         held - crossed <= 5.0,
         "{name}: boat {id} in HOLD {:.1} s after it crossed its fence",
         held - crossed
-    );
-    assert!(
-        farthest < radius + 30.0,
-        "{name}: boat {id} went {farthest:.1} m from home, toward its target beyond the fence"
     );
 }
 
