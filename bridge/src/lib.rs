@@ -44,6 +44,10 @@
 //! * [`api`]: the HTTP/WebSocket API (routes that only parse) and the dashboard.
 //! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
 //!   `plant`).
+//! * [`scenario`]: the formation's field envelope as distributions (`bridge scenarios`,
+//!   feature `plant`): seeded missions (references, axes, formations, speeds, changes,
+//!   losses) judged by the bridge's own checks and flown by its own control loop, registry
+//!   and failsafes against the plant's autopilot double, lock-step, without sockets.
 //! * [`bench`](mod@bench): the control path measured end to end against the plant (`bridge bench`,
 //!   feature `plant`), through the production path: its probe implements the service's
 //!   measurement hooks (`service::hooks`, `link::WriteHook`); no other module imports it.
@@ -72,6 +76,8 @@ pub mod recorder;
 pub mod registry;
 #[cfg(feature = "plant")]
 pub mod replay;
+#[cfg(feature = "plant")]
+pub mod scenario;
 pub mod service;
 pub mod sim;
 pub mod streams;

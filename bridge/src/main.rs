@@ -11,6 +11,9 @@
 //!                                # a recorded mission through the control loop again
 //! bridge bench --out DIR [--quick]
 //!                                # the control path measured end to end: DIR/bench.json
+//! bridge scenarios --count N --seed S --out DIR [--jobs J]
+//!                                # the formation's field envelope as distributions:
+//!                                # DIR/scenarios.json, DIR/summary.json (--only K: one)
 //! ```
 //!
 //! Logs go to stderr through `tracing`; set `RUST_LOG` (e.g. `RUST_LOG=bridge=debug`) to
@@ -61,6 +64,10 @@ enum Command {
     /// sample age, jitter, ingest, boats on one core, memory): writes DIR/bench.json.
     #[cfg(feature = "plant")]
     Bench(bridge::bench::BenchArgs),
+    /// Fly generated missions (references, formations, changes, losses) with the bridge's
+    /// control loop against the plant, lock-step: DIR/scenarios.json and DIR/summary.json.
+    #[cfg(feature = "plant")]
+    Scenarios(bridge::scenario::ScenarioArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -91,6 +98,18 @@ fn init_logs() {
 fn init_bench_logs() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// The scenarios' logs: errors only unless `RUST_LOG` says otherwise (every scenario's
+/// control pauses and losses would be warned of).
+#[cfg(feature = "plant")]
+fn init_scenario_logs() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("error"));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
@@ -303,6 +322,37 @@ fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        #[cfg(feature = "plant")]
+        Some(Command::Scenarios(args)) => {
+            init_scenario_logs();
+            let start = std::time::Instant::now();
+            match bridge::scenario::main(&args) {
+                Ok(s) => {
+                    println!(
+                        "{} scenarios: {} flown, {} refused, {} failed in {:.1} s -> {}",
+                        s.scenarios,
+                        s.flown,
+                        s.refused,
+                        s.failed,
+                        start.elapsed().as_secs_f64(),
+                        args.out.display()
+                    );
+                    for t in &s.targets {
+                        println!(
+                            "  {}/{} {}",
+                            t.met,
+                            t.of,
+                            t.target
+                        );
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
                     ExitCode::FAILURE
                 }
             }
