@@ -99,10 +99,18 @@ fn refusal(stage: &str, reason: String, message: String) -> Refusal {
 pub fn admit(cfg: &Config, s: &ScenarioDef) -> Option<Refusal> {
     let limits = &cfg.api.limits;
     if let Err(e) = validate::mission(&cfg.mission, limits) {
-        return Some(refusal("mission", format!("limits.{}", e.field), e.to_string()));
+        return Some(refusal(
+            "mission",
+            format!("limits.{}", e.field),
+            e.to_string(),
+        ));
     }
     if let Err(e) = validate::formation(&cfg.formation, BOATS, limits) {
-        return Some(refusal("mission", format!("limits.{}", e.field), e.to_string()));
+        return Some(refusal(
+            "mission",
+            format!("limits.{}", e.field),
+            e.to_string(),
+        ));
     }
     let roles = roles_of(cfg, &cfg.mission);
     if let Err(e) = ControlLoop::new(cfg, &cfg.mission, &cfg.formation, roles) {
@@ -113,7 +121,11 @@ pub fn admit(cfg: &Config, s: &ScenarioDef) -> Option<Refusal> {
         let stage = format!("change {}", k + 1);
         let next = change_def(s, k)?;
         if let Err(e) = validate::formation(&next, BOATS, limits) {
-            return Some(refusal(&stage, format!("limits.{}", e.field), e.to_string()));
+            return Some(refusal(
+                &stage,
+                format!("limits.{}", e.field),
+                e.to_string(),
+            ));
         }
         // The change as `PUT /formation` makes it: planned from the formation in force.
         let planned = build_formation(cfg, &cfg.mission, &before).and_then(|mut f| {
@@ -174,7 +186,10 @@ mod tests {
             speed: 1.0,
         };
         let r = admit(&config_of(&rig(), &s), &s).expect("refused");
-        assert_eq!((r.stage.as_str(), r.reason.as_str()), ("mission", "route.corner_too_tight"));
+        assert_eq!(
+            (r.stage.as_str(), r.reason.as_str()),
+            ("mission", "route.corner_too_tight")
+        );
         // Faster than the boats' limit.
         let mut s = scenario();
         s.reference = ReferenceDef::Line {

@@ -15,10 +15,11 @@
 //!    /formation` makes it (`ControlLoop::set_formation`), each loss as the boat's link cut
 //!    both ways for its duration.
 //!
-//! The plant is the rig's: `PlantConfig::with_rig_sea` (rolling and pitching boats, the
+//! The plant on `--sea rig` (the default) is the rig's: `PlantConfig::with_rig_sea` (rolling and pitching boats, the
 //! mean wave drift, hulls with little sideways drag and no sideways thruster), the drift
 //! towards the scenario's direction, Rover's SCHED_LOOP_RATE at the firmware's 50 (streams
-//! up to 40 Hz), the scenario's seed for the waves' phases.
+//! up to 40 Hz), the scenario's seed for the waves' phases. On `--sea calm` it is the
+//! plant's default: no waves, no drift, hulls with the model's sway damping.
 
 use nalgebra::{Vector2, Vector3};
 use sitl_plant::autopilot::PlantConfig;
@@ -30,7 +31,7 @@ use super::measure::{
     SuccessionFigures, Tracking, HOLD_S, IN_SLOT_M,
 };
 use super::rig::Rig;
-use super::ScenarioError;
+use super::{ScenarioError, Sea};
 use crate::config::Config;
 use crate::control::Tick;
 use crate::failsafe::Change;
@@ -42,8 +43,9 @@ use crate::mission::prepare::{Job, Poll};
 /// The preparation must be done within this (s from the plant's start).
 const PREPARE_LIMIT_S: f64 = 120.0;
 
-/// The plant of scenario `s`: the rig's sea, the scenario's starts, seed and drift.
-pub fn plant_config(s: &ScenarioDef) -> PlantConfig {
+/// The plant of scenario `s` on `sea`: the scenario's starts and seed, and on the rig's sea
+/// the scenario's drift.
+pub fn plant_config(s: &ScenarioDef, sea: Sea) -> PlantConfig {
     let mut pc = PlantConfig {
         base_port: 0,
         lockstep: true,
@@ -59,8 +61,11 @@ pub fn plant_config(s: &ScenarioDef) -> PlantConfig {
             .collect(),
         uav_start: Vector2::new(s.uav_start[0], s.uav_start[1]),
         ..PlantConfig::default()
+    };
+    if sea == Sea::Calm {
+        return pc;
     }
-    .with_rig_sea();
+    pc = pc.with_rig_sea();
     let force = pc.environment.wave_drift_n.norm();
     let (sin, cos) = s.wave_drift_towards_deg.to_radians().sin_cos();
     pc.environment.wave_drift_n = Vector2::new(force * cos, force * sin);
@@ -74,7 +79,12 @@ fn prepare(rig: &mut Rig) -> Result<(), String> {
         .registry
         .vehicles
         .iter()
-        .map(|v| Job::new(v.sysid, rig.plan.prepare_steps(v.sysid, &rig.registry, altitude)))
+        .map(|v| {
+            Job::new(
+                v.sysid,
+                rig.plan.prepare_steps(v.sysid, &rig.registry, altitude),
+            )
+        })
         .collect();
     let mut outs = Vec::new();
     let mut o = Vec::new();
@@ -146,11 +156,17 @@ struct Flight<'a> {
     positions: Vec<[f64; 2]>,
     in_formation: Vec<bool>,
     errors: Vec<f64>,
+    /// `BRIDGE_SCENARIO_TRACE` set: one line a second on stderr.
+    trace: bool,
 }
 
 /// Flies scenario `s` with the configuration `cfg` (`super::admit::config_of`).
-pub fn fly(cfg: Config, s: &ScenarioDef) -> Result<Result<Figures, String>, ScenarioError> {
-    let mut rig = Rig::new(cfg, &plant_config(s))?;
+pub fn fly(
+    cfg: Config,
+    s: &ScenarioDef,
+    sea: Sea,
+) -> Result<Result<Figures, String>, ScenarioError> {
+    let mut rig = Rig::new(cfg, &plant_config(s, sea))?;
     if let Err(why) = prepare(&mut rig) {
         return Ok(Err(why));
     }
@@ -185,6 +201,7 @@ pub fn fly(cfg: Config, s: &ScenarioDef) -> Result<Result<Figures, String>, Scen
         positions: Vec::new(),
         in_formation: Vec::new(),
         errors: Vec::new(),
+        trace: std::env::var_os("BRIDGE_SCENARIO_TRACE").is_some(),
     };
     let mut t = 0.0;
     while t < s.duration_s {
@@ -330,7 +347,8 @@ impl Flight<'_> {
                     if let (Some(from), Some(to)) = (before, after) {
                         if from != to {
                             let cut = self.rejoin_of(sysid).map_or(t, |r| r.cut_at_s);
-                            self.successions.push((self.fig.successions.len(), Settle::default()));
+                            self.successions
+                                .push((self.fig.successions.len(), Settle::default()));
                             self.fig.successions.push(SuccessionFigures {
                                 from,
                                 to,
@@ -377,9 +395,13 @@ impl Flight<'_> {
             g.first_message = Some(v.message);
         }
         let mut outs = Vec::new();
-        let back = self
-            .members
-            .poll(&rig.registry, now, &rig.cfg.timeouts, &mut outs, &mut self.originals);
+        let back = self.members.poll(
+            &rig.registry,
+            now,
+            &rig.cfg.timeouts,
+            &mut outs,
+            &mut self.originals,
+        );
         for id in back {
             self.guard.rejoined(id);
             match rig.control.rejoin(id, &rig.registry) {
@@ -463,13 +485,8 @@ impl Flight<'_> {
             copter_xy_m: e.x.hypot(e.y),
         };
         let settled = !rig.control.in_transition() && step.followers_in_slot();
-        if std::env::var_os("SCENARIO_DEBUG").is_some() && ((t * 50.0).round() as i64) % 50 == 0 {
-            let v: Vec<String> = rig.roles.usvs.iter().map(|id| {
-                let s = rig.plant.status((*id - 1) as usize).unwrap();
-                format!("[{:.1},{:.1} v{:.2} m{}]", s.position.x, s.position.y, s.velocity.norm(), s.mode)
-            }).collect();
-            let u = rig.plant.status(4).unwrap();
-            eprintln!("t {t:6.1} e {:?} lead {lead:?} tr {} boats {} uav [{:.1},{:.1},{:.1}] e {:.2?}", self.errors.iter().map(|e| (e*100.0).round()/100.0).collect::<Vec<_>>(), rig.control.in_transition(), v.join(" "), u.position.x, u.position.y, u.position.z, st.uav.e.as_slice());
+        if self.trace && ((t * 50.0).round() as i64) % 50 == 0 {
+            trace(rig, t, &self.errors, lead);
         }
         if self.fig.formed_s.is_none() {
             if let Some(at) = self.formed.update(t, settled) {
@@ -523,4 +540,44 @@ impl Flight<'_> {
             }
         }
     }
+}
+
+/// One line of the trace at `t`: each boat's error from its slot, the boat that leads, the
+/// transition, each boat's position, speed and mode, the copter's position and error.
+fn trace(rig: &Rig, t: f64, errors: &[f64], lead: Option<usize>) {
+    let boats: Vec<String> = rig
+        .roles
+        .usvs
+        .iter()
+        .filter_map(|id| rig.plant.status(usize::from(id.saturating_sub(1))))
+        .map(|s| {
+            format!(
+                "[{:.1},{:.1} v{:.2} m{}]",
+                s.position.x,
+                s.position.y,
+                s.velocity.norm(),
+                s.mode
+            )
+        })
+        .collect();
+    let e: Vec<f64> = errors.iter().map(|e| (e * 100.0).round() / 100.0).collect();
+    let uav = rig.control.status().uav.e;
+    let copter = rig
+        .plant
+        .status(rig.roles.usvs.len())
+        .map(|u| {
+            format!(
+                "[{:.1},{:.1},{:.1}]",
+                u.position.x, u.position.y, u.position.z
+            )
+        })
+        .unwrap_or_default();
+    eprintln!(
+        "t {t:6.1} e {e:?} lead {lead:?} transition {} boats {} copter {copter} e [{:.2},{:.2},{:.2}]",
+        rig.control.in_transition(),
+        boats.join(" "),
+        uav.x,
+        uav.y,
+        uav.z
+    );
 }

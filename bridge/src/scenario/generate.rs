@@ -309,15 +309,15 @@ fn closed_polygon(rng: &mut Rng, n: usize) -> Option<(Vec<f64>, Vec<f64>)> {
 /// right) in the leader's axes, (north, east) in the earth's.
 fn offsets(rng: &mut Rng, shape: Shape, s: f64, min_sep: f64) -> Vec<[f64; 2]> {
     match shape {
-        Shape::V => vec![
-            [0.0, 0.0],
-            [-s, -0.8 * s],
-            [-s, 0.8 * s],
-            [-2.0 * s, 0.0],
-        ],
+        Shape::V => vec![[0.0, 0.0], [-s, -0.8 * s], [-s, 0.8 * s], [-2.0 * s, 0.0]],
         Shape::LineAbreast => {
             let side = rng.sign();
-            vec![[0.0, 0.0], [0.0, -side * s], [0.0, side * s], [0.0, side * 2.0 * s]]
+            vec![
+                [0.0, 0.0],
+                [0.0, -side * s],
+                [0.0, side * s],
+                [0.0, side * 2.0 * s],
+            ]
         }
         Shape::Column => vec![[0.0, 0.0], [-s, 0.0], [-2.0 * s, 0.0], [-3.0 * s, 0.0]],
         Shape::Echelon => {
@@ -330,19 +330,18 @@ fn offsets(rng: &mut Rng, shape: Shape, s: f64, min_sep: f64) -> Vec<[f64; 2]> {
                 [-3.0 * a, 3.0 * b],
             ]
         }
-        Shape::Random => loop {
+        Shape::Random => {
             let mut o = vec![[0.0, 0.0]];
             while o.len() < BOATS {
                 let p = [rng.range(-3.0 * s, s), rng.range(-2.0 * s, 2.0 * s)];
-                if o
-                    .iter()
+                if o.iter()
                     .all(|q| (p[0] - q[0]).hypot(p[1] - q[1]) >= min_sep + 0.5)
                 {
                     o.push(p);
                 }
             }
-            break o;
-        },
+            o
+        }
     }
 }
 

@@ -232,7 +232,12 @@ impl Tracking {
     pub fn confirm(&mut self, t: f64) {
         if self.confirmed.is_none() {
             self.confirmed = Some(t);
-            self.window = Some((t, Moments::default(), Moments::default(), Moments::default()));
+            self.window = Some((
+                t,
+                Moments::default(),
+                Moments::default(),
+                Moments::default(),
+            ));
         }
     }
 
@@ -249,7 +254,12 @@ impl Tracking {
         if self.window.as_ref().is_some_and(|w| s.t >= w.0 + WINDOW_S) {
             self.close_window();
             let t0 = self.windows.last().map_or(c, |w| w.t0_s + WINDOW_S);
-            self.window = Some((t0, Moments::default(), Moments::default(), Moments::default()));
+            self.window = Some((
+                t0,
+                Moments::default(),
+                Moments::default(),
+                Moments::default(),
+            ));
         }
         let Some((_, f, l, u)) = self.window.as_mut() else {
             return;
@@ -292,7 +302,11 @@ impl Tracking {
 
     /// The run ended at `t`: the window under way counts only if whole.
     pub fn finish(mut self, t: f64, fig: &mut Figures) {
-        if self.window.as_ref().is_some_and(|w| t >= w.0 + WINDOW_S - 1e-6) {
+        if self
+            .window
+            .as_ref()
+            .is_some_and(|w| t >= w.0 + WINDOW_S - 1e-6)
+        {
             self.close_window();
         }
         fig.followers_rms_m = self.followers.rms();
@@ -344,7 +358,7 @@ mod tests {
     #[test]
     fn a_hold_confirms_after_ten_seconds_in_a_row_and_dates_its_start() {
         let mut s = Settle::default();
-        let mut t = 0.0;
+        let mut t: f64 = 0.0;
         let mut at = None;
         while t < 30.0 {
             // In from 5 s, out once at 8 s, in again from 8.02 s.
@@ -382,15 +396,25 @@ mod tests {
         assert_eq!(w.followers_max_m, Some(0.2));
         assert!(w.events.is_empty());
         assert_eq!(fig.windows[1].events, vec!["change".to_string()]);
-        assert_eq!(fig.copter_rms_m, Some(0.05));
+        assert!(fig.copter_rms_m.is_some_and(|r| (r - 0.05).abs() < 1e-12));
     }
 
     #[test]
     fn separation_over_all_pairs_and_over_the_members() {
         let mut m = SeparationMeter::default();
-        m.push(1.0, &[[0.0, 0.0], [3.0, 0.0], [0.0, 1.0]], &[true, true, false]);
-        assert_eq!(m.all.as_ref().map(|s| (s.min_m, s.pair)), Some((1.0, [0, 2])));
-        assert_eq!(m.members.as_ref().map(|s| (s.min_m, s.pair)), Some((3.0, [0, 1])));
+        m.push(
+            1.0,
+            &[[0.0, 0.0], [3.0, 0.0], [0.0, 1.0]],
+            &[true, true, false],
+        );
+        assert_eq!(
+            m.all.as_ref().map(|s| (s.min_m, s.pair)),
+            Some((1.0, [0, 2]))
+        );
+        assert_eq!(
+            m.members.as_ref().map(|s| (s.min_m, s.pair)),
+            Some((3.0, [0, 1]))
+        );
     }
 
     fn figures() -> Figures {

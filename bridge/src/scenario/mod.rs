@@ -3,7 +3,7 @@
 //! double, without sockets, deterministic and lock-step.
 //!
 //! ```text
-//! bridge scenarios --count N --seed S --out DIR [--jobs J] [--config FILE]
+//! bridge scenarios --count N --seed S --out DIR [--jobs J] [--config FILE] [--sea rig|calm]
 //! bridge scenarios --seed S --only K --out DIR      # scenario K of that suite alone
 //! ```
 //!
@@ -71,6 +71,31 @@ pub struct ScenarioArgs {
     /// The bridge's configuration (default: config/ardupilot-sitl.toml, built in).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The plant's sea: `rig` (the ArduPilot rig's waves, drift and sliding hulls) or
+    /// `calm`.
+    #[arg(long, value_enum, default_value_t = Sea::Rig)]
+    pub sea: Sea,
+}
+
+/// The plant's sea.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Sea {
+    /// `PlantConfig::with_rig_sea`: waves that roll and pitch the boats, a mean wave drift
+    /// force (its direction drawn per scenario), hulls with little sideways drag and no
+    /// sideways thruster.
+    Rig,
+    /// The plant's default: no waves, no drift.
+    Calm,
+}
+
+impl Sea {
+    fn name(self) -> &'static str {
+        match self {
+            Sea::Rig => "rig",
+            Sea::Calm => "calm",
+        }
+    }
 }
 
 /// What went wrong running the suite (a scenario's own failure is in its result).
@@ -112,6 +137,7 @@ pub struct Scenarios {
     pub seed: u64,
     pub count: u64,
     pub config: String,
+    pub sea: Sea,
     pub scenarios: Vec<ScenarioResult>,
 }
 
@@ -134,20 +160,21 @@ pub fn bounds(cfg: &Config) -> Bounds {
 }
 
 /// The command that reruns scenario `k` of the suite seeded `seed`.
-fn rerun(seed: u64, k: u64, config: Option<&Path>) -> String {
+fn rerun(seed: u64, k: u64, config: Option<&Path>, sea: Sea) -> String {
     let config = config.map_or(String::new(), |p| format!(" --config {}", p.display()));
+    let sea = sea.name();
     format!(
-        "cargo run --release -p bridge -- scenarios --seed {seed} --only {k} --out out/scenario-{k}{config}"
+        "cargo run --release -p bridge -- scenarios --seed {seed} --only {k} --sea {sea} --out out/scenario-{k}{config}"
     )
 }
 
 /// Scenario `k` of the suite seeded `seed`: generated, judged, flown if admitted.
-pub fn run_one(rig: &Config, seed: u64, k: u64, config: Option<&Path>) -> ScenarioResult {
+pub fn run_one(rig: &Config, seed: u64, k: u64, config: Option<&Path>, sea: Sea) -> ScenarioResult {
     let definition = generate::generate(seed, k, &bounds(rig));
     let cfg = admit::config_of(rig, &definition);
     let mut result = ScenarioResult {
         index: k,
-        rerun: rerun(seed, k, config),
+        rerun: rerun(seed, k, config, sea),
         refused: admit::admit(&cfg, &definition),
         failed: None,
         figures: None,
@@ -156,7 +183,7 @@ pub fn run_one(rig: &Config, seed: u64, k: u64, config: Option<&Path>) -> Scenar
     if result.refused.is_some() {
         return result;
     }
-    match fly::fly(cfg, &result.definition) {
+    match fly::fly(cfg, &result.definition, sea) {
         Ok(Ok(f)) => result.figures = Some(f),
         Ok(Err(why)) => result.failed = Some(why),
         Err(e) => result.failed = Some(e.to_string()),
@@ -171,6 +198,7 @@ pub fn run_suite(
     indices: &[u64],
     jobs: Option<usize>,
     config: Option<&Path>,
+    sea: Sea,
 ) -> Result<Vec<ScenarioResult>, ScenarioError> {
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(j) = jobs {
@@ -182,7 +210,7 @@ pub fn run_suite(
     Ok(pool.install(|| {
         indices
             .par_iter()
-            .map(|k| run_one(rig, seed, *k, config))
+            .map(|k| run_one(rig, seed, *k, config, sea))
             .collect()
     }))
 }
@@ -212,12 +240,13 @@ pub fn main(args: &ScenarioArgs) -> Result<Summary, ScenarioError> {
         None => (0..args.count).collect(),
     };
     let config = args.config.as_deref();
-    let results = run_suite(&rig, args.seed, &indices, args.jobs, config)?;
+    let results = run_suite(&rig, args.seed, &indices, args.jobs, config, args.sea)?;
     let summary = summary::summarise(args.seed, &results);
     let scenarios = Scenarios {
         seed: args.seed,
         count: indices.len() as u64,
         config: config.map_or(RIG_PATH.into(), |p| p.display().to_string()),
+        sea: args.sea,
         scenarios: results,
     };
     write_json(&args.out.join("scenarios.json"), &scenarios)?;

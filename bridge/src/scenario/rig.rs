@@ -190,7 +190,8 @@ impl Rig {
     /// returns what else fell due.
     pub fn step(&mut self) -> Due {
         let up = &self.link_up;
-        self.plant.step(&mut self.out, &|v| up.get(v) == Some(&true));
+        self.plant
+            .step(&mut self.out, &|v| up.get(v) == Some(&true));
         self.us += self.step_us;
         self.ingest();
         if self.us % HEARTBEAT_US < self.step_us {

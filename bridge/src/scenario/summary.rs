@@ -157,9 +157,7 @@ fn window_ok(w: &Window) -> bool {
 /// A window's figure for the target: its max over the max's bound, or its RMS over the
 /// RMS's bound, whichever is the larger (1 at the bound).
 fn window_figure(w: &Window) -> Option<f64> {
-    Some(
-        (w.followers_max_m? / FOLLOWERS_MAX_M).max(w.followers_rms_m? / FOLLOWERS_RMS_M),
-    )
+    Some((w.followers_max_m? / FOLLOWERS_MAX_M).max(w.followers_rms_m? / FOLLOWERS_RMS_M))
 }
 
 fn speed_band(v: f64) -> &'static str {
@@ -192,12 +190,15 @@ pub fn summarise(seed: u64, results: &[ScenarioResult]) -> Summary {
     for r in results {
         if let Some(f) = &r.refused {
             s.refused += 1;
-            let e = s.refusals.entry(f.reason.clone()).or_insert_with(|| Reason {
-                count: 0,
-                stages: BTreeMap::new(),
-                scenarios: Vec::new(),
-                example: f.message.clone(),
-            });
+            let e = s
+                .refusals
+                .entry(f.reason.clone())
+                .or_insert_with(|| Reason {
+                    count: 0,
+                    stages: BTreeMap::new(),
+                    scenarios: Vec::new(),
+                    example: f.message.clone(),
+                });
             e.count += 1;
             *e.stages.entry(f.stage.clone()).or_default() += 1;
             if e.scenarios.len() < 5 {
@@ -245,7 +246,10 @@ fn distributions(s: &mut Summary, flown: &[(&ScenarioResult, &super::measure::Fi
         "running_after_s",
         distribution(flown.iter().map(|(_, f)| Some(f.running_after_s))),
     );
-    put("formed_s", distribution(flown.iter().map(|(_, f)| f.formed_s)));
+    put(
+        "formed_s",
+        distribution(flown.iter().map(|(_, f)| f.formed_s)),
+    );
     put(
         "window_followers_rms_m",
         distribution(windows().map(|w| w.followers_rms_m)),
@@ -288,7 +292,11 @@ fn distributions(s: &mut Summary, flown: &[(&ScenarioResult, &super::measure::Fi
     );
     put(
         "separation_min_m",
-        distribution(flown.iter().map(|(_, f)| f.separation.as_ref().map(|x| x.min_m))),
+        distribution(
+            flown
+                .iter()
+                .map(|(_, f)| f.separation.as_ref().map(|x| x.min_m)),
+        ),
     );
     put(
         "separation_margin_m",
@@ -310,7 +318,10 @@ fn distributions(s: &mut Summary, flown: &[(&ScenarioResult, &super::measure::Fi
             .flat_map(|(_, f)| f.changes.iter())
             .filter(|c| c.refused.is_none())
     };
-    put("change_in_slot_s", distribution(changes().map(|c| c.in_slot_s)));
+    put(
+        "change_in_slot_s",
+        distribution(changes().map(|c| c.in_slot_s)),
+    );
     put(
         "change_largest_move_m",
         distribution(changes().map(|c| Some(c.largest_move_m))),
@@ -333,7 +344,10 @@ fn distributions(s: &mut Summary, flown: &[(&ScenarioResult, &super::measure::Fi
         "rejoin_prepared_s",
         distribution(rejoins().map(|r| Some(r.rejoined_at_s? - r.back_at_s?))),
     );
-    put("rejoin_in_slot_s", distribution(rejoins().map(|r| r.in_slot_s)));
+    put(
+        "rejoin_in_slot_s",
+        distribution(rejoins().map(|r| r.in_slot_s)),
+    );
     put(
         "guard_usv_error_max_m",
         distribution(flown.iter().map(|(_, f)| Some(f.guard.usv_error_max_m))),
@@ -402,7 +416,8 @@ fn targets(s: &mut Summary, flown: &[(&ScenarioResult, &super::measure::Figures)
             .collect()
     };
     let sep = "two boats never closer than min_separation_m (figure: how far below it, m)";
-    s.targets.push(target(&format!("{sep}, every pair"), &separation(false)));
+    s.targets
+        .push(target(&format!("{sep}, every pair"), &separation(false)));
     s.targets.push(target(
         &format!("{sep}, pairs both in the formation"),
         &separation(true),
@@ -410,7 +425,13 @@ fn targets(s: &mut Summary, flown: &[(&ScenarioResult, &super::measure::Figures)
     let successions: Vec<_> = flown
         .iter()
         .flat_map(|(r, f)| f.successions.iter().map(move |c| (r.index, c)))
-        .map(|(k, c)| (k, c.leading_s, c.leading_s.is_some_and(|x| x <= SUCCESSOR_S)))
+        .map(|(k, c)| {
+            (
+                k,
+                c.leading_s,
+                c.leading_s.is_some_and(|x| x <= SUCCESSOR_S),
+            )
+        })
         .collect();
     s.targets.push(target(
         &format!("a successor leading within {SUCCESSOR_S} s"),
@@ -461,12 +482,25 @@ mod tests {
     fn nearest_rank_and_missing_cases() {
         let d = distribution((1..=100).map(|x| Some(f64::from(x))).chain([None]));
         assert_eq!((d.n, d.missing), (100, 1));
-        assert_eq!((d.p50, d.p90, d.p99, d.max), (Some(50.0), Some(90.0), Some(99.0), Some(100.0)));
-        let t = target("t", &[(1, Some(0.5), true), (2, None, false), (3, Some(9.0), false)]);
+        assert_eq!(
+            (d.p50, d.p90, d.p99, d.max),
+            (Some(50.0), Some(90.0), Some(99.0), Some(100.0))
+        );
+        let t = target(
+            "t",
+            &[
+                (1, Some(0.5), true),
+                (2, None, false),
+                (3, Some(9.0), false),
+            ],
+        );
         assert_eq!((t.met, t.of), (1, 3));
         // Never reached is the worst.
         assert_eq!((t.worst, t.worst_scenario), (None, Some(2)));
         let t = target("t", &[(1, Some(0.5), true), (4, Some(0.7), true)]);
-        assert_eq!((t.worst, t.worst_scenario, t.fraction), (Some(0.7), Some(4), Some(1.0)));
+        assert_eq!(
+            (t.worst, t.worst_scenario, t.fraction),
+            (Some(0.7), Some(4), Some(1.0))
+        );
     }
 }
