@@ -11,7 +11,7 @@
 //!                                # a recorded mission through the control loop again
 //! bridge bench --out DIR [--quick]
 //!                                # the control path measured end to end: DIR/bench.json
-//! bridge scenarios --count N --seed S --out DIR [--jobs J] [--sea rig|calm]
+//! bridge scenarios --count N --seed S --out DIR [--jobs J] [--sea rig|calm] [--duration S]
 //!                                # the formation's field envelope as distributions:
 //!                                # DIR/scenarios.json, DIR/summary.json (--only K: one)
 //! ```

@@ -20,7 +20,7 @@ fn scenarios(out: &Path, jobs: &str, count: &str) -> Value {
             "--sea",
             "calm",
         ])
-        .args(["--jobs", jobs, "--out"])
+        .args(["--duration", "90", "--jobs", jobs, "--out"])
         .arg(out)
         .output()
         .expect("run the bridge binary");
@@ -89,6 +89,17 @@ fn the_same_seed_gives_the_same_bytes_and_sane_figures() {
             (1.0..60.0).contains(&running),
             "scenario {k}: running after {running} s"
         );
+        // A boat's link cut is found by the link-loss failsafe within seconds, never before.
+        for r in f["rejoins"].as_array().expect("rejoins") {
+            let cut = num(&r["cut_at_s"], "cut_at_s");
+            if cut + 5.0 < flown_s {
+                let lost = num(&r["lost_at_s"], "lost_at_s") - cut;
+                assert!(
+                    (1.0..5.0).contains(&lost),
+                    "scenario {k}: lost {lost} s after the cut"
+                );
+            }
+        }
         // Every control tick at 50 Hz counted once: stepped, paused or skipped.
         let ticks = ["ticks_stepped", "ticks_paused", "ticks_skipped"]
             .iter()

@@ -182,7 +182,7 @@ mod tests {
         // A corner the legs leave no room for.
         let mut s = scenario();
         s.reference = ReferenceDef::Waypoints {
-            points: vec![[0.0, 0.0], [15.0, 0.0], [0.0, 3.0]],
+            points: vec![[0.0, 0.0], [0.5, 0.0], [0.5, 0.5]],
             speed: 1.0,
         };
         let r = admit(&config_of(&rig(), &s), &s).expect("refused");

@@ -352,7 +352,7 @@ impl SeparationMeter {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -417,7 +417,7 @@ mod tests {
         );
     }
 
-    fn figures() -> Figures {
+    pub(crate) fn figures() -> Figures {
         Figures {
             running_after_s: 0.0,
             flown_s: 0.0,

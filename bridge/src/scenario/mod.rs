@@ -5,6 +5,7 @@
 //! ```text
 //! bridge scenarios --count N --seed S --out DIR [--jobs J] [--config FILE] [--sea rig|calm]
 //! bridge scenarios --seed S --only K --out DIR      # scenario K of that suite alone
+//! bridge scenarios ... --duration S                # each mission flown for at most S s
 //! ```
 //!
 //! Writes `DIR/scenarios.json` (each scenario's definition, the command that reruns it, and
@@ -71,6 +72,10 @@ pub struct ScenarioArgs {
     /// The bridge's configuration (default: config/ardupilot-sitl.toml, built in).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Fly each mission for at most this long (s of mission time; default: the scenario's
+    /// own duration). Its definition is otherwise the same; events after it do not happen.
+    #[arg(long)]
+    pub duration: Option<f64>,
     /// The plant's sea: `rig` (the ArduPilot rig's waves, drift and sliding hulls) or
     /// `calm`.
     #[arg(long, value_enum, default_value_t = Sea::Rig)]
@@ -160,8 +165,12 @@ pub fn bounds(cfg: &Config) -> Bounds {
 }
 
 /// The command that reruns scenario `k` of the suite seeded `seed`.
-fn rerun(seed: u64, k: u64, config: Option<&Path>, sea: Sea) -> String {
+fn rerun(seed: u64, k: u64, config: Option<&Path>, sea: Sea, duration: Option<f64>) -> String {
     let config = config.map_or(String::new(), |p| format!(" --config {}", p.display()));
+    let config = match duration {
+        Some(d) => format!(" --duration {d}{config}"),
+        None => config,
+    };
     let sea = sea.name();
     format!(
         "cargo run --release -p bridge -- scenarios --seed {seed} --only {k} --sea {sea} --out out/scenario-{k}{config}"
@@ -169,12 +178,22 @@ fn rerun(seed: u64, k: u64, config: Option<&Path>, sea: Sea) -> String {
 }
 
 /// Scenario `k` of the suite seeded `seed`: generated, judged, flown if admitted.
-pub fn run_one(rig: &Config, seed: u64, k: u64, config: Option<&Path>, sea: Sea) -> ScenarioResult {
-    let definition = generate::generate(seed, k, &bounds(rig));
+pub fn run_one(
+    rig: &Config,
+    seed: u64,
+    k: u64,
+    config: Option<&Path>,
+    sea: Sea,
+    duration: Option<f64>,
+) -> ScenarioResult {
+    let mut definition = generate::generate(seed, k, &bounds(rig));
+    if let Some(d) = duration {
+        definition.duration_s = definition.duration_s.min(d);
+    }
     let cfg = admit::config_of(rig, &definition);
     let mut result = ScenarioResult {
         index: k,
-        rerun: rerun(seed, k, config, sea),
+        rerun: rerun(seed, k, config, sea, duration),
         refused: admit::admit(&cfg, &definition),
         failed: None,
         figures: None,
@@ -199,6 +218,7 @@ pub fn run_suite(
     jobs: Option<usize>,
     config: Option<&Path>,
     sea: Sea,
+    duration: Option<f64>,
 ) -> Result<Vec<ScenarioResult>, ScenarioError> {
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(j) = jobs {
@@ -210,7 +230,7 @@ pub fn run_suite(
     Ok(pool.install(|| {
         indices
             .par_iter()
-            .map(|k| run_one(rig, seed, *k, config, sea))
+            .map(|k| run_one(rig, seed, *k, config, sea, duration))
             .collect()
     }))
 }
@@ -240,7 +260,15 @@ pub fn main(args: &ScenarioArgs) -> Result<Summary, ScenarioError> {
         None => (0..args.count).collect(),
     };
     let config = args.config.as_deref();
-    let results = run_suite(&rig, args.seed, &indices, args.jobs, config, args.sea)?;
+    let results = run_suite(
+        &rig,
+        args.seed,
+        &indices,
+        args.jobs,
+        config,
+        args.sea,
+        args.duration,
+    )?;
     let summary = summary::summarise(args.seed, &results);
     let scenarios = Scenarios {
         seed: args.seed,

@@ -503,4 +503,83 @@ mod tests {
             (Some(0.7), Some(4), Some(1.0))
         );
     }
+
+    fn window(rms: f64, max: f64, events: &[&str]) -> Window {
+        Window {
+            t0_s: 0.0,
+            followers_rms_m: Some(rms),
+            followers_max_m: Some(max),
+            leader_rms_m: Some(0.05),
+            copter_rms_m: Some(0.05),
+            copter_max_m: Some(0.1),
+            events: events.iter().map(|e| (*e).to_string()).collect(),
+        }
+    }
+
+    #[test]
+    fn a_suite_counts_refusals_and_judges_each_target_over_its_population() {
+        use super::super::admit::Refusal;
+        use super::super::generate::{generate, Bounds};
+        use super::super::measure::{tests::figures, ChangeFigures, Separation};
+        let b = Bounds {
+            speed_max: 1.5,
+            altitude: 10.0,
+        };
+        let refused = ScenarioResult {
+            index: 0,
+            rerun: String::new(),
+            definition: generate(1, 0, &b),
+            refused: Some(Refusal {
+                stage: "change 1".into(),
+                reason: "route.inner_slot".into(),
+                message: "a turn of radius 8 m".into(),
+            }),
+            failed: None,
+            figures: None,
+        };
+        let definition = generate(1, 1, &b);
+        let min_sep = definition.formation.min_separation_m;
+        let mut f = figures();
+        // One window within both bounds, one 0.01 m over the RMS bound after a change.
+        f.windows = vec![window(0.2, 0.5, &[]), window(0.31, 0.5, &["change"])];
+        f.copter_rms_m = Some(0.12);
+        let change = |in_slot_s| ChangeFigures {
+            at_s: 80.0,
+            largest_move_m: 12.0,
+            refused: None,
+            in_slot_s,
+        };
+        f.changes = vec![change(Some(35.0)), change(None)];
+        f.separation = Some(Separation {
+            min_m: min_sep - 0.25,
+            pair: [0, 1],
+            at_s: 3.0,
+        });
+        let flown = ScenarioResult {
+            index: 1,
+            rerun: String::new(),
+            definition,
+            refused: None,
+            failed: None,
+            figures: Some(f),
+        };
+        let s = summarise(1, &[refused, flown]);
+        assert_eq!((s.scenarios, s.flown, s.refused, s.failed), (2, 1, 1, 0));
+        let r = &s.refusals["route.inner_slot"];
+        assert_eq!((r.count, r.scenarios.clone()), (1, vec![0]));
+        assert_eq!(r.stages.get("change 1"), Some(&1));
+        let t = &s.targets;
+        assert_eq!((t[0].met, t[0].of, t[0].worst_scenario), (1, 2, Some(1)));
+        assert!(t[0].worst.is_some_and(|w| (w - 0.31 / 0.3).abs() < 1e-12));
+        // The window after the change is not a steady one.
+        assert_eq!((t[1].met, t[1].of), (1, 1));
+        assert_eq!((t[2].met, t[2].of, t[2].worst), (0, 1, Some(0.12)));
+        // A change never in its slots is the worst.
+        assert_eq!((t[3].met, t[3].of, t[3].worst), (1, 2, None));
+        assert_eq!((t[4].met, t[4].of), (0, 1));
+        assert!(t[4].worst.is_some_and(|w| (w - 0.25).abs() < 1e-9));
+        let d = &s.distributions["window_followers_rms_m"];
+        assert_eq!((d.n, d.p50, d.max), (2, Some(0.2), Some(0.31)));
+        assert_eq!(s.distributions["change_in_slot_s"].missing, 1);
+    }
 }
