@@ -22,10 +22,12 @@
 
 use std::collections::HashMap;
 
-use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, GPS_GLOBAL_ORIGIN_DATA};
+use mavlink::MessageData;
 use tokio::time::{Duration, Instant};
 
 use crate::config::StreamConfig;
+use crate::mavmsg;
 use crate::registry::{Registry, Vehicle};
 
 /// The lowest rate asked for after refusals (Hz).
@@ -303,6 +305,19 @@ pub enum Ask {
     Interval { sysid: u8, id: u32, hz: f64 },
     /// MAV_CMD_REQUEST_MESSAGE GPS_GLOBAL_ORIGIN.
     Origin { sysid: u8 },
+}
+
+impl Ask {
+    /// The vehicle asked and the command that asks it.
+    pub fn message(&self) -> (u8, MavMessage) {
+        match *self {
+            Ask::Interval { sysid, id, hz } => (sysid, mavmsg::set_message_interval(sysid, id, hz)),
+            Ask::Origin { sysid } => (
+                sysid,
+                mavmsg::request_message(sysid, GPS_GLOBAL_ORIGIN_DATA::ID),
+            ),
+        }
+    }
 }
 
 impl Negotiation {

@@ -79,7 +79,16 @@ pub async fn wait_status(
     timeout: Duration,
     pred: impl Fn(&Status) -> bool,
 ) -> Result<Arc<Status>, Arc<Status>> {
-    let mut rx = handle.status.clone();
+    wait_watched(handle.status.clone(), timeout, pred).await
+}
+
+/// Waits until `pred` holds for the status `rx` watches, at most `timeout`; the last status
+/// either way.
+pub async fn wait_watched(
+    mut rx: tokio::sync::watch::Receiver<Arc<Status>>,
+    timeout: Duration,
+    pred: impl Fn(&Status) -> bool,
+) -> Result<Arc<Status>, Arc<Status>> {
     let deadline = tokio::time::Instant::now() + timeout;
     loop {
         let s = rx.borrow_and_update().clone();

@@ -75,18 +75,7 @@ impl View {
         timeout: Duration,
         pred: impl Fn(&Status) -> bool,
     ) -> Result<Arc<Status>, Arc<Status>> {
-        let mut rx = self.status.clone();
-        let deadline = tokio::time::Instant::now() + timeout;
-        loop {
-            let s = rx.borrow_and_update().clone();
-            if pred(&s) {
-                return Ok(s);
-            }
-            match tokio::time::timeout_at(deadline, rx.changed()).await {
-                Ok(Ok(())) => {}
-                _ => return Err(rx.borrow().clone()),
-            }
-        }
+        crate::wait_watched(self.status.clone(), timeout, pred).await
     }
 }
 

@@ -1,7 +1,7 @@
 //! The lock-step rig: the plant's autopilot double (`sitl_plant::autopilot::Plant`) and
 //! the bridge's own parts between it and the control loop, with no socket and no thread.
 //!
-//! Time is a synthetic clock in whole microseconds ([`crate::service::clock::Clock`], the
+//! Time is a synthetic clock in whole microseconds ([`crate::clock::Clock`], the
 //! replay's), advanced one physics step at a time. Every message the plant sends is
 //! encoded as its vehicle's MAVLink 2 frame, decoded by the bridge's codec and ingested
 //! into the bridge's registry at the step's time; what the bridge sends goes into
@@ -12,14 +12,14 @@
 //! prediction and actuation profiles. A boat's lost link is both directions cut: its
 //! frames are not made and nothing reaches it.
 
-use mavlink::dialects::ardupilotmega::{MavMessage, GPS_GLOBAL_ORIGIN_DATA};
-use mavlink::MessageData;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
 use sitl_plant::autopilot::plant::Outgoing;
 use sitl_plant::autopilot::{Plant, PlantConfig};
 use tokio::time::{Duration, Instant};
 
 use super::ScenarioError;
+use crate::clock::Clock;
 use crate::config::Config;
 use crate::control::{ControlLoop, Tick};
 use crate::failsafe::{self, Change};
@@ -28,8 +28,7 @@ use crate::mavmsg;
 use crate::mission::plan::{fleet, Plan, Roles};
 use crate::mission::prepare::Out;
 use crate::registry::Registry;
-use crate::service::clock::Clock;
-use crate::streams::{self, Ask, Negotiation};
+use crate::streams::{self, Negotiation};
 
 /// The plant's client id for the bridge.
 const CLIENT: u64 = 1;
@@ -221,15 +220,7 @@ impl Rig {
     pub fn housekeeping(&mut self) -> Vec<Change> {
         let now = self.now();
         for ask in self.streams.poll(&self.registry, now) {
-            let (sysid, msg) = match ask {
-                Ask::Interval { sysid, id, hz } => {
-                    (sysid, mavmsg::set_message_interval(sysid, id, hz))
-                }
-                Ask::Origin { sysid } => (
-                    sysid,
-                    mavmsg::request_message(sysid, GPS_GLOBAL_ORIGIN_DATA::ID),
-                ),
-            };
+            let (sysid, msg) = ask.message();
             self.send(sysid, &msg);
         }
         let stale = Duration::from_secs_f64(self.cfg.failsafe.stale_s);

@@ -3,8 +3,6 @@
 //! envelope, the preparation, hold and stop steps, and the status; at 1 Hz our heartbeat and
 //! a TIMESYNC request to every vehicle.
 
-use mavlink::dialects::ardupilotmega::GPS_GLOBAL_ORIGIN_DATA;
-use mavlink::MessageData;
 use tokio::time::Duration;
 
 use crate::config::OnLost;
@@ -15,7 +13,6 @@ use crate::mission::run::Outcome;
 use crate::mission::state::Event;
 use crate::model::MissionState;
 use crate::recorder::ControlEvent;
-use crate::streams::Ask;
 
 use super::state::MissionTask;
 
@@ -38,15 +35,7 @@ impl MissionTask {
     pub(super) fn housekeeping(&mut self) {
         let now = self.clock.now();
         for ask in self.streams.poll(&self.registry, now) {
-            let (sysid, msg) = match ask {
-                Ask::Interval { sysid, id, hz } => {
-                    (sysid, mavmsg::set_message_interval(sysid, id, hz))
-                }
-                Ask::Origin { sysid } => (
-                    sysid,
-                    mavmsg::request_message(sysid, GPS_GLOBAL_ORIGIN_DATA::ID),
-                ),
-            };
+            let (sysid, msg) = ask.message();
             self.send_to(sysid, &msg, now);
         }
         let stale = Duration::from_secs_f64(self.cfg.failsafe.stale_s);
