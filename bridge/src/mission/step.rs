@@ -29,11 +29,12 @@
 //! A command that gets no COMMAND_ACK within `ack_s` is sent again; after
 //! `command_attempts` unacknowledged sends the step fails with that reason.
 
-use mavlink::dialects::ardupilotmega::{MavCmd, MavLandedState, MavResult};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavLandedState, MavMessage, MavResult};
 use tokio::time::{Duration, Instant};
 
 use crate::config::TimeoutConfig;
 use crate::firmware::Mode;
+use crate::mavmsg;
 use crate::registry::Vehicle;
 
 /// A copter this high above its origin after a takeoff was sent is climbing on it.
@@ -93,6 +94,21 @@ pub enum Out {
         ned: [f32; 3],
         yaw: f32,
     },
+}
+
+impl Out {
+    /// The MAVLink message that carries this to vehicle `sysid` (`boot_ms`: our time since
+    /// start, for a position target).
+    pub fn message(&self, sysid: u8, boot_ms: u32) -> MavMessage {
+        match *self {
+            Out::Command { cmd, params } => mavmsg::command_long(sysid, cmd, params),
+            Out::ParamRead { name } => mavmsg::param_request_read(sysid, name),
+            Out::ParamSet { name, value } => mavmsg::param_set(sysid, name, value),
+            Out::PositionTarget { ned, yaw } => {
+                crate::adapters::position_target(sysid, boot_ms, ned, yaw)
+            }
+        }
+    }
 }
 
 /// How many times, a second apart, a hold's position target is sent.

@@ -173,15 +173,7 @@ impl Rig {
 
     /// What a preparation step wants sent, as the service's housekeeping sends it.
     pub fn send_out(&mut self, sysid: u8, o: Out) {
-        let msg = match o {
-            Out::Command { cmd, params } => mavmsg::command_long(sysid, cmd, params),
-            Out::ParamRead { name } => mavmsg::param_request_read(sysid, name),
-            Out::ParamSet { name, value } => mavmsg::param_set(sysid, name, value),
-            Out::PositionTarget { ned, yaw } => {
-                let boot_ms = self.clock.boot_ms(self.now());
-                crate::adapters::position_target(sysid, boot_ms, ned, yaw)
-            }
-        };
+        let msg = o.message(sysid, self.clock.boot_ms(self.now()));
         self.send(sysid, &msg);
     }
 

@@ -8,7 +8,6 @@ use tokio::time::Duration;
 use crate::config::OnLost;
 use crate::failsafe::{self, Change};
 use crate::mavmsg;
-use crate::mission::prepare::Out;
 use crate::mission::run::Outcome;
 use crate::mission::state::Event;
 use crate::model::MissionState;
@@ -123,15 +122,7 @@ impl MissionTask {
             }
         }
         for (sysid, o) in outs {
-            let msg = match o {
-                Out::Command { cmd, params } => mavmsg::command_long(sysid, cmd, params),
-                Out::ParamRead { name } => mavmsg::param_request_read(sysid, name),
-                Out::ParamSet { name, value } => mavmsg::param_set(sysid, name, value),
-                Out::PositionTarget { ned, yaw } => {
-                    let boot_ms = self.clock.boot_ms(now);
-                    crate::adapters::position_target(sysid, boot_ms, ned, yaw)
-                }
-            };
+            let msg = o.message(sysid, self.clock.boot_ms(now));
             self.send_to(sysid, &msg, now);
         }
         if let Outcome::Prepared { resume } = outcome {
