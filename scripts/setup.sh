@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs everything a fresh machine needs for the tests (idempotent):
 #   * Debian's chromium and chromium-driver (the dashboard's browser test),
-#   * a Python venv at .venv with pymavlink and pytest (tests/python/requirements.txt) and
+#   * a Python venv at .venv with pymavlink, pytest, eclipse-zenoh and prometheus_client
+#     (tests/python/requirements.txt) and
 #     numpy for the Python reference of scripts/speed-vs-python.sh
 #     (scripts/reference/requirements.txt),
 #   * the Rust crates (cargo fetch).
@@ -18,7 +19,7 @@ if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; the
   fi
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink, pytest, schemathesis, numpy" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink, pytest, schemathesis, numpy, zenoh, prometheus_client" 2>/dev/null; then
   python3 -m venv .venv
   .venv/bin/pip install -q -r tests/python/requirements.txt -r scripts/reference/requirements.txt
 fi

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The project's test command (README, .ci/run): set-up, format and lint checks, the Rust
 # test suites (unit, property, closed-loop, MAVLink over real sockets, API, browser), and the
-# pymavlink suite.
+# pymavlink suite with the fleet's Python client on a Zenoh router.
 #
 # Every step runs even when an earlier one failed (only the set-up is fatal); a summary at
 # the end lists each step as ok, FAILED or NOT RUN with its wall time, and the script exits
@@ -131,7 +131,10 @@ fi
 
 # The pymavlink suite against the plant and the bridge, then its real-SITL half (the
 # conformance checks of tests/python/test_conformance.py against the firmware).
-step "pymavlink" pymavlink tests/python -k "not ardupilot"
+step "pymavlink" pymavlink tests/python -k "not ardupilot" --ignore=tests/python/test_fleet.py
+# Three formations on one Zenoh router: the user's script (examples/fleet_client.py) and
+# `bridge fleet` against three bridges, each with its own built-in plant.
+step "fleet: Python client, three bridges" pymavlink tests/python/test_fleet.py
 if [ -n "$why" ]; then
   not_run "pymavlink real-SITL half" "$why"
 else

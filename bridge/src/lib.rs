@@ -41,15 +41,24 @@
 //! * [`service`]: the mission task: its state and parts (clock, links, the mission in force,
 //!   publisher, pass-through policy), its router, control tick, timers and one command per
 //!   request; the clients' handle ([`service::BridgeHandle`]) and the measurement hooks.
-//! * [`api`]: the HTTP/WebSocket API (routes that only parse) and the dashboard.
+//! * [`metrics`]: the service's counters and histograms (atomics) and the Prometheus
+//!   Registry that samples them and the published status (`GET /api/v1/metrics`).
+//! * [`api`]: the HTTP/WebSocket API (routes that only parse), health and readiness, and the
+//!   dashboard.
 //! * [`replay`]: a recorded mission through the control loop again (`bridge replay`, feature
 //!   `plant`).
+//! * [`broker`](mod@broker): the bridge on a Zenoh router (`[broker]`, feature `broker`):
+//!   publications, signed commands, liveliness, from tasks of its own beside the mission
+//!   task; `bridge router`.
+//! * [`fleet`](mod@fleet): `bridge fleet`, one view of every formation on a router, with its
+//!   dashboard and signed Start / Stop (feature `broker`).
 //! * [`bench`](mod@bench): the control path measured end to end against the plant (`bridge bench`,
 //!   feature `plant`), through the production path: its probe implements the service's
 //!   measurement hooks (`service::hooks`, `link::WriteHook`); no other module imports it.
 //!
 //! Feature `plant` (default): the built-in plant (`sitl-plant`) for the embedded default and
-//! `/sim`, and the `experiment` crate for `bridge simulate` and the replay's plots.
+//! `/sim`, and the `experiment` crate for `bridge simulate` and the replay's plots. Feature
+//! `broker` (default): Zenoh, for `[broker]`, `bridge fleet` and `bridge router`.
 //! `cargo build -p bridge --no-default-features` builds the service for real vehicles only.
 //! `examples/rover_velocity_modes.rs`: the boats' `velocity` modes through the plant's
 //! autopilot double, without sockets.
@@ -58,13 +67,18 @@ pub mod adapters;
 pub mod api;
 #[cfg(feature = "plant")]
 pub mod bench;
+#[cfg(feature = "broker")]
+pub mod broker;
 pub mod config;
 pub mod control;
 pub mod failsafe;
 pub mod firmware;
+#[cfg(feature = "broker")]
+pub mod fleet;
 pub mod geo;
 pub mod link;
 pub mod mavmsg;
+pub mod metrics;
 pub mod mission;
 pub mod model;
 pub mod profile;

@@ -11,10 +11,16 @@
 //!                                # a recorded mission through the control loop again
 //! bridge bench --out DIR [--quick]
 //!                                # the control path measured end to end: DIR/bench.json
+//! bridge --broker tcp/127.0.0.1:7447 --formation alpha
+//!                                # the embedded default on a Zenoh router (feature broker)
+//! bridge fleet --broker ENDPOINT [--bind ADDR] --key NAME=KEY ...
+//!                                # every formation on the router: dashboard, Start / Stop
+//! bridge router [--listen tcp/127.0.0.1:7447]
+//!                                # a Zenoh router in this process (multicast scouting off)
 //! ```
 //!
 //! Logs go to stderr through `tracing`; set `RUST_LOG` (e.g. `RUST_LOG=bridge=debug`) to
-//! filter. The service runs until Ctrl-C or SIGTERM, which stop the mission first (every
+//! filter, `--log-format json` for one JSON object per line. The service runs until Ctrl-C or SIGTERM, which stop the mission first (every
 //! armed vehicle to its safe state: `[stop]` in the configuration), wait for the vehicles
 //! (at most `stop.shutdown_wait_s`), then exit 0 with the summary; a second Ctrl-C exits at
 //! once (130).
@@ -44,6 +50,42 @@ struct Cli {
     /// The API and dashboard address of the embedded default (default 127.0.0.1:8080).
     #[arg(long)]
     bind: Option<std::net::SocketAddr>,
+    #[command(flatten)]
+    broker: BrokerArgs,
+    /// The logs' format on stderr: `text` (default) or `json` (one object per line).
+    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Text)]
+    log_format: LogFormat,
+}
+
+/// The logs' format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LogFormat {
+    Text,
+    Json,
+}
+
+/// The broker of the embedded default or of `serve` (`[broker]` in a configuration).
+#[derive(Debug, Clone, clap::Args)]
+struct BrokerArgs {
+    /// Join the Zenoh router at this endpoint (e.g. tcp/127.0.0.1:7447): `[broker] kind =
+    /// "zenoh"`, `connect = [ENDPOINT]`.
+    #[arg(long, value_name = "ENDPOINT")]
+    broker: Option<String>,
+    /// The formation's name on the router (`[broker] formation`; default: the host's name).
+    #[arg(long, value_name = "NAME")]
+    formation: Option<String>,
+}
+
+impl BrokerArgs {
+    fn apply(&self, config: &mut Config) {
+        if let Some(e) = &self.broker {
+            config.broker.kind = Some(bridge::config::BrokerKind::Zenoh);
+            config.broker.connect = vec![e.clone()];
+        }
+        if let Some(f) = &self.formation {
+            config.broker.formation = Some(f.clone());
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -61,6 +103,14 @@ enum Command {
     /// sample age, jitter, ingest, boats on one core, memory): writes DIR/bench.json.
     #[cfg(feature = "plant")]
     Bench(bridge::bench::BenchArgs),
+    /// Serve one view of every formation on a Zenoh router: the dashboard, each formation's
+    /// telemetry, Start / Stop signed with each formation's key.
+    #[cfg(feature = "broker")]
+    Fleet(bridge::fleet::FleetArgs),
+    /// Run a Zenoh router in this process (TCP, multicast scouting off) for the bridges and
+    /// `bridge fleet` (zenohd does the same in production).
+    #[cfg(feature = "broker")]
+    Router(bridge::broker::router::RouterArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -74,27 +124,32 @@ struct ServeArgs {
     /// Do not serve the HTTP API.
     #[arg(long)]
     no_api: bool,
+    #[command(flatten)]
+    broker: BrokerArgs,
 }
 
-fn init_logs() {
+/// Logs to stderr at `level` unless `RUST_LOG` says otherwise, as text or JSON lines.
+fn init_logs_at(format: LogFormat, level: &str) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let logs = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
+        .with_writer(std::io::stderr);
+    let _ = match format {
+        LogFormat::Text => logs.try_init(),
+        LogFormat::Json => logs.json().flatten_event(true).try_init(),
+    };
+}
+
+fn init_logs(format: LogFormat) {
+    init_logs_at(format, "info");
 }
 
 /// The bench's logs: warnings only unless `RUST_LOG` says otherwise (the service's info
 /// lines would be written from the measured tasks).
 #[cfg(feature = "plant")]
-fn init_bench_logs() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
+fn init_bench_logs(format: LogFormat) {
+    init_logs_at(format, "warn");
 }
 
 /// A configuration that cannot run exits 2, whether the file or the service found it out;
@@ -103,7 +158,10 @@ const EXIT_CONFIG: u8 = 2;
 
 async fn serve(config: Config) -> Result<(), (u8, String)> {
     let serve_api = config.serve_api;
-    let api_cfg = config.api.clone();
+    let mut api_cfg = config.api.clone();
+    let token_source = api_cfg.resolve_token();
+    let broker_cfg = config.broker.clone();
+    let broker_key = broker_key(&broker_cfg, api_cfg.token.as_deref())?;
     let simulated = config.has_plant();
     let stop_wait_s = config.stop.shutdown_wait_s;
     let passthrough = config.gcs.passthrough.clone();
@@ -128,7 +186,9 @@ async fn serve(config: Config) -> Result<(), (u8, String)> {
     if let Some(c) = &running.csv {
         println!("controller CSV: {}", c.display());
     }
+    let broker = start_broker(&running, &broker_cfg, broker_key.as_deref())?;
     let api = if serve_api {
+        tracing::info!(source = ?token_source, "API token");
         let bind = api_cfg.bind;
         let (addr, url, task) = serve_dashboard(running.handle.clone(), api_cfg)
             .await
@@ -165,6 +225,7 @@ async fn serve(config: Config) -> Result<(), (u8, String)> {
             std::process::exit(130);
         }
     }
+    stop_broker(broker).await;
     let summary = running.shutdown().await;
     if let Some(t) = summary.tlog {
         println!(
@@ -177,19 +238,88 @@ async fn serve(config: Config) -> Result<(), (u8, String)> {
     Ok(())
 }
 
-/// Serves the HTTP API and the dashboard for `handle`, the token fixed first (so a generated one can be
-/// printed); returns the bound address, the dashboard URL (with the token) and the server's
-/// task.
+/// The broker's command key (`[broker] key`, its file, else the API token), when the
+/// broker is on; checked before anything starts.
+#[cfg(feature = "broker")]
+fn broker_key(
+    cfg: &bridge::config::BrokerConfig,
+    api_token: Option<&str>,
+) -> Result<Option<String>, (u8, String)> {
+    if !cfg.enabled() {
+        return Ok(None);
+    }
+    bridge::broker::command_key(cfg, api_token)
+        .map(Some)
+        .map_err(|e| (EXIT_CONFIG, e.to_string()))
+}
+
+/// Without the broker built in, a configuration that asks for it was refused already.
+#[cfg(not(feature = "broker"))]
+fn broker_key(
+    _: &bridge::config::BrokerConfig,
+    _: Option<&str>,
+) -> Result<Option<String>, (u8, String)> {
+    Ok(None)
+}
+
+#[cfg(feature = "broker")]
+type Broker = Option<bridge::broker::Broker>;
+#[cfg(not(feature = "broker"))]
+type Broker = ();
+
+/// Starts the broker of `running` when configured (`key` from [`broker_key`]).
+#[cfg(feature = "broker")]
+fn start_broker(
+    running: &service::Running,
+    cfg: &bridge::config::BrokerConfig,
+    key: Option<&str>,
+) -> Result<Broker, (u8, String)> {
+    let Some(key) = key else { return Ok(None) };
+    let b = bridge::broker::start(running.handle.clone(), cfg, key)
+        .map_err(|e| (EXIT_CONFIG, e.to_string()))?;
+    println!(
+        "broker: formation {} on {} (commands signed with {})",
+        b.formation,
+        cfg.connect.join(", "),
+        if cfg.key.is_some() || cfg.key_file.is_some() {
+            "[broker] key"
+        } else {
+            "the API token"
+        }
+    );
+    Ok(Some(b))
+}
+
+#[cfg(not(feature = "broker"))]
+fn start_broker(
+    _: &service::Running,
+    _: &bridge::config::BrokerConfig,
+    _: Option<&str>,
+) -> Result<Broker, (u8, String)> {
+    Ok(())
+}
+
+/// Withdraws the liveliness token and closes the broker's session.
+#[cfg(feature = "broker")]
+async fn stop_broker(broker: Broker) {
+    if let Some(b) = broker {
+        b.shutdown().await;
+    }
+}
+
+#[cfg(not(feature = "broker"))]
+async fn stop_broker(_: Broker) {}
+
+/// Serves the HTTP API and the dashboard for `handle` (its token resolved); returns the
+/// bound address, the dashboard URL (with the token) and the server's task.
 async fn serve_dashboard(
     handle: service::BridgeHandle,
-    mut api: bridge::api::ApiConfig,
+    api: bridge::api::ApiConfig,
 ) -> std::io::Result<(
     std::net::SocketAddr,
     String,
     tokio::task::JoinHandle<std::io::Result<()>>,
 )> {
-    let source = api.resolve_token();
-    tracing::info!(?source, "API token");
     let (addr, task) = bridge::api::serve(handle, api.clone()).await?;
     Ok((addr, api.dashboard_url(addr), task))
 }
@@ -229,8 +359,8 @@ impl Termination {
     }
 }
 
-fn run_service(config: Config) -> ExitCode {
-    init_logs();
+/// Runs `work` on a multi-thread runtime (Zenoh needs one); its error exits with its code.
+fn run_async(work: impl std::future::Future<Output = Result<(), (u8, String)>>) -> ExitCode {
     let rt = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -241,7 +371,7 @@ fn run_service(config: Config) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match rt.block_on(serve(config)) {
+    match rt.block_on(work) {
         Ok(()) => ExitCode::SUCCESS,
         Err((code, e)) => {
             eprintln!("error: {e}");
@@ -250,9 +380,56 @@ fn run_service(config: Config) -> ExitCode {
     }
 }
 
+fn run_service(config: Config, format: LogFormat) -> ExitCode {
+    init_logs(format);
+    run_async(serve(config))
+}
+
+/// `bridge router`: until Ctrl-C or SIGTERM.
+#[cfg(feature = "broker")]
+async fn router(args: bridge::broker::router::RouterArgs) -> Result<(), (u8, String)> {
+    let session = bridge::broker::router::open(&args)
+        .await
+        .map_err(|e| (1, e))?;
+    println!("router listening on {}", args.listen.join(", "));
+    println!("ready (Ctrl-C to stop)");
+    let why = Termination::new().next().await;
+    println!("{why}: closing the router");
+    let _ = session.close().await;
+    Ok(())
+}
+
+/// `bridge fleet`: until Ctrl-C or SIGTERM.
+#[cfg(feature = "broker")]
+async fn fleet(args: bridge::fleet::FleetArgs) -> Result<(), (u8, String)> {
+    let f = bridge::fleet::start(&args)
+        .await
+        .map_err(|e| (EXIT_CONFIG, e.to_string()))?;
+    println!("fleet of the router at {}", args.broker.join(", "));
+    println!("API on http://{}/api/v1", f.addr);
+    println!("dashboard: {}", f.url);
+    println!("ready (Ctrl-C to stop)");
+    tokio::select! {
+        why = async { Termination::new().next().await } => println!("{why}: stopping"),
+        r = f.task => if let Ok(Err(e)) = r { return Err((1, e.to_string())) },
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let format = cli.log_format;
     match cli.command {
+        #[cfg(feature = "broker")]
+        Some(Command::Router(args)) => {
+            init_logs(format);
+            run_async(router(args))
+        }
+        #[cfg(feature = "broker")]
+        Some(Command::Fleet(args)) => {
+            init_logs(format);
+            run_async(fleet(args))
+        }
         #[cfg(feature = "plant")]
         Some(Command::Simulate(args)) => match experiment::simulate(&args) {
             Ok(()) => ExitCode::SUCCESS,
@@ -282,7 +459,7 @@ fn main() -> ExitCode {
         },
         #[cfg(feature = "plant")]
         Some(Command::Bench(args)) => {
-            init_bench_logs();
+            init_bench_logs(format);
             match bridge::bench::main(&args) {
                 Ok(r) => {
                     println!(
@@ -321,7 +498,12 @@ fn main() -> ExitCode {
             if args.no_api {
                 config.serve_api = false;
             }
-            run_service(config)
+            args.broker.apply(&mut config);
+            if let Err(e) = config.validate() {
+                eprintln!("error: {e}");
+                return ExitCode::from(EXIT_CONFIG);
+            }
+            run_service(config, format)
         }
         #[cfg(feature = "plant")]
         None => {
@@ -329,7 +511,8 @@ fn main() -> ExitCode {
             if let Some(b) = cli.bind {
                 config.api.bind = b;
             }
-            run_service(config)
+            cli.broker.apply(&mut config);
+            run_service(config, format)
         }
         #[cfg(not(feature = "plant"))]
         None => {

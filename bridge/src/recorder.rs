@@ -12,7 +12,8 @@
 //!   one JSON object per line; with the tlog, enough to replay the mission (`bridge replay`).
 //!
 //! The service hands records over a bounded channel ([`Recorder`]); when it is full a record
-//! is dropped and counted rather than the service blocked. The task writes through 64 KiB
+//! is dropped and counted rather than the service blocked (also on a shared atomic,
+//! [`Recorder::drops`], which the metrics read). The task writes through 64 KiB
 //! buffers, flushes every second and at the end.
 //!
 //! Rotation ([`Rotation`], `[recording] max_file_mb`, `rotate_s`, `max_total_mb`): a
@@ -30,6 +31,7 @@
 use std::collections::VecDeque;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -213,6 +215,8 @@ impl Rotation {
 pub struct Recorder {
     tx: mpsc::Sender<Record>,
     dropped: u64,
+    /// Every record dropped, by the service or the task, as it happens.
+    drops: Arc<AtomicU64>,
     paths: Paths,
     task: JoinHandle<Counts>,
 }
@@ -230,7 +234,9 @@ impl Recorder {
         }
         let segment = Segment::create(base, 0, csv_header).await?;
         let paths = segment.paths.clone();
+        let drops = Arc::new(AtomicU64::new(0));
         let writer = Writer {
+            drops: drops.clone(),
             base: base.to_path_buf(),
             csv_header: csv_header.to_vec(),
             rotation,
@@ -248,9 +254,15 @@ impl Recorder {
         Ok(Self {
             tx,
             dropped: 0,
+            drops,
             paths,
             task,
         })
+    }
+
+    /// The count of records dropped so far, live (the metrics read it).
+    pub fn drops(&self) -> Arc<AtomicU64> {
+        self.drops.clone()
     }
 
     /// The first segment's files.
@@ -261,6 +273,7 @@ impl Recorder {
     fn put(&mut self, r: Record) {
         if self.tx.try_send(r).is_err() {
             self.dropped += 1;
+            self.drops.fetch_add(1, Ordering::Relaxed);
             if self.dropped.is_power_of_two() {
                 tracing::warn!(dropped = self.dropped, "recorder behind: records dropped");
             }
@@ -428,6 +441,8 @@ struct Writer {
     carry: Carry,
     counts: Counts,
     failed: bool,
+    /// The recorder's live count of drops.
+    drops: Arc<AtomicU64>,
 }
 
 impl Writer {
@@ -447,6 +462,7 @@ impl Writer {
             };
             if self.failed {
                 self.counts.dropped += 1;
+                self.drops.fetch_add(1, Ordering::Relaxed);
                 continue;
             }
             let written = match self.rotate_if_due().await {
@@ -457,6 +473,7 @@ impl Writer {
                 tracing::error!(error = %e, "recording write failed; recording stops");
                 self.failed = true;
                 self.counts.dropped += 1;
+                self.drops.fetch_add(1, Ordering::Relaxed);
             }
         }
         self.segment.flush().await;

@@ -77,6 +77,7 @@ fn status(simulated: bool) -> Status {
             },
             position_ned: Some([1.0, 2.0, 0.0]),
             yaw: Some(0.1),
+            velocity_ned: None,
         }],
         control_rate_hz: 50.0,
         paused: None,
@@ -179,6 +180,8 @@ impl Harness {
             faults: faults_rx,
             telemetry,
             sim: simulated.then(|| SimFront::new(fleet, Limits::default(), Arc::new(plant))),
+            metrics: Arc::default(),
+            unix_start_us: 0,
         };
         let (log2, accepted2, verdicts2) = (log.clone(), accepted.clone(), verdicts.clone());
         tokio::spawn(async move {

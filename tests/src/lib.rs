@@ -4,10 +4,12 @@
 //! bridge configurations the suites use, waiting on the bridge's status with a time-out, a
 //! TCP proxy whose link can be cut and restored, a fake autopilot that refuses to arm, and
 //! ([`referee`]) the formation's errors from real autopilots' own positions, ([`copter`]) the
-//! plant's copter followed after a fault.
+//! plant's copter followed after a fault, ([`procs`]) the broker suites' router and bridges
+//! as processes of their own.
 //! Everything binds 127.0.0.1 on ephemeral ports; every wait is bounded.
 
 pub mod copter;
+pub mod procs;
 pub mod referee;
 
 use std::sync::Arc;

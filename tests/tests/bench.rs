@@ -51,6 +51,7 @@ fn quick_bench_writes_every_figure() {
         seconds: None,
         fleets: None,
         plant_exe: None,
+        broker: None,
     };
     let report = bridge::bench::main(&args).expect("bench");
     let text = std::fs::read_to_string(dir.path().join("bench.json")).expect("bench.json");

@@ -9,6 +9,11 @@ const KEY = "bridge.token";
 
 let token = "";
 
+/** The token now (the fleet's formation page puts it on its own WebSocket). */
+export function currentToken() {
+  return token;
+}
+
 /** Reads the token from the URL or the tab's storage and binds the input field to it. */
 export function initToken(input) {
   const url = new URL(window.location.href);

@@ -8,6 +8,8 @@
 //! needs the bearer token ([`auth`]); every request must name this server in `Host`, and the
 //! WebSocket refuses foreign `Origin`s (`guard.rs`). The OpenAPI document is generated from the code
 //! ([`openapi`]); the dashboard is embedded in the binary (`static.rs`, from `web/`).
+//! `GET /healthz`, `GET /readyz` and `GET /api/v1/metrics` need no token ([`probes`]); the
+//! metrics come from this router's own Registry (`crate::metrics`).
 //!
 //! ```no_run
 //! # async fn run(handle: bridge::service::BridgeHandle) -> std::io::Result<()> {
@@ -24,9 +26,10 @@ mod accept;
 mod assets;
 pub mod auth;
 pub mod error;
-mod guard;
+pub(crate) mod guard;
 pub mod json;
 pub mod openapi;
+pub mod probes;
 mod routes;
 mod ws;
 
@@ -77,6 +80,8 @@ pub(crate) struct Settings {
     /// One permit per telemetry WebSocket client.
     pub ws_clients: Arc<Semaphore>,
     pub token: Arc<str>,
+    /// This router's metrics (one Registry per service, `crate::metrics`).
+    pub metrics: prometheus_client::registry::Registry,
 }
 
 /// The router's state: cheap to clone.
@@ -108,6 +113,11 @@ pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
         ws_max_message_bytes: cfg.ws_max_message_bytes.max(1024),
         ws_clients: Arc::new(Semaphore::new(cfg.max_ws_clients)),
         token: token.clone(),
+        metrics: crate::metrics::registry(
+            handle.metrics.clone(),
+            handle.status.clone(),
+            handle.faults.clone(),
+        ),
     };
     let hosts = Arc::new(guard::Hosts::new(cfg.bind, &cfg.allowed_hosts));
     let state = AppState {
@@ -134,15 +144,21 @@ pub fn router(handle: BridgeHandle, mut cfg: ApiConfig) -> Router {
         .route("/sim/link", post(routes::sim_link))
         .route("/telemetry", get(ws::telemetry))
         .route("/openapi.json", get(openapi::openapi_json))
+        .route("/metrics", get(probes::metrics))
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(middleware::from_fn_with_state(token, auth::require_token))
         .layer(DefaultBodyLimit::max(cfg.max_body_bytes))
-        .with_state(state);
+        .with_state(state.clone());
     // Layers run outside in: the Host check first (nothing is served to a rebound name),
     // then the security headers on whatever answers.
+    let probes = Router::new()
+        .route("/healthz", get(probes::healthz))
+        .route("/readyz", get(probes::readyz))
+        .with_state(state);
     Router::new()
         .nest("/api/v1", api)
+        .merge(probes)
         .route("/", get(assets::index))
         .route("/{*path}", get(assets::file))
         .layer(middleware::from_fn(guard::security_headers))

@@ -14,7 +14,7 @@ use utoipa::{Modify, OpenApi};
 
 use super::error::ErrorBody;
 use super::routes::{self, Accepted};
-use super::{ws, AppState};
+use super::{probes, ws, AppState};
 use crate::model;
 use crate::validate::{Bound, Limits};
 
@@ -42,6 +42,9 @@ use crate::validate::{Bound, Limits};
         routes::sim_link,
         ws::telemetry,
         openapi_json,
+        probes::healthz,
+        probes::readyz,
+        probes::metrics,
     ),
     components(schemas(
         ErrorBody,
@@ -55,6 +58,10 @@ use crate::validate::{Bound, Limits};
         model::SimFaults,
         model::SimDisturbances,
         model::SimLink,
+        model::VehicleStatus,
+        model::AlarmEvent,
+        probes::Health,
+        probes::Readiness,
     )),
     modifiers(&BearerAuth),
     tags(

@@ -34,6 +34,8 @@ pub enum ControlError {
     Stopped,
     #[error("no tick observed at {0} Hz")]
     NoTicks(f64),
+    #[error("broker: {0}")]
+    Broker(String),
 }
 
 /// The embedded default at `rate_hz`, recording into `recording` (as the default does).
@@ -51,15 +53,52 @@ fn config(rate_hz: f64, recording: &Path) -> Config {
     cfg
 }
 
-/// Runs the fleet at `rate_hz` and measures `span` of running.
+/// The broker of a measured service, publishing as formation `bench` on `endpoint`.
+#[cfg(feature = "broker")]
+fn broker(session: &Session, endpoint: &str) -> Result<crate::broker::Broker, ControlError> {
+    let cfg = crate::config::BrokerConfig {
+        kind: Some(crate::config::BrokerKind::Zenoh),
+        connect: vec![endpoint.to_string()],
+        formation: Some("bench".into()),
+        ..Default::default()
+    };
+    let key = crate::api::auth::generate_token();
+    crate::broker::start(session.running.handle.clone(), &cfg, &key)
+        .map_err(|e| ControlError::Broker(e.to_string()))
+}
+
+/// Runs the fleet at `rate_hz` and measures `span` of running; with `broker`, the service
+/// publishes on the Zenoh router there all the while (feature `broker`).
 pub async fn measure(
     rate_hz: f64,
     span: Duration,
     recording: &Path,
+    broker: Option<&str>,
 ) -> Result<RateFigures, ControlError> {
     let mut session = Session::start(config(rate_hz, recording), None).await?;
+    #[cfg(feature = "broker")]
+    let broker = match broker {
+        Some(e) => Some(self::broker(&session, e)?),
+        None => None,
+    };
+    #[cfg(not(feature = "broker"))]
+    if broker.is_some() {
+        return Err(ControlError::Broker("built without the broker".into()));
+    }
     let observations = session.observe(span).await;
     let still_running = session.is_running();
+    #[cfg(feature = "broker")]
+    if let Some(b) = broker {
+        let published = session
+            .running
+            .handle
+            .metrics
+            .broker
+            .published
+            .load(std::sync::atomic::Ordering::Relaxed);
+        eprintln!("bench: {published} publications on the broker");
+        b.shutdown().await;
+    }
     session.running.shutdown().await;
     if !still_running {
         return Err(ControlError::Stopped);

@@ -55,6 +55,10 @@ pub struct BenchArgs {
     /// none, the plant runs in this process, off the bridge's core).
     #[arg(long)]
     pub plant_exe: Option<PathBuf>,
+    /// While the control path is measured, the service publishes on the Zenoh router at
+    /// this endpoint (as formation `bench`), to compare with and without.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub broker: Option<String>,
 }
 
 /// The control rates of the paper's fleet (Hz).
@@ -169,7 +173,12 @@ pub fn main(args: &BenchArgs) -> anyhow::Result<Report> {
     for hz in RATES_HZ {
         eprintln!("bench: the paper's fleet at {hz} Hz");
         let f = rt
-            .block_on(control::measure(hz, plan.span, &recording))
+            .block_on(control::measure(
+                hz,
+                plan.span,
+                &recording,
+                args.broker.as_deref(),
+            ))
             .with_context(|| format!("control path at {hz} Hz"))?;
         rates.push(f);
     }

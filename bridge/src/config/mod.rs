@@ -16,14 +16,18 @@
 //! * `safety.rs`: `[timeouts]`, `[failsafe]`, `[geofence]`, `[stop]`.
 //! * `api.rs`: `[api]` and its `[api.limits]` (the API serves with them, `crate::validate`
 //!   checks requests against the limits).
+//! * `broker.rs`: `[broker]` (the router the bridge joins, its formation's name, the
+//!   commands' key; feature `broker` runs it).
 //! * here: the whole [`Config`], `[scaling]`, `[recording]`, `[controller]`, the paper's
 //!   mission and formation, the embedded default.
 
 mod api;
+mod broker;
 mod safety;
 mod vehicles;
 
 pub use api::{ApiConfig, Limits};
+pub use broker::{BrokerConfig, BrokerKind};
 pub use safety::{
     FailsafeConfig, FenceAction, GeofenceConfig, GroundStationLoss, OnLost, StopConfig,
     TimeoutConfig, UavBreach, UavGcsLoss, UavStop, UsvGcsLoss, UsvStop,
@@ -174,6 +178,8 @@ pub struct Config {
     #[cfg(feature = "plant")]
     pub plant: Option<sitl_plant::autopilot::PlantConfig>,
     pub geofence: GeofenceConfig,
+    /// The broker (off unless `[broker] kind` is set).
+    pub broker: BrokerConfig,
 }
 
 /// The paper's mission: circle 5 m, 0.1 rad/s, improved profile, velocity/attitude.
@@ -231,6 +237,7 @@ impl Default for Config {
             #[cfg(feature = "plant")]
             plant: None,
             geofence: GeofenceConfig::default(),
+            broker: BrokerConfig::default(),
         }
     }
 }

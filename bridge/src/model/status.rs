@@ -65,6 +65,9 @@ pub struct VehicleStatus {
     /// Position in the mission plane, NED (m), if known.
     pub position_ned: Option<[f64; 3]>,
     pub yaw: Option<f64>,
+    /// Velocity, NED (m/s), if known.
+    #[serde(default)]
+    pub velocity_ned: Option<[f64; 3]>,
 }
 
 /// GET /status.

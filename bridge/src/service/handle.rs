@@ -10,6 +10,7 @@ use std::sync::Arc;
 
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
+use crate::metrics::ServiceMetrics;
 use crate::model::{
     FaultReport, FormationDef, MissionDef, Request, RequestError, SimRequest, Status, Telemetry,
 };
@@ -29,6 +30,11 @@ pub struct BridgeHandle {
     pub telemetry: broadcast::Sender<Arc<Telemetry>>,
     /// The built-in plant's `/sim` requests; none when the service runs without it.
     pub sim: Option<SimFront>,
+    /// What the service counts (`GET /api/v1/metrics`; the broker adds its own counts).
+    pub metrics: Arc<ServiceMetrics>,
+    /// The Unix time (us) of service time 0: a status's or telemetry's `t_s` happened at
+    /// this plus `t_s` (the broker stamps its telemetry so).
+    pub unix_start_us: u64,
 }
 
 impl BridgeHandle {

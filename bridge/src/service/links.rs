@@ -159,6 +159,20 @@ impl Links {
         left
     }
 
+    /// Every link's shared counters, for the metrics (`crate::metrics`).
+    pub fn metrics(&self) -> Vec<crate::metrics::LinkMetrics> {
+        self.slots
+            .iter()
+            .enumerate()
+            .map(|(index, s)| crate::metrics::LinkMetrics {
+                index,
+                endpoint: s.link.endpoint.to_string(),
+                gcs: index >= self.gcs_from,
+                counters: s.link.counters.clone(),
+            })
+            .collect()
+    }
+
     /// The counters of `link`.
     pub fn counters(&self, link: usize) -> Option<&LinkCounters> {
         self.slots.get(link).map(|s| &*s.link.counters)

@@ -227,9 +227,12 @@ async fn launch(
         mission: p.subscribe_mission(),
         formation: p.subscribe_formation(),
         faults: p.faults.subscribe(),
-        telemetry: telemetry_tx,
+        telemetry: telemetry_tx.clone(),
         sim: sim_front(&config, plant.as_ref()),
+        metrics: service.metrics(),
+        unix_start_us: service.clock.unix_start_us(),
     };
+    crate::metrics::follow_telemetry(service.metrics(), telemetry_tx.subscribe());
     let tlog = service.recording().map(|r| r.tlog.clone());
     let csv = service.recording().map(|r| r.csv.clone());
     drop(ev_tx);

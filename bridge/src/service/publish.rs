@@ -317,6 +317,11 @@ fn vehicle_status(v: &View<'_>) -> Vec<VehicleStatus> {
                 },
                 position_ned: pos.map(|(p, _)| [p.x, p.y, p.z]),
                 yaw: veh.yaw(),
+                velocity_ned: veh
+                    .local
+                    .map(|l| l.v)
+                    .or(veh.global.map(|g| g.v))
+                    .map(|v| [v.x, v.y, v.z]),
             }
         })
         .collect()

@@ -16,6 +16,7 @@ use tokio::time::{Duration, Instant};
 
 use crate::config::Config;
 use crate::link::{LinkEvent, WriteHook};
+use crate::metrics::ServiceMetrics;
 use crate::mission::plan::{fleet, Roles};
 use crate::mission::run::MissionRun;
 use crate::mission::state::Event;
@@ -91,6 +92,8 @@ pub(super) struct MissionTask {
     pub(super) hooks: Option<Arc<dyn Hooks>>,
     /// The probed commands of the tick under way.
     pub(super) probed: Vec<Sent>,
+    /// What the metrics count (atomics only; `crate::metrics`).
+    pub(super) metrics: Arc<ServiceMetrics>,
 }
 
 /// The controller CSV's columns for the vehicles of `roles` (no plant truth live).
@@ -135,6 +138,10 @@ impl MissionTask {
             }
             None => None,
         };
+        let metrics = Arc::new(ServiceMetrics::new(
+            links.metrics(),
+            recorder.as_ref().map(Recorder::drops).unwrap_or_default(),
+        ));
         let publisher = Publisher::new(
             flight.mission().clone(),
             flight.formation().clone(),
@@ -160,6 +167,7 @@ impl MissionTask {
             cfg,
             hooks,
             probed: Vec::new(),
+            metrics,
         };
         let header = ControlEvent::Header {
             unix_start_us: s.clock.unix_start_us(),
@@ -173,6 +181,10 @@ impl MissionTask {
 
     pub(super) fn publisher(&self) -> &Publisher {
         &self.publisher
+    }
+
+    pub(super) fn metrics(&self) -> Arc<ServiceMetrics> {
+        self.metrics.clone()
     }
 
     pub(super) fn recording(&self) -> Option<&crate::recorder::Paths> {

@@ -79,6 +79,16 @@ impl MissionTask {
             sent.push(raw);
         }
         self.commands = out;
+        // The metrics: atomics only, no lock, nothing allocated.
+        self.metrics
+            .tick_lateness
+            .observe(now.saturating_duration_since(scheduled).as_micros() as u64);
+        if !sent.is_empty() {
+            let done = self.clock.now();
+            self.metrics
+                .tick_to_send
+                .observe(done.saturating_duration_since(now).as_micros() as u64);
+        }
         self.record_event(now, event);
         for raw in sent.drain(..) {
             self.record_sent(now, raw);

@@ -234,7 +234,7 @@ impl Config {
                 "must be >= 1",
             ));
         }
-        Ok(())
+        super::broker::check(&self.broker)
     }
 }
 

@@ -9,7 +9,9 @@
 //! or infinity, but a config file or a Rust caller can: every number is checked to be finite.
 //!
 //! * `config.rs`: the configuration's own checks, and its loading (parsed, then checked).
+//! * `broker.rs`: `[broker]`'s checks and the rule of a formation's name.
 
+pub mod broker;
 mod config;
 
 use thiserror::Error;
