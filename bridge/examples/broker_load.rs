@@ -17,9 +17,7 @@
 use std::collections::HashMap;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use bridge::model::{
-    MissionState, Telemetry, UavTelemetry, UsvCommandTelemetry, UsvTelemetry,
-};
+use bridge::model::{MissionState, Telemetry, UavTelemetry, UsvCommandTelemetry, UsvTelemetry};
 
 fn unix_us() -> u64 {
     SystemTime::now()
@@ -41,9 +39,15 @@ fn telemetry(t_s: f64) -> Telemetry {
     let usvs = (0..4)
         .map(|i| UsvTelemetry {
             sysid: i + 1,
-            position_ned: [5.0 * (0.1 * t_s).cos() + f64::from(i), 5.0 * (0.1 * t_s).sin()],
-            yaw: 0.1 * t_s + 1.5707,
-            desired_ned: [5.0 * (0.1 * t_s).cos() + f64::from(i), 5.0 * (0.1 * t_s).sin()],
+            position_ned: [
+                5.0 * (0.1 * t_s).cos() + f64::from(i),
+                5.0 * (0.1 * t_s).sin(),
+            ],
+            yaw: 0.1 * t_s + std::f64::consts::FRAC_PI_2,
+            desired_ned: [
+                5.0 * (0.1 * t_s).cos() + f64::from(i),
+                5.0 * (0.1 * t_s).sin(),
+            ],
             error_m: 0.003 + 0.001 * f64::from(i),
             command: UsvCommandTelemetry::Force {
                 tau_u: 12.345678,
@@ -165,7 +169,8 @@ async fn publish(args: &[String]) {
                 .declare_token(format!("uavusv/{name}/alive"))
                 .await
                 .expect("token");
-            let enc = |s: &str| zenoh::bytes::Encoding::from(format!("application/json;schema={s}"));
+            let enc =
+                |s: &str| zenoh::bytes::Encoding::from(format!("application/json;schema={s}"));
             let tele = session
                 .declare_publisher(format!("uavusv/{name}/telemetry"))
                 .encoding(enc("Telemetry"))
@@ -187,8 +192,11 @@ async fn publish(args: &[String]) {
                 let t_us = unix_us();
                 let t = telemetry(t0.elapsed().as_secs_f64());
                 let body = serde_json::to_vec(&t).unwrap_or_default();
-                let _ = tele.put(body).attachment(format!("seq={seq};t_us={t_us}")).await;
-                if seq % (hz.round() as u64).max(1) == 0 {
+                let _ = tele
+                    .put(body)
+                    .attachment(format!("seq={seq};t_us={t_us}"))
+                    .await;
+                if seq.is_multiple_of((hz.round() as u64).max(1)) {
                     let _ = status.put(br#"{"state":"running"}"#.to_vec()).await;
                 }
                 seq += 1;

@@ -264,8 +264,9 @@ fn broker_key(
 
 #[cfg(feature = "broker")]
 type Broker = Option<bridge::broker::Broker>;
+/// Without the broker built in there is never one.
 #[cfg(not(feature = "broker"))]
-type Broker = ();
+type Broker = Option<std::convert::Infallible>;
 
 /// Starts the broker of `running` when configured (`key` from [`broker_key`]).
 #[cfg(feature = "broker")]
@@ -296,7 +297,7 @@ fn start_broker(
     _: &bridge::config::BrokerConfig,
     _: Option<&str>,
 ) -> Result<Broker, (u8, String)> {
-    Ok(())
+    Ok(None)
 }
 
 /// Withdraws the liveliness token and closes the broker's session.
