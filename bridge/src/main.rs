@@ -9,7 +9,7 @@
 //!                                # the `experiment` crate, with the `plant` feature)
 //! bridge replay FILE.tlog --out DIR [--profile P]
 //!                                # a recorded mission through the control loop again
-//! bridge bench --out DIR [--quick]
+//! bridge bench --out DIR [--quick] [--broker ENDPOINT [--broker-only]]
 //!                                # the control path measured end to end: DIR/bench.json
 //! bridge --broker tcp/127.0.0.1:7447 --formation alpha
 //!                                # the embedded default on a Zenoh router (feature broker)
@@ -458,6 +458,34 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        #[cfg(feature = "plant")]
+        Some(Command::Bench(args)) if args.broker_only => {
+            init_bench_logs(format);
+            match bridge::bench::broker_only(&args) {
+                Ok(c) => {
+                    for r in &c.rates {
+                        println!(
+                            "{:.0} Hz, {} rounds, medians off / on (ratio): tick jitter p99 \
+                             {:.0} / {:.0} us ({:.2}), tick to send p50 {:.0} / {:.0} us ({:.2})",
+                            r.rate_hz,
+                            r.rounds,
+                            r.tick_jitter_p99_us.off,
+                            r.tick_jitter_p99_us.on,
+                            r.tick_jitter_p99_us.ratio,
+                            r.tick_to_send_p50_us.off,
+                            r.tick_to_send_p50_us.on,
+                            r.tick_to_send_p50_us.ratio,
+                        );
+                    }
+                    println!("-> {}", args.out.join("bench-broker.json").display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         #[cfg(feature = "plant")]
         Some(Command::Bench(args)) => {
             init_bench_logs(format);

@@ -134,7 +134,8 @@ pub fn bridge_process(entry: &str, port: u16, name: &str, token: &str) -> (Child
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         for line in BufReader::new(out).lines().map_while(Result::ok) {
-            if let Some(a) = line.strip_prefix("API ") {
+            // After the test harness's own "test NAME ... " on the same line.
+            if let Some((_, a)) = line.split_once("API ") {
                 let _ = tx.send(a.trim().to_string());
             }
         }

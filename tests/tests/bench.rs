@@ -52,6 +52,8 @@ fn quick_bench_writes_every_figure() {
         fleets: None,
         plant_exe: None,
         broker: None,
+        broker_rounds: 3,
+        broker_only: false,
     };
     let report = bridge::bench::main(&args).expect("bench");
     let text = std::fs::read_to_string(dir.path().join("bench.json")).expect("bench.json");

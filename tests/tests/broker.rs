@@ -263,6 +263,18 @@ async fn a_router_restart_mid_mission_keeps_the_formation_and_the_publications_c
         .callback(move |_| seen.lock().expect("lock").push(Instant::now()))
         .await
         .expect("subscriber");
+    // The token's comings and goings: (when, alive).
+    let tokens: Arc<std::sync::Mutex<Vec<(Instant, bool)>>> = Arc::default();
+    let seen = tokens.clone();
+    let _live = s
+        .liveliness()
+        .declare_subscriber(keys::key(f, "alive"))
+        .callback(move |sample| {
+            let put = sample.kind() == zenoh::sample::SampleKind::Put;
+            seen.lock().expect("lock").push((Instant::now(), put));
+        })
+        .await
+        .expect("liveliness subscriber");
     let held = wait_held(&h, 0.05, Duration::from_secs(2), Duration::from_secs(30))
         .await
         .unwrap_or_else(|b| panic!("not held: {b:?}"));
@@ -296,21 +308,12 @@ async fn a_router_restart_mid_mission_keeps_the_formation_and_the_publications_c
         .iter()
         .filter(|t| **t > killed + Duration::from_millis(100) && **t < restarted)
         .count();
-    let mut token_back = None;
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(5) {
-        let replies = s
-            .liveliness()
-            .get(keys::key(f, "alive"))
-            .timeout(Duration::from_secs(1))
-            .await
-            .expect("liveliness get");
-        if replies.recv_async().await.is_ok_and(|r| r.result().is_ok()) {
-            token_back = Some(restarted.elapsed());
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    let token_back = tokens
+        .lock()
+        .unwrap()
+        .iter()
+        .find(|(t, put)| *put && *t > restarted)
+        .map(|(t, _)| t.duration_since(restarted));
     let status = h.status.borrow().clone();
     println!(
         "router restart: telemetry back at the subscriber {back:?} after the restart ({during} \
@@ -348,8 +351,9 @@ async fn a_router_restart_mid_mission_keeps_the_formation_and_the_publications_c
         back < Duration::from_secs(5),
         "telemetry back after {back:?}"
     );
+    let token_back = token_back.expect("the liveliness token after the restart");
     assert!(
-        token_back.is_some(),
-        "the liveliness token did not come back within 5 s"
+        token_back < Duration::from_secs(5),
+        "the liveliness token back after {token_back:?}"
     );
 }

@@ -17,23 +17,48 @@ function el(tag, attrs, ...children) {
 
 const fmt = (x, digits) => (x == null ? "–" : x.toFixed(digits));
 
-function row(f) {
-  const state = f.alive ? (f.state || "unknown") : "gone";
-  const link = el("a", { href: `formation.html?name=${encodeURIComponent(f.name)}`, id: `link-${f.name}` }, f.name);
-  const start = el("button", { "data-action": "start", "data-formation": f.name, class: "primary", id: `start-${f.name}` }, "Start");
-  const stop = el("button", { "data-action": "stop", "data-formation": f.name, class: "danger", id: `stop-${f.name}` }, "Stop");
-  start.disabled = !f.alive || !["idle", "stopped"].includes(f.state);
-  stop.disabled = !f.alive;
-  const badge = el("span", { class: "badge", "data-state": state, id: `state-${f.name}` }, state);
-  const vehicles = `${f.vehicles}${f.armed ? ` · ${f.armed} armed` : ""}${f.lost ? ` · ${f.lost} lost` : ""}`;
-  return el("tr", { "data-formation": f.name, "data-alive": String(f.alive) },
+// One row per formation, made once and updated in place on every poll, so that a button or
+// a link keeps its element (a click is never lost to a re-render).
+const rows = new Map();
+
+function makeRow(name) {
+  const link = el("a", { href: `formation.html?name=${encodeURIComponent(name)}`, id: `link-${name}` }, name);
+  const start = el("button", { "data-action": "start", "data-formation": name, class: "primary", id: `start-${name}` }, "Start");
+  const stop = el("button", { "data-action": "stop", "data-formation": name, class: "danger", id: `stop-${name}` }, "Stop");
+  const dot = el("span", { class: "dot" });
+  const aliveText = document.createTextNode("");
+  const badge = el("span", { class: "badge", id: `state-${name}` });
+  const reason = el("span", { class: "muted small" });
+  const vehicles = el("td", { class: "mono" });
+  const worst = el("td", { class: "mono" });
+  const alarms = el("td", { class: "small" });
+  const tr = el("tr", { "data-formation": name },
     el("td", {}, link),
-    el("td", {}, el("span", { class: `dot ${f.alive ? "ok" : "bad"}` }), f.alive ? "alive" : "gone"),
-    el("td", {}, badge, f.reason ? el("span", { class: "muted small", title: f.reason }, " " + f.reason.slice(0, 40)) : ""),
-    el("td", { class: "mono" }, vehicles),
-    el("td", { class: "mono" }, f.worst_error_m == null ? "–" : `${fmt(f.worst_error_m, 3)} m`),
-    el("td", { class: "small" }, f.alarms.length ? f.alarms.join(", ") : "none"),
+    el("td", {}, dot, aliveText),
+    el("td", {}, badge, reason),
+    vehicles, worst, alarms,
     el("td", {}, el("span", { class: "actions" }, start, stop)));
+  return { tr, start, stop, dot, aliveText, badge, reason, vehicles, worst, alarms };
+}
+
+function setText(node, text) {
+  if (node.textContent !== text) node.textContent = text;
+}
+
+function updateRow(r, f) {
+  const state = f.alive ? (f.state || "unknown") : "gone";
+  r.tr.dataset.alive = String(f.alive);
+  r.dot.className = `dot ${f.alive ? "ok" : "bad"}`;
+  setText(r.aliveText, f.alive ? "alive" : "gone");
+  r.badge.dataset.state = state;
+  setText(r.badge, state);
+  setText(r.reason, f.reason ? " " + f.reason.slice(0, 40) : "");
+  r.reason.title = f.reason || "";
+  setText(r.vehicles, `${f.vehicles}${f.armed ? ` · ${f.armed} armed` : ""}${f.lost ? ` · ${f.lost} lost` : ""}`);
+  setText(r.worst, f.worst_error_m == null ? "–" : `${fmt(f.worst_error_m, 3)} m`);
+  setText(r.alarms, f.alarms.length ? f.alarms.join(", ") : "none");
+  r.start.disabled = !f.alive || !["idle", "stopped"].includes(f.state);
+  r.stop.disabled = !f.alive;
 }
 
 function render(s) {
@@ -45,10 +70,26 @@ function render(s) {
   $("summary").textContent = `${alive} alive of ${s.formations.length} seen`;
   const tbody = document.querySelector("#formations tbody");
   if (!s.formations.length) {
+    rows.clear();
     tbody.replaceChildren(el("tr", {}, el("td", { colspan: "7", class: "muted" }, "no formation seen yet")));
     return;
   }
-  tbody.replaceChildren(...s.formations.map(row));
+  const order = s.formations.map((f) => {
+    let r = rows.get(f.name);
+    if (!r) {
+      r = makeRow(f.name);
+      rows.set(f.name, r);
+    }
+    updateRow(r, f);
+    return r.tr;
+  });
+  const names = new Set(s.formations.map((f) => f.name));
+  for (const name of [...rows.keys()]) if (!names.has(name)) rows.delete(name);
+  // Re-order only when the order changed (moving a row would drop a click in flight).
+  const current = [...tbody.children];
+  if (current.length !== order.length || current.some((tr, i) => tr !== order[i])) {
+    tbody.replaceChildren(...order);
+  }
 }
 
 async function poll() {

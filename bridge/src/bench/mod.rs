@@ -6,6 +6,8 @@
 //! * [`ingest`]: the highest lossless rate of valid frames on one link.
 //! * [`scale`]: boats at 50 Hz with the service on one core, and memory per vehicle; the
 //!   plant off that core ([`plant`]).
+//! * [`broker`]: with `--broker ENDPOINT`, the control path with the broker off and on,
+//!   side by side, alternated over `--broker-rounds` rounds.
 //! * [`rtt`]: a UDP ping-pong on 127.0.0.1, the floor.
 //! * [`probe`]: the service's measurement hooks (`crate::service::hooks`, the links'
 //!   `crate::link::WriteHook`) as observations; [`session`]: one probed mission (start, run,
@@ -15,6 +17,7 @@
 //! The service is measured through its production path, the probe only told what happened,
 //! on the service's one clock. No production module imports this one.
 
+pub mod broker;
 pub mod control;
 pub mod ingest;
 pub mod observe;
@@ -59,6 +62,13 @@ pub struct BenchArgs {
     /// this endpoint (as formation `bench`), to compare with and without.
     #[arg(long, value_name = "ENDPOINT")]
     pub broker: Option<String>,
+    /// With `--broker`: the rounds of one run off and one on at each control rate.
+    #[arg(long, default_value_t = 3)]
+    pub broker_rounds: usize,
+    /// With `--broker`: only the control path off and on (no ingest, no scaling), written
+    /// to DIR/bench-broker.json.
+    #[arg(long)]
+    pub broker_only: bool,
 }
 
 /// The control rates of the paper's fleet (Hz).
@@ -109,6 +119,9 @@ pub struct Report {
     pub ingest_steps: Vec<ingest::Step>,
     pub scale: scale::Scale,
     pub loopback_rtt: Spread,
+    /// With `--broker`: the control path with the broker off and on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub broker: Option<broker::Comparison>,
     /// /proc/loadavg at the start and at the end.
     pub load: [String; 2],
     pub quick: bool,
@@ -169,16 +182,24 @@ pub fn main(args: &BenchArgs) -> anyhow::Result<Report> {
         .build()
         .context("cannot start the runtime")?;
     let recording = args.out.join("recording");
+    let comparison = match &args.broker {
+        Some(endpoint) => Some(
+            rt.block_on(broker::compare(
+                &RATES_HZ,
+                args.broker_rounds,
+                plan.span,
+                &recording,
+                endpoint,
+            ))
+            .context("control path with the broker off and on")?,
+        ),
+        None => None,
+    };
     let mut rates = Vec::new();
     for hz in RATES_HZ {
         eprintln!("bench: the paper's fleet at {hz} Hz");
         let f = rt
-            .block_on(control::measure(
-                hz,
-                plan.span,
-                &recording,
-                args.broker.as_deref(),
-            ))
+            .block_on(control::measure(hz, plan.span, &recording, None))
             .with_context(|| format!("control path at {hz} Hz"))?;
         rates.push(f);
     }
@@ -209,6 +230,7 @@ pub fn main(args: &BenchArgs) -> anyhow::Result<Report> {
         ingest_steps: steps,
         scale,
         loopback_rtt: rtt,
+        broker: comparison,
         load: [load_start, loadavg()],
         quick: args.quick,
     };
@@ -217,4 +239,34 @@ pub fn main(args: &BenchArgs) -> anyhow::Result<Report> {
     std::fs::write(&path, text + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(report)
+}
+
+/// `bridge bench --broker ENDPOINT --broker-only`: the control path with the broker off and
+/// on, nothing else; writes `args.out/bench-broker.json`.
+pub fn broker_only(args: &BenchArgs) -> anyhow::Result<broker::Comparison> {
+    use anyhow::Context;
+    let endpoint = args
+        .broker
+        .as_deref()
+        .context("--broker-only needs --broker ENDPOINT")?;
+    let plan = Plan::of(args);
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the runtime")?;
+    let c = rt
+        .block_on(broker::compare(
+            &RATES_HZ,
+            args.broker_rounds,
+            plan.span,
+            &args.out.join("recording"),
+            endpoint,
+        ))
+        .context("control path with the broker off and on")?;
+    let path = args.out.join("bench-broker.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&c)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(c)
 }
