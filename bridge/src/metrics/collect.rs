@@ -135,12 +135,12 @@ fn histogram(enc: &mut DescriptorEncoder, name: &str, help: &str, h: &Histogram)
     let (count, sum_us, own) = h.read();
     let mut buckets: Vec<(f64, u64)> = TICK_BUCKETS_US
         .iter()
-        .map(|b| *b as f64 * 1e-6)
+        .map(|b| *b as f64 / 1e6)
         .zip(own)
         .collect();
     buckets.push((f64::INFINITY, own[TICK_BUCKETS_US.len()]));
     let mut m = enc.encode_descriptor(name, help, None, MetricType::Histogram)?;
-    m.encode_histogram::<Labels>(sum_us as f64 * 1e-6, count, &buckets, None)
+    m.encode_histogram::<Labels>(sum_us as f64 / 1e6, count, &buckets, None)
 }
 
 fn state_name(s: MissionState) -> &'static str {
@@ -475,11 +475,25 @@ mod tests {
             "bridge_mission_state{state=\"running\"} 0",
             "bridge_broker_refused_total{reason=\"replayed\"} 1",
             "bridge_tick_lateness_seconds_count 1",
-            "bridge_tick_lateness_seconds_bucket{le=\"5.0e-5\"} 1",
             "# TYPE bridge_tick_to_send_seconds histogram",
             "bridge_recorder_dropped_total 0",
         ] {
             assert!(text.contains(line), "{line} not in\n{text}");
+        }
+        // Each bucket's bound is its microseconds exactly (no float noise in `le`), and the
+        // 30 us observation is in the 50 us bucket and above, not below.
+        let buckets: Vec<(f64, u64)> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("bridge_tick_lateness_seconds_bucket{le=\""))
+            .filter_map(|l| l.split_once("\"} "))
+            .filter(|(le, _)| *le != "+Inf")
+            .map(|(le, n)| (le.parse().expect("le"), n.parse().expect("count")))
+            .collect();
+        let want: Vec<f64> = TICK_BUCKETS_US.iter().map(|b| *b as f64 / 1e6).collect();
+        assert_eq!(buckets.iter().map(|b| b.0).collect::<Vec<_>>(), want);
+        assert!(!text.contains("99999"), "float noise in a bound:\n{text}");
+        for (le, n) in &buckets {
+            assert_eq!(*n, u64::from(*le >= 30e-6), "bucket {le}");
         }
     }
 }
