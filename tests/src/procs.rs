@@ -68,13 +68,13 @@ fn spawn_self(entry: &str, env: (&str, String)) -> Child {
 /// A router on `port` (entry point `entry`, calling [`router_main`]), listening when this
 /// returns.
 pub fn router_process(entry: &str, port: u16) -> Child {
-    let child = spawn_self(entry, (ROUTER_ENV, port.to_string()));
+    let mut child = spawn_self(entry, (ROUTER_ENV, port.to_string()));
     let t0 = Instant::now();
     while TcpStream::connect((Ipv4Addr::LOCALHOST, port)).is_err() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(20),
-            "router not listening on {port}"
-        );
+        if t0.elapsed() > Duration::from_secs(20) {
+            kill(&mut child);
+            panic!("router not listening on {port}");
+        }
         std::thread::sleep(Duration::from_millis(50));
     }
     child
@@ -140,9 +140,11 @@ pub fn bridge_process(entry: &str, port: u16, name: &str, token: &str) -> (Child
             }
         }
     });
-    let addr = rx
-        .recv_timeout(Duration::from_secs(60))
-        .unwrap_or_else(|_| panic!("bridge {name} did not start within 60 s"));
+    let Ok(addr) = rx.recv_timeout(Duration::from_secs(60)) else {
+        // Not left behind by the failed test.
+        kill(&mut child);
+        panic!("bridge {name} did not start within 60 s");
+    };
     (child, addr.parse().expect("an address"))
 }
 
