@@ -5,10 +5,12 @@
 //! TCP proxy whose link can be cut and restored, a fake autopilot that refuses to arm, and
 //! ([`referee`]) the formation's errors from real autopilots' own positions, ([`copter`]) the
 //! plant's copter followed after a fault, ([`sitl`]) real ArduPilot SITL rigs, ([`remote`]) the
-//! `bridge` binary as a child process, seen through its API.
+//! `bridge` binary as a child process, seen through its API, ([`procs`]) the broker suites'
+//! router and bridges as processes of their own.
 //! Everything binds 127.0.0.1 on ephemeral ports; every wait is bounded.
 
 pub mod copter;
+pub mod procs;
 pub mod referee;
 pub mod remote;
 pub mod sitl;
