@@ -111,7 +111,7 @@ pub(crate) async fn metrics(State(state): State<AppState>) -> Response {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{LinkHealth, MissionState, VehicleKind, VehicleStatus};
+    use crate::model::{LinkHealth, VehicleKind, VehicleStatus};
 
     fn vehicle(sysid: u8, heard: bool, fixed: bool) -> VehicleStatus {
         VehicleStatus {
@@ -134,19 +134,7 @@ mod tests {
 
     #[test]
     fn ready_once_every_vehicle_is_heard_and_fixed() {
-        let mut s = Status {
-            state: MissionState::Idle,
-            reason: None,
-            since_s: 0.0,
-            t_s: 0.0,
-            vehicles: Vec::new(),
-            control_rate_hz: 0.0,
-            paused: None,
-            simulated: false,
-            pending: Vec::new(),
-            gcs_refused: 0,
-            formation: Default::default(),
-        };
+        let mut s = Status::idle(false);
         assert!(!readiness(&s).ready);
         s.vehicles = vec![vehicle(1, true, true), vehicle(2, true, false)];
         let r = readiness(&s);

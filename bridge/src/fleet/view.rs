@@ -185,16 +185,8 @@ mod tests {
     fn status(state: MissionState) -> Status {
         Status {
             state,
-            reason: None,
-            since_s: 0.0,
             t_s: 1.0,
-            vehicles: Vec::new(),
-            control_rate_hz: 0.0,
-            paused: None,
-            simulated: true,
-            pending: Vec::new(),
-            gcs_refused: 0,
-            formation: Default::default(),
+            ..Status::idle(true)
         }
     }
 

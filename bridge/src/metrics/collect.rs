@@ -450,19 +450,7 @@ mod tests {
 
     #[test]
     fn an_empty_service_renders_every_family_and_ends_with_eof() {
-        let status = Status {
-            state: MissionState::Idle,
-            reason: None,
-            since_s: 0.0,
-            t_s: 0.0,
-            vehicles: Vec::new(),
-            control_rate_hz: 0.0,
-            paused: None,
-            simulated: false,
-            pending: Vec::new(),
-            gcs_refused: 0,
-            formation: Default::default(),
-        };
+        let status = Status::idle(false);
         let status = watch::channel(Arc::new(status)).1;
         let faults = watch::channel(Arc::new(FaultReport::default())).1;
         let m = Arc::new(ServiceMetrics::default());

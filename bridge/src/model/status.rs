@@ -102,6 +102,25 @@ pub struct Status {
     pub formation: FormationStatus,
 }
 
+impl Status {
+    /// The status of a service that has done nothing yet: idle, no vehicle heard.
+    pub fn idle(simulated: bool) -> Self {
+        Self {
+            state: MissionState::Idle,
+            reason: None,
+            since_s: 0.0,
+            t_s: 0.0,
+            vehicles: Vec::new(),
+            control_rate_hz: 0.0,
+            paused: None,
+            simulated,
+            pending: Vec::new(),
+            gcs_refused: 0,
+            formation: FormationStatus::default(),
+        }
+    }
+}
+
 /// The formation as flown: who leads, who is out (lost, rejoining), and the boats'
 /// separation from their own positions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema, Default)]

@@ -27,8 +27,8 @@ use sitl_plant::autopilot::PlantConfig;
 use super::admit::{change_def, reason_of};
 use super::generate::ScenarioDef;
 use super::measure::{
-    ChangeFigures, Figures, GuardFigures, RejoinFigures, SeparationMeter, Settle, Step,
-    SuccessionFigures, Tracking, HOLD_S, IN_SLOT_M,
+    ChangeFigures, Figures, RejoinFigures, SeparationMeter, Settle, Step, SuccessionFigures,
+    Tracking, HOLD_S, IN_SLOT_M,
 };
 use super::rig::Rig;
 use super::{ScenarioError, Sea};
@@ -175,7 +175,7 @@ pub fn fly(
     let fs = &rig.cfg.failsafe;
     let mut f = Flight {
         s,
-        fig: figures(t0, fs.usv_max_error_m, fs.uav_max_error_m),
+        fig: Figures::new(t0, fs.usv_max_error_m, fs.uav_max_error_m),
         members: Members::default(),
         originals: Originals::default(),
         guard: Guard::new(&rig.roles.usvs, rig.control.ticks()),
@@ -242,39 +242,6 @@ pub fn fly(
     fig.separation = separation.all;
     fig.separation_in_formation = separation.members;
     Ok(Ok(fig))
-}
-
-fn figures(t0: f64, usv_bound: f64, uav_bound: f64) -> Figures {
-    Figures {
-        running_after_s: t0,
-        flown_s: 0.0,
-        formed_s: None,
-        followers_rms_m: None,
-        followers_max_m: None,
-        leader_rms_m: None,
-        copter_rms_m: None,
-        copter_max_m: None,
-        windows: Vec::new(),
-        separation: None,
-        separation_in_formation: None,
-        changes: Vec::new(),
-        successions: Vec::new(),
-        rejoins: Vec::new(),
-        guard: GuardFigures {
-            usv_max_error_m: usv_bound,
-            uav_max_error_m: uav_bound,
-            held: false,
-            first_s: None,
-            first_id: None,
-            first_message: None,
-            usv_error_max_m: 0.0,
-            uav_error_max_m: 0.0,
-        },
-        held: None,
-        ticks_stepped: 0,
-        ticks_paused: 0,
-        ticks_skipped: 0,
-    }
 }
 
 impl Flight<'_> {

@@ -187,6 +187,43 @@ pub struct Figures {
     pub ticks_skipped: u64,
 }
 
+impl Figures {
+    /// A flight's figures before anything was measured: running `t0` s after the start,
+    /// its guard's bounds (m).
+    pub fn new(t0: f64, usv_bound: f64, uav_bound: f64) -> Self {
+        Figures {
+            running_after_s: t0,
+            flown_s: 0.0,
+            formed_s: None,
+            followers_rms_m: None,
+            followers_max_m: None,
+            leader_rms_m: None,
+            copter_rms_m: None,
+            copter_max_m: None,
+            windows: Vec::new(),
+            separation: None,
+            separation_in_formation: None,
+            changes: Vec::new(),
+            successions: Vec::new(),
+            rejoins: Vec::new(),
+            guard: GuardFigures {
+                usv_max_error_m: usv_bound,
+                uav_max_error_m: uav_bound,
+                held: false,
+                first_s: None,
+                first_id: None,
+                first_message: None,
+                usv_error_max_m: 0.0,
+                uav_error_max_m: 0.0,
+            },
+            held: None,
+            ticks_stepped: 0,
+            ticks_paused: 0,
+            ticks_skipped: 0,
+        }
+    }
+}
+
 /// One control step's view, for the accumulators.
 pub struct Step<'a> {
     pub t: f64,
@@ -418,35 +455,6 @@ pub(crate) mod tests {
     }
 
     pub(crate) fn figures() -> Figures {
-        Figures {
-            running_after_s: 0.0,
-            flown_s: 0.0,
-            formed_s: None,
-            followers_rms_m: None,
-            followers_max_m: None,
-            leader_rms_m: None,
-            copter_rms_m: None,
-            copter_max_m: None,
-            windows: Vec::new(),
-            separation: None,
-            separation_in_formation: None,
-            changes: Vec::new(),
-            successions: Vec::new(),
-            rejoins: Vec::new(),
-            guard: GuardFigures {
-                usv_max_error_m: 15.0,
-                uav_max_error_m: 5.0,
-                held: false,
-                first_s: None,
-                first_id: None,
-                first_message: None,
-                usv_error_max_m: 0.0,
-                uav_error_max_m: 0.0,
-            },
-            held: None,
-            ticks_stepped: 0,
-            ticks_paused: 0,
-            ticks_skipped: 0,
-        }
+        Figures::new(0.0, 15.0, 5.0)
     }
 }

@@ -73,19 +73,7 @@ impl Publisher {
         simulated: bool,
         now: Instant,
     ) -> Self {
-        let status = Arc::new(Status {
-            state: MissionState::Idle,
-            reason: None,
-            since_s: 0.0,
-            t_s: 0.0,
-            vehicles: Vec::new(),
-            control_rate_hz: 0.0,
-            paused: None,
-            simulated,
-            pending: Vec::new(),
-            gcs_refused: 0,
-            formation: Default::default(),
-        });
+        let status = Arc::new(Status::idle(simulated));
         Self {
             status: watch::channel(status).0,
             mission: watch::channel(Arc::new(mission)).0,
