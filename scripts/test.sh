@@ -112,12 +112,11 @@ step "fmt" cargo fmt --all -- --check
 step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
 step "module cycles" python3 scripts/module-cycles.py \
   bridge/src sitl-plant/src controller/src experiment/src ardupilot/src
-# The service for real vehicles only (no sitl-plant, no experiment): linted, built and its
-# unit tests run (it compiles the bridge and its dependencies a second time, without the
-# plant's features).
+# The service for real vehicles only (no sitl-plant, no experiment): linted (every target,
+# the binary among them) and its unit tests built and run (it compiles the bridge and its
+# dependencies a second time, without the plant's features).
 step "bridge without the plant: clippy" cargo clippy -p bridge --no-default-features \
   --all-targets --locked -- -D warnings
-step "bridge without the plant: build" cargo build -p bridge --no-default-features --locked
 step "bridge without the plant: unit tests" cargo test -p bridge --no-default-features \
   --lib --locked
 # Build first so that the Python suite finds the plant and bridge binaries (also when a

@@ -737,9 +737,13 @@ async fn lost_and_back(
         out_at.is_some(),
         "{name}: {what}: never out of the formation"
     );
-    // The followers within the route's bounds from the moment the boat is out; the copter
-    // glides to the new centroid meanwhile, so its RMS is judged from 10 s on.
-    s.report_and_check(name, &format!("{what}, the rest"), 0.3, 0.6, None);
+    // From the moment the boat is out: the followers' RMS within the route's bound, their
+    // largest error within the formed-up tolerance (1 m). Every boat stood still for the
+    // pause before the loss (a stale sample: neutral commands) and starts again after it;
+    // that stop and start is the transient (0.37-0.69 m, docs/results.md). From 10 s on the
+    // route's bounds again; the copter glides to the new centroid meanwhile, so its RMS is
+    // judged from 10 s on.
+    s.report_and_check(name, &format!("{what}, the rest"), 0.3, 1.0, None);
     settled.report_and_check(
         name,
         &format!("{what}, the rest from 10 s after the silence"),
