@@ -13,6 +13,14 @@ use mavlink::dialects::ardupilotmega::{
 /// Component id of the autopilot (MAV_COMP_ID_AUTOPILOT1).
 pub const AUTOPILOT: u8 = ardupilot::AUTOPILOT_COMPONENT;
 
+/// How often the bridge sends its heartbeat on every vehicle link: five times a second.
+/// A vehicle's own GCS failsafe (FS_GCS_TIMEOUT, 5 s by default) counts only our
+/// heartbeats, so their period sets how many in a row a lossy link must lose to trip it: at
+/// 1 Hz, four or five (at 20 % frame loss, 0.2 to 1 trips expected per vehicle in ten
+/// minutes); at 5 Hz some 24, never in practice. A heartbeat is 21 bytes, a few per cent
+/// of the 50 Hz commands beside it.
+pub const GCS_HEARTBEAT_PERIOD: std::time::Duration = std::time::Duration::from_millis(200);
+
 /// The GCS heartbeat (MAV_TYPE_GCS, no autopilot).
 pub fn gcs_heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {

@@ -6,9 +6,11 @@
 //! ([`referee`]) the formation's errors from real autopilots' own positions, ([`copter`]) the
 //! plant's copter followed after a fault, ([`sitl`]) real ArduPilot SITL rigs, ([`remote`]) the
 //! `bridge` binary as a child process, seen through its API, ([`procs`]) the broker suites'
-//! router and bridges as processes of their own.
+//! router and bridges as processes of their own, ([`chromium`]) headless Chromium for the
+//! browser suites.
 //! Everything binds 127.0.0.1 on ephemeral ports; every wait is bounded.
 
+pub mod chromium;
 pub mod copter;
 pub mod procs;
 pub mod referee;

@@ -414,8 +414,15 @@ async fn form_up(eye: &Eye, fo: &mut Follow, t_run: Instant, bound: f64) -> (Ins
     }
 }
 
-/// Check 1: the route over `WINDOW_S` from `from` (the confirmed hold).
-async fn route_window(eye: &Eye, fo: &mut Follow, from: Instant, what: &str) -> Series {
+/// Check 1: the boats form up from `t_run` (bound 150 s), then the route's window from the
+/// confirmed hold.
+async fn form_up_and_fly_the_route(eye: &Eye, fo: &mut Follow, t_run: Instant) {
+    let (formed, _) = form_up(eye, fo, t_run, 150.0).await;
+    route_window(eye, fo, formed, "the route, 120 s from the confirmed hold").await;
+}
+
+/// The route over `WINDOW_S` from `from` (the confirmed hold).
+async fn route_window(eye: &Eye, fo: &mut Follow, from: Instant, what: &str) {
     let mut s = Series::default();
     loop {
         let (f, st) = fo.next().await;
@@ -428,7 +435,6 @@ async fn route_window(eye: &Eye, fo: &mut Follow, from: Instant, what: &str) -> 
         s.add(eye, &l, since);
     }
     s.report_and_check(eye.name, what, 0.3, 0.6, Some(0.1));
-    s
 }
 
 /// Each boat's error from its slot given as offsets `slots` in the earth's axes (from the
@@ -1022,16 +1028,8 @@ async fn envelope_in_the_earths_axes() {
     let mut fo = Follow::new(view.clone());
     tests::sitl::start_when_positioned(&h).await;
     let t_run = Instant::now();
-    let (formed, _) = form_up(&eye, &mut fo, t_run, 150.0).await;
-
     // 1. The route.
-    route_window(
-        &eye,
-        &mut fo,
-        formed,
-        "the route, 120 s from the confirmed hold",
-    )
-    .await;
+    form_up_and_fly_the_route(&eye, &mut fo, t_run).await;
 
     // 2. A formation change during the route: the V's wings out to 14 m (10.4 m each).
     let slots = vec![[0.0, 0.0], [-2.0, -14.0], [-2.0, 14.0], [-10.0, 0.0]];
@@ -1161,25 +1159,24 @@ async fn envelope_in_the_leaders_axes_and_without_the_bridge() {
         t_start.elapsed().as_secs_f64()
     );
     let t_run = Instant::now();
-    let (formed, _) = form_up(&eye, &mut fo, t_run, 150.0).await;
-
     // 1. The route in the leader's axes.
-    route_window(
-        &eye,
-        &mut fo,
-        formed,
-        "the route, 120 s from the confirmed hold",
-    )
-    .await;
+    form_up_and_fly_the_route(&eye, &mut fo, t_run).await;
+    // The status's smallest separation since the start after each part, to tell which part
+    // set it (printed, not judged: a boat whose link went quiet counts at its last position
+    // until it is out of the formation, 3 s later).
+    let closest = |after: &str| {
+        println!(
+            "{name}: boats at least {:?} m apart since the start, after {after} (status)",
+            view.now().formation.min_separation_m
+        )
+    };
+    closest("the route");
 
     // 5. A follower lost (on_lost = continue), then the leader.
     lost_and_back(&eye, &mut fo, &follower_proxy, 2, None).await;
+    closest("the follower's loss and return");
     lost_and_back(&eye, &mut fo, &leader_proxy, 0, Some(eye.sysids[1])).await;
-    let st = view.now();
-    println!(
-        "{name}: boats at least {:?} m apart since the start (status)",
-        st.formation.min_separation_m
-    );
+    closest("the leader's loss and return");
 
     // 4. The bridge SIGKILLed.
     killed(&eye, &rig, &mut bridge, &cfg).await;

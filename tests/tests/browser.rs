@@ -3,165 +3,28 @@
 //!
 //! It loads the dashboard with the token in the URL, presses Start and sees the plots and the
 //! top view update, changes an offset in the editor and sees the formation follow, injects a
-//! UAV efficiency fault and sees the alarm, saving a screenshot at each step. The screenshots
-//! go to `target/screenshots/` (beside the test binaries: nothing tracked is written), or to
-//! `SCREENSHOTS_DIR` when it is set: `scripts/screenshots.sh` sets it to `docs/screenshots/`
-//! to refresh the pictures the README shows.
+//! UAV efficiency fault and sees the alarm, saving a screenshot at each step (where they go:
+//! `tests::chromium`).
 //!
 //! It fails, saying why, when chromium or chromedriver is not installed (scripts/setup.sh
 //! installs both). Every wait is bounded (at most 30 s) and the whole test is bounded at 170 s.
 
-use std::net::{Ipv4Addr, SocketAddr, TcpListener};
-use std::path::{Path, PathBuf};
-use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::net::{Ipv4Addr, SocketAddr};
+use std::time::Duration;
 
 use bridge::api::{self, ApiConfig};
-use fantoccini::{Client, ClientBuilder, Locator};
-use serde_json::{json, Value};
-use tokio::process::{Child, Command};
+use fantoccini::Client;
+use serde_json::json;
+use tests::chromium::{click, js, screenshot, type_into, Browser};
 
 const WAIT: Duration = Duration::from_secs(30);
 const WHOLE: Duration = Duration::from_secs(170);
 
-/// The flags CI's Chromium runs with: headless, no sandbox (root in a container), nothing
-/// that reaches the network.
-const CHROMIUM_FLAGS: &[&str] = &[
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-    "--window-size=1280,800",
-    "--hide-scrollbars",
-    "--force-device-scale-factor=1",
-];
-
-fn tool(env: &str, names: &[&str]) -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os(env) {
-        return Some(PathBuf::from(p)).filter(|p| p.is_file());
-    }
-    for name in names {
-        let abs = Path::new("/usr/bin").join(name);
-        if abs.is_file() {
-            return Some(abs);
-        }
-        if let Some(path) = std::env::var_os("PATH") {
-            if let Some(p) = std::env::split_paths(&path)
-                .map(|d| d.join(name))
-                .find(|p| p.is_file())
-            {
-                return Some(p);
-            }
-        }
-    }
-    None
-}
-
-fn free_port() -> u16 {
-    TcpListener::bind((Ipv4Addr::LOCALHOST, 0))
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port on 127.0.0.1")
-}
-
-/// Where the screenshots go: `SCREENSHOTS_DIR` if set, else `screenshots/` in the target
-/// directory (the one holding this test's binary, so `CARGO_TARGET_DIR` is honoured).
-fn screenshots_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("SCREENSHOTS_DIR").filter(|d| !d.is_empty()) {
-        return PathBuf::from(d);
-    }
-    // target/<profile>/deps/browser-<hash>: three levels up is the target directory.
-    std::env::current_exe()
-        .ok()
-        .and_then(|exe| exe.ancestors().nth(3).map(Path::to_path_buf))
-        .unwrap_or_else(std::env::temp_dir)
-        .join("screenshots")
-}
-
-async fn start_chromedriver(driver: &Path) -> (Child, String) {
-    let port = free_port();
-    let child = Command::new(driver)
-        .arg(format!("--port={port}"))
-        .arg("--allowed-ips=127.0.0.1")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .kill_on_drop(true)
-        .spawn()
-        .expect("chromedriver starts");
-    let url = format!("http://127.0.0.1:{port}");
-    let t0 = Instant::now();
-    loop {
-        if tokio::net::TcpStream::connect((Ipv4Addr::LOCALHOST, port))
-            .await
-            .is_ok()
-        {
-            break;
-        }
-        assert!(
-            t0.elapsed() < WAIT,
-            "chromedriver did not listen on {port} within {WAIT:?}"
-        );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    (child, url)
-}
-
-async fn browser(driver_url: &str, chromium: &Path, profile: &Path) -> Client {
-    let mut args: Vec<String> = CHROMIUM_FLAGS.iter().map(|s| s.to_string()).collect();
-    args.push(format!("--user-data-dir={}", profile.display()));
-    let mut caps = serde_json::Map::new();
-    caps.insert(
-        "goog:chromeOptions".into(),
-        json!({ "binary": chromium.display().to_string(), "args": args }),
-    );
-    let mut builder = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new());
-    builder.capabilities(caps);
-    tokio::time::timeout(WAIT, builder.connect(driver_url))
+/// Waits (at most [`WAIT`], every 200 ms) for `js` to return something truthy: its value.
+async fn wait_for(c: &Client, what: &str, js: &str) -> serde_json::Value {
+    tests::chromium::wait_for(c, what, js, WAIT, Duration::from_millis(200))
         .await
-        .expect("chromium starts within 30 s")
-        .expect("a WebDriver session")
-}
-
-/// Evaluates `js` (a function body that returns a value) every 200 ms until it returns
-/// something truthy; panics with `what` and the last value after [`WAIT`].
-async fn wait_for(c: &Client, what: &str, js: &str) -> Value {
-    let t0 = Instant::now();
-    let mut last = Value::Null;
-    while t0.elapsed() < WAIT {
-        match c.execute(js, vec![]).await {
-            Ok(v) if truthy(&v) => return v,
-            Ok(v) => last = v,
-            Err(e) => last = Value::String(e.to_string()),
-        }
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    }
-    panic!("waited {WAIT:?} for {what}; last: {last}");
-}
-
-fn truthy(v: &Value) -> bool {
-    match v {
-        Value::Null => false,
-        Value::Bool(b) => *b,
-        Value::Number(n) => n.as_f64().is_some_and(|x| x != 0.0),
-        Value::String(s) => !s.is_empty(),
-        _ => true,
-    }
-}
-
-async fn js(c: &Client, body: &str) -> Value {
-    c.execute(body, vec![]).await.expect("script runs")
-}
-
-async fn screenshot(c: &Client, name: &str) {
-    let png = c.screenshot().await.expect("a screenshot");
-    let dir = screenshots_dir();
-    std::fs::create_dir_all(&dir).expect("the screenshots directory");
-    std::fs::write(dir.join(name), &png).expect("screenshot written");
+        .0
 }
 
 /// A canvas's pixels as a data URL, to see it change.
@@ -176,39 +39,14 @@ async fn canvas(c: &Client, id: &str) -> String {
     .to_owned()
 }
 
-async fn type_into(c: &Client, id: &str, text: &str) {
-    let e = c.find(Locator::Id(id)).await.expect(id);
-    e.clear().await.expect("clear");
-    e.send_keys(text).await.expect("type");
-}
-
-async fn click(c: &Client, id: &str) {
-    c.find(Locator::Id(id))
-        .await
-        .expect(id)
-        .click()
-        .await
-        .expect("click");
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn dashboard_in_headless_chromium() {
-    let (Some(chromium), Some(driver)) = (
-        tool("CHROMIUM", &["chromium", "chromium-browser"]),
-        tool("CHROMEDRIVER", &["chromedriver"]),
-    ) else {
-        // No silent pass: scripts/setup.sh installs both; a machine without them fails here.
-        panic!(
-            "chromium and/or chromedriver not installed: run scripts/setup.sh \
-             (apt-get install -y chromium chromium-driver)"
-        );
-    };
-    tokio::time::timeout(WHOLE, run(&chromium, &driver))
+    tokio::time::timeout(WHOLE, run())
         .await
         .expect("the browser test finishes within 170 s");
 }
 
-async fn run(chromium: &Path, driver: &Path) {
+async fn run() {
     // The service with the built-in plant, in-process; the API on an ephemeral loopback port.
     // The suites' plant (tests crate); the embedded default flies the full-law profiles (USV
     // force, UAV attitude; Config::fly_full_law): the UAV efficiency fault acts on the ground
@@ -231,28 +69,14 @@ async fn run(chromium: &Path, driver: &Path) {
         .await
         .expect("the API binds");
 
-    let (mut chromedriver, driver_url) = start_chromedriver(driver).await;
-    let profile = std::env::temp_dir().join(format!("bridge-browser-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&profile);
-    let c = browser(&driver_url, chromium, &profile).await;
-
+    let b = Browser::start("bridge-browser", WAIT).await;
     // The steps on their own task, so that the browser is closed even when one fails.
     let outcome = tokio::spawn({
-        let c = c.clone();
+        let c = b.client.clone();
         async move { steps(&c, addr, &token).await }
     })
     .await;
-    if outcome.is_err() {
-        // What the page showed when the step failed, for the CI artefacts.
-        if let Ok(png) = c.screenshot().await {
-            let dir = screenshots_dir();
-            let _ = std::fs::create_dir_all(&dir);
-            let _ = std::fs::write(dir.join("failure.png"), png);
-        }
-    }
-    let _ = c.close().await;
-    let _ = chromedriver.kill().await;
-    let _ = std::fs::remove_dir_all(&profile);
+    b.close(outcome.is_err().then_some("failure.png")).await;
     service.shutdown().await;
     if let Err(e) = outcome {
         std::panic::resume_unwind(e.into_panic());

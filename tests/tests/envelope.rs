@@ -232,7 +232,7 @@ async fn a_stop_gives_the_parameters_back_and_with_the_bridge_gone_the_vehicles_
         "the bridge gone: boats HOLD after {boats_held:?} s, the copter RTL after {copter_rtl:?} s"
     );
     // FS_GCS_TIMEOUT (Rover's FS_TIMEOUT of 1.5 s on top), within 2 s; the last heartbeat
-    // went out up to its period (1 s) before the bridge went, and the copter checks at 3 Hz.
+    // went out up to its period (0.2 s) before the bridge went, and the copter checks at 3 Hz.
     let boats_by = boats_held.expect("the boats did not HOLD");
     assert!(
         boats_by >= timeout - 1.5 && boats_by <= timeout + 1.5 + 2.0,

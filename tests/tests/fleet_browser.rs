@@ -7,40 +7,23 @@
 //! Start on alpha's row flies it; alpha's own page, a click away, shows its live telemetry
 //! over the broker (frames counted, the top view drawn); its Stop stops it; beta SIGKILLed is
 //! shown gone on the list within 2 s while alpha stays alive. Screenshots as `browser.rs`
-//! takes them (`target/screenshots/`, or `SCREENSHOTS_DIR`): 05-fleet.png,
+//! takes them (`tests::chromium`): 05-fleet.png,
 //! 06-fleet-formation.png, 07-fleet-gone.png.
 //!
 //! It fails, saying why, when chromium or chromedriver is not installed. Every wait is
 //! bounded; the whole test at 170 s.
 
-use std::net::{Ipv4Addr, SocketAddr, TcpListener};
-use std::path::{Path, PathBuf};
-use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::net::{Ipv4Addr, SocketAddr};
+use std::time::Duration;
 
-use fantoccini::{Client, ClientBuilder, Locator};
-use serde_json::{json, Value};
-use tokio::process::{Child, Command};
+use fantoccini::Client;
+use serde_json::json;
 
+use tests::chromium::{click, screenshot, wait_for, Browser};
 use tests::procs::{bridge_process, free_port, router_process, Guard};
 
 const WAIT: Duration = Duration::from_secs(40);
 const WHOLE: Duration = Duration::from_secs(170);
-
-const CHROMIUM_FLAGS: &[&str] = &[
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-    "--window-size=1280,800",
-    "--hide-scrollbars",
-    "--force-device-scale-factor=1",
-];
 
 /// Not a test: the router process.
 #[test]
@@ -56,117 +39,6 @@ fn bridge_process_main() {
     tests::procs::bridge_main();
 }
 
-fn tool(env: &str, names: &[&str]) -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os(env) {
-        return Some(PathBuf::from(p)).filter(|p| p.is_file());
-    }
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    names.iter().find_map(|name| {
-        std::iter::once(PathBuf::from("/usr/bin"))
-            .chain(std::env::split_paths(&path))
-            .map(|d| d.join(name))
-            .find(|p| p.is_file())
-    })
-}
-
-fn screenshots_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("SCREENSHOTS_DIR").filter(|d| !d.is_empty()) {
-        return PathBuf::from(d);
-    }
-    std::env::current_exe()
-        .ok()
-        .and_then(|exe| exe.ancestors().nth(3).map(Path::to_path_buf))
-        .unwrap_or_else(std::env::temp_dir)
-        .join("screenshots")
-}
-
-async fn start_chromedriver(driver: &Path) -> (Child, String) {
-    let port = TcpListener::bind((Ipv4Addr::LOCALHOST, 0))
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a port");
-    let child = Command::new(driver)
-        .arg(format!("--port={port}"))
-        .arg("--allowed-ips=127.0.0.1")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .kill_on_drop(true)
-        .spawn()
-        .expect("chromedriver starts");
-    let t0 = Instant::now();
-    while tokio::net::TcpStream::connect((Ipv4Addr::LOCALHOST, port))
-        .await
-        .is_err()
-    {
-        assert!(t0.elapsed() < WAIT, "chromedriver not listening");
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    (child, format!("http://127.0.0.1:{port}"))
-}
-
-async fn browser(driver_url: &str, chromium: &Path, profile: &Path) -> Client {
-    let mut args: Vec<String> = CHROMIUM_FLAGS.iter().map(|s| s.to_string()).collect();
-    args.push(format!("--user-data-dir={}", profile.display()));
-    let mut caps = serde_json::Map::new();
-    caps.insert(
-        "goog:chromeOptions".into(),
-        json!({ "binary": chromium.display().to_string(), "args": args }),
-    );
-    let mut builder = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new());
-    builder.capabilities(caps);
-    tokio::time::timeout(WAIT, builder.connect(driver_url))
-        .await
-        .expect("chromium starts")
-        .expect("a WebDriver session")
-}
-
-fn truthy(v: &Value) -> bool {
-    match v {
-        Value::Null => false,
-        Value::Bool(b) => *b,
-        Value::Number(n) => n.as_f64().is_some_and(|x| x != 0.0),
-        Value::String(s) => !s.is_empty(),
-        _ => true,
-    }
-}
-
-/// Evaluates `js` every `step` until truthy, at most `wait`; the value and when it came.
-async fn wait_for(
-    c: &Client,
-    what: &str,
-    js: &str,
-    wait: Duration,
-    step: Duration,
-) -> (Value, Duration) {
-    let t0 = Instant::now();
-    let mut last = Value::Null;
-    while t0.elapsed() < wait {
-        match c.execute(js, vec![]).await {
-            Ok(v) if truthy(&v) => return (v, t0.elapsed()),
-            Ok(v) => last = v,
-            Err(e) => last = Value::String(e.to_string()),
-        }
-        tokio::time::sleep(step).await;
-    }
-    panic!("waited {wait:?} for {what}; last: {last}");
-}
-
-async fn screenshot(c: &Client, name: &str) {
-    let png = c.screenshot().await.expect("a screenshot");
-    let dir = screenshots_dir();
-    std::fs::create_dir_all(&dir).expect("the screenshots directory");
-    std::fs::write(dir.join(name), &png).expect("screenshot written");
-}
-
-async fn click(c: &Client, id: &str) {
-    c.find(Locator::Id(id))
-        .await
-        .expect(id)
-        .click()
-        .await
-        .expect("click");
-}
-
 fn state_is(name: &str, states: &[&str]) -> String {
     let list = serde_json::to_string(states).unwrap_or_default();
     format!(
@@ -177,15 +49,6 @@ fn state_is(name: &str, states: &[&str]) -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn fleet_dashboard_in_headless_chromium() {
-    let (Some(chromium), Some(driver)) = (
-        tool("CHROMIUM", &["chromium", "chromium-browser"]),
-        tool("CHROMEDRIVER", &["chromedriver"]),
-    ) else {
-        panic!(
-            "chromium and/or chromedriver not installed: run scripts/setup.sh \
-             (apt-get install -y chromium chromium-driver)"
-        );
-    };
     tests::capture_logs();
     let port = free_port();
     let router = Guard(router_process("router_process_main", port));
@@ -205,29 +68,18 @@ async fn fleet_dashboard_in_headless_chromium() {
         lease_s: 2.0,
     };
     let fleet = bridge::fleet::start(&args).await.expect("fleet server");
-    let (mut chromedriver, driver_url) = start_chromedriver(&driver).await;
-    let profile = std::env::temp_dir().join(format!("fleet-browser-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&profile);
-    let c = browser(&driver_url, &chromium, &profile).await;
+    let b = Browser::start("fleet-browser", WAIT).await;
     let url = fleet.url.clone();
     let outcome = tokio::time::timeout(
         WHOLE,
         tokio::spawn({
-            let c = c.clone();
+            let c = b.client.clone();
             async move { steps(&c, &url, beta).await }
         }),
     )
     .await;
-    if !matches!(outcome, Ok(Ok(()))) {
-        if let Ok(png) = c.screenshot().await {
-            let dir = screenshots_dir();
-            let _ = std::fs::create_dir_all(&dir);
-            let _ = std::fs::write(dir.join("fleet-failure.png"), png);
-        }
-    }
-    let _ = c.close().await;
-    let _ = chromedriver.kill().await;
-    let _ = std::fs::remove_dir_all(&profile);
+    b.close((!matches!(outcome, Ok(Ok(())))).then_some("fleet-failure.png"))
+        .await;
     drop(alpha);
     drop(router);
     fleet.task.abort();

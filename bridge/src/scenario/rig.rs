@@ -32,9 +32,11 @@ use crate::streams::{self, Negotiation};
 
 /// The plant's client id for the bridge.
 const CLIENT: u64 = 1;
-/// Housekeeping (streams, link loss, jobs, the guard) and heartbeat periods (us).
+/// Housekeeping (streams, link loss, jobs, the guard), heartbeat and TIMESYNC periods (us),
+/// as the service's.
 const HOUSEKEEPING_US: u64 = 100_000;
-const HEARTBEAT_US: u64 = 1_000_000;
+const HEARTBEAT_US: u64 = mavmsg::GCS_HEARTBEAT_PERIOD.as_micros() as u64;
+const TIMESYNC_US: u64 = 1_000_000;
 
 /// What fell due at a physics step.
 #[derive(Debug, Clone, Copy, Default)]
@@ -186,7 +188,10 @@ impl Rig {
         self.us += self.step_us;
         self.ingest();
         if self.us % HEARTBEAT_US < self.step_us {
-            self.heartbeats();
+            self.heartbeat();
+        }
+        if self.us % TIMESYNC_US < self.step_us {
+            self.timesync();
         }
         let tick = self.us >= self.next_tick_us;
         if tick {
@@ -198,12 +203,18 @@ impl Rig {
         }
     }
 
-    fn heartbeats(&mut self) {
-        let (now, epoch) = (self.now(), self.clock.at_us(0));
+    fn heartbeat(&mut self) {
         let hb = mavmsg::gcs_heartbeat();
         let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
         for id in ids {
             self.send(id, &hb);
+        }
+    }
+
+    fn timesync(&mut self) {
+        let (now, epoch) = (self.now(), self.clock.at_us(0));
+        let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
+        for id in ids {
             self.send(id, &crate::timesync::request(id, epoch, now));
         }
     }

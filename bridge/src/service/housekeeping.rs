@@ -1,7 +1,7 @@
 //! The mission task's timers besides the control tick: at 10 Hz the stream negotiation, the
 //! link-loss failsafe, the watch on the running vehicles and the guard of their flight
-//! envelope, the preparation, hold and stop steps, and the status; at 1 Hz our heartbeat and
-//! a TIMESYNC request to every vehicle.
+//! envelope, the preparation, hold and stop steps, and the status; at 5 Hz our heartbeat
+//! ([`mavmsg::GCS_HEARTBEAT_PERIOD`]); at 1 Hz a TIMESYNC request to every vehicle.
 
 use tokio::time::Duration;
 
@@ -16,14 +16,19 @@ use crate::recorder::ControlEvent;
 use super::state::MissionTask;
 
 impl MissionTask {
-    /// Our heartbeat on every vehicle link, and a TIMESYNC request to every vehicle (its
-    /// answer is the link's round trip, `crate::timesync`).
-    pub(super) fn send_heartbeats(&mut self) {
+    /// Our heartbeat on every vehicle link.
+    pub(super) fn send_heartbeat(&mut self) {
         let now = self.clock.now();
         let hb = mavmsg::gcs_heartbeat();
         for link in self.links.vehicle_links() {
             self.send_on(link, &hb, now);
         }
+    }
+
+    /// A TIMESYNC request to every vehicle (its answer is the link's round trip,
+    /// `crate::timesync`).
+    pub(super) fn send_timesync(&mut self) {
+        let now = self.clock.now();
         let epoch = self.clock.at_us(0);
         let ids: Vec<u8> = self.registry.vehicles.iter().map(|v| v.sysid).collect();
         for sysid in ids {

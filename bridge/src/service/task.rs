@@ -41,8 +41,10 @@ impl MissionTask {
     ) -> Summary {
         let mut control = self.control_interval();
         let mut control_hz = self.flight.mission().control_rate_hz;
-        let mut heartbeat = tokio::time::interval(Duration::from_secs(1));
+        let mut heartbeat = tokio::time::interval(crate::mavmsg::GCS_HEARTBEAT_PERIOD);
         heartbeat.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        let mut timesync = tokio::time::interval(Duration::from_secs(1));
+        timesync.set_missed_tick_behavior(MissedTickBehavior::Skip);
         let mut house = tokio::time::interval(Duration::from_millis(100));
         house.set_missed_tick_behavior(MissedTickBehavior::Skip);
         let ready = self.links.ready();
@@ -73,7 +75,8 @@ impl MissionTask {
                         control = self.control_interval();
                     }
                 }
-                _ = heartbeat.tick() => self.send_heartbeats(),
+                _ = heartbeat.tick() => self.send_heartbeat(),
+                _ = timesync.tick() => self.send_timesync(),
                 _ = house.tick() => self.housekeeping(),
                 _ = ready.notified() => {
                     let left = self.links.take(&mut frames);
