@@ -80,7 +80,7 @@ def main():
                     for k in range(n):
                         bridges.append(FleetBridge(f"f{r}x{k}", port))
                     for b in bridges:
-                        post(b, "/start")
+                        post(b, "/mission/start")
                     wait_running(bridges, 120.0)
                     load_before = loadavg()
                     out = subprocess.run(
