@@ -8,7 +8,10 @@ uavusv/*/telemetry (`broker_load sub`) and N formations publishing:
 * with --bridges, N running bridges, each with its own built-in plant and formation name
   (the fleet suite's: two boats and the copter at 50 Hz, telemetry at 10 Hz;
   tests/python/fleet_proc.py), every mission started over HTTP and running before the
-  subscriber's window.
+  subscriber's window; each bridge's control rate over the window (its control ticks,
+  the count of `bridge_tick_lateness_seconds` in GET /api/v1/metrics, before and after,
+  over the seconds between) and the share of its ticks more than 10 ms and 25 ms late
+  (that histogram's buckets).
 
 Each update's latency is its arrival minus its attachment's `t_us` (the Unix time of the
 control tick it reports; for a bridge that counts its publisher task as well as the router).
@@ -26,6 +29,7 @@ target/release.
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -80,6 +84,35 @@ def wait_running(bridges, timeout_s):
     raise RuntimeError(f"not every bridge running after {timeout_s} s: {states}")
 
 
+def ticks(bridge):
+    """(monotonic time, tick count, {bucket edge in s: cumulative count}) of a bridge's
+    control tick lateness histogram (GET /api/v1/metrics, Prometheus text)."""
+    text = bridge.get("/api/v1/metrics").decode()
+    at = time.monotonic()
+    count, buckets = None, {}
+    for line in text.splitlines():
+        if line.startswith("bridge_tick_lateness_seconds_count"):
+            count = float(line.split()[-1])
+        m = re.match(r'bridge_tick_lateness_seconds_bucket\{le="([^"]+)"\} (\S+)', line)
+        if m:
+            buckets[float(m.group(1))] = float(m.group(2))
+    if count is None:
+        raise RuntimeError(f"{bridge.name}: no bridge_tick_lateness_seconds_count")
+    return at, count, buckets
+
+
+def control_rates(before, after):
+    """Per bridge: ticks per second between the two snapshots and the shares of those ticks
+    more than 10 ms and 25 ms late."""
+    out = []
+    for (t0, c0, b0), (t1, c1, b1) in zip(before, after):
+        n = c1 - c0
+        late = {f"late_over_{int(edge * 1000)}ms": (n - (b1[edge] - b0[edge])) / n if n else None
+                for edge in (0.01, 0.025)}
+        out.append({"hz": n / (t1 - t0), **late})
+    return out
+
+
 def bridges_run(load, port, n, r, a):
     """One run with N running bridges: the subscriber's JSON, with the load average before
     and after the window and each mission's state at its end."""
@@ -94,15 +127,21 @@ def bridges_run(load, port, n, r, a):
             post(b, "/mission/start")
         wait_running(bridges, 120.0)
         before = loadavg()
+        snap0 = [ticks(b) for b in bridges]
         out = subprocess.run(
             [load, "sub", "--router", ep, "--seconds", str(a.seconds), "--skip", "2"],
             capture_output=True, text=True, timeout=a.seconds + 60, check=True).stdout
+        snap1 = [ticks(b) for b in bridges]
         states = [b.status()["state"] for b in bridges]
     finally:
         for b in bridges:
             b.stop()
     res = json.loads(out.strip().splitlines()[-1])
-    res.update(load=[before, loadavg()], states=states)
+    rates = control_rates(snap0, snap1)
+    res.update(load=[before, loadavg()], states=states,
+               control_hz=spread([x["hz"] for x in rates]),
+               late_over_10ms_max=max(x["late_over_10ms"] for x in rates),
+               late_over_25ms_max=max(x["late_over_25ms"] for x in rates))
     return res
 
 
@@ -149,6 +188,10 @@ def main():
                 "p99_ms": spread([x["latency_ms"]["p99"] for x in runs]),
                 "max_ms": spread([x["latency_ms"]["max"] for x in runs]),
             }
+            if a.bridges:
+                summary[n]["control_hz_min"] = [x["control_hz"]["min"] for x in runs]
+                summary[n]["control_hz_median"] = [x["control_hz"]["median"] for x in runs]
+                summary[n]["late_over_10ms_max"] = [x["late_over_10ms_max"] for x in runs]
             print(json.dumps({"summary": n, **summary[n]}), flush=True)
     finally:
         router.terminate()
