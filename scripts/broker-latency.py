@@ -73,17 +73,6 @@ def post(bridge, path):
         return r.status
 
 
-def wait_running(bridges, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    states = []
-    while time.monotonic() < deadline:
-        states = [b.status()["state"] for b in bridges]
-        if all(s == "running" for s in states):
-            return
-        time.sleep(0.5)
-    raise RuntimeError(f"not every bridge running after {timeout_s} s: {states}")
-
-
 def ticks(bridge):
     """(monotonic time, tick count, {bucket edge in s: cumulative count}) of a bridge's
     control tick lateness histogram (GET /api/v1/metrics, Prometheus text)."""
@@ -116,7 +105,7 @@ def control_rates(before, after):
 def bridges_run(load, port, n, r, a):
     """One run with N running bridges: the subscriber's JSON, with the load average before
     and after the window and each mission's state at its end."""
-    from fleet_proc import FleetBridge
+    from fleet_proc import FleetBridge, wait
 
     ep = f"tcp/127.0.0.1:{port}"
     bridges = []
@@ -125,7 +114,8 @@ def bridges_run(load, port, n, r, a):
             bridges.append(FleetBridge(f"f{r}x{k}", port))
         for b in bridges:
             post(b, "/mission/start")
-        wait_running(bridges, 120.0)
+        wait("every mission running",
+             lambda: all(b.status()["state"] == "running" for b in bridges), 120.0, 0.5)
         before = loadavg()
         snap0 = [ticks(b) for b in bridges]
         out = subprocess.run(
@@ -134,6 +124,10 @@ def bridges_run(load, port, n, r, a):
         snap1 = [ticks(b) for b in bridges]
         states = [b.status()["state"] for b in bridges]
     finally:
+        # Signalled all at once: each bridge's stop waits for its vehicles, one after
+        # another that is minutes for a hundred.
+        for b in bridges:
+            b.p.proc.terminate()
         for b in bridges:
             b.stop()
     res = json.loads(out.strip().splitlines()[-1])
@@ -160,17 +154,16 @@ def main():
     # The fleet suite's processes (tests/python/fleet_proc.py), from these binaries.
     os.environ["BRIDGE_BIN"] = str(bridge)
     sys.path.insert(0, str(ROOT / "tests" / "python"))
-    from fleet_proc import free_port
+    from fleet_proc import free_port, router
 
     if a.bridges:
         a.hz = BRIDGES_HZ
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    router = subprocess.Popen([bridge, "router", "--listen", ep], stdout=subprocess.DEVNULL)
+    rtr = router(port)
     summary = {}
     try:
-        time.sleep(1.0)
         for n in a.formations:
             runs = []
             for r in range(a.runs):
@@ -194,8 +187,7 @@ def main():
                 summary[n]["late_over_10ms_max"] = [x["late_over_10ms_max"] for x in runs]
             print(json.dumps({"summary": n, **summary[n]}), flush=True)
     finally:
-        router.terminate()
-        router.wait(timeout=10)
+        rtr.stop()
     return 0
 
 
