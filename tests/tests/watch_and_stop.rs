@@ -8,6 +8,8 @@
 //!
 //! * A second ground station on boat 3's port switches it to HOLD mid-mission: the bridge
 //!   holds with the reason and the alarm `vehicle.3.mode`, which stays until the next start.
+//!   Resumed at once (before the hold's own steps ran), the copter holds where it is until
+//!   the law takes it again.
 //! * The same with the copter disarmed by force: `vehicle.5.disarmed` (or `landed`, whichever
 //!   it reports first).
 //! * Stop: boats HOLD and are disarmed once slow, the copter lands and disarms itself; a
@@ -117,12 +119,32 @@ async fn leaving_guided_or_disarming_holds_and_the_stop_leaves_every_vehicle_saf
         &["vehicle 3: left GUIDED for HOLD"],
     )
     .await;
+    let copter_at = |s: &bridge::model::Status| {
+        s.vehicles
+            .iter()
+            .find(|v| v.sysid == 5)
+            .and_then(|v| v.position_ned)
+            .expect("copter position")
+    };
+    let held_at = copter_at(&h.status.borrow());
 
-    // Resume: prepared again, the alarm stays until the next start.
+    // Resume at once, before the hold's own steps ran: prepared again, the alarm stays until
+    // the next start. The copter holds where it was meanwhile (the law's last command must
+    // not fly on for the firmware's 3 s).
     h.request(Request::Resume).await.expect("resume");
-    wait_state(&h, MissionState::Running, Duration::from_secs(20))
+    let s = wait_state(&h, MissionState::Running, Duration::from_secs(20))
         .await
         .unwrap_or_else(|s| panic!("not running: {:?} {:?}", s.state, s.reason));
+    let resumed_at = copter_at(&s);
+    let moved = (resumed_at[0] - held_at[0]).hypot(resumed_at[1] - held_at[1]);
+    let sank = resumed_at[2] - held_at[2];
+    println!("copter from the hold to the resume: {moved:.2} m across, {sank:.2} m down");
+    // Flying on the law's last attitude it went 3.4-14.0 m and sank up to 2.5 m in these 2 s
+    // (docs/reliability.md); held, 0.0-0.6 m and 0.01 m.
+    assert!(
+        moved < 1.5 && sank.abs() < 0.5,
+        "the copter moved {moved:.2} m and sank {sank:.2} m between the hold and the resume"
+    );
     tokio::time::sleep(Duration::from_secs(1)).await;
 
     // The copter disarmed by force (21196) in flight.

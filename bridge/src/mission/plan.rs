@@ -93,20 +93,24 @@ impl Plan {
         );
         steps.push(Step::Mode(mode));
         let uav = self.roles.is_uav(sysid);
+        // A copter already flying (a resume, a start while an earlier stop still lands it)
+        // holds where it is until the law takes it (a resume may come before the hold's own
+        // target went out: the law's last command would fly on), and is not asked to take
+        // off (ArduCopter refuses): it climbs under the law. The takeoff step checks again
+        // when it begins (`Step::Takeoff`).
+        let flying = uav && reg.get(sysid).is_some_and(|v| v.armed && airborne(v));
+        if flying {
+            steps.insert(1, Step::HoldAtOnce);
+            steps.push(Step::HoldAtOnce);
+        }
         if uav && self.uav.thrust_is_thrust() {
             steps.push(thrust_as_thrust(true));
         }
         steps.push(Step::Arm);
-        if uav {
-            // A copter already flying (a resume, a start while an earlier stop still lands
-            // it) is not asked to take off (ArduCopter refuses): it climbs under the law. The
-            // takeoff step checks again when it begins (`Step::Takeoff`).
-            let flying = reg.get(sysid).is_some_and(|v| v.armed && airborne(v));
-            if !flying {
-                steps.push(Step::Takeoff {
-                    altitude: takeoff_altitude,
-                });
-            }
+        if uav && !flying {
+            steps.push(Step::Takeoff {
+                altitude: takeoff_altitude,
+            });
         }
         steps
     }
@@ -175,11 +179,17 @@ impl Plan {
     }
 
     /// The copter's hold with nobody at the sticks: GUIDED, on a position target where it is
-    /// (ArduCopter holds it indefinitely, position and altitude).
+    /// (ArduCopter holds it indefinitely, position and altitude). The target goes out at
+    /// once as well, before the mode's confirmation: the copter is in GUIDED while the
+    /// mission runs, and the law's last command must not fly on meanwhile.
     fn copter_position_hold(sysid: u8) -> Job {
         Job::new(
             sysid,
-            vec![Step::Mode(firmware::COPTER_GUIDED), Step::HoldPosition],
+            vec![
+                Step::HoldAtOnce,
+                Step::Mode(firmware::COPTER_GUIDED),
+                Step::HoldPosition,
+            ],
         )
     }
 
@@ -312,6 +322,7 @@ impl Plan {
 mod tests {
     use super::*;
     use crate::adapters::RoverVelocityMode;
+    use mavlink::dialects::ardupilotmega::MavLandedState;
 
     fn plan(external_leader: bool) -> Plan {
         Plan {
@@ -358,6 +369,30 @@ mod tests {
         let breach = |id| p.breach_job(id).and_then(|j| j.current().cloned());
         assert_eq!(breach(5), Some(Step::Mode(firmware::COPTER_LAND)));
         assert_eq!(breach(1), Some(Step::Mode(firmware::ROVER_HOLD)));
+    }
+
+    /// A resume may come before the hold's own target went out: a copter already flying
+    /// holds where it is from the preparation's first steps (before its parameters, again
+    /// once in GUIDED) and is not asked to take off.
+    #[test]
+    fn a_flying_copter_holds_where_it_is_until_the_law_takes_it() {
+        let p = plan(false);
+        let mut reg = registry();
+        let on_ground = p.prepare_steps(5, &reg, 5.0);
+        assert!(!on_ground.contains(&Step::HoldAtOnce));
+        if let Some(v) = reg.get_mut(5) {
+            v.armed = true;
+            v.landed = Some(MavLandedState::MAV_LANDED_STATE_IN_AIR);
+        }
+        let steps = p.prepare_steps(5, &reg, 5.0);
+        assert_eq!(steps.get(1), Some(&Step::HoldAtOnce));
+        let mode = steps
+            .iter()
+            .position(|s| *s == Step::Mode(firmware::COPTER_GUIDED));
+        assert_eq!(mode.and_then(|i| steps.get(i + 1)), Some(&Step::HoldAtOnce));
+        assert!(!steps.iter().any(|s| matches!(s, Step::Takeoff { .. })));
+        // A boat has no position target to hold.
+        assert!(!p.prepare_steps(1, &reg, 5.0).contains(&Step::HoldAtOnce));
     }
 
     /// The vehicles' own failsafes: the GCS failsafe's timeout and action before its enable,
@@ -416,7 +451,11 @@ mod tests {
         let steps = |j: Option<Job>| -> Vec<Step> {
             j.map(|j| j.steps().cloned().collect()).unwrap_or_default()
         };
-        let guided_hold = vec![Step::Mode(firmware::COPTER_GUIDED), Step::HoldPosition];
+        let guided_hold = vec![
+            Step::HoldAtOnce,
+            Step::Mode(firmware::COPTER_GUIDED),
+            Step::HoldPosition,
+        ];
         assert_eq!(steps(p.hold_job(5)), guided_hold);
         p.uav_breach = UavBreach::Hold;
         assert_eq!(steps(p.breach_job(5)), guided_hold);

@@ -199,7 +199,7 @@ impl Job {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::firmware::ROVER_GUIDED;
+    use crate::firmware::{COPTER_GUIDED, ROVER_GUIDED};
     use crate::model::VehicleKind;
     use crate::registry::Ack;
     use mavlink::dialects::ardupilotmega::{MavCmd, MavLandedState, MavResult};
@@ -497,6 +497,23 @@ mod tests {
         };
         assert_eq!(sent, vec![want.clone(); HOLD_TARGET_SENDS as usize]);
         assert!(job.is_done());
+        // At once: one target, sent in the poll that reaches the step, which goes on to the
+        // next step without waiting; with no position there is nothing to send.
+        let mut job = Job::new(5, vec![Step::HoldAtOnce, Step::Mode(COPTER_GUIDED)]);
+        let mut out = Vec::new();
+        assert_eq!(
+            job.poll(&v, Some(10.0), Instant::now(), &t(), &mut out),
+            Poll::Busy
+        );
+        let z = v.local.map_or(f64::NAN, |l| l.p.z) as f32;
+        assert_eq!(
+            out.first(),
+            Some(&Out::PositionTarget {
+                ned: [1.0, 2.0, z],
+                yaw: 0.5
+            })
+        );
+        assert_eq!(job.current(), Some(&Step::Mode(COPTER_GUIDED)));
         let mut blind = Job::new(5, vec![Step::HoldPosition]);
         v.local = None;
         let mut out = Vec::new();
@@ -504,6 +521,13 @@ mod tests {
             blind.poll(&v, None, Instant::now(), &t(), &mut out),
             Poll::Failed(_)
         ));
+        let mut blind = Job::new(5, vec![Step::HoldAtOnce]);
+        let mut out = Vec::new();
+        assert_eq!(
+            blind.poll(&v, None, Instant::now(), &t(), &mut out),
+            Poll::Done
+        );
+        assert!(out.is_empty(), "{out:?}");
     }
 
     #[tokio::test(start_paused = true)]

@@ -22,6 +22,11 @@
 //! * `HoldPosition`: the copter's position and yaw now, as a GUIDED position target
 //!   (SET_POSITION_TARGET_LOCAL_NED, position only: ArduCopter holds it indefinitely),
 //!   sent a few times a second apart (a lossy link loses one).
+//! * `HoldAtOnce`: the same target sent once, done at once, before anything that waits on
+//!   the vehicle (a mode is confirmed only by the next heartbeat, up to a second later). In
+//!   GUIDED it replaces the law's last command at once: an attitude target would fly on
+//!   for the firmware's GUID_TIMEOUT (3 s), accelerating and sinking the copter. Outside
+//!   GUIDED the firmware ignores it; with no position known there is nothing to send.
 //! * `Slow`: wait until the vehicle's ground speed is below a bound (a boat stopping in HOLD
 //!   before it is disarmed).
 //! * `Disarmed`: wait until the vehicle disarms itself (a copter after LAND).
@@ -58,6 +63,8 @@ pub enum Step {
     },
     /// Hold position and altitude where the copter is (GUIDED).
     HoldPosition,
+    /// The hold's position target sent once, without waiting (see the module's list).
+    HoldAtOnce,
     Arm,
     /// Climb to `altitude` (above the vehicle's own origin, m).
     Takeoff {
@@ -155,6 +162,12 @@ impl Progress {
     }
 }
 
+/// Vehicle `v`'s position (its own local NED, m) and yaw (rad) now, as a hold's target.
+fn hold_target(v: &Vehicle) -> Option<([f32; 3], f32)> {
+    let (l, yaw) = (v.local?, v.yaw()?);
+    Some(([l.p.x as f32, l.p.y as f32, l.p.z as f32], yaw as f32))
+}
+
 /// The step as the status names it: "takeoff to 10.0 m".
 pub fn step_name(s: &Step) -> String {
     match s {
@@ -165,6 +178,7 @@ pub fn step_name(s: &Step) -> String {
         }
         Step::SetParam { name, value } => format!("{name} to {value}"),
         Step::HoldPosition => "holding position".into(),
+        Step::HoldAtOnce => "position target at once".into(),
         Step::Arm => "arming".into(),
         Step::Takeoff { altitude } => format!("takeoff to {altitude:.1} m"),
         Step::Slow { speed } => format!("slowing below {speed:.1} m/s"),
@@ -410,15 +424,21 @@ pub(super) fn poll_step(
             }
             Poll::Busy
         }
+        Step::HoldAtOnce => {
+            if let Some((ned, yaw)) = hold_target(v) {
+                out.push(Out::PositionTarget { ned, yaw });
+            }
+            Poll::Done
+        }
         Step::HoldPosition => {
             if p.sends >= HOLD_TARGET_SENDS {
                 return Poll::Done;
             }
             if p.hold.is_none() {
-                let (Some(l), Some(yaw)) = (v.local, v.yaw()) else {
+                let Some(target) = hold_target(v) else {
                     return Poll::Failed("no position to hold".into());
                 };
-                p.hold = Some(([l.p.x as f32, l.p.y as f32, l.p.z as f32], yaw as f32));
+                p.hold = Some(target);
             }
             if let (true, Some((ned, yaw))) = (now >= p.next_send, p.hold) {
                 out.push(Out::PositionTarget { ned, yaw });
