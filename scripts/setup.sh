@@ -5,6 +5,7 @@
 #     (tests/python/requirements.txt) and
 #     numpy for the Python reference of scripts/speed-vs-python.sh
 #     (scripts/reference/requirements.txt),
+#   * cargo-nextest, which runs the Rust suites (cargo install, only where it is missing),
 #   * the Rust crates (cargo fetch).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,6 +23,10 @@ fi
 if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import pymavlink, pytest, schemathesis, numpy, zenoh, prometheus_client" 2>/dev/null; then
   python3 -m venv .venv
   .venv/bin/pip install -q -r tests/python/requirements.txt -r scripts/reference/requirements.txt
+fi
+
+if ! cargo nextest --version >/dev/null 2>&1; then
+  cargo install --locked cargo-nextest
 fi
 
 cargo fetch --locked -q

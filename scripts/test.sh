@@ -45,25 +45,47 @@ step() {
   fi
 }
 
-sitl() {
-  # The circle's formation test (the attitude profile with a motor fault is run by hand,
-  # docs/results.md: both fly the same SITL ports) and, beside it, the field envelope's two
-  # rigs (tests/tests/ardupilot_envelope.rs: SITL instances and ports of their own, so all
-  # three fly at once; their output follows the formation test's).
+# The field envelope's two rigs (tests/tests/ardupilot_envelope.rs: SITL instances and ports of
+# their own) fly for about seven minutes: they start first, in the background, and the
+# circle's formation test and the Python suites run beside them (each on SITL instances or
+# plant ports of its own; the rigs leave most of the two cores idle). `sitl_envelope` waits
+# for them and prints their output.
+envelope_pid=""
+envelope_log="${CARGO_TARGET_DIR:-$PWD/target}/ardupilot-envelope.log"
+
+sitl_start_envelope() {
   cargo test -p tests --test ardupilot_sitl --test ardupilot_envelope --locked --no-run || return 1
-  local log
-  log="${CARGO_TARGET_DIR:-$PWD/target}/ardupilot-envelope.log"
   cargo test -p tests --test ardupilot_envelope --locked -- --ignored --test-threads 2 \
-    --nocapture >"$log" 2>&1 &
-  local envelope=$!
+    --nocapture >"$envelope_log" 2>&1 &
+  envelope_pid=$!
+}
+
+# The circle's formation test (the attitude profile with a motor fault is run by hand,
+# docs/results.md: both fly the same SITL ports).
+sitl_circle() {
+  sitl_start_envelope || return 1
   cargo test -p tests --test ardupilot_sitl --locked -- --ignored --exact \
     ardupilot_sitl_flies_and_holds_the_formation --nocapture
+}
+
+sitl_envelope() {
+  if [ -z "$envelope_pid" ]; then
+    echo "the field envelope's rigs did not start (see the circle's step)" >&2
+    return 1
+  fi
+  wait "$envelope_pid"
   local rc=$?
-  wait "$envelope"
-  local rc_envelope=$?
-  echo "==> ardupilot sitl: the field envelope (tests/tests/ardupilot_envelope.rs, exit $rc_envelope)"
-  cat "$log"
-  [ "$rc" -eq 0 ] && [ "$rc_envelope" -eq 0 ]
+  cat "$envelope_log"
+  return "$rc"
+}
+
+# The Rust suites (cargo-nextest, .config/nextest.toml), then the doc tests, which nextest
+# does not run.
+rust_tests() {
+  local rc=0
+  cargo nextest run --workspace --locked --no-fail-fast || rc=1
+  cargo test --workspace --doc --locked || rc=1
+  return "$rc"
 }
 
 # pymavlink [PYTEST ARGS...]: the pymavlink suite against the debug binaries.
@@ -122,7 +144,7 @@ step "bridge without the plant: unit tests" cargo test -p bridge --no-default-fe
 # Build first so that the Python suite finds the plant and bridge binaries (also when a
 # test suite below fails).
 step "build" cargo build --workspace --bins --locked
-step "cargo test" cargo test --workspace --locked --no-fail-fast -- --test-threads 2
+step "cargo test (nextest, doc tests)" rust_tests
 
 # Against real ArduPilot SITL (tests/tests/ardupilot_sitl.rs, tests/tests/ardupilot_envelope.rs
 # and the pymavlink suite's real-SITL half): only from ARDUPILOT_SITL_DIR.
@@ -137,9 +159,9 @@ else
   export ARDUPILOT_SITL_DIR
 fi
 if [ -n "$why" ]; then
-  not_run "ardupilot sitl" "$why"
+  not_run "ardupilot sitl: circle" "$why"
 else
-  step "ardupilot sitl" sitl
+  step "ardupilot sitl: circle" sitl_circle
 fi
 
 # The pymavlink suite against the plant and the bridge, then its real-SITL half (the
@@ -150,8 +172,10 @@ step "pymavlink" pymavlink tests/python -k "not ardupilot" --ignore=tests/python
 step "fleet: Python client, three bridges" pymavlink tests/python/test_fleet.py
 if [ -n "$why" ]; then
   not_run "pymavlink real-SITL half" "$why"
+  not_run "ardupilot sitl: field envelope" "$why"
 else
   step "pymavlink real-SITL half" pymavlink tests/python/test_conformance.py -k ardupilot
+  step "ardupilot sitl: field envelope" sitl_envelope
 fi
 
 echo
