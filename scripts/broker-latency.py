@@ -127,7 +127,7 @@ def bridges_run(load, port, n, r, a):
         # Signalled all at once: each bridge's stop waits for its vehicles, one after
         # another that is minutes for a hundred.
         for b in bridges:
-            b.p.proc.terminate()
+            b.p.terminate()
         for b in bridges:
             b.stop()
     res = json.loads(out.strip().splitlines()[-1])

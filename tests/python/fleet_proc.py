@@ -110,9 +110,14 @@ class Proc:
             self.proc.send_signal(signal.SIGKILL)
             self.proc.wait(10)
 
-    def stop(self, timeout_s=30.0):
+    def terminate(self):
+        """SIGTERM without waiting: the process stops as it does on a user's signal."""
         if self.proc.poll() is None:
             self.proc.terminate()
+
+    def stop(self, timeout_s=30.0):
+        if self.proc.poll() is None:
+            self.terminate()
             try:
                 self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:

@@ -71,11 +71,17 @@ async fn leaving_guided_or_disarming_holds_and_the_stop_leaves_every_vehicle_saf
     let altitude = cfg.formation.altitude;
     let running = start_mission(cfg, Some(plant)).await;
     let h = running.handle.clone();
+    let copter_at = |s: &bridge::model::Status| {
+        s.vehicles
+            .iter()
+            .find(|v| v.sysid == 5)
+            .and_then(|v| v.position_ned)
+            .expect("copter position")
+    };
     // Running means climbed: the copter is at its altitude (its own height), not where a
     // wrong origin would put it.
     let s = h.status.borrow().clone();
-    let copter = s.vehicles.iter().find(|v| v.sysid == 5).expect("copter");
-    let up = -copter.position_ned.expect("copter position")[2];
+    let up = -copter_at(&s)[2];
     assert!(
         (up - altitude).abs() < 0.6,
         "copter at {up:.2} m when running, formation altitude {altitude} m"
@@ -119,13 +125,6 @@ async fn leaving_guided_or_disarming_holds_and_the_stop_leaves_every_vehicle_saf
         &["vehicle 3: left GUIDED for HOLD"],
     )
     .await;
-    let copter_at = |s: &bridge::model::Status| {
-        s.vehicles
-            .iter()
-            .find(|v| v.sysid == 5)
-            .and_then(|v| v.position_ned)
-            .expect("copter position")
-    };
     let held_at = copter_at(&h.status.borrow());
 
     // Resume at once, before the hold's own steps ran: prepared again, the alarm stays until

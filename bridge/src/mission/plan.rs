@@ -86,12 +86,6 @@ impl Plan {
         let Some(mode) = self.control_mode(sysid) else {
             return steps;
         };
-        steps.extend(
-            self.failsafe_params(sysid)
-                .into_iter()
-                .map(|(name, value)| Step::SetParam { name, value }),
-        );
-        steps.push(Step::Mode(mode));
         let uav = self.roles.is_uav(sysid);
         // A copter already flying (a resume, a start while an earlier stop still lands it)
         // holds where it is until the law takes it (a resume may come before the hold's own
@@ -100,7 +94,15 @@ impl Plan {
         // when it begins (`Step::Takeoff`).
         let flying = uav && reg.get(sysid).is_some_and(|v| v.armed && airborne(v));
         if flying {
-            steps.insert(1, Step::HoldAtOnce);
+            steps.push(Step::HoldAtOnce);
+        }
+        steps.extend(
+            self.failsafe_params(sysid)
+                .into_iter()
+                .map(|(name, value)| Step::SetParam { name, value }),
+        );
+        steps.push(Step::Mode(mode));
+        if flying {
             steps.push(Step::HoldAtOnce);
         }
         if uav && self.uav.thrust_is_thrust() {
