@@ -88,6 +88,13 @@ impl Reference {
             _ => None,
         }
     }
+
+    /// The heading psi_d at `t` (rad): the velocity's, where the reference moves; else its
+    /// heading at rest, else `fallback`. The leader's axes at the start of a run are these:
+    /// a circle or a line moves from its first instant on.
+    pub fn heading_at(&self, t: f64, fallback: f64) -> f64 {
+        heading_of(&self.sample(t), self.heading_at_rest(t).unwrap_or(fallback)).psi
+    }
 }
 
 /// Heading psi_d of a velocity and its first two derivatives (rad, rad/s, rad/s^2).

@@ -12,12 +12,19 @@
 //!
 //! 1. the new slots must be at least the separation apart (else refused, naming the pair);
 //! 2. every boat straight to its slot at once, all arriving together: taken when no pair
-//!    comes closer than the separation (or than it started, for a pair that started
-//!    closer, e.g. a boat rejoining from where it was);
+//!    comes closer than it must keep (below);
 //! 3. otherwise one boat at a time, in the order that lets each go straight past the
 //!    others standing, or around one of them by a waypoint beside it; a boat whose slot is
 //!    taken by one still standing there waits for it to leave; when none can move, the
 //!    boat in the way steps aside first.
+//!
+//! What a pair keeps: the boats follow their planned offsets with an error of their own (a
+//! few centimetres on a route, more in a turn), so a plan that passed two boats at exactly
+//! the separation would put the real boats inside it. A pair keeps the separation plus a
+//! clearance ([`PLAN_CLEARANCE_M`]), or less where its start or its slots are closer than
+//! that, never less than the separation; a pair that starts closer than the separation
+//! (a boat back from a loss, boats started side by side) keeps a little less than its
+//! start. Only when no plan keeps the clearance is the change planned on the separation alone.
 //!
 //! The quintic's peak rate is 15/8 of the mean: a phase whose longest way is L lasts
 //! 15 L / (8 rate), so no offset moves faster than `rate`.
@@ -30,6 +37,11 @@ pub const SMOOTHSTEP_PEAK: f64 = 15.0 / 8.0;
 
 /// Offsets closer than this (m) are the same.
 const SAME_M: f64 = 1e-9;
+
+/// The clearance a plan keeps beyond the separation where it can (m): two boats' tracking
+/// errors, each up to 0.2 m on a route with corners (docs/results.md, the field envelope),
+/// towards each other.
+pub const PLAN_CLEARANCE_M: f64 = 0.4;
 
 /// The bounds of a transition.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -160,13 +172,15 @@ pub fn min_distance(offsets: &[Vector2<f64>], active: &[bool]) -> f64 {
     min
 }
 
-/// The distance a pair that starts `d` apart must keep on a plan with separation `min`: the
-/// separation, or, for a pair already closer (boats back from a loss, boats started side
-/// by side), a tenth of it less than they started (none for boats started together): they
-/// may not close in, but the first moves of boats that start together need not be exact.
-fn keep_of(min: f64, d: f64) -> f64 {
+/// The distance a pair that starts `d` apart and ends `goal` apart must keep on a plan with
+/// separation `min` and `clearance` beyond it: the separation and the clearance, or as much of the
+/// clearance as its start and its slots leave; for a pair already closer than the separation
+/// (boats back from a loss, boats started side by side), a tenth of it less than they started
+/// (none for boats started together): they may not close in, but the first moves of boats
+/// that start together need not be exact.
+fn keep_of(min: f64, clearance: f64, d: f64, goal: f64) -> f64 {
     if d >= min {
-        min
+        (min + clearance).min(d).min(goal).max(min)
     } else {
         (d - 0.1 * min).max(0.0)
     }
@@ -336,10 +350,31 @@ impl Transition {
             }
         }
         pair_check(to, active, min)?;
+        match Self::plan_keeping(from, to, active, limits, PLAN_CLEARANCE_M) {
+            Err(TransitionError::NoPlan { .. }) => {
+                Self::plan_keeping(from, to, active, limits, 0.0)
+            }
+            planned => planned,
+        }
+    }
+
+    /// The plan with every pair keeping `keep_of(min, clearance, ..)` (checked by `plan`).
+    fn plan_keeping(
+        from: &[Vector2<f64>],
+        to: &[Vector2<f64>],
+        active: &[bool],
+        limits: &TransitionLimits,
+        clearance: f64,
+    ) -> Result<Self, TransitionError> {
+        let n = from.len();
+        let min = limits.min_separation;
         let keep: Vec<Vec<f64>> = (0..n)
             .map(|i| {
                 (0..n)
-                    .map(|j| keep_of(min, (from[i] - from[j]).norm()))
+                    .map(|j| {
+                        let (d, goal) = ((from[i] - from[j]).norm(), (to[i] - to[j]).norm());
+                        keep_of(min, clearance, d, goal)
+                    })
                     .collect()
             })
             .collect();
@@ -587,7 +622,8 @@ mod tests {
                 );
                 for j in i + 1..n {
                     let d = (at[i].o - at[j].o).norm();
-                    let keep = keep_of(min, (from[i] - from[j]).norm());
+                    // What every plan keeps, with its clearance or without.
+                    let keep = keep_of(min, 0.0, (from[i] - from[j]).norm(), f64::INFINITY);
                     assert!(d >= keep - 1e-6, "boats {i} {j} at {time}: {d}");
                 }
             }
@@ -655,6 +691,59 @@ mod tests {
         let from = [v(0.0, 0.0), v(0.0, 1.2), v(-4.0, 0.0)];
         let to = [v(0.0, 0.0), v(0.0, -4.0), v(-4.0, 0.0)];
         let t = Transition::plan(&from, &to, &[true; 3], &lim()).unwrap();
+        check(&t, &from, &to, 2.0, 0.5);
+    }
+
+    #[test]
+    fn a_rejoin_around_a_boat_keeps_the_clearance() {
+        // The rig's leader back behind the right wing, its slot at the front: planned on the
+        // separation alone it passed boat 3 at 2.04 m, and the boats came 1.96 m apart.
+        let from = [v(-9.27, 4.32), v(-5.0, -4.0), v(-5.0, 4.0), v(-10.0, 0.0)];
+        let to = [v(0.0, 0.0), v(-5.0, -4.0), v(-5.0, 4.0), v(-10.0, 0.0)];
+        let t = Transition::plan(&from, &to, &[true; 4], &lim()).unwrap();
+        assert!(
+            t.min_distance() >= 2.0 + PLAN_CLEARANCE_M - 1e-3,
+            "{}",
+            t.min_distance()
+        );
+        check(&t, &from, &to, 2.0, 0.5);
+    }
+
+    #[test]
+    fn slots_closer_than_the_clearance_are_planned_on_the_separation() {
+        // Two slots 2.2 m apart: the pair keeps what its slots allow, not the clearance.
+        let from = [v(0.0, 0.0), v(0.0, 6.0)];
+        let to = [v(0.0, 0.0), v(0.0, 2.2)];
+        let t = Transition::plan(&from, &to, &[true; 2], &lim()).unwrap();
+        assert!(
+            (t.min_distance() - 2.2).abs() < 1e-6,
+            "{}",
+            t.min_distance()
+        );
+        check(&t, &from, &to, 2.0, 0.5);
+        // Five boats packed in 10 m where no plan keeps the clearance: planned on the
+        // separation alone (found by a random search like the one below).
+        let from = [
+            v(-2.168, 1.425),
+            v(3.842, 3.1405),
+            v(0.356, -2.083),
+            v(0.702, 1.573),
+            v(-4.772, 1.139),
+        ];
+        let to = [
+            v(-3.356, 4.345),
+            v(-4.086, -1.986),
+            v(-2.003, -0.117),
+            v(4.168, -0.587),
+            v(1.341, 2.971),
+        ];
+        let all = [true; 5];
+        let with_clearance = Transition::plan_keeping(&from, &to, &all, &lim(), PLAN_CLEARANCE_M);
+        assert!(
+            matches!(with_clearance, Err(TransitionError::NoPlan { .. })),
+            "{with_clearance:?}"
+        );
+        let t = Transition::plan(&from, &to, &all, &lim()).unwrap();
         check(&t, &from, &to, 2.0, 0.5);
     }
 

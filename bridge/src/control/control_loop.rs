@@ -204,12 +204,12 @@ impl ControlLoop {
             tracing::warn!("not every boat has a position: the run starts on the slots");
             return;
         };
-        match self.formation.assemble(&at) {
+        match self.formation.assemble(&at, self.mission_t) {
             Ok(()) => {
                 let t = self.formation.transition();
                 tracing::info!(
                     duration_s = t.map_or(0.0, |t| t.duration()),
-                    min_separation_m = t.map_or(f64::INFINITY, |t| t.min_distance()),
+                    planned_separation_m = t.map_or(f64::INFINITY, |t| t.min_distance()),
                     "the boats form up from where they are"
                 );
             }
@@ -278,6 +278,11 @@ impl ControlLoop {
     /// How long the transition under way lasts in all (s), none without one.
     pub fn transition_s(&self) -> Option<f64> {
         self.formation.transition().map(|t| t.duration())
+    }
+
+    /// The smallest distance between two boats on the transition under way's plan (m).
+    pub fn transition_separation_m(&self) -> Option<f64> {
+        self.formation.transition().map(|t| t.min_distance())
     }
 
     /// The boats in the formation (formation order) and the one that leads.

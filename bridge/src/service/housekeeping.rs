@@ -116,6 +116,7 @@ impl MissionTask {
                         sysid,
                         from = ?at,
                         transition_s = c.transition_s(),
+                        planned_separation_m = c.transition_separation_m(),
                         "boat rejoins its slot"
                     );
                     self.record_event(now, ControlEvent::Rejoined { sysid, at });

@@ -117,9 +117,9 @@ impl Formation {
         let n = config.offsets.len();
         let usvs = (0..n).map(|_| UsvController::new(&config)).collect();
         let uav = UavController::new(&config);
-        // Where a route starts at rest, its own heading (a formation in the leader's axes
-        // must not turn at the start); else north until the reference moves.
-        let heading = config.reference.heading_at_rest(0.0).unwrap_or(0.0);
+        // The reference's heading at the start (a formation in the leader's axes must not
+        // turn at the start): a route's own where it starts at rest; north for a hold.
+        let heading = config.reference.heading_at(0.0, 0.0);
         Ok(Self {
             status: FormationStatus {
                 usvs: vec![Default::default(); n],
@@ -249,9 +249,11 @@ impl Formation {
     /// relative to the acting leader (`at`, formation order, their positions) and moves to
     /// its place by a planned transition, so that a run begins with every follower on its
     /// (moving) slot and no two boats closer than the separation (or than they started).
-    /// The leader keeps its own slot on the reference. Refused (nothing changes) when no
-    /// way is found.
-    pub fn assemble(&mut self, at: &[Vector2<f64>]) -> Result<(), ConfigError> {
+    /// The leader keeps its own slot on the reference. `t` is the mission time the run
+    /// starts at: in the leader's axes the slots start in the axes of the reference's heading
+    /// then (not of an earlier run's last step, nor north before a circle's first step).
+    /// Refused (nothing changes) when no way is found.
+    pub fn assemble(&mut self, at: &[Vector2<f64>], t: f64) -> Result<(), ConfigError> {
         let (Some(lead), true) = (self.acting_leader(), at.len() == self.usvs.len()) else {
             return Err(ConfigError::Invalid(format!(
                 "assemble: {} positions for {} USVs",
@@ -259,17 +261,17 @@ impl Formation {
                 self.usvs.len()
             )));
         };
+        let heading = self.config.reference.heading_at(t, self.heading_hold);
         let goal = self.goal().0.to_vec();
         let mut from = self.current_offsets();
         for (i, p) in at.iter().enumerate() {
             if i != lead && self.active[i] {
-                if let Some(o) = self.offset_of(*p, at[lead]) {
-                    from[i] = o;
-                }
+                from[i] = self.offset_in(*p, at[lead], lead, heading);
             }
         }
         let plan = Transition::plan(&from, &goal, &self.active, &self.limits())
             .map_err(ConfigError::Transition)?;
+        self.heading_hold = heading;
         self.config.offsets = from;
         self.transition = (plan.phases() > 0).then_some((plan, 0.0));
         if self.transition.is_none() {
@@ -308,12 +310,23 @@ impl Formation {
     /// the reference heading of the last step in the leader's axes).
     pub fn offset_of(&self, p: Vector2<f64>, leader: Vector2<f64>) -> Option<Vector2<f64>> {
         let l = self.acting_leader()?;
+        Some(self.offset_in(p, leader, l, self.heading_hold))
+    }
+
+    /// [`Self::offset_of`] with boat `lead` leading and the reference's heading `heading`.
+    fn offset_in(
+        &self,
+        p: Vector2<f64>,
+        leader: Vector2<f64>,
+        lead: usize,
+        heading: f64,
+    ) -> Vector2<f64> {
         let d = p - leader;
         let d = match self.config.axes {
             OffsetAxes::Earth => d,
-            OffsetAxes::Leader => rot(self.heading_hold).transpose() * d,
+            OffsetAxes::Leader => rot(heading).transpose() * d,
         };
-        Some(self.current_offsets()[l] + d)
+        self.current_offsets()[lead] + d
     }
 
     /// The formation the controller is going to (the one in force when no change is under
@@ -793,6 +806,31 @@ mod envelope_tests {
         g.step(0.01, &standing(t, &[Vector2::zeros(); 4]), &mut cmd);
         let south = r.p + Vector2::new(-3.0, 0.0);
         assert!((g.status().usvs[1].p_d - south).norm() < 1e-9);
+    }
+
+    /// Forming up in the leader's axes: each follower's slot starts where its boat stands,
+    /// in the axes of the reference's heading when the run starts (east on the paper's
+    /// circle at t = 0), not in those of an earlier run's last step.
+    #[test]
+    fn forming_up_in_the_leaders_axes_starts_each_slot_where_its_boat_stands() {
+        let mut f = Formation::new(config(OffsetAxes::Leader, FollowerTarget::Virtual)).unwrap();
+        let mut cmd = FormationCommand::default();
+        // An earlier run's last step, a quarter turn on (heading west).
+        let quarter = 5.0 * std::f64::consts::PI;
+        f.step(0.01, &standing(quarter, &[Vector2::zeros(); 4]), &mut cmd);
+        let r0 = f.config().reference.sample(0.0);
+        let at = [
+            r0.p,
+            r0.p + Vector2::new(-4.0, 1.0),
+            r0.p + Vector2::new(1.0, 5.0),
+            r0.p + Vector2::new(-5.0, -5.0),
+        ];
+        f.assemble(&at, 0.0).unwrap();
+        f.step(0.01, &standing(0.0, &at), &mut cmd);
+        for (i, p) in at.iter().enumerate().skip(1) {
+            let p_d = f.status().usvs[i].p_d;
+            assert!((p_d - p).norm() < 1e-6, "boat {i}: slot {p_d}, boat {p}");
+        }
     }
 
     #[test]
