@@ -6,7 +6,7 @@ distributions, all missions and by kind of reference, as docs/results.md quotes 
 
 Each cell is p50 / p90 / max over the flown missions (quantiles by rank, as the bridge's
 own summary.json computes them), with n measured and how many never reached the figure.
-Where a mission's least separation came (while forming up, a loss or rejoin, a change) is
+Where a mission's least separation came (at a loss or rejoin, a change, while forming up) is
 counted for the missions below their `min_separation_m`.
 """
 import json
@@ -33,21 +33,22 @@ def cell(values):
 
 
 def where(f):
-    """Where a mission's least separation came: forming up (before the confirmed hold), a
-    change (from its request to 10 s after its boats were in their slots), a loss or rejoin
-    (from the cut to 10 s after the boat was back in its slot), else elsewhere."""
+    """Where a mission's least separation came: at a loss or rejoin (from the cut to 10 s
+    after the boat was back in its slot), at a change (from its request to 10 s after its
+    boats were in their slots), else while forming up (before the confirmed hold), else
+    elsewhere. The events come first: many happen before the formation has first formed."""
     t = f["separation"]["at_s"]
-    if f.get("formed_s") is None or t < f["formed_s"] + 10:
-        return "forming up"
-    for c in f["changes"]:
-        end = c["at_s"] + (c["in_slot_s"] if c["in_slot_s"] is not None else math.inf)
-        if c["at_s"] <= t <= end + 10:
-            return "a change"
     for j in f["rejoins"]:
         back = j["rejoined_at_s"]
         end = back + j["in_slot_s"] if back is not None and j["in_slot_s"] is not None else math.inf
         if j["cut_at_s"] <= t <= end + 10:
             return "a loss or rejoin"
+    for c in f["changes"]:
+        end = c["at_s"] + (c["in_slot_s"] if c["in_slot_s"] is not None else math.inf)
+        if c["at_s"] <= t <= end + 10:
+            return "a change"
+    if f.get("formed_s") is None or t < f["formed_s"] + 10:
+        return "forming up"
     return "elsewhere"
 
 
