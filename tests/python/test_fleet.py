@@ -78,13 +78,15 @@ def test_the_client_and_the_fleet_server_see_every_formation(fleet):
     s, server = fleet["session"], fleet["server"]
     wait("the client lists all three",
          lambda: fleet_client.list_formations(s) == NAMES, 20, 0.3)
-    seen = wait("the fleet server lists all three alive with a status",
+    # A bridge publishes its status from its start, before its vehicles' first heartbeats:
+    # the wait is for each to report its three boats, not only for its first status.
+    seen = wait("the fleet server lists all three alive with their three vehicles",
                 lambda: (lambda f: f if all(n in f and f[n]["alive"] and f[n]["state"]
+                                            and f[n]["vehicles"] == 3
                                             for n in NAMES) else None)(server.formations()[0]),
                 20)
     for n in NAMES:
         assert seen[n]["state"] == "idle", seen[n]
-        assert seen[n]["vehicles"] == 3, seen[n]
 
 
 def test_unauthenticated_wrong_key_and_replayed_commands_are_refused(fleet):
