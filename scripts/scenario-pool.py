@@ -7,7 +7,8 @@ distributions, all missions and by kind of reference, as docs/results.md quotes 
 Each cell is p50 / p90 / max over the flown missions (quantiles by rank, as the bridge's
 own summary.json computes them), with n measured and how many never reached the figure.
 Where a mission's least separation came (at a loss or rejoin, a change, while forming up) is
-counted for the missions below their `min_separation_m`.
+counted for the missions below their `min_separation_m`, and of those at a loss or rejoin how
+many with the lost boat itself one of the two.
 """
 import json
 import math
@@ -36,20 +37,21 @@ def where(f):
     """Where a mission's least separation came: at a loss or rejoin (from the cut to 10 s
     after the boat was back in its slot), at a change (from its request to 10 s after its
     boats were in their slots), else while forming up (before the confirmed hold), else
-    elsewhere. The events come first: many happen before the formation has first formed."""
+    elsewhere. The events come first: many happen before the formation has first formed.
+    At a loss or rejoin, also whether the lost boat was one of the two."""
     t = f["separation"]["at_s"]
     for j in f["rejoins"]:
         back = j["rejoined_at_s"]
         end = back + j["in_slot_s"] if back is not None and j["in_slot_s"] is not None else math.inf
         if j["cut_at_s"] <= t <= end + 10:
-            return "a loss or rejoin"
+            return "a loss or rejoin", j["boat"] in f["separation"]["pair"]
     for c in f["changes"]:
         end = c["at_s"] + (c["in_slot_s"] if c["in_slot_s"] is not None else math.inf)
         if c["at_s"] <= t <= end + 10:
-            return "a change"
+            return "a change", False
     if f.get("formed_s") is None or t < f["formed_s"] + 10:
-        return "forming up"
-    return "elsewhere"
+        return "forming up", False
+    return "elsewhere", False
 
 
 def main(dirs):
@@ -97,12 +99,14 @@ def main(dirs):
         print(f"| {name} | " + " | ".join(cell(get(by[k])) for k in kinds) + " |")
     below = [r for r in flown if r["figures"]["separation"]["min_m"]
              < r["definition"]["formation"]["min_separation_m"]]
-    counts = {}
+    counts, with_lost = {}, 0
     for r in below:
-        w = where(r["figures"])
+        w, lost = where(r["figures"])
         counts[w] = counts.get(w, 0) + 1
+        with_lost += lost
     print(f"\n{len(below)} of {len(flown)} missions below min_separation_m; their least "
-          "separation came " + ", ".join(f"{n} {w}" for w, n in sorted(counts.items())))
+          "separation came " + ", ".join(f"{n} {w}" for w, n in sorted(counts.items()))
+          + f" ({with_lost} of those at a loss or rejoin between the lost boat and another)")
 
 
 if __name__ == "__main__":

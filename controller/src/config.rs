@@ -377,6 +377,10 @@ pub struct FormationConfig {
     /// paper's runs).
     #[serde(default)]
     pub min_separation: f64,
+    /// Slots coming up to a boat out of the formation go round it
+    /// ([`crate::formation`]'s detour); off: they run on over where it stands.
+    #[serde(default)]
+    pub detour: bool,
     pub follower_target: FollowerTarget,
     pub usv_model: UsvModel,
     pub usv_gains: UsvGains,
@@ -480,6 +484,7 @@ impl FormationConfig {
             ],
             axes: OffsetAxes::Earth,
             min_separation: 0.0,
+            detour: false,
             follower_target: FollowerTarget::Measured,
             usv_model: UsvModel::default(),
             usv_gains: UsvGains::default(),

@@ -114,6 +114,11 @@ pub struct ControllerConfig {
     pub rho_excitation_n: Option<f64>,
     /// How a waypoint route is made flyable (`controller::route`).
     pub route: RouteParams,
+    /// With `failsafe.on_lost = "continue"`: the slots coming up to a boat out of the
+    /// formation go round it (README). Off by default: on the real rig a wing stepping aside
+    /// round the lost leader tracked its way at 0.387 m RMS, beyond the route's 0.3 m
+    /// (docs/results.md, "The way round a boat out of the formation").
+    pub detour: bool,
     /// A run (a start or a resume) begins with the boats forming up from where they are:
     /// each follower's slot starts where it stands and moves to its place by a planned
     /// transition, no two boats closer than the minimum separation (`controller::transition`).

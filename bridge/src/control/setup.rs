@@ -109,6 +109,7 @@ pub fn formation_config(
     if let Some(t) = c.follower_target {
         fc.follower_target = t;
     }
+    fc.detour = c.detour;
     fc.rho_regressor = c.rho_regressor.unwrap_or(RhoRegressor::Feedforward);
     fc.rho_excitation_n = c
         .rho_excitation_n

@@ -528,6 +528,13 @@ fn trace(rig: &Rig, t: f64, errors: &[f64], lead: Option<usize>) {
         })
         .collect();
     let e: Vec<f64> = errors.iter().map(|e| (e * 100.0).round() / 100.0).collect();
+    let targets: Vec<String> = rig
+        .control
+        .status()
+        .usvs
+        .iter()
+        .map(|s| format!("[{:.1},{:.1}]", s.p_d.x, s.p_d.y))
+        .collect();
     let uav = rig.control.status().uav.e;
     let copter = rig
         .plant
@@ -540,9 +547,10 @@ fn trace(rig: &Rig, t: f64, errors: &[f64], lead: Option<usize>) {
         })
         .unwrap_or_default();
     eprintln!(
-        "t {t:6.1} e {e:?} lead {lead:?} transition {} boats {} copter {copter} e [{:.2},{:.2},{:.2}]",
+        "t {t:6.1} e {e:?} lead {lead:?} transition {} boats {} targets {} copter {copter} e [{:.2},{:.2},{:.2}]",
         rig.control.in_transition(),
         boats.join(" "),
+        targets.join(" "),
         uav.x,
         uav.y,
         uav.z

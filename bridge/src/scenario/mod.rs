@@ -3,7 +3,7 @@
 //! double, without sockets, deterministic and lock-step.
 //!
 //! ```text
-//! bridge scenarios --count N --seed S --out DIR [--jobs J] [--config FILE] [--sea rig|calm]
+//! bridge scenarios --count N --seed S --out DIR [--jobs J] [--config FILE] [--sea rig|calm] [--detour]
 //! bridge scenarios --seed S --only K --out DIR      # scenario K of that suite alone
 //! bridge scenarios ... --duration S                # each mission flown for at most S s
 //! ```
@@ -80,6 +80,10 @@ pub struct ScenarioArgs {
     /// `calm`.
     #[arg(long, value_enum, default_value_t = Sea::Rig)]
     pub sea: Sea,
+    /// Fly with `[controller] detour = true` (the slots go round a boat out of the
+    /// formation), whatever the configuration says.
+    #[arg(long)]
+    pub detour: bool,
 }
 
 /// The plant's sea.
@@ -164,17 +168,25 @@ pub fn bounds(cfg: &Config) -> Bounds {
     }
 }
 
-/// The command that reruns scenario `k` of the suite seeded `seed`.
-fn rerun(seed: u64, k: u64, config: Option<&Path>, sea: Sea, duration: Option<f64>) -> String {
-    let config = config.map_or(String::new(), |p| format!(" --config {}", p.display()));
-    let config = match duration {
-        Some(d) => format!(" --duration {d}{config}"),
-        None => config,
-    };
+/// The command that reruns scenario `k` of the suite seeded `seed` on `sea`, with the
+/// suite's other `options` ([`options`]).
+fn rerun(seed: u64, k: u64, sea: Sea, options: &str) -> String {
     let sea = sea.name();
     format!(
-        "cargo run --release -p bridge -- scenarios --seed {seed} --only {k} --sea {sea} --out out/scenario-{k}{config}"
+        "cargo run --release -p bridge -- scenarios --seed {seed} --only {k} --sea {sea} --out out/scenario-{k}{options}"
     )
+}
+
+/// The options of a suite that a rerun must repeat: its duration, configuration, detour.
+fn options(rig: &Config, config: Option<&Path>, duration: Option<f64>) -> String {
+    let mut out = duration.map_or(String::new(), |d| format!(" --duration {d}"));
+    if let Some(p) = config {
+        out.push_str(&format!(" --config {}", p.display()));
+    }
+    if rig.controller.detour {
+        out.push_str(" --detour");
+    }
+    out
 }
 
 /// Scenario `k` of the suite seeded `seed`: generated, judged, flown if admitted.
@@ -193,7 +205,7 @@ pub fn run_one(
     let cfg = admit::config_of(rig, &definition);
     let mut result = ScenarioResult {
         index: k,
-        rerun: rerun(seed, k, config, sea, duration),
+        rerun: rerun(seed, k, sea, &options(rig, config, duration)),
         refused: admit::admit(&cfg, &definition),
         failed: None,
         figures: None,
@@ -247,10 +259,11 @@ fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), ScenarioError>
 /// Entry point of `bridge scenarios`: runs the suite (or one scenario) and writes
 /// `scenarios.json` and `summary.json` into `--out`.
 pub fn main(args: &ScenarioArgs) -> Result<Summary, ScenarioError> {
-    let rig = match &args.config {
+    let mut rig = match &args.config {
         Some(p) => Config::from_file(p)?,
         None => rig_config()?,
     };
+    rig.controller.detour |= args.detour;
     std::fs::create_dir_all(&args.out).map_err(|source| ScenarioError::Io {
         path: args.out.display().to_string(),
         source,

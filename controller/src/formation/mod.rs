@@ -14,7 +14,9 @@
 //!   is the reference's heading while the offsets stand still in the earth's axes;
 //! * a boat may be out of the formation (lost): the others go on, the first boat still in
 //!   it, in formation order, leads (follows the reference), the UAV centres on those still
-//!   in it, and a boat back rejoins its slot by a transition from where it is.
+//!   in it, a boat back rejoins its slot by a transition from where it is, and (with
+//!   `detour` on) every slot coming up to a boat out of the formation goes round it
+//!   ([`detour`]).
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -28,9 +30,11 @@ use crate::types::{FormationCommand, FormationMeasurement};
 use crate::uav::{UavController, UavTarget};
 use crate::usv::{UsvController, UsvTarget};
 
+mod detour;
 mod slot;
 mod validate;
 
+use detour::{add, less};
 use slot::{rot, slot_motion};
 use validate::validate;
 
@@ -89,6 +93,20 @@ pub struct Formation {
     /// its target jumping.
     #[serde(default)]
     centre_shift: Option<(Vector2<f64>, f64, f64)>,
+    /// Boat i's side of boat k out of the formation while its slot goes round it (index
+    /// i n + k; see [`detour`]).
+    #[serde(default)]
+    detour_side: Vec<Option<f64>>,
+    /// Each boat's way round the boats out at the last step: its slot's displacement
+    /// (north, east), zero with every boat in.
+    #[serde(default)]
+    detour_now: Vec<Vector2<f64>>,
+    /// Each boat's slot this step, before any detour (a buffer: no allocation per step).
+    #[serde(default, skip)]
+    slot_now: Vec<ReferenceSample>,
+    /// Each boat's detour this step (a buffer).
+    #[serde(default, skip)]
+    around: Vec<ReferenceSample>,
 }
 
 /// Where a change of the UAV's offset and altitude is going.
@@ -133,6 +151,10 @@ impl Formation {
             offset_now: fixed_offsets(&config.offsets),
             centre_members: vec![true; n],
             centre_shift: None,
+            detour_side: vec![None; n * n],
+            detour_now: vec![Vector2::zeros(); n],
+            slot_now: vec![ReferenceSample::default(); n],
+            around: vec![ReferenceSample::default(); n],
             config,
             usvs,
             uav,
@@ -186,12 +208,21 @@ impl Formation {
         }
     }
 
-    /// The offsets now (along a transition under way).
+    /// The offsets now (along a transition under way), each with its way round the boats
+    /// out of the formation ([`detour`]): where the slots stand, so that a transition
+    /// planned from them starts where the boats are going.
     fn current_offsets(&self) -> Vec<Vector2<f64>> {
-        match &self.transition {
+        let mut o: Vec<Vector2<f64>> = match &self.transition {
             Some((t, at)) => (0..self.usvs.len()).map(|i| t.sample(i, *at).o).collect(),
             None => self.config.offsets.clone(),
+        };
+        for (o, d) in o.iter_mut().zip(&self.detour_now) {
+            *o += match self.config.axes {
+                OffsetAxes::Earth => *d,
+                OffsetAxes::Leader => rot(self.heading_hold).transpose() * d,
+            };
         }
+        o
     }
 
     /// Replaces the formation (offsets Delta_i, the UAV's horizontal offset and altitude)
@@ -436,6 +467,10 @@ impl Formation {
         let leader = m.usvs[lead];
         let ml = slot_motion(axes, &self.offset_now[lead], &h);
         let virtual_target = self.config.follower_target == FollowerTarget::Virtual;
+        self.step_detours(&r, &h, m);
+        // A follower that follows the leader's measured position has the leader's detour in
+        // it already: its own is added less the leader's.
+        let lead_around = self.around[lead];
         for i in 0..n {
             if !self.active[i] {
                 out.usvs[i] = Default::default();
@@ -445,18 +480,22 @@ impl Formation {
                 let offset = self.offset_now[i].o;
                 let zero = Vector2::zeros();
                 let point = if i == lead || virtual_target {
-                    ReferenceSample {
-                        p: r.p + offset,
-                        v: r.v + zero,
-                        ..r
-                    }
+                    add(
+                        &ReferenceSample {
+                            p: r.p + offset,
+                            v: r.v + zero,
+                            ..r
+                        },
+                        &self.around[i],
+                    )
                 } else {
-                    ReferenceSample {
+                    let own = ReferenceSample {
                         p: leader.position() + (offset - self.offset_now[lead].o),
                         v: leader.vel_ne + zero,
                         a: leader.acc_ne,
                         j: Vector2::zeros(),
-                    }
+                    };
+                    add(&own, &less(&self.around[i], &lead_around))
                 };
                 UsvTarget { point, heading: h }
             } else {
@@ -467,17 +506,19 @@ impl Formation {
                     a: r.a + mi.ddw,
                     j: r.j + mi.dddw,
                 };
+                let slot = add(&slot, &self.around[i]);
                 let heading = heading_of(&slot, self.slot_heading_hold[i]);
                 self.slot_heading_hold[i] = heading.psi;
                 let point = if i == lead || virtual_target {
                     slot
                 } else {
-                    ReferenceSample {
+                    let own = ReferenceSample {
                         p: leader.position() + (mi.w - ml.w),
                         v: leader.vel_ne + (mi.dw - ml.dw),
                         a: leader.acc_ne + (mi.ddw - ml.ddw),
                         j: Vector2::zeros(),
-                    }
+                    };
+                    add(&own, &less(&self.around[i], &lead_around))
                 };
                 UsvTarget { point, heading }
             };
@@ -890,6 +931,78 @@ mod envelope_tests {
         }
         assert!(f.transition().is_none());
         assert_eq!(f.config().offsets[0], Vector2::zeros());
+    }
+
+    /// The leader lost and stopped on the line it led along: the V's tail, whose slot runs
+    /// down that line, goes round it (never within the separation and the clearance of it)
+    /// and is back on its slot once past; the wings, 4 m to the side, are left alone. With
+    /// the followers on the leader's measured position, the successor's way is not added
+    /// twice.
+    #[test]
+    fn the_tail_goes_round_a_leader_lost_on_its_track() {
+        for target in [FollowerTarget::Virtual, FollowerTarget::Measured] {
+            let mut c = config(OffsetAxes::Earth, target);
+            c.reference = crate::reference::Reference::Line {
+                start: Vector2::zeros(),
+                heading: 0.0,
+                speed: 0.7,
+            };
+            c.offsets = vec![
+                Vector2::zeros(),
+                Vector2::new(-5.0, -4.0),
+                Vector2::new(-5.0, 4.0),
+                Vector2::new(-10.0, 0.0),
+            ];
+            c.min_separation = 2.0;
+            c.detour = true;
+            let mut f = Formation::new(c.clone()).unwrap();
+            let mut cmd = FormationCommand::default();
+            let dt = 0.05;
+            let slot = |t: f64, i: usize| c.reference.sample(t).p + c.offsets[i];
+            let mut at: Vec<Vector2<f64>> = (0..4).map(|i| slot(0.0, i)).collect();
+            let lost = slot(2.0, 0);
+            let (mut closest, mut moved, mut end_off) = (f64::INFINITY, 0.0_f64, 0.0);
+            for k in 0..=800 {
+                let t = k as f64 * dt;
+                if k == 40 {
+                    f.leave(0);
+                    at[0] = lost;
+                }
+                f.step(dt, &standing(t, &at), &mut cmd);
+                let lead = if k >= 40 { 1 } else { 0 };
+                // Where each boat's target is with nothing in the way: its slot, or the
+                // leader's measured position and the offsets' difference.
+                let plain = |i: usize| match target {
+                    FollowerTarget::Measured if i != lead => {
+                        at[lead] + c.offsets[i] - c.offsets[lead]
+                    }
+                    _ => slot(t, i),
+                };
+                let expected: Vec<Vector2<f64>> = (0..4).map(plain).collect();
+                for i in (lead..4).filter(|i| *i > 0 || k < 40) {
+                    let p_d = f.status().usvs[i].p_d;
+                    if i == 3 && k >= 40 {
+                        closest = closest.min((p_d - lost).norm());
+                        let off = (p_d - expected[3]).norm();
+                        moved = moved.max(off);
+                        end_off = off;
+                    } else {
+                        let e = (p_d - expected[i]).norm();
+                        assert!(e < 1e-9, "{target:?}: boat {i} {e} m off at {t} s");
+                    }
+                    at[i] = p_d;
+                }
+            }
+            assert!(
+                closest >= 2.4 - 1e-9,
+                "{target:?}: the tail came within {closest} m"
+            );
+            assert!(moved > 2.0, "{target:?}: the tail went round by {moved} m");
+            assert!(
+                end_off < 1e-9,
+                "{target:?}: {end_off} m off its slot at the end"
+            );
+        }
     }
 
     #[test]
