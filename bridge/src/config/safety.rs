@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 pub struct TimeoutConfig {
     /// A command without COMMAND_ACK within this time is sent again.
     pub ack_s: f64,
-    /// ... at most this many times, then reported.
+    /// ... at most this many times, then reported. 10 by default: on a radio losing 20 % of
+    /// the frames each way an attempt goes unanswered 36 % of the time, five in a row 0.6 %
+    /// (five vehicles' arming alone then fails about 3 % of the preparations), ten 0.004 %.
     pub command_attempts: u32,
     /// Waiting for a vehicle's heartbeat and position before preparing it.
     pub telemetry_s: f64,
@@ -31,7 +33,7 @@ impl Default for TimeoutConfig {
     fn default() -> Self {
         Self {
             ack_s: 1.0,
-            command_attempts: 5,
+            command_attempts: 10,
             telemetry_s: 30.0,
             mode_s: 10.0,
             arm_s: 90.0,
