@@ -221,8 +221,8 @@ impl Formation {
                     *side = None;
                     continue;
                 };
-                // How far a point is from the other boats in the formation, where their slots
-                // stood at the last step.
+                // How far a point is from the other boats in the formation: their slots now,
+                // with their ways round as at the last step.
                 let (slots, last, active) = (&self.slot_now, &self.detour_now, &self.active);
                 let room = |p: Vector2<f64>| {
                     (0..n)

@@ -499,14 +499,9 @@ impl Formation {
                 };
                 UsvTarget { point, heading: h }
             } else {
+                // The slot as `step_detours` built it, with its way round the boats out.
+                let slot = add(&self.slot_now[i], &self.around[i]);
                 let mi = slot_motion(axes, &self.offset_now[i], &h);
-                let slot = ReferenceSample {
-                    p: r.p + mi.w,
-                    v: r.v + mi.dw,
-                    a: r.a + mi.ddw,
-                    j: r.j + mi.dddw,
-                };
-                let slot = add(&slot, &self.around[i]);
                 let heading = heading_of(&slot, self.slot_heading_hold[i]);
                 self.slot_heading_hold[i] = heading.psi;
                 let point = if i == lead || virtual_target {
