@@ -43,6 +43,7 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 use crate::config::{Config, RecordingConfig};
+use crate::control::Freshness;
 use crate::mission::plan::Roles;
 use crate::model::{FormationDef, MissionDef};
 
@@ -96,8 +97,13 @@ pub enum ControlEvent {
     Left { sysid: u8 },
     /// A boat back in the formation from the offset `at` (the formation's axes), to its slot.
     Rejoined { sysid: u8, at: [f64; 2] },
-    /// A control tick; `stale` is the failsafe's verdict (the tick paused).
-    Tick { stale: Option<String> },
+    /// A control tick and the failsafe's verdict: `stale`, the tick paused; `unheard`, the
+    /// boats the others went on without.
+    Tick {
+        stale: Option<String>,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        unheard: Vec<u8>,
+    },
     /// The second line of segment `index` (from 1) of a rotated recording: the events
     /// before it that are still in force (the last mission with the formation since, and
     /// the last start of the run after it), for a replay that starts here.
@@ -105,6 +111,16 @@ pub enum ControlEvent {
         index: u32,
         carried: Vec<ControlEvent>,
     },
+}
+
+impl ControlEvent {
+    /// The record of a control tick with the failsafe's verdict `fresh`.
+    pub fn tick(fresh: Freshness) -> Self {
+        Self::Tick {
+            stale: fresh.pause,
+            unheard: fresh.unheard,
+        }
+    }
 }
 
 enum Record {
@@ -569,7 +585,7 @@ mod tests {
         r.event(Stamped {
             t_us: 7,
             frames_in: 1,
-            event: ControlEvent::Tick { stale: None },
+            event: ControlEvent::tick(Freshness::fresh()),
         });
         let paths = r.paths().clone();
         let counts = r.close().await;
@@ -592,7 +608,29 @@ mod tests {
         assert_eq!(text, "t,x\n0.5,1.25\n");
         let log = std::fs::read_to_string(&paths.control).unwrap();
         let back: Stamped = serde_json::from_str(log.trim()).unwrap();
-        assert!(matches!(back.event, ControlEvent::Tick { stale: None }));
+        assert!(matches!(back.event, ControlEvent::Tick { stale: None, .. }));
         assert_eq!(paths, Paths::of_tlog(&paths.tlog));
+    }
+
+    /// A tick's verdict round trips through its line: the boats gone on without are named
+    /// (a replay steps the same way), and a line of a recording without them reads as none.
+    #[test]
+    fn a_ticks_unheard_boats_are_recorded_and_old_lines_still_read() {
+        let fresh = Freshness {
+            pause: None,
+            unheard: vec![2],
+        };
+        let line = serde_json::to_string(&ControlEvent::tick(fresh)).unwrap();
+        assert_eq!(line, r#"{"event":"tick","stale":null,"unheard":[2]}"#);
+        let back: ControlEvent = serde_json::from_str(&line).unwrap();
+        assert!(matches!(back, ControlEvent::Tick { stale: None, unheard } if unheard == [2]));
+        let old: ControlEvent =
+            serde_json::from_str(r#"{"event":"tick","stale":"vehicle 2: position 0.61 s old"}"#)
+                .unwrap();
+        assert!(
+            matches!(old, ControlEvent::Tick { stale: Some(_), unheard } if unheard.is_empty())
+        );
+        let fresh = serde_json::to_string(&ControlEvent::tick(Freshness::fresh())).unwrap();
+        assert_eq!(fresh, r#"{"event":"tick","stale":null}"#);
     }
 }

@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::clock::Clock;
 use crate::config::Config;
-use crate::control::{formation_config, ControlLoop, Tick};
+use crate::control::{formation_config, ControlLoop, Freshness, Tick};
 use crate::link::{codec, Decoder, Frame};
 use crate::mission::plan::{fleet, roles_of};
 use crate::recorder::{ControlEvent, Paths, Stamped};
@@ -403,13 +403,17 @@ fn replay_traced(
                     c.rejoin_at(*sysid, *at).map_err(anyhow::Error::msg)?;
                 }
             }
-            ControlEvent::Tick { stale } => {
+            ControlEvent::Tick { stale, unheard } => {
                 let Some(c) = control.as_mut() else {
                     bail!("a tick before any mission");
                 };
                 report.ticks += 1;
                 out.clear();
-                let tick = c.tick(now, clock.boot_ms(now), &registry, stale.clone(), &mut out);
+                let fresh = Freshness {
+                    pause: stale.clone(),
+                    unheard: unheard.clone(),
+                };
+                let tick = c.tick(now, clock.boot_ms(now), &registry, &fresh, &mut out);
                 match tick {
                     Tick::Stepped => {
                         report.steps += 1;

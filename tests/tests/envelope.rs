@@ -2,8 +2,8 @@
 //! transmitter: LOITER descends, the GCS failsafe and the fence act), over real MAVLink on
 //! 127.0.0.1, every wait bounded:
 //!
-//! * a boat lost with `[failsafe] on_lost = "continue"`: the mission goes on without it,
-//!   the copter centres on the boats left; the leader lost: the next boat leads; each back:
+//! * a boat lost with `[failsafe] on_lost = "continue"`: its silence pauses nobody, the
+//!   mission goes on without it, the copter centres on the boats left; the leader lost: the next boat leads; each back:
 //!   prepared again and in its slot;
 //! * holds that need no pilot: an operator hold and an envelope breach keep the copter in
 //!   GUIDED at its altitude;
@@ -90,13 +90,22 @@ async fn a_lost_boat_need_not_end_the_mission() {
     let h = running.handle.clone();
     tokio::time::sleep(Duration::from_secs(3)).await;
 
-    // The follower lost: the mission goes on, the boat out, the copter over the three left.
+    // The follower lost: before it counts as lost (from `fresh_s` to `stale_s`) its silence
+    // pauses nobody: the others are stepped on without it; then it is out, and the copter
+    // centres on the three left.
     follower.cut();
+    let s = wait_status(&h, Duration::from_secs(2), |s| s.formation.unheard == [2])
+        .await
+        .unwrap_or_else(|s| panic!("boat 2 not unheard: {:?} {:?}", s.paused, s.formation));
+    assert_eq!(s.state, MissionState::Running, "{:?}", s.reason);
+    assert_eq!(s.paused, None, "the silent boat paused the others");
+    assert!(s.formation.out.is_empty(), "{:?}", s.formation);
     let s = wait_status(&h, Duration::from_secs(5), |s| s.formation.out == [2])
         .await
         .unwrap_or_else(|s| panic!("boat 2 not out: {:?} {:?}", s.state, s.formation));
     assert_eq!(s.state, MissionState::Running, "{:?}", s.reason);
     assert_eq!(s.formation.leader, Some(1));
+    assert!(s.formation.unheard.is_empty(), "{:?}", s.formation);
     let sep = s
         .formation
         .separation_m

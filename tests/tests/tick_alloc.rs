@@ -7,7 +7,7 @@
 //! ingested frames, after a warm-up in which the histories of the forces sent fill up.
 
 use bridge::config::Config;
-use bridge::control::{ControlLoop, Tick};
+use bridge::control::{ControlLoop, Freshness, Tick};
 use bridge::link::codec::Frame;
 use bridge::mission::plan::fleet;
 use bridge::model::VehicleKind;
@@ -125,6 +125,7 @@ fn a_running_control_tick_allocates_nothing() {
         .expect("the built-in mission's controller");
     control.enter_running(false, &reg);
     let mut out = Vec::with_capacity(cfg.vehicles.len());
+    let fresh = Freshness::fresh();
     let (mut in_ticks, mut in_ingest, mut stepped) = (0u64, 0u64, 0u32);
     for k in 1..=WARM_UP + COUNTED {
         let now = t0 + PERIOD * k;
@@ -138,7 +139,7 @@ fn a_running_control_tick_allocates_nothing() {
         out.clear();
         let mut tick = None;
         let ticked = allocations(|| {
-            tick = Some(control.tick(now, boot_ms, &reg, None, &mut out));
+            tick = Some(control.tick(now, boot_ms, &reg, &fresh, &mut out));
         });
         if k > WARM_UP {
             in_ticks += ticked;

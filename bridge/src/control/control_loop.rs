@@ -1,7 +1,9 @@
 //! The control loop, sans-IO: one consistent snapshot of the registry, one
 //! `controller::Formation::step`, each vehicle's command through its actuation profile, and
 //! the telemetry update of the step. A tick whose samples the failsafe found stale sends the
-//! neutral commands instead (the pause).
+//! neutral commands instead (the pause); a boat whose link fell silent, with
+//! `on_lost = "continue"`, gets its neutral command while the others are stepped without it
+//! (its law waits, its last sample stands for it).
 //!
 //! The measurements are the registry's samples carried forward to the tick's time over
 //! their age on the vehicle's own clock (`crate::vehicle_time`): a sample that waited 50 ms
@@ -68,6 +70,33 @@ pub enum Missing {
     Uav(u8),
 }
 
+/// The failsafe's verdict on a tick's samples (`crate::failsafe::freshness`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Freshness {
+    /// A stale sample that pauses the tick (the first, and how old): neutral commands for
+    /// every vehicle instead of a step.
+    pub pause: Option<String>,
+    /// The boats whose links fell silent, which the others go on without until they are
+    /// heard again or lost (`on_lost = "continue"`): each gets its neutral command and its
+    /// law waits.
+    pub unheard: Vec<u8>,
+}
+
+impl Freshness {
+    /// Every sample fresh.
+    pub fn fresh() -> Self {
+        Self::default()
+    }
+
+    /// A tick paused for `why`.
+    pub fn paused(why: impl Into<String>) -> Self {
+        Self {
+            pause: Some(why.into()),
+            unheard: Vec::new(),
+        }
+    }
+}
+
 /// What a tick did.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Tick {
@@ -98,6 +127,8 @@ pub struct ControlLoop {
     yaw_hold: Option<f64>,
     /// The control pause of a stale sample: since when, and why.
     paused: Option<(Instant, String)>,
+    /// The boats not heard at the last tick (formation order).
+    unheard: Vec<bool>,
     ticks: u64,
     /// A run starts with the boats forming up from where they are (`[controller] assemble`).
     assemble: bool,
@@ -135,6 +166,7 @@ impl ControlLoop {
             acc: vec![AccFilter::default(); n],
             yaw_hold: None,
             paused: None,
+            unheard: vec![false; n],
             ticks: 0,
             assemble: cfg.controller.assemble,
             predictor: Predictor::new(n),
@@ -158,6 +190,16 @@ impl ControlLoop {
     /// Control steps taken.
     pub fn ticks(&self) -> u64 {
         self.ticks
+    }
+
+    /// The boats not heard at the last tick, which the others went on without.
+    pub fn unheard(&self) -> impl Iterator<Item = u8> + '_ {
+        self.roles
+            .usvs
+            .iter()
+            .zip(&self.unheard)
+            .filter(|(_, u)| **u)
+            .map(|(id, _)| *id)
     }
 
     /// The pause of a stale sample, if any: since when and why.
@@ -221,6 +263,11 @@ impl ControlLoop {
     pub fn leave(&mut self, sysid: u8) {
         if let Some(i) = self.roles.usvs.iter().position(|s| *s == sysid) {
             self.formation.leave(i);
+            // Out of the formation it is no longer one the others go on without.
+            if self.unheard[i] {
+                self.unheard[i] = false;
+                self.formation.set_unheard(&self.unheard);
+            }
         }
     }
 
@@ -397,24 +444,25 @@ impl ControlLoop {
         Ok(())
     }
 
-    /// The control tick at `now`: the commands (vehicle, message) go to `out`. `stale` is
-    /// the failsafe's verdict on the samples (the first too old, and how old): the tick then
-    /// sends neutral commands instead of a step.
+    /// The control tick at `now`: the commands (vehicle, message) go to `out`. `fresh` is
+    /// the failsafe's verdict on the samples: a pause sends neutral commands instead of a
+    /// step; the boats not heard get theirs while the others are stepped.
     pub fn tick(
         &mut self,
         now: Instant,
         boot_ms: u32,
         reg: &Registry,
-        stale: Option<String>,
+        fresh: &Freshness,
         out: &mut Vec<(u8, MavMessage)>,
     ) -> Tick {
         if let Err(why) = self.snapshot(reg, now) {
             return Tick::Skipped(why);
         }
-        if let Some(why) = stale {
+        if let Some(why) = &fresh.pause {
             self.pause(now, why, boot_ms, out);
             return Tick::Paused;
         }
+        self.hear(&fresh.unheard);
         if let Some((since, why)) = self.paused.take() {
             let s = now.duration_since(since).as_secs_f64();
             tracing::info!(paused_s = s, %why, "samples fresh again: control resumes");
@@ -435,7 +483,13 @@ impl ControlLoop {
         self.formation.step(dt, &self.m, &mut self.cmd);
         self.ticks += 1;
         for (i, &id) in self.roles.usvs.iter().enumerate() {
-            if self.roles.commands(id) {
+            if !self.roles.commands(id) {
+                continue;
+            }
+            if self.unheard[i] {
+                out.push((id, self.usv.neutral(id, boot_ms)));
+                self.predictor.sent_usv(i, now, Vector3::zeros());
+            } else {
                 let psi = self.m.usvs[i].eta.z;
                 out.push((id, self.usv.command(id, boot_ms, &self.cmd.usvs[i], psi)));
                 self.predictor.sent_usv(i, now, self.cmd.usvs[i].tau);
@@ -449,13 +503,34 @@ impl ControlLoop {
         Tick::Stepped
     }
 
+    /// The boats not heard this tick (`unheard`, system ids) to the formation; a change
+    /// logged.
+    fn hear(&mut self, unheard: &[u8]) {
+        let mut changed = false;
+        for (i, id) in self.roles.usvs.iter().enumerate() {
+            let now = unheard.contains(id);
+            if self.unheard[i] != now {
+                changed = true;
+                if now {
+                    tracing::warn!(sysid = id, "boat not heard: the others go on without it");
+                } else {
+                    tracing::info!(sysid = id, "boat heard again: its law resumes");
+                }
+                self.unheard[i] = now;
+            }
+        }
+        if changed {
+            self.formation.set_unheard(&self.unheard);
+        }
+    }
+
     /// A tick without the controller: every vehicle's neutral command.
-    fn pause(&mut self, now: Instant, why: String, boot_ms: u32, out: &mut Vec<(u8, MavMessage)>) {
+    fn pause(&mut self, now: Instant, why: &str, boot_ms: u32, out: &mut Vec<(u8, MavMessage)>) {
         match &mut self.paused {
-            Some((_, w)) => *w = why,
+            Some((_, w)) => why.clone_into(w),
             None => {
                 tracing::warn!(%why, "stale sample: control paused, neutral commands");
-                self.paused = Some((now, why));
+                self.paused = Some((now, why.to_owned()));
             }
         }
         // The next step after the pause takes the nominal period, not the gap.

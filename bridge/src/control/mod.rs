@@ -4,7 +4,8 @@
 //!
 //! * [`control_loop`]: [`ControlLoop::tick`]: one consistent snapshot of the registry, each
 //!   sample carried forward to the tick, one `controller::Formation::step`, each vehicle's
-//!   command through its actuation profile; the neutral commands when a sample is stale.
+//!   command through its actuation profile; the neutral commands when a sample is stale,
+//!   or for a boat not heard while the others go on.
 //! * [`predictor`]: the Smith predictor: what the commands sent since a sample add by the
 //!   time the next command takes effect, with what the copter's model is measured to miss
 //!   ([`model_error`]).
@@ -16,5 +17,5 @@ mod model_error;
 pub mod predictor;
 pub mod setup;
 
-pub use control_loop::{ControlLoop, Missing, Tick};
+pub use control_loop::{ControlLoop, Freshness, Missing, Tick};
 pub use setup::{build_formation, formation_config, route_limits};

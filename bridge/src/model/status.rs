@@ -129,6 +129,10 @@ pub struct FormationStatus {
     pub leader: Option<u8>,
     /// The boats out of the formation (lost, or preparing to rejoin).
     pub out: Vec<u8>,
+    /// The boats in the formation whose links have fallen silent, not yet lost: the others
+    /// go on without them (`on_lost = "continue"`).
+    #[serde(default)]
+    pub unheard: Vec<u8>,
     /// A formation change (or the forming up of a run, or a rejoin) under way.
     pub transition: bool,
     /// The smallest distance between two boats in the formation now (m).

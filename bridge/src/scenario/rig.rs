@@ -234,23 +234,28 @@ impl Rig {
     /// the boats out of it), the control loop's step, its commands sent.
     pub fn tick(&mut self, out: &[u8]) -> Tick {
         let now = self.now();
-        let ids: Vec<u8> = self
+        let boats: Vec<u8> = self
             .roles
             .usvs
             .iter()
-            .chain(self.roles.uav.iter())
             .copied()
             .filter(|id| !out.contains(id))
             .collect();
-        let stale =
-            failsafe::stale_sample(&self.registry, ids, &self.streams, &self.cfg.failsafe, now);
+        let fresh = failsafe::freshness(
+            &self.registry,
+            &boats,
+            self.roles.uav.filter(|id| !out.contains(id)),
+            &self.streams,
+            &self.cfg.failsafe,
+            now,
+        );
         let mut commands = std::mem::take(&mut self.commands);
         commands.clear();
         let tick = self.control.tick(
             now,
             self.clock.boot_ms(now),
             &self.registry,
-            stale,
+            &fresh,
             &mut commands,
         );
         for (id, msg) in &commands {

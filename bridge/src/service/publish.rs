@@ -126,6 +126,11 @@ impl Publisher {
         FormationStatus {
             leader,
             out,
+            // The control loop judges who is heard only while it runs.
+            unheard: match v.state {
+                MissionState::Running => v.control.unheard().collect(),
+                _ => Vec::new(),
+            },
             transition: v.control.in_transition(),
             separation_m: sep,
             min_separation_m: min,

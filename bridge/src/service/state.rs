@@ -82,6 +82,8 @@ pub(super) struct MissionTask {
     pub(super) simulated: bool,
     /// The commands of one tick (kept to reuse its storage).
     pub(super) commands: Vec<(u8, MavMessage)>,
+    /// The boats in the formation at the tick under way (a buffer).
+    pub(super) in_formation: Vec<u8>,
     /// The frames of one tick's commands, recorded once all are sent (storage reused).
     pub(super) sent: Vec<Arc<Vec<u8>>>,
     /// The CSV row of a step (kept to reuse its storage).
@@ -161,6 +163,7 @@ impl MissionTask {
             frames_in: 0,
             simulated,
             commands: Vec::new(),
+            in_formation: Vec::new(),
             sent: Vec::new(),
             row: StepRow::new(csv_columns(&roles)),
             passthrough: Passthrough::new(&cfg.gcs),

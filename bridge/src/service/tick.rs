@@ -39,25 +39,26 @@ impl MissionTask {
         let roles = &self.flight.plan().roles;
         // The boats out of the formation (lost) pause nobody.
         let run = &self.run;
-        let ids = roles
-            .usvs
-            .iter()
-            .chain(roles.uav.iter())
-            .copied()
-            .filter(|id| !run.is_out(*id));
-        let stale =
-            failsafe::stale_sample(&self.registry, ids, &self.streams, &self.cfg.failsafe, now);
-        let event = ControlEvent::Tick {
-            stale: stale.clone(),
-        };
+        self.in_formation.clear();
+        self.in_formation
+            .extend(roles.usvs.iter().copied().filter(|id| !run.is_out(*id)));
+        let fresh = failsafe::freshness(
+            &self.registry,
+            &self.in_formation,
+            roles.uav.filter(|id| !run.is_out(*id)),
+            &self.streams,
+            &self.cfg.failsafe,
+            now,
+        );
         let mut out = std::mem::take(&mut self.commands);
         let tick = self.flight.control_mut().tick(
             now,
             self.clock.boot_ms(now),
             &self.registry,
-            stale,
+            &fresh,
             &mut out,
         );
+        let event = ControlEvent::tick(fresh);
         // Every command on its way before any is recorded: a record can wake the recorder
         // task on another thread, which the commands need not wait for.
         let mut sent = std::mem::take(&mut self.sent);

@@ -23,7 +23,9 @@
 //! other side. A slot already past the obstacle when it appears is left alone.
 //!
 //! The formation's step takes each boat's way round every boat out ([`Formation`]'s
-//! `step_detours`), off unless `FormationConfig::detour` is set.
+//! `step_detours`), off unless `FormationConfig::detour` is set. A boat in the formation
+//! but not heard now (`Formation::set_unheard`) is gone round in the same way: its
+//! autopilot may have taken it anywhere on the disc since.
 
 use nalgebra::Vector2;
 
@@ -210,23 +212,26 @@ impl Formation {
         let keep = self.config.min_separation + crate::transition::PLAN_CLEARANCE_M;
         for k in 0..n {
             let boat = &m.usvs[k];
-            let obstacle = (!self.active[k])
+            // A boat not heard may be anywhere its autopilot took it since: it is planned
+            // round as a boat out is.
+            let obstacle = (!self.active[k] || self.unheard[k])
                 .then(|| {
                     Obstacle::of_boat(boat.position(), boat.vel_ne, self.config.min_separation)
                 })
                 .flatten();
             for i in 0..n {
                 let side = &mut self.detour_side[i * n + k];
-                let Some(obstacle) = obstacle.filter(|_| self.active[i]) else {
+                let Some(obstacle) = obstacle.filter(|_| self.active[i] && !self.unheard[i]) else {
                     *side = None;
                     continue;
                 };
                 // How far a point is from the other boats in the formation: their slots now,
                 // with their ways round as at the last step.
-                let (slots, last, active) = (&self.slot_now, &self.detour_now, &self.active);
+                let (slots, last) = (&self.slot_now, &self.detour_now);
+                let (active, unheard) = (&self.active, &self.unheard);
                 let room = |p: Vector2<f64>| {
                     (0..n)
-                        .filter(|j| *j != i && active[*j])
+                        .filter(|j| *j != i && active[*j] && !unheard[*j])
                         .map(|j| (p - (slots[j].p + last[j])).norm())
                         .fold(f64::INFINITY, f64::min)
                 };

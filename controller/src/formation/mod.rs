@@ -82,6 +82,10 @@ pub struct Formation {
     /// The boats in the formation (not lost).
     #[serde(default)]
     active: Vec<bool>,
+    /// The boats in the formation not heard now (their link silent, not yet lost): not
+    /// stepped, planned round as if out; set by the caller for each step.
+    #[serde(default)]
+    unheard: Vec<bool>,
     /// Each boat's offset and its derivatives this step (a buffer: no allocation per step).
     #[serde(default, skip)]
     offset_now: Vec<OffsetSample>,
@@ -148,6 +152,7 @@ impl Formation {
             goal: None,
             transition: None,
             active: vec![true; n],
+            unheard: vec![false; n],
             offset_now: fixed_offsets(&config.offsets),
             centre_members: vec![true; n],
             centre_shift: None,
@@ -266,6 +271,17 @@ impl Formation {
         });
         self.uav.restart();
         Ok(())
+    }
+
+    /// The boats not heard now (formation order; missing ones heard), for the next steps: each
+    /// keeps its law's state and gets a zero command, the others go on (a follower of the
+    /// leader's measured position follows its slot instead while the leader is not heard)
+    /// and, with `detour`, go round it as round a boat out.
+    pub fn set_unheard(&mut self, unheard: &[bool]) {
+        let n = self.usvs.len();
+        self.unheard.clear();
+        self.unheard
+            .extend((0..n).map(|i| unheard.get(i).copied().unwrap_or(false)));
     }
 
     /// Boat `i` (formation order) leaves the formation (lost): it is not commanded, the
@@ -440,6 +456,7 @@ impl Formation {
         out.usvs.resize(n, Default::default());
         self.status.usvs.resize(n, Default::default());
         self.active.resize(n, true);
+        self.unheard.resize(n, false);
         self.slot_heading_hold.resize(n, self.heading_hold);
         let lead = self.acting_leader();
         let (Some(lead), true) = (lead, m.usvs.len() == n) else {
@@ -466,13 +483,14 @@ impl Formation {
                 .all(|o| o.rate == Vector2::zeros() && o.acc == Vector2::zeros());
         let leader = m.usvs[lead];
         let ml = slot_motion(axes, &self.offset_now[lead], &h);
-        let virtual_target = self.config.follower_target == FollowerTarget::Virtual;
+        let virtual_target =
+            self.config.follower_target == FollowerTarget::Virtual || self.unheard[lead];
         self.step_detours(&r, &h, m);
         // A follower that follows the leader's measured position has the leader's detour in
         // it already: its own is added less the leader's.
         let lead_around = self.around[lead];
         for i in 0..n {
-            if !self.active[i] {
+            if !self.active[i] || self.unheard[i] {
                 out.usvs[i] = Default::default();
                 continue;
             }
@@ -998,6 +1016,74 @@ mod envelope_tests {
                 "{target:?}: {end_off} m off its slot at the end"
             );
         }
+    }
+
+    /// A boat not heard gets a zero command and its law waits (its state as when it fell
+    /// silent), while the others are stepped exactly as with it heard; heard again, its law
+    /// goes on from there. With the leader not heard, a follower of its measured position
+    /// follows its slot on the reference instead.
+    #[test]
+    fn a_boat_not_heard_waits_while_the_others_go_on() {
+        let mut c = config(OffsetAxes::Earth, FollowerTarget::Measured);
+        c.reference = crate::reference::Reference::Line {
+            start: Vector2::zeros(),
+            heading: 0.0,
+            speed: 0.7,
+        };
+        let law = |f: &Formation, i: usize| serde_json::to_string(&f.usvs[i]).unwrap();
+        let (mut f, mut heard) = (
+            Formation::new(c.clone()).unwrap(),
+            Formation::new(c.clone()).unwrap(),
+        );
+        let (mut cmd, mut cmd_heard) = (FormationCommand::default(), FormationCommand::default());
+        let dt = 0.05;
+        // Boats a little off their slots, so that every law has work to do.
+        let at: Vec<Vector2<f64>> = c
+            .offsets
+            .iter()
+            .enumerate()
+            .map(|(i, o)| o + Vector2::new(0.3 * i as f64, -0.2))
+            .collect();
+        let mut waiting = String::new();
+        for k in 0..120 {
+            let t = k as f64 * dt;
+            if k == 20 {
+                waiting = law(&f, 2);
+                f.set_unheard(&[false, false, true, false]);
+            }
+            if k == 60 {
+                assert_eq!(law(&f, 2), waiting, "boat 2's law moved while not heard");
+                f.set_unheard(&[]);
+            }
+            let m = standing(t, &at);
+            f.step(dt, &m, &mut cmd);
+            heard.step(dt, &m, &mut cmd_heard);
+            for i in [0, 1, 3] {
+                assert_eq!(cmd.usvs[i], cmd_heard.usvs[i], "boat {i} at {t} s");
+            }
+            assert_eq!(cmd.uav, cmd_heard.uav, "the copter at {t} s");
+            if (20..60).contains(&k) {
+                assert_eq!(cmd.usvs[2], Default::default(), "boat 2 commanded at {t} s");
+            } else if k < 20 {
+                assert_eq!(cmd.usvs[2], cmd_heard.usvs[2]);
+            }
+        }
+        assert_ne!(
+            cmd.usvs[2],
+            Default::default(),
+            "boat 2 not commanded once heard again"
+        );
+        // The leader not heard: the followers' targets are their slots on the reference.
+        let mut f = Formation::new(c.clone()).unwrap();
+        f.set_unheard(&[true]);
+        let t = 3.0;
+        f.step(dt, &standing(t, &at), &mut cmd);
+        for i in 1..4 {
+            let slot = c.reference.sample(t).p + c.offsets[i];
+            let e = (f.status().usvs[i].p_d - slot).norm();
+            assert!(e < 1e-12, "follower {i}: {e} m off its slot");
+        }
+        assert_eq!(cmd.usvs[0], Default::default());
     }
 
     #[test]
