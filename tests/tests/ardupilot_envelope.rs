@@ -7,9 +7,10 @@
 //! `--ignored` whenever the SITL directory exists (`ARDUPILOT_SITL_DIR`).
 //!
 //! Two rigs, one per test, which may run at once and beside `ardupilot_sitl.rs` (instances
-//! 10-19, TCP 15760+): instances 50-54 on TCP 35760 + 10 i (the earth's axes, the bridge in
-//! this process) and 55-59 on TCP 35860 + 10 i (the leader's axes, the `bridge` binary as a
-//! child process, since the test must SIGKILL it). A referee reads each vehicle's own
+//! 10-19, TCP 15760+): instances 50-54 on TCP 16760 + 10 i (the earth's axes, the bridge in
+//! this process) and 55-59 on TCP 16860 + 10 i (the leader's axes, the `bridge` binary as a
+//! child process, since the test must SIGKILL it). Every fixed port is below Linux's
+//! ephemeral range (32768-60999), where any outgoing connection may hold it as its own. A referee reads each vehicle's own
 //! GLOBAL_POSITION_INT and HEARTBEAT on its second port (`tests::referee`; its heartbeat is
 //! ground station 254's, so it never feeds the vehicles' GCS failsafe).
 //!
@@ -60,11 +61,11 @@ use tokio::time::Instant;
 
 /// The earth's-axes rig (the bridge in this process) and the leader's-axes rig (the binary).
 const EARTH: Ports = Ports {
-    base_port: 35760,
+    base_port: 16760,
     first_instance: 50,
 };
 const LEADER: Ports = Ports {
-    base_port: 35860,
+    base_port: 16860,
     first_instance: 55,
 };
 
