@@ -115,8 +115,8 @@ pub struct ControllerConfig {
     /// How a waypoint route is made flyable (`controller::route`).
     pub route: RouteParams,
     /// With `failsafe.on_lost = "continue"`: the slots coming up to a boat out of the
-    /// formation go round it (README). Off by default: on the real rig a wing stepping aside
-    /// round the lost leader tracked its way at 0.387 m RMS, beyond the route's 0.3 m
+    /// formation go round it (README). Off by default: on the real rig the wings stepping
+    /// aside round a lost leader tracked their ways beyond the route's 0.3 m RMS
     /// (docs/results.md, "The way round a boat out of the formation").
     pub detour: bool,
     /// A run (a start or a resume) begins with the boats forming up from where they are:

@@ -127,8 +127,6 @@ pub struct ControlLoop {
     yaw_hold: Option<f64>,
     /// The control pause of a stale sample: since when, and why.
     paused: Option<(Instant, String)>,
-    /// The boats not heard at the last tick (formation order).
-    unheard: Vec<bool>,
     ticks: u64,
     /// A run starts with the boats forming up from where they are (`[controller] assemble`).
     assemble: bool,
@@ -166,7 +164,6 @@ impl ControlLoop {
             acc: vec![AccFilter::default(); n],
             yaw_hold: None,
             paused: None,
-            unheard: vec![false; n],
             ticks: 0,
             assemble: cfg.controller.assemble,
             predictor: Predictor::new(n),
@@ -197,7 +194,7 @@ impl ControlLoop {
         self.roles
             .usvs
             .iter()
-            .zip(&self.unheard)
+            .zip(self.formation.unheard())
             .filter(|(_, u)| **u)
             .map(|(id, _)| *id)
     }
@@ -263,11 +260,6 @@ impl ControlLoop {
     pub fn leave(&mut self, sysid: u8) {
         if let Some(i) = self.roles.usvs.iter().position(|s| *s == sysid) {
             self.formation.leave(i);
-            // Out of the formation it is no longer one the others go on without.
-            if self.unheard[i] {
-                self.unheard[i] = false;
-                self.formation.set_unheard(&self.unheard);
-            }
         }
     }
 
@@ -486,7 +478,7 @@ impl ControlLoop {
             if !self.roles.commands(id) {
                 continue;
             }
-            if self.unheard[i] {
+            if self.formation.unheard().get(i) == Some(&true) {
                 out.push((id, self.usv.neutral(id, boot_ms)));
                 self.predictor.sent_usv(i, now, Vector3::zeros());
             } else {
@@ -506,21 +498,16 @@ impl ControlLoop {
     /// The boats not heard this tick (`unheard`, system ids) to the formation; a change
     /// logged.
     fn hear(&mut self, unheard: &[u8]) {
-        let mut changed = false;
         for (i, id) in self.roles.usvs.iter().enumerate() {
             let now = unheard.contains(id);
-            if self.unheard[i] != now {
-                changed = true;
+            if (self.formation.unheard().get(i) == Some(&true)) != now {
                 if now {
                     tracing::warn!(sysid = id, "boat not heard: the others go on without it");
                 } else {
                     tracing::info!(sysid = id, "boat heard again: its law resumes");
                 }
-                self.unheard[i] = now;
+                self.formation.set_unheard(i, now);
             }
-        }
-        if changed {
-            self.formation.set_unheard(&self.unheard);
         }
     }
 

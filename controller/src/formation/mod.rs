@@ -83,7 +83,7 @@ pub struct Formation {
     #[serde(default)]
     active: Vec<bool>,
     /// The boats in the formation not heard now (their link silent, not yet lost): not
-    /// stepped, planned round as if out; set by the caller for each step.
+    /// stepped, planned round as if out; set by the caller, cleared when a boat leaves.
     #[serde(default)]
     unheard: Vec<bool>,
     /// Each boat's offset and its derivatives this step (a buffer: no allocation per step).
@@ -273,22 +273,31 @@ impl Formation {
         Ok(())
     }
 
-    /// The boats not heard now (formation order; missing ones heard), for the next steps: each
-    /// keeps its law's state and gets a zero command, the others go on (a follower of the
-    /// leader's measured position follows its slot instead while the leader is not heard)
-    /// and, with `detour`, go round it as round a boat out.
-    pub fn set_unheard(&mut self, unheard: &[bool]) {
-        let n = self.usvs.len();
-        self.unheard.clear();
-        self.unheard
-            .extend((0..n).map(|i| unheard.get(i).copied().unwrap_or(false)));
+    /// Boat `i` (formation order) not heard now, or heard again, for the next steps: a boat
+    /// not heard keeps its law's state and gets a zero command, the others go on (a
+    /// follower of the leader's measured position follows its slot instead while the leader
+    /// is not heard) and, with `detour`, go round it as round a boat out.
+    pub fn set_unheard(&mut self, i: usize, unheard: bool) {
+        self.unheard.resize(self.usvs.len(), false);
+        if let Some(u) = self.unheard.get_mut(i) {
+            *u = unheard;
+        }
+    }
+
+    /// The boats not heard now (formation order; a missing one is heard).
+    pub fn unheard(&self) -> &[bool] {
+        &self.unheard
     }
 
     /// Boat `i` (formation order) leaves the formation (lost): it is not commanded, the
-    /// others go on without it. A transition under way goes on.
+    /// others go on without it (it is no longer one not heard). A transition under way goes
+    /// on.
     pub fn leave(&mut self, i: usize) {
         if let Some(a) = self.active.get_mut(i) {
             *a = false;
+        }
+        if let Some(u) = self.unheard.get_mut(i) {
+            *u = false;
         }
     }
 
@@ -1049,11 +1058,11 @@ mod envelope_tests {
             let t = k as f64 * dt;
             if k == 20 {
                 waiting = law(&f, 2);
-                f.set_unheard(&[false, false, true, false]);
+                f.set_unheard(2, true);
             }
             if k == 60 {
                 assert_eq!(law(&f, 2), waiting, "boat 2's law moved while not heard");
-                f.set_unheard(&[]);
+                f.set_unheard(2, false);
             }
             let m = standing(t, &at);
             f.step(dt, &m, &mut cmd);
@@ -1075,7 +1084,7 @@ mod envelope_tests {
         );
         // The leader not heard: the followers' targets are their slots on the reference.
         let mut f = Formation::new(c.clone()).unwrap();
-        f.set_unheard(&[true]);
+        f.set_unheard(0, true);
         let t = 3.0;
         f.step(dt, &standing(t, &at), &mut cmd);
         for i in 1..4 {
