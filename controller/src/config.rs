@@ -453,18 +453,30 @@ pub enum RhoRegressor {
 /// `crate::transition`, and the UAV's horizontal offset, as vectors) and the UAV's altitude
 /// move toward their new values at most this fast, and their rate is fed forward to the
 /// laws, so that a change is a ramp the vehicles follow, not a step that saturates them.
+/// The boats' rate is twice the UAV's by default: the reference slows for the boats'
+/// transitions (`crate::formation`'s pace), and nothing slows for the copter's glide, which
+/// its horizontal loop lags by about its speed over K1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FormationSlew {
+    /// The boats' offsets, each along its planned way (m/s).
     pub offset_m_s: f64,
+    /// The UAV's horizontal offset, and its glide from one centre of the boats to the next
+    /// when a boat leaves or rejoins (m/s).
+    pub uav_m_s: f64,
     pub altitude_m_s: f64,
+    /// How fast the formation's fastest slot changes speed when the reference slows for a
+    /// transition and speeds up after it (m/s^2; `crate::formation`'s pace).
+    pub pace_m_s2: f64,
 }
 
 impl Default for FormationSlew {
     fn default() -> Self {
         Self {
-            offset_m_s: 0.5,
+            offset_m_s: 1.0,
+            uav_m_s: 0.5,
             altitude_m_s: 0.5,
+            pace_m_s2: 0.2,
         }
     }
 }

@@ -80,6 +80,26 @@ impl Reference {
         }
     }
 
+    /// The fastest a slot of the formation runs on this reference (m/s), every slot within
+    /// `reach` (m) of the reference point: the reference's top speed; with the offsets in
+    /// the leader's axes (`leader_axes`), up to (1 + reach kappa) times it on a turn of
+    /// curvature kappa.
+    pub fn top_slot_speed(&self, reach: f64, leader_axes: bool) -> f64 {
+        match self {
+            Reference::Circle { radius, omega, .. } => {
+                let v = (radius * omega).abs();
+                if leader_axes && radius.abs() > 0.0 {
+                    v * (1.0 + reach / radius.abs())
+                } else {
+                    v
+                }
+            }
+            Reference::Line { speed, .. } => speed.abs(),
+            Reference::Hold { .. } => 0.0,
+            Reference::Route(r) => r.top_slot_speed(reach, leader_axes),
+        }
+    }
+
     /// The heading to hold where the reference stands still (rad): a route's own heading
     /// (at rest at its ends), none for the others (the last defined heading is held).
     pub fn heading_at_rest(&self, t: f64) -> Option<f64> {

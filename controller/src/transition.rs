@@ -440,6 +440,21 @@ impl Transition {
         self.min_distance
     }
 
+    /// The farthest any offset of the plan is from the reference point (m): the ways are
+    /// straight between their points, so the farthest is one of them.
+    pub fn reach(&self) -> f64 {
+        let ways = self
+            .phases
+            .iter()
+            .flat_map(|p| &p.ways)
+            .flat_map(|w| &w.points);
+        self.from
+            .iter()
+            .chain(&self.to)
+            .chain(ways)
+            .fold(0.0f64, |m, o| m.max(o.norm()))
+    }
+
     /// How many phases the plan has (1: every boat at once).
     pub fn phases(&self) -> usize {
         self.phases.len()

@@ -84,7 +84,7 @@ async fn a_lost_boat_need_not_end_the_mission() {
     // slot at up to 1 m/s, not the default 0.5.
     cfg.controller.slew = Some(controller::config::FormationSlew {
         offset_m_s: 1.0,
-        altitude_m_s: 0.5,
+        ..Default::default()
     });
     let running = start_mission(cfg, Some(plant.clone())).await;
     let h = running.handle.clone();

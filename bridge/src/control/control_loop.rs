@@ -212,6 +212,7 @@ impl ControlLoop {
             self.formation.restart_uav();
         } else {
             self.mission_t = 0.0;
+            self.formation.start_reference();
         }
         for a in &mut self.acc {
             *a = AccFilter::default();
@@ -307,6 +308,11 @@ impl ControlLoop {
             .position(|s| *s == sysid)
             .ok_or_else(|| ConfigError::Invalid(format!("no boat {sysid}")))?;
         self.formation.rejoin(i, Vector2::from(at))
+    }
+
+    /// The pace the reference is flown at (`Formation::pace`).
+    pub fn pace(&self) -> f64 {
+        self.formation.pace()
     }
 
     /// Whether a transition (a formation change, the forming up, a rejoin) is under way.

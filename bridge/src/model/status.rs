@@ -135,6 +135,10 @@ pub struct FormationStatus {
     pub unheard: Vec<u8>,
     /// A formation change (or the forming up of a run, or a rejoin) under way.
     pub transition: bool,
+    /// The pace the reference is flown at, while running: 1 as given, less while a
+    /// transition needs the formation slower for its boats to keep within their speed limit.
+    #[serde(default)]
+    pub pace: Option<f64>,
     /// The smallest distance between two boats in the formation now (m).
     pub separation_m: Option<f64>,
     /// The smallest since the mission last started (m).

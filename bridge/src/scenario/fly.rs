@@ -547,7 +547,8 @@ fn trace(rig: &Rig, t: f64, errors: &[f64], lead: Option<usize>) {
         })
         .unwrap_or_default();
     eprintln!(
-        "t {t:6.1} e {e:?} lead {lead:?} transition {} boats {} targets {} copter {copter} e [{:.2},{:.2},{:.2}]",
+        "t {t:6.1} e {e:?} lead {lead:?} pace {:.2} transition {} boats {} targets {} copter {copter} e [{:.2},{:.2},{:.2}]",
+        rig.control.pace(),
         rig.control.in_transition(),
         boats.join(" "),
         targets.join(" "),

@@ -132,6 +132,7 @@ impl Publisher {
                 _ => Vec::new(),
             },
             transition: v.control.in_transition(),
+            pace: matches!(v.state, MissionState::Running).then(|| v.control.pace()),
             separation_m: sep,
             min_separation_m: min,
         }

@@ -200,10 +200,13 @@ impl Config {
             ));
         }
         if let Some(sl) = self.controller.slew {
-            if !pos(sl.offset_m_s) || !pos(sl.altitude_m_s) {
+            if ![sl.offset_m_s, sl.uav_m_s, sl.altitude_m_s, sl.pace_m_s2]
+                .iter()
+                .all(|x| pos(*x))
+            {
                 return Err(ConfigError::invalid(
                     "controller.slew",
-                    "rates must be > 0 (m/s)",
+                    "rates must be > 0 (m/s, pace_m_s2 m/s^2)",
                 ));
             }
         }

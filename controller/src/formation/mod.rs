@@ -31,10 +31,12 @@ use crate::uav::{UavController, UavTarget};
 use crate::usv::{UsvController, UsvTarget};
 
 mod detour;
+mod pace;
 mod slot;
 mod validate;
 
 use detour::{add, less};
+use pace::Pace;
 use slot::{rot, slot_motion};
 use validate::validate;
 
@@ -79,6 +81,9 @@ pub struct Formation {
     /// The boats' transition under way and the time into it (s).
     #[serde(default)]
     transition: Option<(Transition, f64)>,
+    /// The pace the reference is flown at ([`pace`]): slowed for a transition.
+    #[serde(default)]
+    pace: Pace,
     /// The boats in the formation (not lost).
     #[serde(default)]
     active: Vec<bool>,
@@ -151,6 +156,7 @@ impl Formation {
             slot_heading_hold: vec![heading; n],
             goal: None,
             transition: None,
+            pace: Pace::default(),
             active: vec![true; n],
             unheard: vec![false; n],
             offset_now: fixed_offsets(&config.offsets),
@@ -211,6 +217,56 @@ impl Formation {
             min_separation: self.config.min_separation,
             rate: self.config.slew.offset_m_s,
         }
+    }
+
+    /// The pace the reference is flown at now (1: as given; below 1 while it waits for a
+    /// transition, [`pace`]).
+    pub fn pace(&self) -> f64 {
+        self.pace.k()
+    }
+
+    /// The fastest a slot runs at pace 1 (m/s): on the reference, every slot within the
+    /// transition's reach (or the offsets' own).
+    fn top_slot_speed(&self) -> f64 {
+        let reach = match &self.transition {
+            Some((t, _)) => t.reach(),
+            None => self
+                .config
+                .offsets
+                .iter()
+                .fold(0.0f64, |m, o| m.max(o.norm())),
+        };
+        let leader_axes = self.config.axes == OffsetAxes::Leader;
+        self.config.reference.top_slot_speed(reach, leader_axes)
+    }
+
+    /// The boats' speed limit, where the laws keep to one (`saturation`): what the pace
+    /// keeps the slots within; none, and the reference is flown as given (the paper's runs).
+    fn speed_limit(&self) -> Option<f64> {
+        self.config
+            .usv_limits
+            .speed_max
+            .filter(|_| self.config.saturation)
+    }
+
+    /// The pace a transition under way needs ([`pace::needed`]); 1 without one, or without
+    /// a speed limit on the boats.
+    fn pace_wanted(&self, top_m_s: f64) -> f64 {
+        match (&self.transition, self.speed_limit()) {
+            (Some(_), Some(limit)) => pace::needed(top_m_s, self.config.slew.offset_m_s, limit),
+            _ => 1.0,
+        }
+    }
+
+    /// A new run: its reference from the start at mission time 0; with a speed limit on the
+    /// boats and a reference that does not start at rest (a circle, a line; a route has its
+    /// own speed profile from rest), from rest ([`Pace::from_rest`]), else at pace 1.
+    pub fn start_reference(&mut self) {
+        let moving = self.config.reference.sample(0.0).v != Vector2::zeros();
+        self.pace = match (self.speed_limit(), moving) {
+            (Some(_), true) => Pace::from_rest(),
+            _ => Pace::default(),
+        };
     }
 
     /// The offsets now (along a transition under way), each with its way round the boats
@@ -317,7 +373,8 @@ impl Formation {
                 self.usvs.len()
             )));
         };
-        let heading = self.config.reference.heading_at(t, self.heading_hold);
+        let tau = self.pace.reference_time(t);
+        let heading = self.config.reference.heading_at(tau, self.heading_hold);
         let goal = self.goal().0.to_vec();
         let mut from = self.current_offsets();
         for (i, p) in at.iter().enumerate() {
@@ -399,16 +456,18 @@ impl Formation {
     }
 
     /// One step of a formation change: the boats' offsets along their transition (into
-    /// `offset_now` and `config.offsets`), the UAV's offset and altitude toward the goal by
-    /// at most their rate x dt; returns the UAV offset's and the altitude's rates, for the
-    /// feed-forward.
-    fn slew(&mut self, dt: f64) -> (Vector2<f64>, f64) {
+    /// `offset_now` and `config.offsets`; its clock stands while `wait`, the pace not yet
+    /// down to what it needs), the UAV's offset and altitude toward the goal by at most their
+    /// rate x dt; returns the UAV offset's and the altitude's rates, for the feed-forward.
+    fn slew(&mut self, dt: f64, wait: bool) -> (Vector2<f64>, f64) {
         let n = self.config.offsets.len();
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
         self.offset_now.resize(n, OffsetSample::default());
         match &mut self.transition {
             Some((t, at)) => {
-                *at += dt;
+                if !wait {
+                    *at += dt;
+                }
                 for (i, o) in self.offset_now.iter_mut().enumerate() {
                     *o = t.sample(i, *at);
                 }
@@ -432,7 +491,7 @@ impl Formation {
             return (Vector2::zeros(), 0.0);
         };
         let s = self.config.slew;
-        let max_o = s.offset_m_s.max(0.0) * dt;
+        let max_o = s.uav_m_s.max(0.0) * dt;
         let max_h = s.altitude_m_s.max(0.0) * dt;
         let rate = |step: Vector2<f64>| if dt > 0.0 { step / dt } else { step * 0.0 };
         let uav_rate = rate(approach(
@@ -477,11 +536,18 @@ impl Formation {
             return;
         };
 
-        let r = self.config.reference.sample(m.t);
-        let fallback = self.config.reference.heading_at_rest(m.t);
+        let top = self.top_slot_speed();
+        let want = self.pace_wanted(top);
+        let accel = self.config.slew.pace_m_s2;
+        let r = self
+            .pace
+            .step(&self.config.reference, m.t, dt, want, top, accel);
+        let tau = self.pace.reference_time(m.t);
+        let fallback = self.config.reference.heading_at_rest(tau);
         let h = heading_of(&r, fallback.unwrap_or(self.heading_hold));
         self.heading_hold = h.psi;
-        let (uav_offset_rate, altitude_rate) = self.slew(dt);
+        let wait = !self.pace.at_most(want);
+        let (uav_offset_rate, altitude_rate) = self.slew(dt, wait);
         let axes = self.config.axes;
         // The paper's case (the offsets fixed in the earth's axes): every slot moves with the
         // reference and steers its heading; the expressions as eq 17 writes them.
@@ -597,7 +663,7 @@ impl Formation {
                 s0 * (1.0 - crate::transition::smoothstep(at / dur).0)
             });
             let s0 = before + shift - p_c;
-            let dur = crate::transition::SMOOTHSTEP_PEAK * s0.norm() / self.config.slew.offset_m_s;
+            let dur = crate::transition::SMOOTHSTEP_PEAK * s0.norm() / self.config.slew.uav_m_s;
             self.centre_shift =
                 (s0.iter().all(|x| x.is_finite()) && dur > 0.0).then_some((s0, 0.0, dur));
         }
@@ -825,6 +891,17 @@ mod envelope_tests {
         }
     }
 
+    /// The field rigs' V: the leader, two wings 5 m behind and 4 m to each side, the tail
+    /// 10 m behind.
+    pub(super) fn the_v() -> Vec<Vector2<f64>> {
+        vec![
+            Vector2::zeros(),
+            Vector2::new(-5.0, -4.0),
+            Vector2::new(-5.0, 4.0),
+            Vector2::new(-10.0, 0.0),
+        ]
+    }
+
     fn config(axes: OffsetAxes, target: FollowerTarget) -> FormationConfig {
         let mut c = FormationConfig::paper(Profile::Improved, UavCase::Case1);
         c.axes = axes;
@@ -932,7 +1009,7 @@ mod envelope_tests {
             Vector2::new(t.x, t.y)
         };
         assert!((xy(&f) - four).norm() < 0.01, "{}", xy(&f));
-        let glide = 15.0 / 8.0 * (four - three).norm() / f.config().slew.offset_m_s;
+        let glide = 15.0 / 8.0 * (four - three).norm() / f.config().slew.uav_m_s;
         let mut t = 0.01;
         while t < glide + 0.5 {
             t += 0.05;
@@ -969,12 +1046,7 @@ mod envelope_tests {
                 heading: 0.0,
                 speed: 0.7,
             };
-            c.offsets = vec![
-                Vector2::zeros(),
-                Vector2::new(-5.0, -4.0),
-                Vector2::new(-5.0, 4.0),
-                Vector2::new(-10.0, 0.0),
-            ];
+            c.offsets = the_v();
             c.min_separation = 2.0;
             c.detour = true;
             let mut f = Formation::new(c.clone()).unwrap();

@@ -59,8 +59,11 @@ pub(super) fn validate(c: &FormationConfig) -> Result<(), ConfigError> {
         return bad("lookahead.gains: both must be finite and > 0");
     }
     let s = c.slew;
-    if !positive(s.offset_m_s) || !positive(s.altitude_m_s) {
-        return bad("slew: offset_m_s and altitude_m_s must be finite and > 0");
+    if ![s.offset_m_s, s.uav_m_s, s.altitude_m_s, s.pace_m_s2]
+        .iter()
+        .all(|x| positive(*x))
+    {
+        return bad("slew: offset_m_s, uav_m_s, altitude_m_s and pace_m_s2 must be finite and > 0");
     }
     if !(c.min_separation.is_finite() && c.min_separation >= 0.0) {
         return bad("min_separation: must be finite and >= 0");

@@ -283,6 +283,21 @@ impl Route {
         })
     }
 
+    /// The fastest a slot runs on this route (m/s), every slot within `reach` (m) of the
+    /// reference point: the profile's top speed on a line; on a turn its speed there, times
+    /// (1 + reach / radius) with the offsets in the leader's axes (the formation turns as
+    /// one body; the turn's curvature is at most 1 / radius).
+    pub fn top_slot_speed(&self, reach: f64, leader_axes: bool) -> f64 {
+        let top = self.pieces.iter().fold(0.0f64, |m, p| m.max(p.v0));
+        self.segments.iter().fold(0.0f64, |m, s| {
+            let turn = match s.shape {
+                Shape::Turn { radius, .. } if leader_axes => 1.0 + reach / radius,
+                _ => 1.0,
+            };
+            m.max(s.speed_cap.min(top) * turn)
+        })
+    }
+
     /// Whether a formation with slots at `slots` (leader's axes) can fly this route as
     /// planned (a formation changed during the mission: the route is not planned again).
     pub fn admits(
