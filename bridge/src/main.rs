@@ -533,7 +533,12 @@ fn main() -> ExitCode {
             let start = std::time::Instant::now();
             match bridge::scenario::main(&args) {
                 Ok(s) => {
-                    println!(
+                    // The files are written: a summary piped into `head` that closes its
+                    // end early is no failure (println! would panic on the broken pipe).
+                    use std::io::Write;
+                    let mut out = std::io::stdout().lock();
+                    let mut written = writeln!(
+                        out,
                         "{} scenarios: {} flown, {} refused, {} failed in {:.1} s -> {}",
                         s.scenarios,
                         s.flown,
@@ -543,9 +548,16 @@ fn main() -> ExitCode {
                         args.out.display()
                     );
                     for t in &s.targets {
-                        println!("  {}/{} {}", t.met, t.of, t.target);
+                        written = written
+                            .and_then(|()| writeln!(out, "  {}/{} {}", t.met, t.of, t.target));
                     }
-                    ExitCode::SUCCESS
+                    match written {
+                        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                            eprintln!("error: the summary: {e}");
+                            ExitCode::FAILURE
+                        }
+                        _ => ExitCode::SUCCESS,
+                    }
                 }
                 Err(e) => {
                     eprintln!("error: {e}");

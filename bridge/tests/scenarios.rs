@@ -151,3 +151,25 @@ fn the_same_seed_gives_the_same_bytes_and_sane_figures() {
         3.0
     );
 }
+
+/// The summary piped into a reader that has gone (`| head -1`, closed before the summary is
+/// written): the files are written and the run succeeds, with no panic on the broken pipe.
+#[test]
+fn a_closed_stdout_is_no_failure() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = tmp.path().join("c");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bridge"))
+        .args(["scenarios", "--count", "1", "--seed", "7", "--sea", "calm"])
+        .args(["--duration", "30", "--jobs", "1", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run the bridge binary");
+    drop(child.stdout.take());
+    let o = child.wait_with_output().expect("the run ends");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "failed: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(out.join("summary.json").is_file());
+}
