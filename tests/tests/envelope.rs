@@ -81,7 +81,7 @@ async fn a_lost_boat_need_not_end_the_mission() {
     cfg.failsafe.on_lost = OnLost::Continue;
     // The boats in GUIDED (the `velocity` profile, as on the real firmware): a boat whose
     // link is cut stops when its targets time out (3 s) and loiters. Its way back to the
-    // slot at up to 1 m/s, not the default 0.5.
+    // slot at up to 1 m/s (the default since the pace; set here so that the test keeps it).
     cfg.controller.slew = Some(controller::config::FormationSlew {
         offset_m_s: 1.0,
         ..Default::default()

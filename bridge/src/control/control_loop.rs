@@ -484,7 +484,7 @@ impl ControlLoop {
             if !self.roles.commands(id) {
                 continue;
             }
-            if self.formation.unheard().get(i) == Some(&true) {
+            if self.formation.is_unheard(i) {
                 out.push((id, self.usv.neutral(id, boot_ms)));
                 self.predictor.sent_usv(i, now, Vector3::zeros());
             } else {
@@ -506,7 +506,7 @@ impl ControlLoop {
     fn hear(&mut self, unheard: &[u8]) {
         for (i, id) in self.roles.usvs.iter().enumerate() {
             let now = unheard.contains(id);
-            if (self.formation.unheard().get(i) == Some(&true)) != now {
+            if self.formation.is_unheard(i) != now {
                 if now {
                     tracing::warn!(sysid = id, "boat not heard: the others go on without it");
                 } else {

@@ -345,6 +345,11 @@ impl Formation {
         &self.unheard
     }
 
+    /// Whether boat `i` (formation order) is not heard now.
+    pub fn is_unheard(&self, i: usize) -> bool {
+        self.unheard.get(i) == Some(&true)
+    }
+
     /// Boat `i` (formation order) leaves the formation (lost): it is not commanded, the
     /// others go on without it (it is no longer one not heard). A transition under way goes
     /// on.
@@ -536,7 +541,13 @@ impl Formation {
             return;
         };
 
-        let top = self.top_slot_speed();
+        // The fastest slot's speed is needed only to plan a change of pace: not while the
+        // pace stands at 1 with no transition (every step of a steady run).
+        let top = if self.transition.is_some() || !self.pace.settled() {
+            self.top_slot_speed()
+        } else {
+            0.0
+        };
         let want = self.pace_wanted(top);
         let accel = self.config.slew.pace_m_s2;
         let r = self

@@ -97,6 +97,11 @@ impl Pace {
         t - self.lag
     }
 
+    /// Whether the reference is flown as given: pace 1, no change of pace under way.
+    pub fn settled(&self) -> bool {
+        self.k == 1.0 && self.ramp.is_none()
+    }
+
     /// Whether the pace is down to `want` (or below it), no slowing under way.
     pub fn at_most(&self, want: f64) -> bool {
         self.k <= want + SAME && self.ramp.is_none_or(|r| r.k1 <= want + SAME)
